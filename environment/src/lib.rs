@@ -1,0 +1,37 @@
+//! The environment role: what the slave's tool touches. Its tick (RUNTIME.md §2 step 2) turns
+//! `slave/tool(k)` into `environment/force(k)` by MODEL.md §3.2.
+
+use nalgebra::Vector2;
+use teleop_shared::contact::Contact;
+use teleop_shared::scenario::Scenario;
+use teleop_shared::signals::Kinematics;
+
+/// The contact model bound to the slave's start, and the last tool sample.
+#[derive(Debug, Clone)]
+pub struct Environment {
+    contact: Contact,
+    tool: Kinematics,
+}
+
+impl Environment {
+    /// The environment of `scenario`, anchored at the slave's start.
+    pub fn new(scenario: &Scenario) -> Self {
+        let slave = &scenario.slave;
+        let x_s0 = slave.model().forward_kinematics(&slave.q0());
+        Environment {
+            contact: Contact::new(scenario.environment, x_s0),
+            tool: Kinematics {
+                x: x_s0,
+                ..Kinematics::default()
+            },
+        }
+    }
+
+    /// `f_e(k)`, the force the tool applies to the environment; `None` keeps the last tool sample.
+    pub fn step(&mut self, tool: Option<Kinematics>) -> Vector2<f64> {
+        if let Some(t) = tool {
+            self.tool = t;
+        }
+        self.contact.force(&self.tool)
+    }
+}

@@ -1,0 +1,110 @@
+//! What a consumer receives on a channel at tick `k`, under injected delay and drops
+//! (MODEL.md §3): the sample produced at `k - d` (the tick-0 sample while `k < d`), or nothing
+//! when the tick's sample is dropped, in which case the consumer keeps its last one.
+//!
+//! Both drivers (the reference simulation and the processes) run the same `Link`, so a run
+//! with channel faults stays bit for bit equal to the reference.
+
+use crate::scenario::{Channel, Fault, FaultKind};
+
+/// A delay or drop window on one channel, in ticks.
+#[derive(Debug, Clone, Copy)]
+struct Window {
+    start: u64,
+    end: u64,
+    effect: Effect,
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Effect {
+    Delay(u64),
+    Drop(f64),
+}
+
+/// The consumer end of one channel.
+#[derive(Debug, Clone)]
+pub struct Link<T> {
+    windows: Vec<Window>,
+    /// Ring buffer of the last `history.len()` produced samples, indexed by tick.
+    history: Vec<T>,
+    first: Option<T>,
+    seed: u64,
+    channel: u64,
+}
+
+impl<T: Copy + Default> Link<T> {
+    /// The link of `channel` under the scenario's `faults` (allocates once, here).
+    pub fn new(channel: Channel, faults: &[Fault], period_s: f64, seed: u64) -> Self {
+        let windows: Vec<Window> = faults
+            .iter()
+            .filter(|f| f.channel == Some(channel))
+            .filter_map(|f| {
+                let effect = match f.kind {
+                    FaultKind::Delay => Effect::Delay(u64::from(f.ticks.unwrap_or(0))),
+                    FaultKind::Drop => Effect::Drop(f.probability.unwrap_or(0.0)),
+                    _ => return None,
+                };
+                let (start, end) = f.tick_window(period_s);
+                Some(Window { start, end, effect })
+            })
+            .collect();
+        let max_delay: u64 = windows
+            .iter()
+            .map(|w| match w.effect {
+                Effect::Delay(d) => d,
+                Effect::Drop(_) => 0,
+            })
+            .sum();
+        let channel_index = Channel::ALL.iter().position(|&c| c == channel).unwrap_or(0) as u64;
+        Link {
+            windows,
+            history: vec![T::default(); max_delay as usize + 1],
+            first: None,
+            seed,
+            channel: channel_index,
+        }
+    }
+
+    /// Whether any fault acts on this link (without one, delivery is the identity).
+    pub fn is_faulted(&self) -> bool {
+        !self.windows.is_empty()
+    }
+
+    /// Takes the sample produced at tick `k` and returns what the consumer uses at tick `k`.
+    pub fn deliver(&mut self, k: u64, produced: T) -> Option<T> {
+        let len = self.history.len() as u64;
+        self.history[(k % len) as usize] = produced;
+        let first = *self.first.get_or_insert(produced);
+        let mut delay = 0;
+        for w in &self.windows {
+            if (w.start..w.end).contains(&k) {
+                match w.effect {
+                    Effect::Delay(d) => delay += d,
+                    Effect::Drop(p) => {
+                        if unit_random(self.seed, self.channel, k) < p {
+                            return None;
+                        }
+                    }
+                }
+            }
+        }
+        if delay > k {
+            Some(first)
+        } else {
+            Some(self.history[((k - delay) % len) as usize])
+        }
+    }
+}
+
+/// A uniform draw in `[0, 1)` that depends only on (seed, channel, tick): the same in every
+/// driver and independent of the order in which channels are served.
+fn unit_random(seed: u64, channel: u64, tick: u64) -> f64 {
+    let mut z = seed
+        ^ channel.wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        ^ tick.wrapping_mul(0xD1B5_4A32_D192_ED03);
+    // splitmix64 finaliser
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^= z >> 31;
+    (z >> 11) as f64 / (1u64 << 53) as f64
+}

@@ -1,0 +1,148 @@
+//! One robot's tick: plant, controller, safety guard and watchdog, for either side.
+//!
+//! The master and slave role crates are thin layers over this: they differ only in which force
+//! is local, how it enters the plant, and their safe state, all decided by `Side`.
+
+use nalgebra::Vector2;
+
+use crate::controller::{ControlInputs, Controller, Side};
+use crate::plant::Plant;
+use crate::safety::Guard;
+use crate::scenario::{ArmConfig, Scenario};
+use crate::signals::{Bilateral, Health, Kinematics, Telemetry, Trip};
+
+/// A simulated robot with its controller.
+#[derive(Debug, Clone)]
+pub struct Robot {
+    side: Side,
+    plant: Plant,
+    controller: Controller,
+    guard: Guard,
+    watchdog_ticks: u32,
+    safe_damping: f64,
+    hold_stiffness: f64,
+    /// The last valid remote sample and local force.
+    remote: Bilateral,
+    local_force: Vector2<f64>,
+    silent_ticks: u32,
+    /// Where the slave holds in its safe state (set on entry).
+    hold: Option<Vector2<f64>>,
+    tripped: Option<Trip>,
+}
+
+impl Robot {
+    /// The robot of `side` in `scenario`, at rest at its start.
+    pub fn new(scenario: &Scenario, side: Side) -> Self {
+        let (own, other): (&ArmConfig, &ArmConfig) = match side {
+            Side::Master => (&scenario.master, &scenario.slave),
+            Side::Slave => (&scenario.slave, &scenario.master),
+        };
+        let period_s = scenario.run.period_s();
+        let plant = Plant::new(own.model(), own.q0(), period_s, scenario.run.substeps);
+        let start = plant.sense().x;
+        // Until the first remote sample, assume the partner at rest at its start.
+        let other_start = other.model().forward_kinematics(&other.q0());
+        Robot {
+            side,
+            controller: Controller::new(&scenario.controller, side, period_s),
+            guard: Guard::new(&scenario.safety, start),
+            watchdog_ticks: scenario.safety.watchdog_ticks,
+            safe_damping: scenario.safety.safe_damping,
+            hold_stiffness: scenario.safety.hold_stiffness,
+            remote: Bilateral {
+                kinematics: Kinematics {
+                    x: other_start,
+                    ..Kinematics::default()
+                },
+                force: Vector2::zeros(),
+            },
+            local_force: Vector2::zeros(),
+            silent_ticks: 0,
+            hold: None,
+            tripped: None,
+            plant,
+        }
+    }
+
+    /// Step 1 of a tick: the tip as sensed, `x(k), v(k), a(k)`.
+    pub fn sense(&self) -> Kinematics {
+        self.plant.sense()
+    }
+
+    /// Step 3 of a tick: takes the local force sensor's reading for tick `k` (`f_h` at the
+    /// master, `f_e` at the slave; `None` keeps the last one) and returns the channel sample
+    /// for the other robot.
+    pub fn measure_force(&mut self, local_force: Option<Vector2<f64>>) -> Bilateral {
+        if let Some(f) = local_force {
+            self.local_force = f;
+        }
+        Bilateral {
+            kinematics: self.plant.sense(),
+            force: self.local_force,
+        }
+    }
+
+    /// Step 4 of a tick: control from the tick-`k` inputs, then integrate to `k+1`. `remote` is
+    /// the other robot's sample for tick `k` (after any injected delay); `None` means nothing
+    /// valid arrived, and the last one is kept. Returns the telemetry of tick `k`.
+    pub fn step(&mut self, remote: Option<Bilateral>) -> Telemetry {
+        let local = self.plant.sense();
+        let (q, qd) = (self.plant.q(), self.plant.qd());
+        match remote {
+            Some(remote) => {
+                self.remote = remote;
+                self.silent_ticks = 0;
+            }
+            None => self.silent_ticks = self.silent_ticks.saturating_add(1),
+        }
+        if self.tripped.is_none() {
+            self.tripped = self.guard.check(&q, &local, &self.remote.kinematics.x);
+        }
+        let theta = self.controller.theta();
+        let safe = self.tripped.is_some() || self.silent_ticks >= self.watchdog_ticks;
+        let mut command = if safe {
+            self.safe_command(&local)
+        } else {
+            self.controller.command(&ControlInputs {
+                q,
+                qd,
+                local,
+                remote: self.remote.kinematics,
+                local_force: self.local_force,
+                remote_force: self.remote.force,
+            })
+        };
+        if !command.iter().all(|f| f.is_finite()) {
+            self.tripped = Some(Trip::NonFinite);
+            command = self.safe_command(&local);
+        }
+        // The plant feels the command plus the local contact: f_m + f_h, or f_s - f_e.
+        let external = match self.side {
+            Side::Master => self.local_force,
+            Side::Slave => -self.local_force,
+        };
+        self.plant.advance(&(command + external));
+        let health = match self.tripped {
+            Some(trip) => Health::Tripped(trip),
+            None if safe => Health::SafeState,
+            None => Health::Nominal,
+        };
+        Telemetry {
+            command,
+            theta,
+            health,
+        }
+    }
+
+    /// The safe state: the master applies only damping; the slave holds where it entered.
+    fn safe_command(&mut self, local: &Kinematics) -> Vector2<f64> {
+        let damping = -local.v * self.safe_damping;
+        match self.side {
+            Side::Master => damping,
+            Side::Slave => {
+                let hold = *self.hold.get_or_insert(local.x);
+                (hold - local.x) * self.hold_stiffness + damping
+            }
+        }
+    }
+}

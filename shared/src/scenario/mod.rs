@@ -1,0 +1,522 @@
+//! The scenario of RUNTIME.md section 7: everything a run needs, as read from a TOML file.
+//!
+//! Every key has the paper's value as default, so an empty file is the paper's Fig. 4 set-up.
+//! `load` parses and applies `--set` overrides, `validate` refuses impossible values; a
+//! `Scenario` that exists has passed both.
+
+mod load;
+mod validate;
+
+pub use load::{PAPER_FIG4, ScenarioError};
+
+use nalgebra::{Vector2, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::arm::ArmModel;
+use crate::contact::ContactModel;
+use crate::operator::{ForceProfile, Hand};
+
+/// A complete, validated scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Timing of the run.
+    #[serde(default)]
+    pub run: RunConfig,
+    /// The master arm's true parameters and start.
+    #[serde(default)]
+    pub master: ArmConfig,
+    /// The slave arm's true parameters and start.
+    #[serde(default)]
+    pub slave: ArmConfig,
+    /// Controller kind and gains (MODEL.md §§4–5).
+    #[serde(default)]
+    pub controller: ControllerConfig,
+    /// The human operator.
+    #[serde(default)]
+    pub operator: OperatorConfig,
+    /// The contact model.
+    #[serde(default)]
+    pub environment: ContactModel,
+    /// Safety guard and watchdog.
+    #[serde(default)]
+    pub safety: SafetyConfig,
+    /// What the supervisor does when a process fails.
+    #[serde(default)]
+    pub supervisor: SupervisorConfig,
+    /// Injected faults, `[[fault]]` entries.
+    #[serde(default, rename = "fault", skip_serializing_if = "Vec::is_empty")]
+    pub faults: Vec<Fault>,
+}
+
+/// How ticks are paced.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Mode {
+    /// As fast as the data dependencies allow.
+    Lockstep,
+    /// Absolute 1/T deadlines from a shared `t0`.
+    #[default]
+    Realtime,
+}
+
+/// `[run]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunConfig {
+    /// Simulated length of the run, s.
+    pub duration_s: f64,
+    /// Tick period `T`, µs.
+    pub period_us: u64,
+    /// Pacing of `teleop run`.
+    pub mode: Mode,
+    /// RK4 steps per tick.
+    pub substeps: u32,
+    /// Seed of every random choice (drops).
+    pub seed: u64,
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        RunConfig {
+            duration_s: 20.0,
+            period_us: 1000,
+            mode: Mode::Realtime,
+            substeps: 4,
+            seed: 1,
+        }
+    }
+}
+
+impl RunConfig {
+    /// `T`, s.
+    pub fn period_s(&self) -> f64 {
+        self.period_us as f64 / 1e6
+    }
+
+    /// `N = round(duration_s · 1e6 / period_us)` (MODEL.md §3).
+    pub fn ticks(&self) -> u64 {
+        (self.duration_s * 1e6 / self.period_us as f64).round() as u64
+    }
+}
+
+/// `[master]` and `[slave]`: one arm.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ArmConfig {
+    /// Mass at the elbow, kg.
+    pub m1: f64,
+    /// Mass at the tip, kg.
+    pub m2: f64,
+    /// Link 1 length, m.
+    pub l1: f64,
+    /// Link 2 length, m.
+    pub l2: f64,
+    /// Start joint angles, degrees.
+    pub q0_deg: [f64; 2],
+}
+
+impl Default for ArmConfig {
+    fn default() -> Self {
+        let ArmModel { m1, m2, l1, l2 } = ArmModel::PAPER;
+        ArmConfig {
+            m1,
+            m2,
+            l1,
+            l2,
+            q0_deg: [30.0, 135.0],
+        }
+    }
+}
+
+impl ArmConfig {
+    /// The arm's true model.
+    pub fn model(&self) -> ArmModel {
+        ArmModel {
+            m1: self.m1,
+            m2: self.m2,
+            l1: self.l1,
+            l2: self.l2,
+        }
+    }
+
+    /// `q(0)` in radians.
+    pub fn q0(&self) -> Vector2<f64> {
+        Vector2::new(self.q0_deg[0].to_radians(), self.q0_deg[1].to_radians())
+    }
+}
+
+/// Which controller runs on both robots.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum ControllerKind {
+    /// Liu & Tavakoli's adaptive inverse-dynamics 4-channel controller (MODEL.md §4).
+    #[default]
+    Proposed,
+    /// Conventional Slotine–Li-type adaptive bilateral control (MODEL.md §5).
+    Baseline,
+}
+
+/// How the proposed controller forms `M̂`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum InertiaMode {
+    /// `M̂ = M0(θ̂(k), q)`.
+    #[default]
+    Adaptive,
+    /// Remark 2: `M̂ = M0(θ̂(0), q)`, never updated.
+    APriori,
+}
+
+/// A gain or bound given either for all three parameters or per parameter.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum PerParameter {
+    /// The same value for `θ1, θ2, θ3`.
+    All(f64),
+    /// One value per parameter.
+    Each([f64; 3]),
+}
+
+impl PerParameter {
+    /// As a vector (the diagonal of a gain matrix).
+    pub fn vector(&self) -> Vector3<f64> {
+        match *self {
+            PerParameter::All(v) => Vector3::repeat(v),
+            PerParameter::Each(v) => Vector3::from(v),
+        }
+    }
+}
+
+/// `[controller]`: the gains of MODEL.md by their names there.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerConfig {
+    /// Which controller.
+    pub kind: ControllerKind,
+    /// `α`, 1/s.
+    pub alpha: f64,
+    /// `K_mv`, 1/s.
+    pub kmv: f64,
+    /// `K_sv`, 1/s.
+    pub ksv: f64,
+    /// `K_mp`, 1/s².
+    pub kmp: f64,
+    /// `K_sp`, 1/s².
+    pub ksp: f64,
+    /// `C2`, m/(N·s²).
+    pub c2: f64,
+    /// `C3`, m/(N·s²).
+    pub c3: f64,
+    /// `L_md` (diagonal).
+    pub l_md: PerParameter,
+    /// `L_sd` (diagonal).
+    pub l_sd: PerParameter,
+    /// `θ̂(0)`.
+    pub theta0: [f64; 3],
+    /// Projection lower bound.
+    pub theta_min: PerParameter,
+    /// Projection upper bound (`inf`: unbounded).
+    pub theta_max: PerParameter,
+    /// Remark 2's variant.
+    pub inertia: InertiaMode,
+    /// Baseline `λ`, 1/s.
+    pub lambda: f64,
+    /// Baseline `K_d`, N·s/m.
+    pub kd: f64,
+    /// Baseline `Γ` (diagonal).
+    pub gamma: PerParameter,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        ControllerConfig {
+            kind: ControllerKind::Proposed,
+            alpha: 0.1,
+            kmv: 1.0,
+            ksv: 1.0,
+            kmp: 2.0,
+            ksp: 2.0,
+            c2: 0.05,
+            c3: 0.05,
+            l_md: PerParameter::All(0.1),
+            l_sd: PerParameter::All(0.1),
+            theta0: [3.22, 1.61, 3.22],
+            theta_min: PerParameter::All(0.05),
+            theta_max: PerParameter::All(f64::INFINITY),
+            inertia: InertiaMode::Adaptive,
+            lambda: 20.0,
+            kd: 100.0,
+            gamma: PerParameter::All(0.1),
+        }
+    }
+}
+
+/// `[operator]`: the hand's impedance and the intended force.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OperatorConfig {
+    /// `M_h`, kg.
+    pub mass: f64,
+    /// `B_h`, N·s/m.
+    pub damping: f64,
+    /// `K_h`, N/m.
+    pub stiffness: f64,
+    /// `f*(t)`.
+    pub force: ForceProfile,
+}
+
+impl Default for OperatorConfig {
+    fn default() -> Self {
+        OperatorConfig {
+            mass: 1.0,
+            damping: 20.0,
+            stiffness: 200.0,
+            force: ForceProfile::default(),
+        }
+    }
+}
+
+impl OperatorConfig {
+    /// The hand's impedance.
+    pub fn hand(&self) -> Hand {
+        Hand {
+            mass: self.mass,
+            damping: self.damping,
+            stiffness: self.stiffness,
+        }
+    }
+}
+
+/// `[safety]`: the guard of RUNTIME.md §5 and the safe states.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SafetyConfig {
+    /// Silent or invalid remote ticks before the safe state.
+    pub watchdog_ticks: u32,
+    /// Smallest allowed `|sin q2|` (distance to the singularity).
+    pub min_abs_sin_q2: f64,
+    /// Largest allowed `|x_m - x_s|`, m.
+    pub max_position_error: f64,
+    /// Largest allowed distance of a tip from its start, m.
+    pub workspace_radius: f64,
+    /// Damping of the safe states, N·s/m.
+    pub safe_damping: f64,
+    /// Stiffness with which the slave holds its position in its safe state, N/m.
+    pub hold_stiffness: f64,
+}
+
+impl Default for SafetyConfig {
+    fn default() -> Self {
+        SafetyConfig {
+            watchdog_ticks: 20,
+            min_abs_sin_q2: 0.05,
+            max_position_error: 0.5,
+            workspace_radius: 0.6,
+            safe_damping: 20.0,
+            hold_stiffness: 200.0,
+        }
+    }
+}
+
+/// What the supervisor does when a process dies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum RestartPolicy {
+    /// Stop the whole run.
+    #[default]
+    Never,
+    /// Restart the process, at most `max_restarts` times within `restart_window_s`.
+    OnFailure,
+}
+
+/// `[supervisor]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SupervisorConfig {
+    /// Restart policy.
+    pub restart: RestartPolicy,
+    /// Restarts allowed within the window.
+    pub max_restarts: u32,
+    /// The window, s.
+    pub restart_window_s: f64,
+}
+
+impl Default for SupervisorConfig {
+    fn default() -> Self {
+        SupervisorConfig {
+            restart: RestartPolicy::Never,
+            max_restarts: 3,
+            restart_window_s: 10.0,
+        }
+    }
+}
+
+/// What a `[[fault]]` does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FaultKind {
+    /// SIGKILL a process.
+    Kill,
+    /// SIGSTOP a process for `duration_s`, then SIGCONT.
+    Stop,
+    /// The process aborts itself.
+    Crash,
+    /// Delay a channel by `ticks`.
+    Delay,
+    /// Drop samples of a channel with `probability`.
+    Drop,
+    /// Replace a channel's values with `value`.
+    Corrupt,
+}
+
+impl FaultKind {
+    /// Whether the fault acts on a channel (else on a process).
+    pub fn is_channel_fault(self) -> bool {
+        matches!(self, FaultKind::Delay | FaultKind::Drop | FaultKind::Corrupt)
+    }
+}
+
+/// The four role processes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Process {
+    /// The human force source.
+    Operator,
+    /// Master controller and plant.
+    Master,
+    /// Slave controller and plant.
+    Slave,
+    /// The contact model.
+    Environment,
+}
+
+impl Process {
+    /// All four, in launch order.
+    pub const ALL: [Process; 4] = [
+        Process::Operator,
+        Process::Master,
+        Process::Slave,
+        Process::Environment,
+    ];
+
+    /// The process name used on the command line and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Process::Operator => "operator",
+            Process::Master => "master",
+            Process::Slave => "slave",
+            Process::Environment => "environment",
+        }
+    }
+}
+
+/// The channels of RUNTIME.md section 1.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Channel {
+    /// `f_h(k)`, operator → master.
+    #[serde(rename = "operator/force")]
+    OperatorForce,
+    /// `x, v, a (k)`, master → operator.
+    #[serde(rename = "master/handle")]
+    MasterHandle,
+    /// `x, v, a, f_h (k)`, master → slave.
+    #[serde(rename = "master/to-slave")]
+    MasterToSlave,
+    /// Master telemetry.
+    #[serde(rename = "master/telemetry")]
+    MasterTelemetry,
+    /// `x, v, a (k)`, slave → environment.
+    #[serde(rename = "slave/tool")]
+    SlaveTool,
+    /// `x, v, a, f_e (k)`, slave → master.
+    #[serde(rename = "slave/to-master")]
+    SlaveToMaster,
+    /// Slave telemetry.
+    #[serde(rename = "slave/telemetry")]
+    SlaveTelemetry,
+    /// `f_e(k)`, environment → slave.
+    #[serde(rename = "environment/force")]
+    EnvironmentForce,
+}
+
+impl Channel {
+    /// Every channel.
+    pub const ALL: [Channel; 8] = [
+        Channel::MasterHandle,
+        Channel::SlaveTool,
+        Channel::OperatorForce,
+        Channel::EnvironmentForce,
+        Channel::MasterToSlave,
+        Channel::SlaveToMaster,
+        Channel::MasterTelemetry,
+        Channel::SlaveTelemetry,
+    ];
+
+    /// The channel's name in RUNTIME.md.
+    pub fn name(self) -> &'static str {
+        match self {
+            Channel::OperatorForce => "operator/force",
+            Channel::MasterHandle => "master/handle",
+            Channel::MasterToSlave => "master/to-slave",
+            Channel::MasterTelemetry => "master/telemetry",
+            Channel::SlaveTool => "slave/tool",
+            Channel::SlaveToMaster => "slave/to-master",
+            Channel::SlaveTelemetry => "slave/telemetry",
+            Channel::EnvironmentForce => "environment/force",
+        }
+    }
+}
+
+/// The value a `corrupt` fault writes into every float of a sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CorruptValue {
+    /// NaN.
+    Nan,
+    /// +∞ (and −∞ on odd fields).
+    Inf,
+    /// 1e300.
+    Huge,
+}
+
+/// One `[[fault]]` entry.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Fault {
+    /// What the fault does.
+    pub kind: FaultKind,
+    /// Target of `kill`, `stop`, `crash`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub process: Option<Process>,
+    /// Target of `delay`, `drop`, `corrupt`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub channel: Option<Channel>,
+    /// Simulated time at which it starts, s.
+    #[serde(default)]
+    pub at_s: f64,
+    /// How long it lasts, s (omitted: to the end).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub duration_s: Option<f64>,
+    /// Delay in ticks.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ticks: Option<u32>,
+    /// Drop probability.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub probability: Option<f64>,
+    /// Corruption value.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub value: Option<CorruptValue>,
+}
+
+impl Fault {
+    /// The fault's tick window `[start, end)` for a tick period `period_s`.
+    pub fn tick_window(&self, period_s: f64) -> (u64, u64) {
+        let start = (self.at_s / period_s).round() as u64;
+        let end = match self.duration_s {
+            Some(d) => ((self.at_s + d) / period_s).round() as u64,
+            None => u64::MAX,
+        };
+        (start, end)
+    }
+}

@@ -1,0 +1,77 @@
+//! The values one role hands another in a tick (RUNTIME.md section 1), as plain Rust types.
+//!
+//! The transport turns them into fixed-size payloads at its edge; the model and the step
+//! functions only ever see these.
+
+use nalgebra::{Vector2, Vector3};
+
+/// What a robot reports of its tip at tick `k` (MODEL.md §3): base frame, SI units.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Kinematics {
+    /// Tip position `x(k)`, m.
+    pub x: Vector2<f64>,
+    /// Tip velocity `v(k) = J q̇`, m/s.
+    pub v: Vector2<f64>,
+    /// Measured acceleration `a(k) = (v(k) - v(k-1)) / T`, m/s².
+    pub a: Vector2<f64>,
+}
+
+/// One direction of Lawrence's four channels: position (x, v, a) and force.
+///
+/// `master/to-slave` carries the operator's force `f_h`, `slave/to-master` the environment
+/// force `f_e`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Bilateral {
+    /// The sender's tip.
+    pub kinematics: Kinematics,
+    /// The force measured at the sender's side, N.
+    pub force: Vector2<f64>,
+}
+
+/// The safety state a robot reports with each tick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Health {
+    /// Normal operation.
+    #[default]
+    Nominal,
+    /// The remote side has been silent or invalid for `watchdog_ticks`: safe state.
+    SafeState,
+    /// The safety guard tripped: the run must stop.
+    Tripped(Trip),
+}
+
+/// Why a robot's safety guard tripped (RUNTIME.md §5).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Trip {
+    /// `|sin q2|` fell below `safety.min_abs_sin_q2`.
+    Singularity,
+    /// `|x_m - x_s|` exceeded `safety.max_position_error`.
+    Divergence,
+    /// The tip left the workspace radius `safety.workspace_radius`.
+    Workspace,
+    /// A state or command was NaN or infinite.
+    NonFinite,
+}
+
+impl Trip {
+    /// A sentence for the report.
+    pub fn describe(self) -> &'static str {
+        match self {
+            Trip::Singularity => "too close to the singularity (|sin q2| below safety.min_abs_sin_q2)",
+            Trip::Divergence => "master and slave diverged (|x_m - x_s| above safety.max_position_error)",
+            Trip::Workspace => "tip outside the workspace (|x| above safety.workspace_radius)",
+            Trip::NonFinite => "a state or command was not finite",
+        }
+    }
+}
+
+/// What a robot publishes as telemetry for tick `k`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Telemetry {
+    /// The command `f_m(k)` or `f_s(k)` held during the tick, N.
+    pub command: Vector2<f64>,
+    /// The estimates `θ̂(k)` that tick's control used.
+    pub theta: Vector3<f64>,
+    /// Safety state after this tick's checks.
+    pub health: Health,
+}

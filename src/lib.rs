@@ -1,0 +1,12 @@
+//! teleop: the supervisor, the in-process reference simulation and the run records of a
+//! bilateral teleoperation system (Liu & Tavakoli's adaptive inverse-dynamics controller in
+//! Lawrence's 4-channel architecture).
+//!
+//! The roles' tick logic lives in the role crates; this package drives them and records runs.
+
+pub mod metrics;
+pub mod plots;
+pub mod record;
+pub mod sim;
+pub mod table;
+pub mod trace;

@@ -1,0 +1,125 @@
+//! The in-process reference simulation: the four roles' step functions called in the tick
+//! order of RUNTIME.md §2, with the channel semantics of MODEL.md §3 (delay, drop) applied by
+//! the same `Link` the processes use.
+
+use teleop_environment::Environment;
+use teleop_master::Master;
+use teleop_operator::Operator;
+use teleop_shared::link::Link;
+use teleop_shared::scenario::{Channel, Scenario};
+use teleop_shared::signals::{Health, Telemetry, Trip};
+use teleop_slave::Slave;
+
+use crate::trace::TraceRow;
+
+/// How a run ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Outcome {
+    /// All `N` ticks ran.
+    Completed,
+    /// A robot's safety guard tripped at `tick`.
+    SafeStop {
+        /// The tick whose checks tripped (its row is the last of the trace).
+        tick: u64,
+        /// `master` or `slave`.
+        robot: &'static str,
+        /// What tripped.
+        trip: Trip,
+    },
+    /// The user interrupted the run.
+    Interrupted {
+        /// Ticks completed.
+        ticks: u64,
+    },
+    /// The runtime failed.
+    Failed {
+        /// Why.
+        reason: String,
+    },
+}
+
+impl Outcome {
+    /// The word of `summary.json`'s `outcome`.
+    pub fn word(&self) -> &'static str {
+        match self {
+            Outcome::Completed => "completed",
+            Outcome::SafeStop { .. } => "safe-stop",
+            Outcome::Interrupted { .. } => "interrupted",
+            Outcome::Failed { .. } => "failed",
+        }
+    }
+
+    /// `summary.json`'s `reason`.
+    pub fn reason(&self) -> Option<String> {
+        match self {
+            Outcome::Completed => None,
+            Outcome::SafeStop { tick, robot, trip } => {
+                Some(format!("{robot} safety guard at tick {tick}: {}", trip.describe()))
+            }
+            Outcome::Interrupted { ticks } => Some(format!("interrupted after {ticks} ticks")),
+            Outcome::Failed { reason } => Some(reason.clone()),
+        }
+    }
+}
+
+/// Runs `scenario` to the end (or to a safe stop), handing every row to `record`.
+pub fn simulate(scenario: &Scenario, mut record: impl FnMut(&TraceRow)) -> Outcome {
+    let run = &scenario.run;
+    let (period_s, seed) = (run.period_s(), run.seed);
+    let faults = &scenario.faults;
+    let mut handle_link = Link::new(Channel::MasterHandle, faults, period_s, seed);
+    let mut tool_link = Link::new(Channel::SlaveTool, faults, period_s, seed);
+    let mut operator_force_link = Link::new(Channel::OperatorForce, faults, period_s, seed);
+    let mut environment_force_link = Link::new(Channel::EnvironmentForce, faults, period_s, seed);
+    let mut to_slave_link = Link::new(Channel::MasterToSlave, faults, period_s, seed);
+    let mut to_master_link = Link::new(Channel::SlaveToMaster, faults, period_s, seed);
+
+    let mut master = Master::new(scenario);
+    let mut slave = Slave::new(scenario);
+    let mut operator = Operator::new(scenario);
+    let mut environment = Environment::new(scenario);
+
+    for k in 0..run.ticks() {
+        // 1. robots publish their tips
+        let handle = master.handle();
+        let tool = slave.tool();
+        // 2. operator and environment answer
+        let f_h = operator.step(k, handle_link.deliver(k, handle));
+        let f_e = environment.step(tool_link.deliver(k, tool));
+        // 3. the four bilateral channels
+        let to_slave = master.to_slave(operator_force_link.deliver(k, f_h));
+        let to_master = slave.to_master(environment_force_link.deliver(k, f_e));
+        // 4. control and integration
+        let tm = master.step(to_master_link.deliver(k, to_master));
+        let ts = slave.step(to_slave_link.deliver(k, to_slave));
+
+        record(&TraceRow {
+            tick: k,
+            t: k as f64 * period_s,
+            x_m: handle.x.into(),
+            x_s: tool.x.into(),
+            v_m: handle.v.into(),
+            v_s: tool.v.into(),
+            f_h: f_h.into(),
+            f_e: f_e.into(),
+            f_m: tm.command.into(),
+            f_s: ts.command.into(),
+            theta_m: tm.theta.into(),
+            theta_s: ts.theta.into(),
+        });
+        if let Some(outcome) = safe_stop(k, &tm, &ts) {
+            return outcome;
+        }
+    }
+    Outcome::Completed
+}
+
+/// The run stops at the first tick either robot's guard trips.
+pub fn safe_stop(k: u64, master: &Telemetry, slave: &Telemetry) -> Option<Outcome> {
+    [("master", master), ("slave", slave)]
+        .into_iter()
+        .find_map(|(robot, t)| match t.health {
+            Health::Tripped(trip) => Some(Outcome::SafeStop { tick: k, robot, trip }),
+            _ => None,
+        })
+}

@@ -1,0 +1,25 @@
+//! Terminal tables: the metric table every run prints.
+
+use comfy_table::{Table, presets};
+
+use crate::metrics::Metrics;
+
+/// The metric table: one row a metric, one column an axis.
+pub fn metrics_table(m: &Metrics) -> Table {
+    let mut t = Table::new();
+    t.load_style(presets::UTF8_FULL);
+    t.set_header(vec!["metric", "x1", "x2"]);
+    let mut row = |name: &str, v: [f64; 2], scale: f64, unit: &str| {
+        t.add_row(vec![
+            format!("{name} ({unit})"),
+            format!("{:.4}", v[0] * scale),
+            format!("{:.4}", v[1] * scale),
+        ]);
+    };
+    row("position error RMS", m.position_error_rms, 1e3, "mm");
+    row("position error max", m.position_error_max, 1e3, "mm");
+    row("force error RMS", m.force_error_rms, 1.0, "N");
+    row("force error max", m.force_error_max, 1.0, "N");
+    row("operator force f_h RMS", m.f_h_rms, 1.0, "N");
+    t
+}
