@@ -11,7 +11,11 @@ use teleop::table;
 use teleop_shared::scenario::{Scenario, ScenarioError};
 
 #[derive(Parser)]
-#[command(name = "teleop", version, about = "Bilateral teleoperation: Liu & Tavakoli's adaptive 4-channel controller")]
+#[command(
+    name = "teleop",
+    version,
+    about = "Bilateral teleoperation: Liu & Tavakoli's adaptive 4-channel controller"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -73,7 +77,10 @@ fn main() -> ExitCode {
 fn sim(args: ScenarioArgs) -> Result<ExitCode> {
     let scenario = args.load()?;
     let name = Scenario::name_of(args.scenario.as_deref());
-    let dir = args.out.clone().unwrap_or_else(|| record::default_run_dir(&name));
+    let dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| record::default_run_dir(&name));
     record::create_run_dir(&dir, &scenario)?;
     let mut rows = Vec::with_capacity(scenario.run.ticks() as usize);
     let outcome = simulate(&scenario, |row| rows.push(*row));
@@ -88,7 +95,11 @@ fn sim(args: ScenarioArgs) -> Result<ExitCode> {
         "{} ticks, outcome: {}{}",
         summary.ticks,
         summary.outcome,
-        summary.reason.as_deref().map(|r| format!(" ({r})")).unwrap_or_default()
+        summary
+            .reason
+            .as_deref()
+            .map(|r| format!(" ({r})"))
+            .unwrap_or_default()
     );
     println!("run folder: {}", dir.display());
     Ok(exit_code(&outcome))

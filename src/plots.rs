@@ -31,7 +31,11 @@ pub struct Series {
 
 impl Series {
     /// A series of `y(row)` against time.
-    pub fn over_time(label: impl Into<String>, rows: &[TraceRow], y: impl Fn(&TraceRow) -> f64) -> Self {
+    pub fn over_time(
+        label: impl Into<String>,
+        rows: &[TraceRow],
+        y: impl Fn(&TraceRow) -> f64,
+    ) -> Self {
         Series {
             label: label.into(),
             points: rows.iter().map(|r| (r.t, y(r))).collect(),
@@ -93,10 +97,15 @@ where
             for (i, s) in series.iter().enumerate() {
                 let color = COLORS[i % COLORS.len()];
                 chart
-                    .draw_series(LineSeries::new(s.points.iter().copied(), color.stroke_width(2)))
+                    .draw_series(LineSeries::new(
+                        s.points.iter().copied(),
+                        color.stroke_width(2),
+                    ))
                     .map_err(err)?
                     .label(s.label.as_str())
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                    });
             }
             chart
                 .configure_series_labels()
@@ -109,7 +118,11 @@ where
         }};
     }
     if log_x {
-        finish!(builder.build_cartesian_2d((x0.max(1e-9)..x1).log_scale(), y0..y1).map_err(err)?);
+        finish!(
+            builder
+                .build_cartesian_2d((x0.max(1e-9)..x1).log_scale(), y0..y1)
+                .map_err(err)?
+        );
     } else {
         finish!(builder.build_cartesian_2d(x0..x1, y0..y1).map_err(err)?);
     }
@@ -117,12 +130,18 @@ where
 }
 
 /// Writes a PNG with one or more stacked charts: `(title, y label, series)` each.
-pub fn chart_png(path: &Path, x_label: &str, panels: &[(&str, &str, Vec<Series>)], log_x: bool) -> Result<()> {
+pub fn chart_png(
+    path: &Path,
+    x_label: &str,
+    panels: &[(&str, &str, Vec<Series>)],
+    log_x: bool,
+) -> Result<()> {
     register_font();
     let height = SIZE.1 * panels.len() as u32;
     let root = BitMapBackend::new(path, (SIZE.0, height)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| anyhow!("{e:?}"))?;
-    for (area, (title, y_label, series)) in root.split_evenly((panels.len(), 1)).iter().zip(panels) {
+    for (area, (title, y_label, series)) in root.split_evenly((panels.len(), 1)).iter().zip(panels)
+    {
         draw(area, title, x_label, y_label, series, log_x)?;
     }
     root.present()
@@ -131,7 +150,12 @@ pub fn chart_png(path: &Path, x_label: &str, panels: &[(&str, &str, Vec<Series>)
 }
 
 /// The tracking figures of a run: position and force on x1, errors, estimates.
-pub fn tracking_figures(dir: &Path, rows: &[TraceRow], truth_m: [f64; 3], truth_s: [f64; 3]) -> Result<()> {
+pub fn tracking_figures(
+    dir: &Path,
+    rows: &[TraceRow],
+    truth_m: [f64; 3],
+    truth_s: [f64; 3],
+) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     chart_png(
         &dir.join("position-x1.png"),
@@ -184,9 +208,16 @@ pub fn tracking_figures(dir: &Path, rows: &[TraceRow], truth_m: [f64; 3], truth_
     )?;
     let estimate = |side: &str, get: fn(&TraceRow) -> [f64; 3], truth: [f64; 3]| {
         let mut series: Vec<Series> = (0..3)
-            .map(|j| Series::over_time(format!("{side} θ̂{}", j + 1), rows, move |r| get(r)[j]))
+            .map(|j| {
+                Series::over_time(format!("{side} estimate θ{}", j + 1), rows, move |r| {
+                    get(r)[j]
+                })
+            })
             .collect();
-        let (t0, t1) = (rows.first().map_or(0.0, |r| r.t), rows.last().map_or(1.0, |r| r.t));
+        let (t0, t1) = (
+            rows.first().map_or(0.0, |r| r.t),
+            rows.last().map_or(1.0, |r| r.t),
+        );
         series.extend((0..3).map(|j| Series {
             label: format!("true θ{}", j + 1),
             points: vec![(t0, truth[j]), (t1, truth[j])],
@@ -197,8 +228,16 @@ pub fn tracking_figures(dir: &Path, rows: &[TraceRow], truth_m: [f64; 3], truth_
         &dir.join("estimates.png"),
         "t (s)",
         &[
-            ("Master estimates θ̂m", "θ", estimate("master", |r| r.theta_m, truth_m)),
-            ("Slave estimates θ̂s", "θ", estimate("slave", |r| r.theta_s, truth_s)),
+            (
+                "Master parameter estimates",
+                "θ",
+                estimate("master", |r| r.theta_m, truth_m),
+            ),
+            (
+                "Slave parameter estimates",
+                "θ",
+                estimate("slave", |r| r.theta_s, truth_s),
+            ),
         ],
         false,
     )

@@ -39,7 +39,13 @@ pub struct Summary {
 
 impl Summary {
     /// The summary of a finished trace.
-    pub fn new(scenario: &Scenario, name: &str, driver: &'static str, rows: &[TraceRow], outcome: &Outcome) -> Self {
+    pub fn new(
+        scenario: &Scenario,
+        name: &str,
+        driver: &'static str,
+        rows: &[TraceRow],
+        outcome: &Outcome,
+    ) -> Self {
         let period_s = scenario.run.period_s();
         let faults = scenario
             .faults
@@ -104,8 +110,12 @@ pub fn create_run_dir(dir: &Path, scenario: &Scenario) -> Result<()> {
 /// Writes `trace.csv`.
 pub fn write_trace(dir: &Path, rows: &[TraceRow]) -> Result<()> {
     let path = dir.join("trace.csv");
-    let mut w = BufWriter::new(File::create(&path).with_context(|| format!("creating {}", path.display()))?);
-    trace::write_csv(rows, &mut w).and_then(|_| w.flush()).with_context(|| format!("writing {}", path.display()))
+    let mut w = BufWriter::new(
+        File::create(&path).with_context(|| format!("creating {}", path.display()))?,
+    );
+    trace::write_csv(rows, &mut w)
+        .and_then(|_| w.flush())
+        .with_context(|| format!("writing {}", path.display()))
 }
 
 /// Writes `summary.json`.
@@ -117,7 +127,12 @@ pub fn write_summary(dir: &Path, summary: &Summary) -> Result<()> {
 /// Draws the tracking figures into `plots/`.
 pub fn write_plots(dir: &Path, scenario: &Scenario, rows: &[TraceRow]) -> Result<()> {
     let truth = |a: &teleop_shared::scenario::ArmConfig| a.model().theta().into();
-    plots::tracking_figures(&dir.join("plots"), rows, truth(&scenario.master), truth(&scenario.slave))
+    plots::tracking_figures(
+        &dir.join("plots"),
+        rows,
+        truth(&scenario.master),
+        truth(&scenario.slave),
+    )
 }
 
 fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {

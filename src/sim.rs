@@ -53,9 +53,10 @@ impl Outcome {
     pub fn reason(&self) -> Option<String> {
         match self {
             Outcome::Completed => None,
-            Outcome::SafeStop { tick, robot, trip } => {
-                Some(format!("{robot} safety guard at tick {tick}: {}", trip.describe()))
-            }
+            Outcome::SafeStop { tick, robot, trip } => Some(format!(
+                "{robot} safety guard at tick {tick}: {}",
+                trip.describe()
+            )),
             Outcome::Interrupted { ticks } => Some(format!("interrupted after {ticks} ticks")),
             Outcome::Failed { reason } => Some(reason.clone()),
         }
@@ -119,7 +120,11 @@ pub fn safe_stop(k: u64, master: &Telemetry, slave: &Telemetry) -> Option<Outcom
     [("master", master), ("slave", slave)]
         .into_iter()
         .find_map(|(robot, t)| match t.health {
-            Health::Tripped(trip) => Some(Outcome::SafeStop { tick: k, robot, trip }),
+            Health::Tripped(trip) => Some(Outcome::SafeStop {
+                tick: k,
+                robot,
+                trip,
+            }),
             _ => None,
         })
 }

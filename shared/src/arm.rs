@@ -36,10 +36,7 @@ impl ArmModel {
     pub fn forward_kinematics(&self, q: &Vector2<f64>) -> Vector2<f64> {
         let (s1, c1) = q[0].sin_cos();
         let (s12, c12) = (q[0] + q[1]).sin_cos();
-        Vector2::new(
-            self.l1 * c1 + self.l2 * c12,
-            self.l1 * s1 + self.l2 * s12,
-        )
+        Vector2::new(self.l1 * c1 + self.l2 * c12, self.l1 * s1 + self.l2 * s12)
     }
 
     /// Jacobian `J = ∂x/∂q`, so that `v = J q̇`.

@@ -79,7 +79,10 @@ pub struct Contact {
 impl Contact {
     /// Binds `model` to the slave's start position `x_s(0)`.
     pub fn new(model: ContactModel, x_s0: Vector2<f64>) -> Self {
-        Contact { model, anchor: x_s0 }
+        Contact {
+            model,
+            anchor: x_s0,
+        }
     }
 
     /// `f_e(k)` for the slave's tip at tick `k`.

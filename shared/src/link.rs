@@ -108,3 +108,73 @@ fn unit_random(seed: u64, channel: u64, tick: u64) -> f64 {
     z ^= z >> 31;
     (z >> 11) as f64 / (1u64 << 53) as f64
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn fault(kind: FaultKind, at_s: f64, duration_s: Option<f64>) -> Fault {
+        Fault {
+            kind,
+            process: None,
+            channel: Some(Channel::SlaveToMaster),
+            at_s,
+            duration_s,
+            ticks: (kind == FaultKind::Delay).then_some(3),
+            probability: (kind == FaultKind::Drop).then_some(0.2),
+            value: None,
+        }
+    }
+
+    #[test]
+    fn delay_uses_the_sample_of_k_minus_d_and_tick_zero_before() {
+        let mut link: Link<u64> = Link::new(
+            Channel::SlaveToMaster,
+            &[fault(FaultKind::Delay, 0.0, None)],
+            0.001,
+            1,
+        );
+        let got: Vec<_> = (0..8).map(|k| link.deliver(k, 100 + k).unwrap()).collect();
+        assert_eq!(got, [100, 100, 100, 100, 101, 102, 103, 104]);
+    }
+
+    #[test]
+    fn a_delay_window_starts_and_ends_at_its_ticks() {
+        let f = fault(FaultKind::Delay, 0.005, Some(0.003));
+        let mut link: Link<u64> = Link::new(Channel::SlaveToMaster, &[f], 0.001, 1);
+        let got: Vec<_> = (0..10).map(|k| link.deliver(k, k).unwrap()).collect();
+        assert_eq!(got, [0, 1, 2, 3, 4, 2, 3, 4, 8, 9]);
+    }
+
+    #[test]
+    fn other_channels_are_untouched() {
+        let mut link: Link<u64> = Link::new(
+            Channel::MasterToSlave,
+            &[fault(FaultKind::Delay, 0.0, None)],
+            0.001,
+            1,
+        );
+        assert!(!link.is_faulted());
+        assert!((0..50).all(|k| link.deliver(k, k) == Some(k)));
+    }
+
+    #[test]
+    fn drops_are_seeded_and_near_their_probability() {
+        let drops = |seed| {
+            let mut link: Link<u64> = Link::new(
+                Channel::SlaveToMaster,
+                &[fault(FaultKind::Drop, 0.0, None)],
+                0.001,
+                seed,
+            );
+            (0..20_000)
+                .filter(|&k| link.deliver(k, k).is_none())
+                .count()
+        };
+        let (a, b, c) = (drops(1), drops(1), drops(2));
+        assert_eq!(a, b, "same seed, same drops");
+        assert_ne!(a, c, "another seed, other drops");
+        // 20 % of 20 000 with a binomial σ of 57: ±6σ.
+        assert!((3_650..4_350).contains(&a), "{a} drops");
+    }
+}

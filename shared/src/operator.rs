@@ -21,7 +21,12 @@ pub struct Hand {
 
 impl Hand {
     /// The force the hand applies to the handle (MODEL.md §3.1); `x0` is the handle's start.
-    pub fn force(&self, f_star: &Vector2<f64>, handle: &Kinematics, x0: &Vector2<f64>) -> Vector2<f64> {
+    pub fn force(
+        &self,
+        f_star: &Vector2<f64>,
+        handle: &Kinematics,
+        x0: &Vector2<f64>,
+    ) -> Vector2<f64> {
         f_star - handle.a * self.mass - handle.v * self.damping - (handle.x - x0) * self.stiffness
     }
 }
@@ -79,7 +84,9 @@ impl ForceProfile {
     /// `f*(t)`.
     pub fn at(&self, t: f64) -> Vector2<f64> {
         match self {
-            ForceProfile::Sine { amplitude, omega } => Vector2::from(*amplitude) * (omega * t).sin(),
+            ForceProfile::Sine { amplitude, omega } => {
+                Vector2::from(*amplitude) * (omega * t).sin()
+            }
             ForceProfile::Step { amplitude, at_s } => {
                 if t >= *at_s {
                     Vector2::from(*amplitude)
@@ -141,7 +148,11 @@ pub fn parse_force_csv(text: &str) -> Result<Vec<[f64; 3]>, String> {
             Err(_) => return Err(format!("line {}: expected numbers t,f1,f2", n + 1)),
         };
         let [t, f1, f2] = values[..] else {
-            return Err(format!("line {}: expected 3 columns t,f1,f2, found {}", n + 1, values.len()));
+            return Err(format!(
+                "line {}: expected 3 columns t,f1,f2, found {}",
+                n + 1,
+                values.len()
+            ));
         };
         if !(t.is_finite() && f1.is_finite() && f2.is_finite()) {
             return Err(format!("line {}: values must be finite", n + 1));

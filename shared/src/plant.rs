@@ -26,10 +26,21 @@ pub struct Plant {
 impl Plant {
     /// A plant at rest at joint angles `q0` (rad).
     pub fn new(model: ArmModel, q0: Vector2<f64>, period_s: f64, substeps: u32) -> Self {
+        Plant::new_at(model, q0, Vector2::zeros(), period_s, substeps)
+    }
+
+    /// A plant at joint angles `q` (rad) moving at joint rates `qd` (rad/s).
+    pub fn new_at(
+        model: ArmModel,
+        q: Vector2<f64>,
+        qd: Vector2<f64>,
+        period_s: f64,
+        substeps: u32,
+    ) -> Self {
         Plant {
             model,
-            q: q0,
-            qd: Vector2::zeros(),
+            q,
+            qd,
             v_prev: None,
             period_s,
             substeps,

@@ -8,7 +8,9 @@ use nalgebra::{Vector2, Vector3};
 
 use crate::controller::{ControlInputs, Projection, Side};
 use crate::scenario::{ControllerConfig, InertiaMode};
-use crate::task_space::{regressor, task_space_coriolis, task_space_inertia, task_space_inertia_inverse};
+use crate::task_space::{
+    regressor, task_space_coriolis, task_space_inertia, task_space_inertia_inverse,
+};
 
 /// One side of the proposed controller with its estimates.
 #[derive(Debug, Clone)]
@@ -37,8 +39,20 @@ impl Proposed {
     pub fn new(config: &ControllerConfig, side: Side, period_s: f64) -> Self {
         let ratio = config.c2 / config.c3;
         let (kv, kp, c_force, phi_scale, l_d) = match side {
-            Side::Master => (config.kmv, config.kmp, config.c2, 1.0 / (1.0 + ratio), config.l_md),
-            Side::Slave => (config.ksv, config.ksp, config.c3, ratio / (1.0 + ratio), config.l_sd),
+            Side::Master => (
+                config.kmv,
+                config.kmp,
+                config.c2,
+                1.0 / (1.0 + ratio),
+                config.l_md,
+            ),
+            Side::Slave => (
+                config.ksv,
+                config.ksp,
+                config.c3,
+                ratio / (1.0 + ratio),
+                config.l_sd,
+            ),
         };
         let theta0 = Vector3::from(config.theta0);
         Proposed {

@@ -30,8 +30,17 @@ impl Guard {
     }
 
     /// The first violated limit for the robot's state at this tick, if any.
-    pub fn check(&self, q: &Vector2<f64>, local: &Kinematics, remote_x: &Vector2<f64>) -> Option<Trip> {
-        let finite = q.iter().chain(local.x.iter()).chain(local.v.iter()).chain(local.a.iter());
+    pub fn check(
+        &self,
+        q: &Vector2<f64>,
+        local: &Kinematics,
+        remote_x: &Vector2<f64>,
+    ) -> Option<Trip> {
+        let finite = q
+            .iter()
+            .chain(local.x.iter())
+            .chain(local.v.iter())
+            .chain(local.a.iter());
         if !finite.into_iter().all(|v| v.is_finite()) {
             return Some(Trip::NonFinite);
         }
@@ -41,8 +50,9 @@ impl Guard {
         if (local.x - self.start).norm() > self.workspace_radius {
             return Some(Trip::Workspace);
         }
-        // A NaN distance fails this comparison too: treat it as divergence.
-        if !((local.x - remote_x).norm() <= self.max_position_error) {
+        // A NaN distance (a non-finite remote sample) counts as divergence too.
+        let distance = (local.x - remote_x).norm();
+        if distance.is_nan() || distance > self.max_position_error {
             return Some(Trip::Divergence);
         }
         None

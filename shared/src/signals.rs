@@ -57,8 +57,12 @@ impl Trip {
     /// A sentence for the report.
     pub fn describe(self) -> &'static str {
         match self {
-            Trip::Singularity => "too close to the singularity (|sin q2| below safety.min_abs_sin_q2)",
-            Trip::Divergence => "master and slave diverged (|x_m - x_s| above safety.max_position_error)",
+            Trip::Singularity => {
+                "too close to the singularity (|sin q2| below safety.min_abs_sin_q2)"
+            }
+            Trip::Divergence => {
+                "master and slave diverged (|x_m - x_s| above safety.max_position_error)"
+            }
             Trip::Workspace => "tip outside the workspace (|x| above safety.workspace_radius)",
             Trip::NonFinite => "a state or command was not finite",
         }

@@ -110,12 +110,15 @@ pub fn regressor_skew(
     regressor_of(q, qd, a, v, task_space_coriolis_skew)
 }
 
+/// A base-frame Coriolis factorisation `C(θ, q, q̇)`.
+type Coriolis = fn(&Vector3<f64>, &Vector2<f64>, &Vector2<f64>) -> Matrix2<f64>;
+
 fn regressor_of(
     q: &Vector2<f64>,
     qd: &Vector2<f64>,
     a: &Vector2<f64>,
     v: &Vector2<f64>,
-    coriolis: fn(&Vector3<f64>, &Vector2<f64>, &Vector2<f64>) -> Matrix2<f64>,
+    coriolis: Coriolis,
 ) -> Matrix2x3<f64> {
     let mut y = Matrix2x3::zeros();
     for j in 0..3 {

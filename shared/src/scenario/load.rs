@@ -77,11 +77,12 @@ impl Scenario {
             })?;
             deserialize(de, origin)?
         } else {
-            let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| ScenarioError {
-                origin: origin.to_string(),
-                key: None,
-                reason: e.to_string(),
-            })?;
+            let mut table: toml::Table =
+                text.parse().map_err(|e: toml::de::Error| ScenarioError {
+                    origin: origin.to_string(),
+                    key: None,
+                    reason: e.to_string(),
+                })?;
             for o in overrides {
                 apply_override(&mut table, o)?;
             }
@@ -191,7 +192,11 @@ fn set_in(
             table.insert(field.to_string(), value);
             Ok(())
         }
-        _ => Err(ScenarioError::at("--set", key, "expected `array.index.field=value`")),
+        _ => Err(ScenarioError::at(
+            "--set",
+            key,
+            "expected `array.index.field=value`",
+        )),
     }
 }
 

@@ -373,7 +373,10 @@ pub enum FaultKind {
 impl FaultKind {
     /// Whether the fault acts on a channel (else on a process).
     pub fn is_channel_fault(self) -> bool {
-        matches!(self, FaultKind::Delay | FaultKind::Drop | FaultKind::Corrupt)
+        matches!(
+            self,
+            FaultKind::Delay | FaultKind::Drop | FaultKind::Corrupt
+        )
     }
 }
 
@@ -518,5 +521,65 @@ impl Fault {
             None => u64::MAX,
         };
         (start, end)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::Path;
+
+    fn parse(text: &str, overrides: &[&str]) -> Result<Scenario, ScenarioError> {
+        let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+        Scenario::parse(text, "t.toml", Path::new("."), &o)
+    }
+
+    #[test]
+    fn an_empty_file_is_the_paper() {
+        assert_eq!(parse("", &[]).unwrap(), Scenario::paper());
+    }
+
+    #[test]
+    fn the_resolved_scenario_reads_back_identically() {
+        let s = parse(
+            "",
+            &[
+                "controller.kind=baseline",
+                "fault=[{kind=\"delay\",channel=\"slave/to-master\",ticks=5}]",
+            ],
+        )
+        .unwrap();
+        assert_eq!(parse(&s.to_toml(), &[]).unwrap(), s);
+    }
+
+    #[test]
+    fn overrides_reach_nested_keys_and_array_entries() {
+        let text = "[[fault]]\nkind = \"drop\"\nchannel = \"master/to-slave\"\nprobability = 0.1\n";
+        let s = parse(
+            text,
+            &[
+                "slave.m2=6",
+                "fault.0.probability=0.3",
+                "controller.theta0=[1.0,1.0,1.0]",
+            ],
+        )
+        .unwrap();
+        assert_eq!(s.slave.m2, 6.0);
+        assert_eq!(s.faults[0].probability, Some(0.3));
+        assert_eq!(s.controller.theta0, [1.0; 3]);
+    }
+
+    #[test]
+    fn errors_name_file_key_and_reason() {
+        let e = parse("[master]\nm1 = -2.0\n", &[]).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "t.toml: key `master.m1`: must be positive (got -2)"
+        );
+        let e = parse("[slave]\nmass = 3.0\n", &[]).unwrap_err();
+        assert_eq!(e.key.as_deref(), Some("slave.mass"));
+        assert!(e.reason.contains("unknown field `mass`"), "{e}");
+        let e = parse("", &["run.period_us=0"]).unwrap_err();
+        assert_eq!(e.key.as_deref(), Some("run.period_us"));
     }
 }

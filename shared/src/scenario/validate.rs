@@ -57,10 +57,16 @@ impl Scenario {
             return Err(c.fail("run.period_us", "must be at least 1 µs (got 0)".into()));
         }
         if run.period_us > 1_000_000 {
-            return Err(c.fail("run.period_us", format!("must be at most 1 s (got {} µs)", run.period_us)));
+            return Err(c.fail(
+                "run.period_us",
+                format!("must be at most 1 s (got {} µs)", run.period_us),
+            ));
         }
         if !(1..=1000).contains(&run.substeps) {
-            return Err(c.fail("run.substeps", format!("must be within 1..=1000 (got {})", run.substeps)));
+            return Err(c.fail(
+                "run.substeps",
+                format!("must be within 1..=1000 (got {})", run.substeps),
+            ));
         }
         if run.ticks() == 0 {
             return Err(c.fail("run.duration_s", "is shorter than one tick".into()));
@@ -72,7 +78,10 @@ impl Scenario {
         validate_controller(&c, &self.controller)?;
         validate_operator(&c, &self.operator)?;
         validate_environment(&c, &self.environment)?;
-        c.positive("supervisor.restart_window_s", self.supervisor.restart_window_s)?;
+        c.positive(
+            "supervisor.restart_window_s",
+            self.supervisor.restart_window_s,
+        )?;
         for (i, fault) in self.faults.iter().enumerate() {
             validate_fault(&c, i, fault, run.duration_s)?;
         }
@@ -86,7 +95,10 @@ impl Scenario {
         }
         c.positive("safety.min_abs_sin_q2", s.min_abs_sin_q2)?;
         if s.min_abs_sin_q2 >= 1.0 {
-            return Err(c.fail("safety.min_abs_sin_q2", format!("must be below 1 (got {})", s.min_abs_sin_q2)));
+            return Err(c.fail(
+                "safety.min_abs_sin_q2",
+                format!("must be below 1 (got {})", s.min_abs_sin_q2),
+            ));
         }
         c.positive("safety.max_position_error", s.max_position_error)?;
         c.positive("safety.workspace_radius", s.workspace_radius)?;
@@ -129,11 +141,27 @@ fn validate_controller(c: &Checker, k: &ControllerConfig) -> Check {
         c.non_negative(key, v)?;
     }
     c.positive("controller.c3", k.c3)?;
-    c.all("controller.l_md", k.l_md.vector().as_slice(), Checker::non_negative)?;
-    c.all("controller.l_sd", k.l_sd.vector().as_slice(), Checker::non_negative)?;
-    c.all("controller.gamma", k.gamma.vector().as_slice(), Checker::non_negative)?;
+    c.all(
+        "controller.l_md",
+        k.l_md.vector().as_slice(),
+        Checker::non_negative,
+    )?;
+    c.all(
+        "controller.l_sd",
+        k.l_sd.vector().as_slice(),
+        Checker::non_negative,
+    )?;
+    c.all(
+        "controller.gamma",
+        k.gamma.vector().as_slice(),
+        Checker::non_negative,
+    )?;
     c.all("controller.theta0", &k.theta0, Checker::positive)?;
-    c.all("controller.theta_min", k.theta_min.vector().as_slice(), Checker::positive)?;
+    c.all(
+        "controller.theta_min",
+        k.theta_min.vector().as_slice(),
+        Checker::positive,
+    )?;
     let (lo, hi) = (k.theta_min.vector(), k.theta_max.vector());
     for i in 0..3 {
         if hi[i].is_nan() || hi[i] < lo[i] {
@@ -145,7 +173,13 @@ fn validate_controller(c: &Checker, k: &ControllerConfig) -> Check {
         if !(lo[i]..=hi[i]).contains(&k.theta0[i]) {
             return Err(c.fail(
                 "controller.theta0",
-                format!("θ{} = {} lies outside [theta_min, theta_max] = [{}, {}]", i + 1, k.theta0[i], lo[i], hi[i]),
+                format!(
+                    "θ{} = {} lies outside [theta_min, theta_max] = [{}, {}]",
+                    i + 1,
+                    k.theta0[i],
+                    lo[i],
+                    hi[i]
+                ),
             ));
         }
     }
@@ -224,7 +258,13 @@ fn validate_fault(c: &Checker, i: usize, f: &Fault, duration_s: f64) -> Check {
     let name = format!("{kind:?}").to_lowercase();
     c.non_negative(&key("at_s"), f.at_s)?;
     if f.at_s >= duration_s {
-        return Err(c.fail(&key("at_s"), format!("{} s is not before the end of the run ({duration_s} s)", f.at_s)));
+        return Err(c.fail(
+            &key("at_s"),
+            format!(
+                "{} s is not before the end of the run ({duration_s} s)",
+                f.at_s
+            ),
+        ));
     }
     if let Some(d) = f.duration_s {
         c.positive(&key("duration_s"), d)?;
@@ -250,11 +290,23 @@ fn validate_fault(c: &Checker, i: usize, f: &Fault, duration_s: f64) -> Check {
         require(f.process.is_some(), "process")?;
         forbid(f.channel.is_some(), "channel")?;
     }
-    require(kind != FaultKind::Stop || f.duration_s.is_some(), "duration_s")?;
-    forbid(kind == FaultKind::Kill && f.duration_s.is_some(), "duration_s")?;
-    forbid(kind == FaultKind::Crash && f.duration_s.is_some(), "duration_s")?;
+    require(
+        kind != FaultKind::Stop || f.duration_s.is_some(),
+        "duration_s",
+    )?;
+    forbid(
+        kind == FaultKind::Kill && f.duration_s.is_some(),
+        "duration_s",
+    )?;
+    forbid(
+        kind == FaultKind::Crash && f.duration_s.is_some(),
+        "duration_s",
+    )?;
     forbid(kind != FaultKind::Delay && f.ticks.is_some(), "ticks")?;
-    forbid(kind != FaultKind::Drop && f.probability.is_some(), "probability")?;
+    forbid(
+        kind != FaultKind::Drop && f.probability.is_some(),
+        "probability",
+    )?;
     forbid(kind != FaultKind::Corrupt && f.value.is_some(), "value")?;
     match kind {
         FaultKind::Delay => match f.ticks {
@@ -264,7 +316,10 @@ fn validate_fault(c: &Checker, i: usize, f: &Fault, duration_s: f64) -> Check {
         },
         FaultKind::Drop => match f.probability {
             Some(p) if (0.0..=1.0).contains(&p) => Ok(()),
-            Some(p) => Err(c.fail(&key("probability"), format!("must be within [0, 1] (got {p})"))),
+            Some(p) => Err(c.fail(
+                &key("probability"),
+                format!("must be within [0, 1] (got {p})"),
+            )),
             None => require(false, "probability"),
         },
         FaultKind::Corrupt => require(f.value.is_some(), "value"),

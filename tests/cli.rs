@@ -1,0 +1,247 @@
+//! `teleop sim` through its command line: the run folder it writes, and the bad input it refuses
+//! (exit status 2, file, key and reason in the message, nothing written).
+
+use assert_cmd::Command;
+use predicates::prelude::*;
+use std::path::Path;
+use teleop::trace::{HEADER, read_csv};
+
+fn teleop() -> Command {
+    Command::cargo_bin("teleop").unwrap()
+}
+
+#[test]
+fn sim_writes_a_complete_run_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    teleop()
+        .args(["sim", "--out"])
+        .arg(&out)
+        .assert()
+        .success()
+        .stdout(
+            predicate::str::contains("force error RMS").and(predicate::str::contains("completed")),
+        );
+    let trace = std::fs::read_to_string(out.join("trace.csv")).unwrap();
+    assert_eq!(trace.lines().next(), Some(HEADER));
+    let rows = read_csv(&trace).unwrap();
+    assert_eq!(rows.len(), 20_000);
+    assert_eq!(rows[19_999].tick, 19_999);
+    // Floats round-trip: writing the parsed rows again gives the same text.
+    let mut again = Vec::new();
+    teleop::trace::write_csv(&rows, &mut again).unwrap();
+    assert_eq!(String::from_utf8(again).unwrap(), trace);
+
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["ticks"], 20_000);
+    assert_eq!(summary["outcome"], "completed");
+    for key in [
+        "position_error_rms",
+        "position_error_max",
+        "force_error_rms",
+        "force_error_max",
+    ] {
+        assert_eq!(
+            summary["metrics"][key].as_array().map(Vec::len),
+            Some(2),
+            "{key}"
+        );
+    }
+    let resolved = std::fs::read_to_string(out.join("scenario.toml")).unwrap();
+    assert!(resolved.contains("kind = \"proposed\""));
+    for plot in [
+        "position-x1.png",
+        "force-x1.png",
+        "errors.png",
+        "estimates.png",
+    ] {
+        let bytes = std::fs::read(out.join("plots").join(plot)).unwrap();
+        assert!(bytes.starts_with(b"\x89PNG"), "{plot} is not a PNG");
+        assert!(bytes.len() > 10_000, "{plot} is nearly empty");
+    }
+}
+
+#[test]
+fn the_resolved_scenario_reproduces_the_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    let scenario = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/recorded-force.toml");
+    teleop()
+        .args([
+            "sim",
+            scenario,
+            "--no-plots",
+            "--set",
+            "run.duration_s=2",
+            "--out",
+        ])
+        .arg(&a)
+        .assert()
+        .success();
+    teleop()
+        .arg("sim")
+        .arg(a.join("scenario.toml"))
+        .args(["--no-plots", "--out"])
+        .arg(&b)
+        .assert()
+        .success();
+    assert_eq!(
+        std::fs::read(a.join("trace.csv")).unwrap(),
+        std::fs::read(b.join("trace.csv")).unwrap()
+    );
+}
+
+#[test]
+fn a_safe_stop_exits_1_with_its_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    teleop()
+        .args([
+            "sim",
+            "--no-plots",
+            "--set",
+            "controller.theta0=[5.06,2.53,5.06]",
+            "--out",
+        ])
+        .arg(dir.path())
+        .assert()
+        .code(1)
+        .stdout(
+            predicate::str::contains("safe-stop").and(predicate::str::contains("safety guard")),
+        );
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["outcome"], "safe-stop");
+    assert!(summary["reason"].as_str().unwrap().contains("tick"));
+}
+
+/// Each bad scenario: its text, the key the message must name, a phrase of the reason.
+const BAD: &[(&str, &str, &str)] = &[
+    ("[master]\nmass = 2.0\n", "master.mass", "unknown field"),
+    (
+        "[run]\nduration_s = \"long\"\n",
+        "run.duration_s",
+        "invalid type",
+    ),
+    ("[slave]\nm2 = -4.6\n", "slave.m2", "must be positive"),
+    (
+        "[master]\nq0_deg = [30.0, 180.0]\n",
+        "master.q0_deg",
+        "singularity",
+    ),
+    ("[run]\nperiod_us = 0\n", "run.period_us", "at least 1"),
+    ("[run]\nsubsteps = 0\n", "run.substeps", "within"),
+    (
+        "[[fault]]\nkind = \"kill\"\nprocess = \"robot\"\n",
+        "fault[0].process",
+        "unknown variant",
+    ),
+    (
+        "[[fault]]\nkind = \"delay\"\nchannel = \"slave/to-master\"\n",
+        "fault[0].ticks",
+        "required",
+    ),
+    (
+        "[[fault]]\nkind = \"drop\"\nchannel = \"master/to-slave\"\nprobability = 1.5\n",
+        "fault[0].probability",
+        "within [0, 1]",
+    ),
+    (
+        "[[fault]]\nkind = \"kill\"\nprocess = \"slave\"\nat_s = 25.0\n",
+        "fault[0].at_s",
+        "not before the end",
+    ),
+    (
+        "[controller]\ntheta0 = [1.0, -1.0, 1.0]\n",
+        "controller.theta0",
+        "must be positive",
+    ),
+    (
+        "[controller]\ntheta_min = 2.0\n",
+        "controller.theta0",
+        "outside",
+    ),
+    (
+        "[controller]\nkind = \"pid\"\n",
+        "controller.kind",
+        "unknown variant",
+    ),
+    (
+        "[environment]\nkind = \"wall\"\nnormal = [0.0, 0.0]\nstiffness = 1.0\n",
+        "environment.normal",
+        "zero vector",
+    ),
+    (
+        "[operator]\nforce = { kind = \"file\", path = \"missing.csv\" }\n",
+        "operator.force.path",
+        "cannot read",
+    ),
+    (
+        "[safety]\nwatchdog_ticks = 0\n",
+        "safety.watchdog_ticks",
+        "at least 1",
+    ),
+];
+
+#[test]
+fn bad_scenarios_are_refused_with_file_key_and_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    for (i, (text, key, reason)) in BAD.iter().enumerate() {
+        let file = dir.path().join(format!("bad-{i}.toml"));
+        std::fs::write(&file, text).unwrap();
+        let out = dir.path().join(format!("out-{i}"));
+        teleop()
+            .arg("sim")
+            .arg(&file)
+            .arg("--out")
+            .arg(&out)
+            .assert()
+            .code(2)
+            .stderr(
+                predicate::str::contains(file.display().to_string())
+                    .and(predicate::str::contains(format!("`{key}`")))
+                    .and(predicate::str::contains(*reason)),
+            );
+        assert!(
+            !out.exists(),
+            "case {i}: a run folder was created for a bad scenario"
+        );
+    }
+}
+
+#[test]
+fn bad_overrides_and_files_are_refused() {
+    teleop()
+        .args(["sim", "--set", "master.m1"])
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("key=value"));
+    teleop()
+        .args(["sim", "--set", "run.nonsense=1"])
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("`run.nonsense`"));
+    teleop()
+        .args(["sim", "no/such/file.toml"])
+        .assert()
+        .code(2)
+        .stderr(
+            predicate::str::contains("no/such/file.toml")
+                .and(predicate::str::contains("cannot read")),
+        );
+    teleop().args(["sim", "--bogus"]).assert().code(2);
+    assert!(!Path::new("runs").join("x").exists());
+}
+
+#[test]
+fn syntax_errors_show_the_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("broken.toml");
+    std::fs::write(&file, "[run]\nduration_s = = 3\n").unwrap();
+    teleop()
+        .arg("sim")
+        .arg(&file)
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("broken.toml").and(predicate::str::contains("line 2")));
+}
