@@ -147,8 +147,8 @@ mod tests {
     #[test]
     fn utc_stamp_matches_known_dates() {
         assert_eq!(utc_stamp(UNIX_EPOCH), "19700101T000000Z");
-        let t = UNIX_EPOCH + Duration::from_secs(1_796_900_000); // 2026-12-10T13:33:20Z
-        assert_eq!(utc_stamp(t), "20261210T133320Z");
+        let t = UNIX_EPOCH + Duration::from_secs(1_796_900_000); // 2026-12-10T10:53:20Z
+        assert_eq!(utc_stamp(t), "20261210T105320Z");
         let leap = UNIX_EPOCH + Duration::from_secs(951_782_400); // 2000-02-29
         assert_eq!(utc_stamp(leap), "20000229T000000Z");
     }
