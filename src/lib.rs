@@ -7,6 +7,8 @@
 pub mod metrics;
 pub mod plots;
 pub mod record;
+pub mod role;
 pub mod sim;
+pub mod supervisor;
 pub mod table;
 pub mod trace;

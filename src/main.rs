@@ -5,10 +5,11 @@ use std::process::ExitCode;
 
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
+use std::io::IsTerminal;
 use teleop::record::{self, Summary};
 use teleop::sim::{Outcome, simulate};
-use teleop::table;
-use teleop_shared::scenario::{Scenario, ScenarioError};
+use teleop::{supervisor, table};
+use teleop_shared::scenario::{Mode, Process, Scenario, ScenarioError};
 
 #[derive(Parser)]
 #[command(
@@ -25,6 +26,45 @@ struct Cli {
 enum Command {
     /// Run a scenario in one process: the reference simulation.
     Sim(ScenarioArgs),
+    /// Run a scenario on four processes (operator, master, slave, environment) over iceoryx2.
+    Run {
+        #[command(flatten)]
+        args: ScenarioArgs,
+        /// Pacing: as fast as the data allow, or at 1/T from a shared t0 (default: the scenario's).
+        #[arg(long, value_enum)]
+        mode: Option<ModeArg>,
+    },
+    /// One role process of a run (started by `teleop run`).
+    #[command(hide = true)]
+    Role {
+        /// operator, master, slave or environment.
+        #[arg(value_enum)]
+        process: ProcessArg,
+        /// The run id (hex), handed out by the supervisor.
+        #[arg(long, value_parser = parse_hex)]
+        run_id: u64,
+        /// The run's resolved scenario.
+        #[arg(long)]
+        scenario: PathBuf,
+    },
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum ModeArg {
+    Lockstep,
+    Realtime,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum ProcessArg {
+    Operator,
+    Master,
+    Slave,
+    Environment,
+}
+
+fn parse_hex(s: &str) -> Result<u64, String> {
+    u64::from_str_radix(s, 16).map_err(|e| e.to_string())
 }
 
 #[derive(Args)]
@@ -60,6 +100,12 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Sim(args) => sim(args),
+        Command::Run { args, mode } => run(args, mode),
+        Command::Role {
+            process,
+            run_id,
+            scenario,
+        } => role(process, run_id, &scenario),
     };
     match result {
         Ok(code) => code,
@@ -103,6 +149,55 @@ fn sim(args: ScenarioArgs) -> Result<ExitCode> {
     );
     println!("run folder: {}", dir.display());
     Ok(exit_code(&outcome))
+}
+
+fn run(args: ScenarioArgs, mode: Option<ModeArg>) -> Result<ExitCode> {
+    let mut scenario = args.load()?;
+    if let Some(mode) = mode {
+        scenario.run.mode = match mode {
+            ModeArg::Lockstep => Mode::Lockstep,
+            ModeArg::Realtime => Mode::Realtime,
+        };
+    }
+    let name = Scenario::name_of(args.scenario.as_deref());
+    let dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| record::default_run_dir(&name));
+    record::create_run_dir(&dir, &scenario)?;
+    let progress = std::io::stderr().is_terminal();
+    let result = supervisor::run(&scenario, &name, &dir, progress)?;
+    if !args.no_plots {
+        record::write_plots(&dir, &scenario, &result.rows)?;
+    }
+    println!("{}", table::metrics_table(&result.summary.metrics));
+    println!("{}", table::latency_table(&result.channels));
+    let reference = &result.summary.extra["reference"];
+    println!(
+        "{} ticks, outcome: {}{}; trace equals the reference: {}",
+        result.summary.ticks,
+        result.summary.outcome,
+        result
+            .summary
+            .reason
+            .as_deref()
+            .map(|r| format!(" ({r})"))
+            .unwrap_or_default(),
+        reference["equal"]
+    );
+    println!("run folder: {}", dir.display());
+    Ok(exit_code(&result.outcome))
+}
+
+fn role(process: ProcessArg, run_id: u64, scenario: &std::path::Path) -> Result<ExitCode> {
+    let process = match process {
+        ProcessArg::Operator => Process::Operator,
+        ProcessArg::Master => Process::Master,
+        ProcessArg::Slave => Process::Slave,
+        ProcessArg::Environment => Process::Environment,
+    };
+    teleop::role::run(process, run_id, scenario)?;
+    Ok(ExitCode::SUCCESS)
 }
 
 fn exit_code(outcome: &Outcome) -> ExitCode {

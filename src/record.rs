@@ -35,6 +35,9 @@ pub struct Summary {
     pub processes: serde_json::Map<String, serde_json::Value>,
     /// Injected and detected faults.
     pub faults: Vec<serde_json::Value>,
+    /// Driver-specific fields (`run_id`, `mode`, `reference`).
+    #[serde(flatten)]
+    pub extra: serde_json::Map<String, serde_json::Value>,
 }
 
 impl Summary {
@@ -71,6 +74,7 @@ impl Summary {
             channels: Default::default(),
             processes: Default::default(),
             faults,
+            extra: Default::default(),
         }
     }
 }

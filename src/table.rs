@@ -23,3 +23,29 @@ pub fn metrics_table(m: &Metrics) -> Table {
     row("operator force f_h RMS", m.f_h_rms, 1.0, "N");
     t
 }
+
+/// The latency table: one row a channel, percentiles in µs.
+pub fn latency_table(rows: &[(&str, crate::supervisor::latency::Percentiles)]) -> Table {
+    let mut t = Table::new();
+    t.load_style(presets::UTF8_FULL);
+    t.set_header(vec![
+        "channel",
+        "count",
+        "p50 µs",
+        "p99 µs",
+        "p99.9 µs",
+        "max µs",
+    ]);
+    let us = |ns: u64| format!("{:.1}", ns as f64 / 1e3);
+    for (name, p) in rows {
+        t.add_row(vec![
+            name.to_string(),
+            p.count.to_string(),
+            us(p.p50_ns),
+            us(p.p99_ns),
+            us(p.p999_ns),
+            us(p.max_ns),
+        ]);
+    }
+    t
+}

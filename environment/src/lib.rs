@@ -35,3 +35,9 @@ impl Environment {
         self.contact.force(&self.tool)
     }
 }
+
+impl teleop_shared::tick::ReactiveTick for Environment {
+    fn step(&mut self, _k: u64, tool: Option<Kinematics>) -> Vector2<f64> {
+        Environment::step(self, tool)
+    }
+}

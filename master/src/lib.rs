@@ -37,3 +37,15 @@ impl Master {
         self.robot.step(from_slave)
     }
 }
+
+impl teleop_shared::tick::RobotTick for Master {
+    fn sense(&self) -> Kinematics {
+        self.handle()
+    }
+    fn measure(&mut self, f_h: Option<Vector2<f64>>) -> Bilateral {
+        self.to_slave(f_h)
+    }
+    fn step(&mut self, from_slave: Option<Bilateral>) -> Telemetry {
+        Master::step(self, from_slave)
+    }
+}

@@ -43,3 +43,9 @@ impl Operator {
         self.hand.force(&self.profile.at(t), &self.handle, &self.x0)
     }
 }
+
+impl teleop_shared::tick::ReactiveTick for Operator {
+    fn step(&mut self, k: u64, handle: Option<Kinematics>) -> Vector2<f64> {
+        Operator::step(self, k, handle)
+    }
+}

@@ -5,6 +5,7 @@
 
 pub mod arm;
 pub mod baseline;
+pub mod channel;
 pub mod contact;
 pub mod controller;
 pub mod integrator;
@@ -17,3 +18,4 @@ pub mod safety;
 pub mod scenario;
 pub mod signals;
 pub mod task_space;
+pub mod tick;

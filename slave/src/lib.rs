@@ -37,3 +37,15 @@ impl Slave {
         self.robot.step(from_master)
     }
 }
+
+impl teleop_shared::tick::RobotTick for Slave {
+    fn sense(&self) -> Kinematics {
+        self.tool()
+    }
+    fn measure(&mut self, f_e: Option<Vector2<f64>>) -> Bilateral {
+        self.to_master(f_e)
+    }
+    fn step(&mut self, from_master: Option<Bilateral>) -> Telemetry {
+        Slave::step(self, from_master)
+    }
+}

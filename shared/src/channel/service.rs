@@ -1,0 +1,231 @@
+//! The run's iceoryx2 services: names, the settings every opener must repeat (so they live
+//! here, once), a per-run configuration whose files carry the run id, and their removal.
+
+use std::path::PathBuf;
+
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+
+use super::ChannelError;
+use super::payload::Payload;
+use super::port::{Inbox, Outbox};
+use crate::scenario::Channel;
+
+/// The service type: iceoryx2's default inter-process service.
+pub type Ipc = ipc::Service;
+
+/// Samples a subscriber may hold unread. The recorder needs slack to ride out being descheduled
+/// while a lockstep run goes at tens of kHz; the roles never fall more than a tick or two behind.
+pub const RECORDER_BUFFER: usize = 8192;
+/// The roles' subscriber buffer.
+pub const ROLE_BUFFER: usize = 64;
+
+/// The service of the supervisor's start signal.
+pub const START: &str = "supervisor/start";
+
+/// The service name of `channel` in run `run_id`.
+pub fn service_name(run_id: u64, channel: &str) -> String {
+    format!("teleop/{run_id:016x}/{channel}")
+}
+
+/// The file prefix of everything the run creates in `/dev/shm` and under its root.
+pub fn file_prefix(run_id: u64) -> String {
+    format!("iox2_teleop_{run_id:016x}_")
+}
+
+/// The run's root folder (sockets, node and service records).
+pub fn root_dir(run_id: u64) -> PathBuf {
+    PathBuf::from(format!("/tmp/iceoryx2/teleop-{run_id:016x}"))
+}
+
+/// An iceoryx2 configuration private to the run: two runs never see each other's services.
+pub fn run_config(run_id: u64) -> Result<Config, ChannelError> {
+    let mut config = Config::default();
+    config.global.prefix = FileName::new(file_prefix(run_id).as_bytes())
+        .map_err(|e| ChannelError::new("run file prefix", e))?;
+    let root = format!("{}/", root_dir(run_id).display());
+    config.global.set_root_path(
+        &Path::new(root.as_bytes()).map_err(|e| ChannelError::new("run root path", e))?,
+    );
+    Ok(config)
+}
+
+/// Every file the run left behind: `/dev/shm/<prefix>*` and its root folder.
+pub fn run_files(run_id: u64) -> Vec<PathBuf> {
+    let prefix = file_prefix(run_id);
+    let mut files: Vec<PathBuf> = std::fs::read_dir("/dev/shm")
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().starts_with(&prefix))
+        .map(|e| e.path())
+        .collect();
+    let root = root_dir(run_id);
+    if root.exists() {
+        files.push(root);
+    }
+    files
+}
+
+/// Removes every file of the run. Only call once no process of the run is alive.
+pub fn remove_run_files(run_id: u64) {
+    for path in run_files(run_id) {
+        let _ = if path.is_dir() {
+            std::fs::remove_dir_all(&path)
+        } else {
+            std::fs::remove_file(&path)
+        };
+    }
+}
+
+/// One process's membership in a run: its node, created with the run's configuration.
+pub struct Session {
+    run_id: u64,
+    node: Node<Ipc>,
+}
+
+/// A publish-subscribe service and its paired wake-up event.
+pub struct Service<T: Payload> {
+    data: PubSubFactory<Ipc, T, ()>,
+    event: EventFactory<Ipc>,
+    run_id: u64,
+}
+
+impl Session {
+    /// Joins run `run_id` as node `name`.
+    pub fn new(run_id: u64, name: &str) -> Result<Session, ChannelError> {
+        set_log_level(LogLevel::Error);
+        let config = run_config(run_id)?;
+        let node = NodeBuilder::new()
+            .name(&NodeName::new(name).map_err(|e| ChannelError::new("node name", e))?)
+            .config(&config)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<Ipc>()
+            .map_err(|e| ChannelError::new("creating the node", e))?;
+        Ok(Session { run_id, node })
+    }
+
+    /// The run id.
+    pub fn run_id(&self) -> u64 {
+        self.run_id
+    }
+
+    /// Creates the service of `channel` (the supervisor does this before starting the roles).
+    pub fn create<T: Payload>(&self, channel: &str) -> Result<Service<T>, ChannelError> {
+        self.service(channel, true)
+    }
+
+    /// Opens the service of `channel`, created by the supervisor.
+    pub fn open<T: Payload>(&self, channel: &str) -> Result<Service<T>, ChannelError> {
+        self.service(channel, false)
+    }
+
+    /// Opens the service of one of RUNTIME.md's channels.
+    pub fn open_channel<T: Payload>(&self, channel: Channel) -> Result<Service<T>, ChannelError> {
+        self.open(channel.name())
+    }
+
+    fn service<T: Payload>(&self, channel: &str, create: bool) -> Result<Service<T>, ChannelError> {
+        let what = |verb: &str| format!("{verb} service {channel}");
+        let name = ServiceName::new(&service_name(self.run_id, channel))
+            .map_err(|e| ChannelError::new(&what("naming"), e))?;
+        // The start signal is kept for a subscriber that connects after it was sent.
+        let history = usize::from(channel == START);
+        let data = self
+            .node
+            .service_builder(&name)
+            .publish_subscribe::<T>()
+            .history_size(history)
+            .subscriber_max_buffer_size(RECORDER_BUFFER)
+            .subscriber_max_borrowed_samples(2)
+            .max_publishers(2)
+            .max_subscribers(6)
+            .max_nodes(8)
+            .enable_safe_overflow(true);
+        let data = if create {
+            data.create()
+                .map_err(|e| ChannelError::new(&what("creating"), e))?
+        } else {
+            data.open()
+                .map_err(|e| ChannelError::new(&what("opening"), e))?
+        };
+        let event_name = ServiceName::new(&format!("{}/event", service_name(self.run_id, channel)))
+            .map_err(|e| ChannelError::new(&what("naming"), e))?;
+        let event = self
+            .node
+            .service_builder(&event_name)
+            .event()
+            .max_notifiers(2)
+            .max_listeners(6)
+            .max_nodes(8);
+        let event = if create {
+            event
+                .create()
+                .map_err(|e| ChannelError::new(&what("creating the event of"), e))?
+        } else {
+            event
+                .open()
+                .map_err(|e| ChannelError::new(&what("opening the event of"), e))?
+        };
+        Ok(Service {
+            data,
+            event,
+            run_id: self.run_id,
+        })
+    }
+}
+
+impl<T: Payload> Service<T> {
+    /// A publisher with its notifier.
+    pub fn publisher(&self) -> Result<Outbox<T>, ChannelError> {
+        let publisher = self
+            .data
+            .publisher_builder()
+            .create()
+            .map_err(|e| ChannelError::new("creating a publisher", e))?;
+        let notifier = self
+            .event
+            .notifier_builder()
+            .create()
+            .map_err(|e| ChannelError::new("creating a notifier", e))?;
+        Ok(Outbox::new(publisher, notifier, self.run_id))
+    }
+
+    /// A subscriber holding up to `buffer` samples, with its listener.
+    pub fn subscriber(&self, buffer: usize) -> Result<Inbox<T>, ChannelError> {
+        let subscriber = self
+            .data
+            .subscriber_builder()
+            .buffer_size(buffer)
+            .create()
+            .map_err(|e| ChannelError::new("creating a subscriber", e))?;
+        let listener = self
+            .event
+            .listener_builder()
+            .create()
+            .map_err(|e| ChannelError::new("creating a listener", e))?;
+        Ok(Inbox::new(subscriber, listener, self.run_id))
+    }
+
+    /// A subscriber without a listener: its owner wakes for other reasons and drains it then.
+    pub fn quiet_subscriber(&self, buffer: usize) -> Result<Inbox<T>, ChannelError> {
+        let subscriber = self
+            .data
+            .subscriber_builder()
+            .buffer_size(buffer)
+            .create()
+            .map_err(|e| ChannelError::new("creating a subscriber", e))?;
+        Ok(Inbox::without_listener(subscriber, self.run_id))
+    }
+
+    /// Connected (publishers, subscribers, listeners): the supervisor starts the run when every
+    /// role is connected.
+    pub fn connections(&self) -> (usize, usize, usize) {
+        (
+            self.data.dynamic_config().number_of_publishers(),
+            self.data.dynamic_config().number_of_subscribers(),
+            self.event.dynamic_config().number_of_listeners(),
+        )
+    }
+}

@@ -1,0 +1,152 @@
+//! The process side of a tick: each role's step function driven through its channels in the
+//! order of RUNTIME.md §2, paced by `lockstep` or `realtime` (§3).
+//!
+//! The role crates implement `RobotTick` or `ReactiveTick` with the same step functions the
+//! reference simulation calls; the loops here are the thin adapters around them.
+
+mod reactive;
+mod robot;
+
+pub use reactive::run_reactive;
+pub use robot::{MASTER, RobotChannels, SLAVE, run_robot};
+
+use nalgebra::Vector2;
+
+use crate::channel::ChannelError;
+use crate::channel::clock::{monotonic_ns, sleep_until};
+use crate::channel::payload::StartSample;
+use crate::channel::port::WaitError;
+use crate::channel::service::{START, Session};
+use crate::scenario::Mode;
+use crate::signals::{Bilateral, Kinematics, Telemetry};
+
+/// A robot's tick in three phases (master: handle, to-slave, step; slave: tool, to-master, step).
+pub trait RobotTick {
+    /// Step 1: the tip, `x, v, a (k)`.
+    fn sense(&self) -> Kinematics;
+    /// Step 3: the local force sensor's reading in, the sample for the other robot out.
+    fn measure(&mut self, local_force: Option<Vector2<f64>>) -> Bilateral;
+    /// Step 4: control from the remote sample, integrate to `k+1`.
+    fn step(&mut self, remote: Option<Bilateral>) -> Telemetry;
+}
+
+/// A role that answers a tip with a force (operator, environment).
+pub trait ReactiveTick {
+    /// `f(k)` from the tip sample of tick `k` (`None`: keep the last).
+    fn step(&mut self, k: u64, tip: Option<Kinematics>) -> Vector2<f64>;
+}
+
+/// Share of the tick by which the local force must have arrived (realtime).
+pub const LOCAL_BUDGET: f64 = 0.4;
+/// Share of the tick by which the remote sample must have arrived (realtime).
+pub const REMOTE_BUDGET: f64 = 0.8;
+/// In lockstep, a peer silent this long is gone (a fault, not a hang).
+pub const SILENCE_NS: u64 = 5_000_000_000;
+
+/// How a role process ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RoleExit {
+    /// All ticks ran.
+    Completed,
+    /// SIGINT or SIGTERM.
+    Stopped(i32),
+}
+
+/// Why a role process failed.
+#[derive(Debug)]
+pub enum RoleError {
+    /// A channel operation failed.
+    Channel(ChannelError),
+    /// A peer fell silent.
+    Silent(&'static str),
+}
+
+impl std::fmt::Display for RoleError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RoleError::Channel(e) => write!(f, "{e}"),
+            RoleError::Silent(channel) => write!(
+                f,
+                "nothing on {channel} for {} s",
+                SILENCE_NS / 1_000_000_000
+            ),
+        }
+    }
+}
+
+impl std::error::Error for RoleError {}
+
+impl From<ChannelError> for RoleError {
+    fn from(e: ChannelError) -> Self {
+        RoleError::Channel(e)
+    }
+}
+
+/// Maps a wait's failure: a stop request ends the loop, silence and transport errors fail it.
+pub(crate) fn on_wait_error(e: WaitError, channel: &'static str) -> Result<RoleExit, RoleError> {
+    match e {
+        WaitError::Stopped(signal) => Ok(RoleExit::Stopped(signal)),
+        WaitError::Silent => Err(RoleError::Silent(channel)),
+        WaitError::Transport(e) => Err(RoleError::Channel(e)),
+    }
+}
+
+/// Tick deadlines: absolute from `t0` in realtime, none in lockstep.
+#[derive(Debug, Clone, Copy)]
+pub struct Pacing {
+    mode: Mode,
+    t0_ns: u64,
+    period_ns: u64,
+}
+
+impl Pacing {
+    /// The pacing of a run that starts at `t0_ns`.
+    pub fn new(mode: Mode, t0_ns: u64, period_us: u64) -> Self {
+        Pacing {
+            mode,
+            t0_ns,
+            period_ns: period_us * 1000,
+        }
+    }
+
+    /// `t0 + k T`.
+    pub fn start_of(&self, k: u64) -> u64 {
+        self.t0_ns + k * self.period_ns
+    }
+
+    /// Begins tick `k`: in realtime sleeps until its deadline. Returns (start, lateness) in ns.
+    pub fn begin(&self, k: u64) -> (u64, u64) {
+        match self.mode {
+            Mode::Lockstep => (monotonic_ns(), 0),
+            Mode::Realtime => {
+                let deadline = self.start_of(k);
+                sleep_until(deadline);
+                let now = monotonic_ns();
+                (now, now.saturating_sub(deadline))
+            }
+        }
+    }
+
+    /// The deadline of an input due `share` of the way through tick `k` (realtime only).
+    pub fn deadline(&self, k: u64, share: f64) -> Option<u64> {
+        match self.mode {
+            Mode::Lockstep => None,
+            Mode::Realtime => Some(self.start_of(k) + (self.period_ns as f64 * share) as u64),
+        }
+    }
+
+    /// Whether a tick that ended at `end_ns` missed its deadline (the start of tick `k+1`).
+    pub fn missed(&self, k: u64, end_ns: u64) -> bool {
+        self.mode == Mode::Realtime && end_ns > self.start_of(k + 1)
+    }
+}
+
+/// Waits for the supervisor's start signal; returns `t0`.
+pub(crate) fn wait_start(session: &Session) -> Result<Result<u64, RoleExit>, RoleError> {
+    let mut inbox = session.open::<StartSample>(START)?.subscriber(4)?;
+    match inbox.wait_for(0, None, 60 * 1_000_000_000) {
+        Ok(Some((start, _))) => Ok(Ok(start.t0_ns)),
+        Ok(None) => Err(RoleError::Silent(START)),
+        Err(e) => on_wait_error(e, START).map(Err),
+    }
+}

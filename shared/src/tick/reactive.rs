@@ -1,0 +1,45 @@
+//! An operator or environment process: wait for the tip of tick `k`, answer with a force.
+
+use super::{ReactiveTick, RoleError, RoleExit, SILENCE_NS, on_wait_error, wait_start};
+use crate::channel::clock::monotonic_ns;
+use crate::channel::payload::{ForceSample, KinematicsSample};
+use crate::channel::service::{ROLE_BUFFER, Session};
+use crate::link::Link;
+use crate::scenario::{Channel, Scenario};
+
+/// Runs `role` through every tick: `input` (a tip) in, `output` (a force) out.
+pub fn run_reactive(
+    role: &mut impl ReactiveTick,
+    session: &Session,
+    input: Channel,
+    output: Channel,
+    scenario: &Scenario,
+) -> Result<RoleExit, RoleError> {
+    let mut tip_in = session
+        .open_channel::<KinematicsSample>(input)?
+        .subscriber(ROLE_BUFFER)?;
+    let mut force_out = session.open_channel::<ForceSample>(output)?.publisher()?;
+    let run = &scenario.run;
+    let mut link = Link::new(input, &scenario.faults, run.period_s(), run.seed);
+    if let Err(exit) = wait_start(session)? {
+        return Ok(exit);
+    }
+    for k in 0..run.ticks() {
+        // The robots never skip a tick, so a reactive role waits for each one.
+        let (tip, input_latency_ns) = match tip_in.wait_for(k, None, SILENCE_NS) {
+            Ok(Some((s, latency))) => (link.deliver(k, s.kinematics()), latency),
+            Ok(None) => (None, 0),
+            Err(e) => return on_wait_error(e, input.name()),
+        };
+        let start = monotonic_ns();
+        let f = role.step(k, tip);
+        let sample = ForceSample {
+            f: f.into(),
+            input_latency_ns,
+            compute_ns: monotonic_ns() - start,
+            ..ForceSample::default()
+        };
+        force_out.publish(k, sample, 0)?;
+    }
+    Ok(RoleExit::Completed)
+}

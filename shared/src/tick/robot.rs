@@ -1,0 +1,131 @@
+//! A robot process (master or slave): publish the tip, take the local force, exchange the
+//! bilateral sample, step, publish telemetry, once a tick.
+
+use nalgebra::Vector2;
+
+use super::{
+    LOCAL_BUDGET, Pacing, REMOTE_BUDGET, RobotTick, RoleError, RoleExit, SILENCE_NS, on_wait_error,
+    wait_start,
+};
+use crate::channel::clock::monotonic_ns;
+use crate::channel::payload::{
+    BilateralSample, FLAG_LATE_INPUT, ForceSample, KinematicsSample, TelemetrySample,
+};
+use crate::channel::service::{ROLE_BUFFER, Session};
+use crate::link::Link;
+use crate::scenario::{Channel, Scenario};
+
+/// The channels of one robot.
+#[derive(Debug, Clone, Copy)]
+pub struct RobotChannels {
+    /// Its tip, to the local partner (operator or environment).
+    pub sense: Channel,
+    /// The local partner's force.
+    pub local_in: Channel,
+    /// To the other robot.
+    pub remote_out: Channel,
+    /// From the other robot.
+    pub remote_in: Channel,
+    /// Its telemetry.
+    pub telemetry: Channel,
+}
+
+/// The master's channels.
+pub const MASTER: RobotChannels = RobotChannels {
+    sense: Channel::MasterHandle,
+    local_in: Channel::OperatorForce,
+    remote_out: Channel::MasterToSlave,
+    remote_in: Channel::SlaveToMaster,
+    telemetry: Channel::MasterTelemetry,
+};
+
+/// The slave's channels.
+pub const SLAVE: RobotChannels = RobotChannels {
+    sense: Channel::SlaveTool,
+    local_in: Channel::EnvironmentForce,
+    remote_out: Channel::SlaveToMaster,
+    remote_in: Channel::MasterToSlave,
+    telemetry: Channel::SlaveTelemetry,
+};
+
+/// Runs `robot` through every tick of `scenario` on its channels.
+pub fn run_robot(
+    robot: &mut impl RobotTick,
+    session: &Session,
+    channels: &RobotChannels,
+    scenario: &Scenario,
+) -> Result<RoleExit, RoleError> {
+    let mut sense_out = session
+        .open_channel::<KinematicsSample>(channels.sense)?
+        .publisher()?;
+    let mut remote_out = session
+        .open_channel::<BilateralSample>(channels.remote_out)?
+        .publisher()?;
+    let mut telemetry_out = session
+        .open_channel::<TelemetrySample>(channels.telemetry)?
+        .publisher()?;
+    let mut local_in = session
+        .open_channel::<ForceSample>(channels.local_in)?
+        .subscriber(ROLE_BUFFER)?;
+    let mut remote_in = session
+        .open_channel::<BilateralSample>(channels.remote_in)?
+        .subscriber(ROLE_BUFFER)?;
+    let run = &scenario.run;
+    let (period_s, seed) = (run.period_s(), run.seed);
+    let mut local_link = Link::new(channels.local_in, &scenario.faults, period_s, seed);
+    let mut remote_link = Link::new(channels.remote_in, &scenario.faults, period_s, seed);
+    let t0 = match wait_start(session)? {
+        Ok(t0) => t0,
+        Err(exit) => return Ok(exit),
+    };
+    let pacing = Pacing::new(run.mode, t0, run.period_us);
+    let (mut late_inputs, mut deadline_misses) = (0u64, 0u64);
+    let (local_name, remote_name) = (channels.local_in.name(), channels.remote_in.name());
+
+    for k in 0..run.ticks() {
+        let (start, wake_late_ns) = pacing.begin(k);
+        let mut flags = 0;
+        sense_out.publish(k, robot.sense().into(), 0)?;
+
+        let (local_force, local_latency_ns) =
+            match local_in.wait_for(k, pacing.deadline(k, LOCAL_BUDGET), SILENCE_NS) {
+                Ok(Some((s, latency))) => (local_link.deliver(k, Vector2::from(s.f)), latency),
+                Ok(None) => {
+                    late_inputs += 1;
+                    flags |= FLAG_LATE_INPUT;
+                    (None, 0)
+                }
+                Err(e) => return on_wait_error(e, local_name),
+            };
+        remote_out.publish(k, robot.measure(local_force).into(), flags)?;
+
+        let (remote, remote_latency_ns) =
+            match remote_in.wait_for(k, pacing.deadline(k, REMOTE_BUDGET), SILENCE_NS) {
+                Ok(Some((s, latency))) => (remote_link.deliver(k, s.bilateral()), latency),
+                Ok(None) => {
+                    late_inputs += 1;
+                    flags |= FLAG_LATE_INPUT;
+                    (None, 0)
+                }
+                Err(e) => return on_wait_error(e, remote_name),
+            };
+        let compute_start = monotonic_ns();
+        let telemetry = robot.step(remote);
+        let end = monotonic_ns();
+        if pacing.missed(k, end) {
+            deadline_misses += 1;
+        }
+        let sample = TelemetrySample {
+            local_latency_ns,
+            remote_latency_ns,
+            wake_late_ns,
+            compute_ns: end - compute_start,
+            tick_ns: end - start,
+            late_inputs,
+            deadline_misses,
+            ..TelemetrySample::from_telemetry(&telemetry)
+        };
+        telemetry_out.publish(k, sample, flags)?;
+    }
+    Ok(RoleExit::Completed)
+}

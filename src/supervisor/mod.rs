@@ -1,0 +1,389 @@
+//! The supervisor of `teleop run`: creates the run's services, starts the four role processes,
+//! hands out the start time, records every channel while the run goes, and stops everything
+//! cleanly at the end, on a safe stop, on a failed child or on Ctrl-C.
+//!
+//! It talks to the roles only through channels and process control.
+
+pub mod latency;
+mod launch;
+mod recorder;
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use serde_json::json;
+use teleop_shared::channel::clock::{Readiness, monotonic_ns, wait_readable};
+use teleop_shared::channel::payload::{
+    BilateralSample, ForceSample, KinematicsSample, StartSample, TelemetrySample,
+};
+use teleop_shared::channel::service::{START, Service, Session, remove_run_files};
+use teleop_shared::channel::shutdown;
+use teleop_shared::scenario::{Channel, Mode, Process, Scenario};
+
+use crate::record::{self, Summary};
+use crate::sim::{Outcome, simulate};
+use crate::trace::TraceRow;
+use latency::Percentiles;
+use launch::{RoleProcess, spawn, stop_all};
+use recorder::Recorder;
+
+/// What a finished run hands back to the command line.
+pub struct RunResult {
+    /// The recorded trace.
+    pub rows: Vec<TraceRow>,
+    /// How it ended.
+    pub outcome: Outcome,
+    /// What was written to `summary.json`.
+    pub summary: Summary,
+    /// Per channel percentiles, for the terminal table.
+    pub channels: Vec<(&'static str, Percentiles)>,
+}
+
+/// The services of a run, created by the supervisor (with the settings every opener repeats)
+/// and kept alive by it for the whole run.
+struct Services {
+    kinematics: [Service<KinematicsSample>; 2],
+    forces: [Service<ForceSample>; 2],
+    bilateral: [Service<BilateralSample>; 2],
+    telemetry: [Service<TelemetrySample>; 2],
+    start: Service<StartSample>,
+}
+
+impl Services {
+    fn create(session: &Session) -> Result<Self> {
+        Ok(Services {
+            kinematics: [
+                session.create(Channel::MasterHandle.name())?,
+                session.create(Channel::SlaveTool.name())?,
+            ],
+            forces: [
+                session.create(Channel::OperatorForce.name())?,
+                session.create(Channel::EnvironmentForce.name())?,
+            ],
+            bilateral: [
+                session.create(Channel::MasterToSlave.name())?,
+                session.create(Channel::SlaveToMaster.name())?,
+            ],
+            telemetry: [
+                session.create(Channel::MasterTelemetry.name())?,
+                session.create(Channel::SlaveTelemetry.name())?,
+            ],
+            start: session.create(START)?,
+        })
+    }
+
+    /// Whether every role has connected: one publisher per channel, its consumers and the
+    /// recorder subscribed, the four roles waiting for the start.
+    fn all_connected(&self) -> bool {
+        let ready = |(publishers, subscribers, _): (usize, usize, usize), wanted| {
+            publishers >= 1 && subscribers >= wanted
+        };
+        // Telemetry has only the recorder as subscriber; every other channel a role too.
+        self.kinematics.iter().all(|s| ready(s.connections(), 2))
+            && self.forces.iter().all(|s| ready(s.connections(), 2))
+            && self.bilateral.iter().all(|s| ready(s.connections(), 2))
+            && self.telemetry.iter().all(|s| ready(s.connections(), 1))
+            && self.start.connections().1 >= 4
+    }
+}
+
+/// A fresh run id: no two runs on this machine share one.
+fn new_run_id() -> u64 {
+    use std::hash::{BuildHasher, Hasher};
+    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+    h.write_u64(monotonic_ns());
+    h.write_u32(std::process::id());
+    h.finish()
+}
+
+/// Runs `scenario` on four processes, recording into `dir` (which holds `scenario.toml`).
+pub fn run(scenario: &Scenario, name: &str, dir: &Path, progress: bool) -> Result<RunResult> {
+    shutdown::install();
+    let run_id = new_run_id();
+    let result = supervise(scenario, name, dir, progress, run_id);
+    // Whatever happened, the run's iceoryx2 files go (every child has been reaped by now).
+    remove_run_files(run_id);
+    result
+}
+
+fn supervise(
+    scenario: &Scenario,
+    name: &str,
+    dir: &Path,
+    progress: bool,
+    run_id: u64,
+) -> Result<RunResult> {
+    let session = Session::new(run_id, "supervisor")?;
+    let services = Services::create(&session)?;
+    let ticks = scenario.run.ticks();
+    let mut recorder = Recorder::new(&session, ticks, scenario.run.period_s(), dir)?;
+    let mut start = services.start.publisher()?;
+    let scenario_path = dir.join("scenario.toml");
+    let mut children = Vec::new();
+    for process in Process::ALL {
+        match spawn(process, run_id, &scenario_path) {
+            Ok(child) => children.push(child),
+            Err(e) => {
+                stop_all(&mut children, Duration::from_secs(2));
+                return Err(e);
+            }
+        }
+    }
+    let outcome = match wait_until_connected(&services, &mut children) {
+        Ok(()) => {
+            // Realtime: tick 0 a little ahead, so that every role is asleep before it.
+            let t0 = monotonic_ns() + 20_000_000;
+            start.publish(
+                0,
+                StartSample {
+                    t0_ns: t0,
+                    ..StartSample::default()
+                },
+                0,
+            )?;
+            record_run(&mut recorder, &mut children, ticks, progress)?
+        }
+        Err(reason) => Outcome::Failed { reason },
+    };
+    stop_all(&mut children, Duration::from_secs(2));
+    recorder.drain()?;
+    recorder.flush()?;
+    let rows = recorder.rows();
+    let outcome = match (outcome, recorder.safe_stop) {
+        (Outcome::Completed, Some(s)) | (Outcome::Interrupted { .. }, Some(s))
+            if rows.len() as u64 == s.tick + 1 =>
+        {
+            Outcome::SafeStop {
+                tick: s.tick,
+                robot: s.robot,
+                trip: s.trip,
+            }
+        }
+        (o, _) => o,
+    };
+    recorder
+        .latency
+        .close_interval(recorder.latency.elapsed())?;
+    let summary = summarise(
+        scenario, name, &rows, &outcome, &recorder, &children, run_id,
+    );
+    let channels = Channel::ALL
+        .iter()
+        .enumerate()
+        .map(|(i, c)| (c.name(), Percentiles::of(&recorder.latency.total(i))))
+        .collect();
+    record::write_summary(dir, &summary)?;
+    latency_plot(dir, &recorder)?;
+    Ok(RunResult {
+        rows,
+        outcome,
+        summary,
+        channels,
+    })
+}
+
+/// Waits until every role has opened its ports (bounded: a role that cannot start is a failure).
+fn wait_until_connected(services: &Services, children: &mut [RoleProcess]) -> Result<(), String> {
+    let until = Instant::now() + Duration::from_secs(20);
+    loop {
+        for c in children.iter_mut() {
+            c.poll();
+        }
+        if let Some(c) = children.iter().find(|c| c.exit.is_some()) {
+            let end = c.exit.map(|e| e.describe()).unwrap_or_default();
+            return Err(format!(
+                "the {} process ended before the start ({end})",
+                c.process.name()
+            ));
+        }
+        if services.all_connected() {
+            return Ok(());
+        }
+        if Instant::now() > until {
+            return Err("the roles did not connect within 20 s".into());
+        }
+        if shutdown::requested().is_some() {
+            return Err("interrupted before the start".into());
+        }
+        // Start-up only: a coarse poll is fine here.
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
+/// Records until every tick is in, a robot trips, a child fails, or the user interrupts.
+fn record_run(
+    recorder: &mut Recorder,
+    children: &mut [RoleProcess],
+    ticks: u64,
+    progress: bool,
+) -> Result<Outcome> {
+    let bar = if progress {
+        let bar = ProgressBar::new(ticks);
+        bar.set_style(
+            ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} ticks {msg}")
+                .expect("a valid template")
+                .progress_chars("=> "),
+        );
+        bar
+    } else {
+        ProgressBar::hidden()
+    };
+    let started = Instant::now();
+    let mut next_interval = Duration::from_secs(1);
+    let fds = recorder.fds();
+    let outcome = loop {
+        // Woken by telemetry (the last sample of a tick), a signal, or every 20 ms.
+        let _: Readiness = wait_readable(&fds, Some(20_000_000));
+        recorder.drain()?;
+        let done = recorder.complete_rows() as u64;
+        bar.set_position(done);
+        if started.elapsed() >= next_interval {
+            recorder.latency.close_interval(next_interval)?;
+            recorder.flush()?;
+            next_interval += Duration::from_secs(1);
+        }
+        if recorder.safe_stop.is_some() || done == ticks {
+            break Outcome::Completed;
+        }
+        if shutdown::requested().is_some() {
+            break Outcome::Interrupted { ticks: done };
+        }
+        for c in children.iter_mut() {
+            c.poll();
+        }
+        if let Some(c) = children.iter().find(|c| c.exit.is_some_and(|e| !e.clean())) {
+            let end = c.exit.map(|e| e.describe()).unwrap_or_default();
+            break Outcome::Failed {
+                reason: format!(
+                    "the {} process ended ({end}) after {done} complete ticks",
+                    c.process.name()
+                ),
+            };
+        }
+        if children.iter().all(|c| c.exit.is_some()) {
+            recorder.drain()?;
+            let done = recorder.complete_rows() as u64;
+            if done == ticks || recorder.safe_stop.is_some() {
+                break Outcome::Completed;
+            }
+            break Outcome::Failed {
+                reason: format!(
+                    "every process ended, but only {done} of {ticks} ticks were recorded"
+                ),
+            };
+        }
+    };
+    bar.finish_and_clear();
+    Ok(outcome)
+}
+
+fn summarise(
+    scenario: &Scenario,
+    name: &str,
+    rows: &[TraceRow],
+    outcome: &Outcome,
+    recorder: &Recorder,
+    children: &[RoleProcess],
+    run_id: u64,
+) -> Summary {
+    let mut summary = Summary::new(scenario, name, "run", rows, outcome);
+    for (i, channel) in Channel::ALL.iter().enumerate() {
+        let p = Percentiles::of(&recorder.latency.total(i));
+        let mut v = serde_json::to_value(p).unwrap_or_default();
+        v["received"] = recorder.counts[i].received.into();
+        v["lost"] = recorder.counts[i].lost.into();
+        v["late"] = recorder.late[i].into();
+        summary.channels.insert(channel.name().into(), v);
+    }
+    for (i, process) in Process::ALL.iter().enumerate() {
+        let f = &recorder.processes[i];
+        let end = children
+            .iter()
+            .find(|c| c.process == *process)
+            .and_then(|c| c.exit);
+        let timing = |h: &hdrhistogram::Histogram<u64>| {
+            serde_json::to_value(Percentiles::of(h)).unwrap_or_default()
+        };
+        summary.processes.insert(
+            process.name().into(),
+            json!({
+                "cpu_s": end.map(|e| e.cpu_s),
+                "max_rss_kib": end.map(|e| e.max_rss_kib),
+                "exit": end.map(|e| e.describe()),
+                "deadline_misses": f.deadline_misses,
+                "late_inputs": f.late_inputs,
+                "wake_late": timing(&f.wake_late),
+                "compute": timing(&f.compute),
+                "tick": timing(&f.tick),
+            }),
+        );
+    }
+    summary
+        .processes
+        .insert("supervisor".into(), json!(self_usage()));
+    let late_total: u64 = recorder.processes.iter().map(|p| p.late_inputs).sum();
+    let mut reference = Vec::with_capacity(rows.len());
+    let reference_outcome = simulate(scenario, |r| {
+        if reference.len() < rows.len() {
+            reference.push(*r)
+        }
+    });
+    let equal = reference.as_slice() == rows;
+    summary
+        .extra
+        .insert("run_id".into(), format!("{run_id:016x}").into());
+    summary.extra.insert(
+        "mode".into(),
+        match scenario.run.mode {
+            Mode::Lockstep => "lockstep",
+            Mode::Realtime => "realtime",
+        }
+        .into(),
+    );
+    summary.extra.insert(
+        "reference".into(),
+        json!({
+            "equal": equal,
+            "compared_ticks": rows.len(),
+            "reference_outcome": reference_outcome.word(),
+            "late_inputs": late_total,
+        }),
+    );
+    summary
+}
+
+fn self_usage() -> serde_json::Value {
+    // SAFETY: getrusage fills the struct it is given.
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut usage) };
+    let seconds = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    json!({
+        "cpu_s": seconds(usage.ru_utime) + seconds(usage.ru_stime),
+        "max_rss_kib": usage.ru_maxrss,
+    })
+}
+
+fn latency_plot(dir: &Path, recorder: &Recorder) -> Result<()> {
+    let series: Vec<crate::plots::Series> = Channel::ALL
+        .iter()
+        .enumerate()
+        .map(|(i, c)| crate::plots::Series {
+            label: c.name().to_string(),
+            points: latency::percentile_curve(&recorder.latency.total(i)),
+        })
+        .filter(|s| !s.points.is_empty())
+        .collect();
+    if series.is_empty() {
+        return Ok(());
+    }
+    let plots = dir.join("plots");
+    std::fs::create_dir_all(&plots).with_context(|| format!("creating {}", plots.display()))?;
+    crate::plots::chart_png(
+        &plots.join("latency.png"),
+        "percentile (x = 1/(1-q): 10 = p90, 100 = p99, 1000 = p99.9)",
+        &[("Channel latency at the subscriber", "latency (µs)", series)],
+        true,
+    )
+}

@@ -1,0 +1,345 @@
+//! The supervisor's recorder: subscribes to every channel, assembles one trace row a tick from
+//! the samples as they were published, writes rows in order while the run goes, and feeds the
+//! latency histograms. A role that dies loses nothing it had already published.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use hdrhistogram::Histogram;
+use teleop_shared::channel::payload::{
+    BilateralSample, ForceSample, KinematicsSample, Payload, TelemetrySample,
+};
+use teleop_shared::channel::port::Inbox;
+use teleop_shared::channel::service::{RECORDER_BUFFER, Session};
+use teleop_shared::scenario::Channel;
+use teleop_shared::signals::{Health, Trip};
+
+use super::latency::{self, IntervalLog};
+use crate::trace::{self, TraceRow};
+
+/// Parts of a row, one bit each.
+const HANDLE: u8 = 1;
+const TOOL: u8 = 2;
+const OPERATOR_FORCE: u8 = 4;
+const ENVIRONMENT_FORCE: u8 = 8;
+const MASTER_TELEMETRY: u8 = 16;
+const SLAVE_TELEMETRY: u8 = 32;
+const COMPLETE: u8 = 63;
+
+/// A row being assembled.
+#[derive(Debug, Clone, Copy, Default)]
+struct Partial {
+    row: TraceRow,
+    parts: u8,
+    master: Health,
+    slave: Health,
+}
+
+/// The timing figures of one process.
+pub struct ProcessFigures {
+    /// Wake-up lateness against the tick deadline, ns (robots in realtime).
+    pub wake_late: Histogram<u64>,
+    /// Compute time per tick, ns.
+    pub compute: Histogram<u64>,
+    /// Whole-tick time, ns (robots).
+    pub tick: Histogram<u64>,
+    /// Inputs held because they were late, so far.
+    pub late_inputs: u64,
+    /// Ticks that ended after the next deadline, so far.
+    pub deadline_misses: u64,
+}
+
+impl ProcessFigures {
+    fn new() -> Self {
+        ProcessFigures {
+            wake_late: latency::histogram(),
+            compute: latency::histogram(),
+            tick: latency::histogram(),
+            late_inputs: 0,
+            deadline_misses: 0,
+        }
+    }
+}
+
+/// Per channel: samples seen and samples lost (sequence gaps at the recorder).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ChannelCount {
+    /// Samples the recorder received.
+    pub received: u64,
+    /// Samples missing from the sequence.
+    pub lost: u64,
+    next_seq: u64,
+}
+
+impl ChannelCount {
+    fn saw(&mut self, seq: u64) {
+        self.received += 1;
+        self.lost += seq.saturating_sub(self.next_seq);
+        self.next_seq = seq + 1;
+    }
+}
+
+/// What stopped the trace early.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SafeStop {
+    /// The tick whose row is the last.
+    pub tick: u64,
+    /// `master` or `slave`.
+    pub robot: &'static str,
+    /// What tripped.
+    pub trip: Trip,
+}
+
+/// The recorder.
+pub struct Recorder {
+    handle: Inbox<KinematicsSample>,
+    tool: Inbox<KinematicsSample>,
+    operator_force: Inbox<ForceSample>,
+    environment_force: Inbox<ForceSample>,
+    to_slave: Inbox<BilateralSample>,
+    to_master: Inbox<BilateralSample>,
+    master_telemetry: Inbox<TelemetrySample>,
+    slave_telemetry: Inbox<TelemetrySample>,
+    rows: Vec<Partial>,
+    /// Rows `..written` are in `trace.csv`.
+    written: usize,
+    trace: BufWriter<File>,
+    period_s: f64,
+    /// Latency per channel, tagged in `Channel::ALL` order.
+    pub latency: IntervalLog,
+    /// Per channel counts, in `Channel::ALL` order.
+    pub counts: [ChannelCount; 8],
+    /// Figures per process: operator, master, slave, environment.
+    pub processes: [ProcessFigures; 4],
+    /// Inputs held late, per channel, in `Channel::ALL` order.
+    pub late: [u64; 8],
+    /// The first row whose robot tripped, once it is complete.
+    pub safe_stop: Option<SafeStop>,
+}
+
+fn index(channel: Channel) -> usize {
+    Channel::ALL.iter().position(|&c| c == channel).unwrap_or(0)
+}
+
+impl Recorder {
+    /// Subscribes to every channel of `session` for a run of `ticks` ticks, writing into `dir`.
+    pub fn new(session: &Session, ticks: u64, period_s: f64, dir: &Path) -> Result<Self> {
+        let quiet = |c: Channel| -> Result<Inbox<KinematicsSample>> {
+            Ok(session.open_channel(c)?.quiet_subscriber(RECORDER_BUFFER)?)
+        };
+        let trace_path = dir.join("trace.csv");
+        let mut trace = BufWriter::new(
+            File::create(&trace_path)
+                .with_context(|| format!("creating {}", trace_path.display()))?,
+        );
+        writeln!(trace, "{}", trace::HEADER)?;
+        let tags: Vec<&str> = Channel::ALL.iter().map(|c| c.name()).collect();
+        Ok(Recorder {
+            handle: quiet(Channel::MasterHandle)?,
+            tool: quiet(Channel::SlaveTool)?,
+            operator_force: session
+                .open_channel(Channel::OperatorForce)?
+                .quiet_subscriber(RECORDER_BUFFER)?,
+            environment_force: session
+                .open_channel(Channel::EnvironmentForce)?
+                .quiet_subscriber(RECORDER_BUFFER)?,
+            to_slave: session
+                .open_channel(Channel::MasterToSlave)?
+                .quiet_subscriber(RECORDER_BUFFER)?,
+            to_master: session
+                .open_channel(Channel::SlaveToMaster)?
+                .quiet_subscriber(RECORDER_BUFFER)?,
+            // The telemetry is published last in a tick: waking on it finds the rest there too.
+            master_telemetry: session
+                .open_channel(Channel::MasterTelemetry)?
+                .subscriber(RECORDER_BUFFER)?,
+            slave_telemetry: session
+                .open_channel(Channel::SlaveTelemetry)?
+                .subscriber(RECORDER_BUFFER)?,
+            rows: vec![Partial::default(); ticks as usize],
+            written: 0,
+            trace,
+            period_s,
+            latency: IntervalLog::create(&dir.join("latency.hlog"), &tags)?,
+            counts: Default::default(),
+            processes: [(); 4].map(|_| ProcessFigures::new()),
+            late: [0; 8],
+            safe_stop: None,
+        })
+    }
+
+    /// The descriptors to wake on.
+    pub fn fds(&self) -> [i32; 2] {
+        [
+            self.master_telemetry.fd().unwrap_or(-1),
+            self.slave_telemetry.fd().unwrap_or(-1),
+        ]
+    }
+
+    /// Complete rows, in order, so far.
+    pub fn complete_rows(&self) -> usize {
+        self.written
+    }
+
+    /// Takes in everything that has arrived and writes the rows it completes.
+    pub fn drain(&mut self) -> Result<()> {
+        self.master_telemetry.clear_wakeups();
+        self.slave_telemetry.clear_wakeups();
+        let ticks = self.rows.len() as u64;
+        let period_s = self.period_s;
+        macro_rules! each {
+            ($inbox:expr, $channel:expr, |$s:ident, $lat:ident, $p:ident| $body:block) => {
+                while let Some(($s, $lat)) = $inbox.try_receive()? {
+                    let h = *$s.header();
+                    self.counts[index($channel)].saw(h.seq);
+                    if h.tick >= ticks {
+                        continue;
+                    }
+                    let $p = &mut self.rows[h.tick as usize];
+                    $p.row.tick = h.tick;
+                    $p.row.t = h.tick as f64 * period_s;
+                    let _ = $lat;
+                    $body
+                }
+            };
+        }
+        each!(self.handle, Channel::MasterHandle, |s, lat, p| {
+            p.row.x_m = s.x;
+            p.row.v_m = s.v;
+            p.parts |= HANDLE;
+        });
+        each!(self.tool, Channel::SlaveTool, |s, lat, p| {
+            p.row.x_s = s.x;
+            p.row.v_s = s.v;
+            p.parts |= TOOL;
+        });
+        each!(self.operator_force, Channel::OperatorForce, |s, lat, p| {
+            p.row.f_h = s.f;
+            p.parts |= OPERATOR_FORCE;
+            self.latency
+                .record(index(Channel::MasterHandle), s.input_latency_ns);
+            latency::record(&mut self.processes[0].compute, s.compute_ns);
+        });
+        each!(
+            self.environment_force,
+            Channel::EnvironmentForce,
+            |s, lat, p| {
+                p.row.f_e = s.f;
+                p.parts |= ENVIRONMENT_FORCE;
+                self.latency
+                    .record(index(Channel::SlaveTool), s.input_latency_ns);
+                latency::record(&mut self.processes[3].compute, s.compute_ns);
+            }
+        );
+        each!(self.to_slave, Channel::MasterToSlave, |s, lat, p| {
+            let _ = (s, p);
+        });
+        each!(self.to_master, Channel::SlaveToMaster, |s, lat, p| {
+            let _ = (s, p);
+        });
+        each!(
+            self.master_telemetry,
+            Channel::MasterTelemetry,
+            |s, lat, p| {
+                p.row.f_m = s.command;
+                p.row.theta_m = s.theta;
+                p.master = s.telemetry().health;
+                p.parts |= MASTER_TELEMETRY;
+                Self::robot_figures(
+                    &mut self.latency,
+                    &mut self.processes[1],
+                    &mut self.late,
+                    &s,
+                    lat,
+                    [
+                        Channel::OperatorForce,
+                        Channel::SlaveToMaster,
+                        Channel::MasterTelemetry,
+                    ],
+                );
+            }
+        );
+        each!(
+            self.slave_telemetry,
+            Channel::SlaveTelemetry,
+            |s, lat, p| {
+                p.row.f_s = s.command;
+                p.row.theta_s = s.theta;
+                p.slave = s.telemetry().health;
+                p.parts |= SLAVE_TELEMETRY;
+                Self::robot_figures(
+                    &mut self.latency,
+                    &mut self.processes[2],
+                    &mut self.late,
+                    &s,
+                    lat,
+                    [
+                        Channel::EnvironmentForce,
+                        Channel::MasterToSlave,
+                        Channel::SlaveTelemetry,
+                    ],
+                );
+            }
+        );
+        self.write_complete_rows()
+    }
+
+    fn robot_figures(
+        log: &mut IntervalLog,
+        figures: &mut ProcessFigures,
+        late: &mut [u64; 8],
+        s: &TelemetrySample,
+        own_latency: u64,
+        [local, remote, telemetry]: [Channel; 3],
+    ) {
+        // A held input has no latency: it is counted late instead.
+        for (channel, ns) in [(local, s.local_latency_ns), (remote, s.remote_latency_ns)] {
+            if ns > 0 {
+                log.record(index(channel), ns);
+            } else {
+                late[index(channel)] += 1;
+            }
+        }
+        log.record(index(telemetry), own_latency);
+        latency::record(&mut figures.wake_late, s.wake_late_ns);
+        latency::record(&mut figures.compute, s.compute_ns);
+        latency::record(&mut figures.tick, s.tick_ns);
+        figures.late_inputs = figures.late_inputs.max(s.late_inputs);
+        figures.deadline_misses = figures.deadline_misses.max(s.deadline_misses);
+    }
+
+    fn write_complete_rows(&mut self) -> Result<()> {
+        while self.safe_stop.is_none()
+            && self.written < self.rows.len()
+            && self.rows[self.written].parts == COMPLETE
+        {
+            let p = self.rows[self.written];
+            p.row.write_csv(&mut self.trace)?;
+            self.written += 1;
+            // The reference stops at the first tick either guard trips, master first.
+            for (robot, health) in [("master", p.master), ("slave", p.slave)] {
+                if let Health::Tripped(trip) = health {
+                    self.safe_stop = Some(SafeStop {
+                        tick: p.row.tick,
+                        robot,
+                        trip,
+                    });
+                    break;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Flushes the trace (once a second, and at the end).
+    pub fn flush(&mut self) -> Result<()> {
+        self.trace.flush().context("writing trace.csv")
+    }
+
+    /// The complete rows, in order.
+    pub fn rows(&self) -> Vec<TraceRow> {
+        self.rows[..self.written].iter().map(|p| p.row).collect()
+    }
+}
