@@ -33,6 +33,10 @@ enum Command {
         /// Pacing: as fast as the data allow, or at 1/T from a shared t0 (default: the scenario's).
         #[arg(long, value_enum)]
         mode: Option<ModeArg>,
+        /// Pin the four roles to one CPU (`off`: let the scheduler place them). One CPU is
+        /// faster on small VMs, where waking an idle vCPU costs tens of µs.
+        #[arg(long, default_value = "0")]
+        pin: String,
     },
     /// One role process of a run (started by `teleop run`).
     #[command(hide = true)]
@@ -100,7 +104,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Sim(args) => sim(args),
-        Command::Run { args, mode } => run(args, mode),
+        Command::Run { args, mode, pin } => run(args, mode, pin),
         Command::Role {
             process,
             run_id,
@@ -151,7 +155,7 @@ fn sim(args: ScenarioArgs) -> Result<ExitCode> {
     Ok(exit_code(&outcome))
 }
 
-fn run(args: ScenarioArgs, mode: Option<ModeArg>) -> Result<ExitCode> {
+fn run(args: ScenarioArgs, mode: Option<ModeArg>, pin: String) -> Result<ExitCode> {
     let mut scenario = args.load()?;
     if let Some(mode) = mode {
         scenario.run.mode = match mode {
@@ -165,8 +169,18 @@ fn run(args: ScenarioArgs, mode: Option<ModeArg>) -> Result<ExitCode> {
         .clone()
         .unwrap_or_else(|| record::default_run_dir(&name));
     record::create_run_dir(&dir, &scenario)?;
-    let progress = std::io::stderr().is_terminal();
-    let result = supervisor::run(&scenario, &name, &dir, progress)?;
+    let options = supervisor::RunOptions {
+        progress: std::io::stderr().is_terminal(),
+        role_cpu: match pin.as_str() {
+            "off" => None,
+            cpu => Some(cpu.parse().map_err(|_| ScenarioError {
+                origin: "--pin".into(),
+                key: None,
+                reason: format!("expected a CPU number or `off`, got `{cpu}`"),
+            })?),
+        },
+    };
+    let result = supervisor::run(&scenario, &name, &dir, &options)?;
     if !args.no_plots {
         record::write_plots(&dir, &scenario, &result.rows)?;
     }

@@ -46,8 +46,14 @@ impl RoleEnd {
     }
 }
 
-/// Starts `process` of run `run_id`: the supervisor's own executable in its `role` mode.
-pub fn spawn(process: Process, run_id: u64, scenario: &Path) -> Result<RoleProcess> {
+/// Starts `process` of run `run_id`: the supervisor's own executable in its `role` mode,
+/// pinned to `cpu` if given.
+pub fn spawn(
+    process: Process,
+    run_id: u64,
+    scenario: &Path,
+    cpu: Option<usize>,
+) -> Result<RoleProcess> {
     let exe = std::env::current_exe().context("locating the teleop executable")?;
     let supervisor = std::process::id() as libc::pid_t;
     let mut command = Command::new(exe);
@@ -68,6 +74,11 @@ pub fn spawn(process: Process, run_id: u64, scenario: &Path) -> Result<RoleProce
             // The supervisor may have died before prctl took effect.
             if libc::getppid() != supervisor {
                 libc::_exit(1);
+            }
+            if let Some(cpu) = cpu {
+                let mut set: libc::cpu_set_t = std::mem::zeroed();
+                libc::CPU_SET(cpu, &mut set);
+                libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set);
             }
             Ok(())
         });

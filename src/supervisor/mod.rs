@@ -41,6 +41,16 @@ pub struct RunResult {
     pub channels: Vec<(&'static str, Percentiles)>,
 }
 
+/// How `teleop run` runs, beyond the scenario.
+#[derive(Debug, Clone, Default)]
+pub struct RunOptions {
+    /// Show a progress bar.
+    pub progress: bool,
+    /// Pin the four roles to this CPU. On the 2-vCPU machines measured here a hand-off between
+    /// processes on one CPU costs far less than waking an idle one (see the README).
+    pub role_cpu: Option<usize>,
+}
+
 /// The services of a run, created by the supervisor (with the settings every opener repeats)
 /// and kept alive by it for the whole run.
 struct Services {
@@ -99,10 +109,10 @@ fn new_run_id() -> u64 {
 }
 
 /// Runs `scenario` on four processes, recording into `dir` (which holds `scenario.toml`).
-pub fn run(scenario: &Scenario, name: &str, dir: &Path, progress: bool) -> Result<RunResult> {
+pub fn run(scenario: &Scenario, name: &str, dir: &Path, options: &RunOptions) -> Result<RunResult> {
     shutdown::install();
     let run_id = new_run_id();
-    let result = supervise(scenario, name, dir, progress, run_id);
+    let result = supervise(scenario, name, dir, options, run_id);
     // Whatever happened, the run's iceoryx2 files go (every child has been reaped by now).
     remove_run_files(run_id);
     result
@@ -112,7 +122,7 @@ fn supervise(
     scenario: &Scenario,
     name: &str,
     dir: &Path,
-    progress: bool,
+    options: &RunOptions,
     run_id: u64,
 ) -> Result<RunResult> {
     let session = Session::new(run_id, "supervisor")?;
@@ -122,8 +132,9 @@ fn supervise(
     let mut start = services.start.publisher()?;
     let scenario_path = dir.join("scenario.toml");
     let mut children = Vec::new();
+    let mut elapsed_s = 0.0;
     for process in Process::ALL {
-        match spawn(process, run_id, &scenario_path) {
+        match spawn(process, run_id, &scenario_path, options.role_cpu) {
             Ok(child) => children.push(child),
             Err(e) => {
                 stop_all(&mut children, Duration::from_secs(2));
@@ -143,7 +154,9 @@ fn supervise(
                 },
                 0,
             )?;
-            record_run(&mut recorder, &mut children, ticks, progress)?
+            let outcome = record_run(&mut recorder, &mut children, ticks, options.progress)?;
+            elapsed_s = monotonic_ns().saturating_sub(t0) as f64 / 1e9;
+            outcome
         }
         Err(reason) => Outcome::Failed { reason },
     };
@@ -166,9 +179,15 @@ fn supervise(
     recorder
         .latency
         .close_interval(recorder.latency.elapsed())?;
-    let summary = summarise(
+    let mut summary = summarise(
         scenario, name, &rows, &outcome, &recorder, &children, run_id,
     );
+    // From tick 0's start to the last row recorded: the run's own pace.
+    summary.extra.insert("elapsed_s".into(), elapsed_s.into());
+    let rate = rows.len() as f64 / elapsed_s.max(1e-9);
+    summary
+        .extra
+        .insert("ticks_per_s".into(), rate.round().into());
     let channels = Channel::ALL
         .iter()
         .enumerate()
