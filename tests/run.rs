@@ -1,0 +1,218 @@
+//! `teleop run` through real processes: equality with the reference, clean-up, parallel runs,
+//! Ctrl-C, the latency log.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use hdrhistogram::serialization::Deserializer;
+use hdrhistogram::serialization::interval_log::{IntervalLogIterator, LogEntry};
+use teleop::trace::read_csv;
+use teleop_shared::channel::service::run_files;
+use teleop_shared::scenario::Channel;
+
+fn teleop() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_teleop"))
+}
+
+fn summary(dir: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+fn run_id(summary: &serde_json::Value) -> String {
+    summary["run_id"].as_str().unwrap().to_string()
+}
+
+/// Pids of live processes whose command line names run `run_id`.
+fn processes_of(run_id: &str) -> Vec<u32> {
+    std::fs::read_dir("/proc")
+        .unwrap()
+        .flatten()
+        .filter_map(|e| e.file_name().to_str()?.parse::<u32>().ok())
+        .filter(|pid| {
+            std::fs::read(format!("/proc/{pid}/cmdline"))
+                .map(|c| String::from_utf8_lossy(&c).contains(run_id))
+                .unwrap_or(false)
+        })
+        .collect()
+}
+
+fn assert_cleaned_up(summary: &serde_json::Value) {
+    let id = run_id(summary);
+    assert_eq!(processes_of(&id), Vec::<u32>::new(), "processes of run {id} left");
+    let files = run_files(u64::from_str_radix(&id, 16).unwrap());
+    assert!(files.is_empty(), "iceoryx2 files of run {id} left: {files:?}");
+}
+
+/// `teleop sim` and `teleop run --mode lockstep` on the same arguments; returns both folders.
+fn sim_and_run(dir: &Path, args: &[&str]) -> (PathBuf, PathBuf, i32) {
+    let (sim, run) = (dir.join("sim"), dir.join("run"));
+    let status = teleop().arg("sim").args(args).arg("--no-plots").arg("--out").arg(&sim).status().unwrap();
+    assert!(status.code().is_some());
+    let status = teleop()
+        .args(["run", "--mode", "lockstep"])
+        .args(args)
+        .arg("--out")
+        .arg(&run)
+        .stdout(Stdio::null())
+        .status()
+        .unwrap();
+    (sim, run, status.code().unwrap_or(-1))
+}
+
+#[test]
+fn lockstep_run_equals_the_reference_byte_for_byte() {
+    let dir = tempfile::tempdir().unwrap();
+    let (sim, run, code) = sim_and_run(dir.path(), &["--set", "run.duration_s=3"]);
+    assert_eq!(code, 0);
+    let (a, b) = (std::fs::read(sim.join("trace.csv")).unwrap(), std::fs::read(run.join("trace.csv")).unwrap());
+    assert!(a == b, "trace.csv of teleop run differs from teleop sim's");
+    let s = summary(&run);
+    assert_eq!(s["outcome"], "completed");
+    assert_eq!(s["ticks"], 3000);
+    assert_eq!(s["reference"]["equal"], true);
+    for channel in Channel::ALL {
+        let c = &s["channels"][channel.name()];
+        assert_eq!(c["count"], 3000, "{}: {c}", channel.name());
+        assert_eq!(c["received"], 3000, "{}: {c}", channel.name());
+        assert_eq!(c["lost"], 0, "{}: {c}", channel.name());
+    }
+    for process in ["operator", "master", "slave", "environment"] {
+        let p = &s["processes"][process];
+        assert_eq!(p["exit"], "exit status 0", "{process}: {p}");
+        assert!(p["cpu_s"].as_f64().unwrap() > 0.0);
+        assert!(p["max_rss_kib"].as_u64().unwrap() > 0);
+    }
+    assert!(run.join("plots/latency.png").exists());
+    assert!(run.join("plots/position-x1.png").exists());
+    assert_cleaned_up(&s);
+}
+
+#[test]
+fn a_safe_stop_through_processes_equals_the_reference() {
+    let dir = tempfile::tempdir().unwrap();
+    let (sim, run, code) = sim_and_run(dir.path(), &["--set", "controller.theta0=[5.06,2.53,5.06]"]);
+    assert_eq!(code, 1);
+    let s = summary(&run);
+    assert_eq!(s["outcome"], "safe-stop");
+    assert_eq!(s["reason"], summary(&sim)["reason"]);
+    assert_eq!(std::fs::read(sim.join("trace.csv")).unwrap(), std::fs::read(run.join("trace.csv")).unwrap());
+    assert_cleaned_up(&s);
+}
+
+#[test]
+fn two_runs_at_once_do_not_interfere() {
+    let dir = tempfile::tempdir().unwrap();
+    let start = |name: &str, scenario: &str| {
+        let out = dir.path().join(name);
+        let child = teleop()
+            .args(["run", scenario, "--mode", "lockstep", "--no-plots", "--set", "run.duration_s=2", "--out"])
+            .arg(&out)
+            .stdout(Stdio::null())
+            .spawn()
+            .unwrap();
+        (out, child)
+    };
+    let scenarios = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios");
+    let (a, mut pa) = start("a", &format!("{scenarios}/paper-fig4.toml"));
+    let (b, mut pb) = start("b", &format!("{scenarios}/heavier-slave.toml"));
+    assert!(pa.wait().unwrap().success());
+    assert!(pb.wait().unwrap().success());
+    let (sa, sb) = (summary(&a), summary(&b));
+    assert_ne!(run_id(&sa), run_id(&sb));
+    for s in [&sa, &sb] {
+        assert_eq!(s["reference"]["equal"], true, "{}", s["scenario"]);
+        assert_cleaned_up(s);
+    }
+    assert_ne!(std::fs::read(a.join("trace.csv")).unwrap(), std::fs::read(b.join("trace.csv")).unwrap());
+}
+
+#[test]
+fn ctrl_c_leaves_a_complete_readable_run_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let mut child = teleop()
+        .args(["run", "--no-plots", "--out"])
+        .arg(&out)
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    // Interrupt once the trace holds a few hundred rows (realtime: well under a second).
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while std::fs::metadata(out.join("trace.csv")).map_or(0, |m| m.len()) < 100_000 {
+        assert!(Instant::now() < deadline, "the run never got going");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // SAFETY: signalling our own child.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(1));
+    let s = summary(&out);
+    assert_eq!(s["outcome"], "interrupted");
+    let rows = read_csv(&std::fs::read_to_string(out.join("trace.csv")).unwrap()).unwrap();
+    let ticks = s["ticks"].as_u64().unwrap();
+    assert!(ticks > 0 && ticks < 20_000, "{ticks} ticks");
+    assert_eq!(rows.len() as u64, ticks);
+    assert!(rows.iter().enumerate().all(|(i, r)| r.tick == i as u64), "rows not contiguous");
+    assert_cleaned_up(&s);
+}
+
+#[test]
+fn the_latency_log_reads_back_with_its_tags_and_counts() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let status = teleop()
+        .args(["run", "--mode", "lockstep", "--no-plots", "--set", "run.duration_s=2", "--out"])
+        .arg(&out)
+        .stdout(Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let log = std::fs::read(out.join("latency.hlog")).unwrap();
+    let mut deserializer = Deserializer::new();
+    let mut counts = std::collections::BTreeMap::<String, u64>::new();
+    for entry in IntervalLogIterator::new(&log) {
+        if let LogEntry::Interval(h) = entry.unwrap() {
+            let tag = h.tag().expect("every interval is tagged").as_str().to_string();
+            let bytes = base64_decode(h.encoded_histogram());
+            let hist: hdrhistogram::Histogram<u64> = deserializer.deserialize(&mut bytes.as_slice()).unwrap();
+            *counts.entry(tag).or_default() += hist.len();
+        }
+    }
+    let expected: std::collections::BTreeMap<String, u64> =
+        Channel::ALL.iter().map(|c| (c.name().to_string(), 2000)).collect();
+    assert_eq!(counts, expected);
+}
+
+/// Standard base64 (the interval log's encoding of each histogram).
+fn base64_decode(text: &str) -> Vec<u8> {
+    let value = |c: u8| match c {
+        b'A'..=b'Z' => c - b'A',
+        b'a'..=b'z' => c - b'a' + 26,
+        b'0'..=b'9' => c - b'0' + 52,
+        b'+' => 62,
+        _ => 63,
+    };
+    let bytes: Vec<u8> = text.bytes().filter(|&c| c != b'=').collect();
+    let mut out = Vec::with_capacity(bytes.len() * 3 / 4);
+    for chunk in bytes.chunks(4) {
+        let v: Vec<u32> = chunk.iter().map(|&c| u32::from(value(c))).collect();
+        let n = v.iter().fold(0u32, |acc, &x| acc << 6 | x) << (6 * (4 - v.len()));
+        out.extend_from_slice(&n.to_be_bytes()[1..v.len()]);
+    }
+    out
+}
+
+#[test]
+fn a_bad_scenario_starts_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let output = teleop()
+        .args(["run", "--set", "master.m1=-1", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(output.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&output.stderr).contains("`master.m1`"));
+    assert!(!out.exists());
+}
