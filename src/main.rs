@@ -81,6 +81,10 @@ struct ScenarioArgs {
     /// Override a scenario key, e.g. `--set controller.kind=baseline` (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     overrides: Vec<String>,
+    /// Inject a fault, e.g. `--fault kind=kill,process=slave,at_s=1` (repeatable; the keys of
+    /// a `[[fault]]` entry).
+    #[arg(long = "fault", value_name = "KEY=VALUE,..")]
+    faults: Vec<String>,
     /// Skip the figures.
     #[arg(long)]
     no_plots: bool,
@@ -88,16 +92,34 @@ struct ScenarioArgs {
 
 impl ScenarioArgs {
     fn load(&self) -> Result<Scenario, ScenarioError> {
+        let mut overrides = self.overrides.clone();
+        overrides.extend(self.faults.iter().map(|spec| fault_override(spec)));
         match &self.scenario {
-            Some(path) => Scenario::load(path, &self.overrides),
+            Some(path) => Scenario::load(path, &overrides),
             None => Scenario::parse(
                 teleop_shared::scenario::PAPER_FIG4,
                 "<embedded paper-fig4>",
                 std::path::Path::new("."),
-                &self.overrides,
+                &overrides,
             ),
         }
     }
+}
+
+/// `kind=kill,process=slave,at_s=1` → `fault+={kind="kill",process="slave",at_s=1}`.
+fn fault_override(spec: &str) -> String {
+    let fields: Vec<String> = spec
+        .split(',')
+        .map(|item| match item.split_once('=') {
+            Some((k, v)) => format!(
+                "{}={}",
+                k.trim(),
+                teleop_shared::scenario::parse_value(v.trim())
+            ),
+            None => item.trim().to_string(),
+        })
+        .collect();
+    format!("fault+={{{}}}", fields.join(","))
 }
 
 fn main() -> ExitCode {

@@ -56,7 +56,7 @@ impl Summary {
             .map(|f| {
                 let (start, end) = f.tick_window(period_s);
                 let mut v = serde_json::to_value(f).unwrap_or_default();
-                v["source"] = "injected".into();
+                v["source"] = "scenario".into();
                 v["start_tick"] = start.into();
                 if end != u64::MAX {
                     v["end_tick"] = end.into();

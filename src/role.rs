@@ -23,6 +23,7 @@ pub fn run(process: Process, run_id: u64, scenario: &Path) -> Result<RoleExit> {
     let exit = match process {
         Process::Operator => tick::run_reactive(
             &mut Operator::new(&scenario),
+            process,
             &session,
             Channel::MasterHandle,
             Channel::OperatorForce,
@@ -30,6 +31,7 @@ pub fn run(process: Process, run_id: u64, scenario: &Path) -> Result<RoleExit> {
         ),
         Process::Environment => tick::run_reactive(
             &mut Environment::new(&scenario),
+            process,
             &session,
             Channel::SlaveTool,
             Channel::EnvironmentForce,

@@ -2,10 +2,13 @@
 //! (MODEL.md §3): the sample produced at `k - d` (the tick-0 sample while `k < d`), or nothing
 //! when the tick's sample is dropped, in which case the consumer keeps its last one.
 //!
-//! Both drivers (the reference simulation and the processes) run the same `Link`, so a run
-//! with channel faults stays bit for bit equal to the reference.
+//! A corrupted sample (NaN, ±Inf, huge values) and any other sample that fails validation is
+//! rejected, counted and treated as missing. Both drivers (the reference simulation and the
+//! processes) run the same `Link`, so a run with channel faults stays bit for bit equal to the
+//! reference.
 
-use crate::scenario::{Channel, Fault, FaultKind};
+use crate::scenario::{Channel, CorruptValue, Fault, FaultKind};
+use crate::signals::Validate;
 
 /// A delay or drop window on one channel, in ticks.
 #[derive(Debug, Clone, Copy)]
@@ -19,6 +22,7 @@ struct Window {
 enum Effect {
     Delay(u64),
     Drop(f64),
+    Corrupt(CorruptValue),
 }
 
 /// The consumer end of one channel.
@@ -30,9 +34,13 @@ pub struct Link<T> {
     first: Option<T>,
     seed: u64,
     channel: u64,
+    /// Samples rejected by validation.
+    pub invalid: u64,
+    /// Samples dropped by an injected drop fault.
+    pub dropped: u64,
 }
 
-impl<T: Copy + Default> Link<T> {
+impl<T: Copy + Default + Validate> Link<T> {
     /// The link of `channel` under the scenario's `faults` (allocates once, here).
     pub fn new(channel: Channel, faults: &[Fault], period_s: f64, seed: u64) -> Self {
         let windows: Vec<Window> = faults
@@ -42,6 +50,7 @@ impl<T: Copy + Default> Link<T> {
                 let effect = match f.kind {
                     FaultKind::Delay => Effect::Delay(u64::from(f.ticks.unwrap_or(0))),
                     FaultKind::Drop => Effect::Drop(f.probability.unwrap_or(0.0)),
+                    FaultKind::Corrupt => Effect::Corrupt(f.value.unwrap_or(CorruptValue::Nan)),
                     _ => return None,
                 };
                 let (start, end) = f.tick_window(period_s);
@@ -52,7 +61,7 @@ impl<T: Copy + Default> Link<T> {
             .iter()
             .map(|w| match w.effect {
                 Effect::Delay(d) => d,
-                Effect::Drop(_) => 0,
+                _ => 0,
             })
             .sum();
         let channel_index = Channel::ALL.iter().position(|&c| c == channel).unwrap_or(0) as u64;
@@ -62,6 +71,8 @@ impl<T: Copy + Default> Link<T> {
             first: None,
             seed,
             channel: channel_index,
+            invalid: 0,
+            dropped: 0,
         }
     }
 
@@ -70,28 +81,45 @@ impl<T: Copy + Default> Link<T> {
         !self.windows.is_empty()
     }
 
-    /// Takes the sample produced at tick `k` and returns what the consumer uses at tick `k`.
+    /// Takes the sample produced at tick `k` and returns what the consumer uses at tick `k`:
+    /// `None` when it is dropped or fails validation.
     pub fn deliver(&mut self, k: u64, produced: T) -> Option<T> {
         let len = self.history.len() as u64;
         self.history[(k % len) as usize] = produced;
         let first = *self.first.get_or_insert(produced);
         let mut delay = 0;
+        let mut corrupt = None;
         for w in &self.windows {
             if (w.start..w.end).contains(&k) {
                 match w.effect {
                     Effect::Delay(d) => delay += d,
                     Effect::Drop(p) => {
                         if unit_random(self.seed, self.channel, k) < p {
+                            self.dropped += 1;
                             return None;
                         }
                     }
+                    Effect::Corrupt(value) => corrupt = Some(value),
                 }
             }
         }
-        if delay > k {
-            Some(first)
+        let mut sample = if delay > k {
+            first
         } else {
-            Some(self.history[((k - delay) % len) as usize])
+            self.history[((k - delay) % len) as usize]
+        };
+        if let Some(value) = corrupt {
+            sample.corrupt(match value {
+                CorruptValue::Nan => f64::NAN,
+                CorruptValue::Inf => f64::INFINITY,
+                CorruptValue::Huge => 1e300,
+            });
+        }
+        if sample.is_valid() {
+            Some(sample)
+        } else {
+            self.invalid += 1;
+            None
         }
     }
 }
@@ -112,6 +140,15 @@ fn unit_random(seed: u64, channel: u64, tick: u64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    impl Validate for u64 {
+        fn is_valid(&self) -> bool {
+            *self != u64::MAX
+        }
+        fn corrupt(&mut self, _: f64) {
+            *self = u64::MAX;
+        }
+    }
 
     fn fault(kind: FaultKind, at_s: f64, duration_s: Option<f64>) -> Fault {
         Fault {
@@ -156,6 +193,16 @@ mod tests {
         );
         assert!(!link.is_faulted());
         assert!((0..50).all(|k| link.deliver(k, k) == Some(k)));
+    }
+
+    #[test]
+    fn corrupted_samples_are_rejected_and_counted() {
+        let mut f = fault(FaultKind::Corrupt, 0.002, Some(0.003));
+        f.value = Some(CorruptValue::Huge);
+        let mut link: Link<u64> = Link::new(Channel::SlaveToMaster, &[f], 0.001, 1);
+        let got: Vec<_> = (0..7).map(|k| link.deliver(k, k)).collect();
+        assert_eq!(got, [Some(0), Some(1), None, None, None, Some(5), Some(6)]);
+        assert_eq!(link.invalid, 3);
     }
 
     #[test]

@@ -24,7 +24,17 @@ pub struct Robot {
     /// The last valid remote sample and local force.
     remote: Bilateral,
     local_force: Vector2<f64>,
-    silent_ticks: u32,
+    /// Consecutive ticks without a valid remote sample / local force.
+    silent_remote: u32,
+    silent_local: u32,
+    /// Consecutive ticks with both inputs valid: recovery waits for `watchdog_ticks` of them,
+    /// so that it re-indexes on current samples, not on a backlog.
+    fresh: u32,
+    /// In the watchdog's safe state; left only when `recover` allows it.
+    safe: bool,
+    recover: bool,
+    /// Offset added to the partner's position since the last recovery (zero until then).
+    index: Vector2<f64>,
     /// Where the slave holds in its safe state (set on entry).
     hold: Option<Vector2<f64>>,
     tripped: Option<Trip>,
@@ -55,9 +65,15 @@ impl Robot {
                     ..Kinematics::default()
                 },
                 force: Vector2::zeros(),
+                safe: false,
             },
             local_force: Vector2::zeros(),
-            silent_ticks: 0,
+            silent_remote: 0,
+            silent_local: 0,
+            fresh: 0,
+            safe: false,
+            recover: scenario.safety.recover,
+            index: Vector2::zeros(),
             hold: None,
             tripped: None,
             plant,
@@ -73,12 +89,19 @@ impl Robot {
     /// master, `f_e` at the slave; `None` keeps the last one) and returns the channel sample
     /// for the other robot.
     pub fn measure_force(&mut self, local_force: Option<Vector2<f64>>) -> Bilateral {
-        if let Some(f) = local_force {
-            self.local_force = f;
+        match local_force {
+            Some(f) => {
+                self.local_force = f;
+                self.silent_local = 0;
+            }
+            None => self.silent_local = self.silent_local.saturating_add(1),
         }
         Bilateral {
             kinematics: self.plant.sense(),
             force: self.local_force,
+            // Only its own state: a partner-induced safe state must not echo back, or neither
+            // side could ever recover.
+            safe: self.safe || self.tripped.is_some(),
         }
     }
 
@@ -91,15 +114,34 @@ impl Robot {
         match remote {
             Some(remote) => {
                 self.remote = remote;
-                self.silent_ticks = 0;
+                self.silent_remote = 0;
             }
-            None => self.silent_ticks = self.silent_ticks.saturating_add(1),
+            None => self.silent_remote = self.silent_remote.saturating_add(1),
+        }
+        // The watchdog: a side silent or invalid for `watchdog_ticks` puts the robot in its
+        // safe state; it leaves only when the scenario allows recovery and both sides are back.
+        self.fresh = if self.silent_remote == 0 && self.silent_local == 0 {
+            self.fresh.saturating_add(1)
+        } else {
+            0
+        };
+        if self.silent_remote >= self.watchdog_ticks || self.silent_local >= self.watchdog_ticks {
+            self.safe = true;
+        } else if self.safe && self.recover && self.fresh >= self.watchdog_ticks {
+            self.safe = false;
+            self.hold = None;
+            // Re-index, as after a clutch: track the partner's motion from here on rather than
+            // lunge to where it went meanwhile.
+            self.index = local.x - self.remote.kinematics.x;
         }
         if self.tripped.is_none() {
-            self.tripped = self.guard.check(&q, &local, &self.remote.kinematics.x);
+            self.tripped = self
+                .guard
+                .check(&q, &local, &(self.remote.kinematics.x + self.index));
         }
         let theta = self.controller.theta();
-        let safe = self.tripped.is_some() || self.silent_ticks >= self.watchdog_ticks;
+        // A partner in its safe state is not tracked either.
+        let safe = self.tripped.is_some() || self.safe || self.remote.safe;
         let mut command = if safe {
             self.safe_command(&local)
         } else {
@@ -107,7 +149,10 @@ impl Robot {
                 q,
                 qd,
                 local,
-                remote: self.remote.kinematics,
+                remote: Kinematics {
+                    x: self.remote.kinematics.x + self.index,
+                    ..self.remote.kinematics
+                },
                 local_force: self.local_force,
                 remote_force: self.remote.force,
             })
@@ -134,14 +179,15 @@ impl Robot {
         }
     }
 
-    /// The safe state: the master applies only damping; the slave holds where it entered.
+    /// The safe state: the master applies only damping; the slave holds where it entered,
+    /// pushing back the last measured contact force so that the environment cannot move it.
     fn safe_command(&mut self, local: &Kinematics) -> Vector2<f64> {
         let damping = -local.v * self.safe_damping;
         match self.side {
             Side::Master => damping,
             Side::Slave => {
                 let hold = *self.hold.get_or_insert(local.x);
-                (hold - local.x) * self.hold_stiffness + damping
+                (hold - local.x) * self.hold_stiffness + damping + self.local_force
             }
         }
     }

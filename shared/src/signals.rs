@@ -16,6 +16,62 @@ pub struct Kinematics {
     pub a: Vector2<f64>,
 }
 
+/// Physical bounds of a valid sample: anything beyond is a sensor or transport fault.
+pub mod bounds {
+    /// Largest plausible position coordinate, m.
+    pub const POSITION_M: f64 = 10.0;
+    /// Largest plausible speed component, m/s.
+    pub const VELOCITY_M_S: f64 = 100.0;
+    /// Largest plausible acceleration component, m/s².
+    pub const ACCELERATION_M_S2: f64 = 1e6;
+    /// Largest plausible force component, N.
+    pub const FORCE_N: f64 = 1e5;
+}
+
+fn within(values: &[f64], bound: f64) -> bool {
+    values.iter().all(|v| v.is_finite() && v.abs() <= bound)
+}
+
+/// A received value that can be checked (finite, within physical bounds) and, for fault
+/// injection, corrupted.
+pub trait Validate {
+    /// Whether every field is finite and within `bounds`.
+    fn is_valid(&self) -> bool;
+    /// Overwrites every field with `value` (alternating signs, so ±Inf both appear).
+    fn corrupt(&mut self, value: f64);
+}
+
+impl Validate for Vector2<f64> {
+    fn is_valid(&self) -> bool {
+        within(self.as_slice(), bounds::FORCE_N)
+    }
+    fn corrupt(&mut self, value: f64) {
+        *self = Vector2::new(value, -value);
+    }
+}
+
+impl Validate for Kinematics {
+    fn is_valid(&self) -> bool {
+        within(self.x.as_slice(), bounds::POSITION_M)
+            && within(self.v.as_slice(), bounds::VELOCITY_M_S)
+            && within(self.a.as_slice(), bounds::ACCELERATION_M_S2)
+    }
+    fn corrupt(&mut self, value: f64) {
+        let v = Vector2::new(value, -value);
+        *self = Kinematics { x: v, v, a: v };
+    }
+}
+
+impl Validate for Bilateral {
+    fn is_valid(&self) -> bool {
+        self.kinematics.is_valid() && self.force.is_valid()
+    }
+    fn corrupt(&mut self, value: f64) {
+        self.kinematics.corrupt(value);
+        self.force.corrupt(value);
+    }
+}
+
 /// One direction of Lawrence's four channels: position (x, v, a) and force.
 ///
 /// `master/to-slave` carries the operator's force `f_h`, `slave/to-master` the environment
@@ -26,6 +82,8 @@ pub struct Bilateral {
     pub kinematics: Kinematics,
     /// The force measured at the sender's side, N.
     pub force: Vector2<f64>,
+    /// The sender is in its safe state (watchdog or guard): its partner must not track it.
+    pub safe: bool,
 }
 
 /// The safety state a robot reports with each tick.
@@ -51,6 +109,8 @@ pub enum Trip {
     Workspace,
     /// A state or command was NaN or infinite.
     NonFinite,
+    /// An input was silent or invalid for `safety.watchdog_ticks` and recovery is not allowed.
+    Watchdog,
 }
 
 impl Trip {
@@ -65,6 +125,9 @@ impl Trip {
             }
             Trip::Workspace => "tip outside the workspace (|x| above safety.workspace_radius)",
             Trip::NonFinite => "a state or command was not finite",
+            Trip::Watchdog => {
+                "an input was silent or invalid for safety.watchdog_ticks (safe state, no recovery allowed)"
+            }
         }
     }
 }

@@ -7,14 +7,14 @@
 pub mod latency;
 mod launch;
 mod recorder;
+mod watch;
 
 use std::path::Path;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
-use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
-use teleop_shared::channel::clock::{Readiness, monotonic_ns, wait_readable};
+use teleop_shared::channel::clock::monotonic_ns;
 use teleop_shared::channel::payload::{
     BilateralSample, ForceSample, KinematicsSample, StartSample, TelemetrySample,
 };
@@ -133,6 +133,7 @@ fn supervise(
     let scenario_path = dir.join("scenario.toml");
     let mut children = Vec::new();
     let mut elapsed_s = 0.0;
+    let mut fault_log = Vec::new();
     for process in Process::ALL {
         match spawn(process, run_id, &scenario_path, options.role_cpu) {
             Ok(child) => children.push(child),
@@ -154,7 +155,14 @@ fn supervise(
                 },
                 0,
             )?;
-            let outcome = record_run(&mut recorder, &mut children, ticks, options.progress)?;
+            let (outcome, log) = watch::watch(
+                scenario,
+                &session,
+                &mut recorder,
+                &mut children,
+                options.progress,
+            )?;
+            fault_log = log;
             elapsed_s = monotonic_ns().saturating_sub(t0) as f64 / 1e9;
             outcome
         }
@@ -182,6 +190,7 @@ fn supervise(
     let mut summary = summarise(
         scenario, name, &rows, &outcome, &recorder, &children, run_id,
     );
+    summary.faults.extend(fault_log);
     // From tick 0's start to the last row recorded: the run's own pace.
     summary.extra.insert("elapsed_s".into(), elapsed_s.into());
     let rate = rows.len() as f64 / elapsed_s.max(1e-9);
@@ -229,73 +238,6 @@ fn wait_until_connected(services: &Services, children: &mut [RoleProcess]) -> Re
         // Start-up only: a coarse poll is fine here.
         std::thread::sleep(Duration::from_millis(1));
     }
-}
-
-/// Records until every tick is in, a robot trips, a child fails, or the user interrupts.
-fn record_run(
-    recorder: &mut Recorder,
-    children: &mut [RoleProcess],
-    ticks: u64,
-    progress: bool,
-) -> Result<Outcome> {
-    let bar = if progress {
-        let bar = ProgressBar::new(ticks);
-        bar.set_style(
-            ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} ticks {msg}")
-                .expect("a valid template")
-                .progress_chars("=> "),
-        );
-        bar
-    } else {
-        ProgressBar::hidden()
-    };
-    let started = Instant::now();
-    let mut next_interval = Duration::from_secs(1);
-    let fds = recorder.fds();
-    let outcome = loop {
-        // Woken by telemetry (the last sample of a tick), a signal, or every 20 ms.
-        let _: Readiness = wait_readable(&fds, Some(20_000_000));
-        recorder.drain()?;
-        let done = recorder.complete_rows() as u64;
-        bar.set_position(done);
-        if started.elapsed() >= next_interval {
-            recorder.latency.close_interval(next_interval)?;
-            recorder.flush()?;
-            next_interval += Duration::from_secs(1);
-        }
-        if recorder.safe_stop.is_some() || done == ticks {
-            break Outcome::Completed;
-        }
-        if shutdown::requested().is_some() {
-            break Outcome::Interrupted { ticks: done };
-        }
-        for c in children.iter_mut() {
-            c.poll();
-        }
-        if let Some(c) = children.iter().find(|c| c.exit.is_some_and(|e| !e.clean())) {
-            let end = c.exit.map(|e| e.describe()).unwrap_or_default();
-            break Outcome::Failed {
-                reason: format!(
-                    "the {} process ended ({end}) after {done} complete ticks",
-                    c.process.name()
-                ),
-            };
-        }
-        if children.iter().all(|c| c.exit.is_some()) {
-            recorder.drain()?;
-            let done = recorder.complete_rows() as u64;
-            if done == ticks || recorder.safe_stop.is_some() {
-                break Outcome::Completed;
-            }
-            break Outcome::Failed {
-                reason: format!(
-                    "every process ended, but only {done} of {ticks} ticks were recorded"
-                ),
-            };
-        }
-    };
-    bar.finish_and_clear();
-    Ok(outcome)
 }
 
 fn summarise(

@@ -117,6 +117,14 @@ pub struct Recorder {
     pub late: [u64; 8],
     /// The first row whose robot tripped, once it is complete.
     pub safe_stop: Option<SafeStop>,
+    /// Per process (operator, master, slave, environment): the last tick it published.
+    pub last_tick: [Option<u64>; 4],
+    /// Per process: when the recorder last heard from it.
+    pub last_heard: [std::time::Instant; 4],
+    /// Per robot (master, slave): the first tick it reported its safe state.
+    pub first_safe: [Option<u64>; 2],
+    /// Samples rejected by validation at their consumer, per channel in `Channel::ALL` order.
+    pub rejected: [u64; 8],
 }
 
 fn index(channel: Channel) -> usize {
@@ -167,6 +175,10 @@ impl Recorder {
             processes: [(); 4].map(|_| ProcessFigures::new()),
             late: [0; 8],
             safe_stop: None,
+            last_tick: [None; 4],
+            last_heard: [std::time::Instant::now(); 4],
+            first_safe: [None; 2],
+            rejected: [0; 8],
         })
     }
 
@@ -189,11 +201,15 @@ impl Recorder {
         self.slave_telemetry.clear_wakeups();
         let ticks = self.rows.len() as u64;
         let period_s = self.period_s;
+        let now = std::time::Instant::now();
         macro_rules! each {
-            ($inbox:expr, $channel:expr, |$s:ident, $lat:ident, $p:ident| $body:block) => {
+            ($inbox:expr, $channel:expr, $process:expr, |$s:ident, $lat:ident, $p:ident| $body:block) => {
                 while let Some(($s, $lat)) = $inbox.try_receive()? {
                     let h = *$s.header();
                     self.counts[index($channel)].saw(h.seq);
+                    self.last_tick[$process] =
+                        Some(self.last_tick[$process].map_or(h.tick, |t| t.max(h.tick)));
+                    self.last_heard[$process] = now;
                     if h.tick >= ticks {
                         continue;
                     }
@@ -205,48 +221,63 @@ impl Recorder {
                 }
             };
         }
-        each!(self.handle, Channel::MasterHandle, |s, lat, p| {
+        each!(self.handle, Channel::MasterHandle, 1, |s, lat, p| {
             p.row.x_m = s.x;
             p.row.v_m = s.v;
             p.parts |= HANDLE;
         });
-        each!(self.tool, Channel::SlaveTool, |s, lat, p| {
+        each!(self.tool, Channel::SlaveTool, 2, |s, lat, p| {
             p.row.x_s = s.x;
             p.row.v_s = s.v;
             p.parts |= TOOL;
         });
-        each!(self.operator_force, Channel::OperatorForce, |s, lat, p| {
-            p.row.f_h = s.f;
-            p.parts |= OPERATOR_FORCE;
-            self.latency
-                .record(index(Channel::MasterHandle), s.input_latency_ns);
-            latency::record(&mut self.processes[0].compute, s.compute_ns);
-        });
+        each!(
+            self.operator_force,
+            Channel::OperatorForce,
+            0,
+            |s, lat, p| {
+                p.row.f_h = s.f;
+                p.parts |= OPERATOR_FORCE;
+                self.rejected[index(Channel::MasterHandle)] = s.input_rejected;
+                self.latency
+                    .record(index(Channel::MasterHandle), s.input_latency_ns);
+                latency::record(&mut self.processes[0].compute, s.compute_ns);
+            }
+        );
         each!(
             self.environment_force,
             Channel::EnvironmentForce,
+            3,
             |s, lat, p| {
                 p.row.f_e = s.f;
                 p.parts |= ENVIRONMENT_FORCE;
+                self.rejected[index(Channel::SlaveTool)] = s.input_rejected;
                 self.latency
                     .record(index(Channel::SlaveTool), s.input_latency_ns);
                 latency::record(&mut self.processes[3].compute, s.compute_ns);
             }
         );
-        each!(self.to_slave, Channel::MasterToSlave, |s, lat, p| {
+        each!(self.to_slave, Channel::MasterToSlave, 1, |s, lat, p| {
             let _ = (s, p);
         });
-        each!(self.to_master, Channel::SlaveToMaster, |s, lat, p| {
+        each!(self.to_master, Channel::SlaveToMaster, 2, |s, lat, p| {
             let _ = (s, p);
         });
         each!(
             self.master_telemetry,
             Channel::MasterTelemetry,
+            1,
             |s, lat, p| {
                 p.row.f_m = s.command;
                 p.row.theta_m = s.theta;
                 p.master = s.telemetry().health;
                 p.parts |= MASTER_TELEMETRY;
+                Self::consumer_counts(
+                    &mut self.rejected,
+                    &mut self.first_safe[0],
+                    &s,
+                    [Channel::OperatorForce, Channel::SlaveToMaster],
+                );
                 Self::robot_figures(
                     &mut self.latency,
                     &mut self.processes[1],
@@ -264,11 +295,18 @@ impl Recorder {
         each!(
             self.slave_telemetry,
             Channel::SlaveTelemetry,
+            2,
             |s, lat, p| {
                 p.row.f_s = s.command;
                 p.row.theta_s = s.theta;
                 p.slave = s.telemetry().health;
                 p.parts |= SLAVE_TELEMETRY;
+                Self::consumer_counts(
+                    &mut self.rejected,
+                    &mut self.first_safe[1],
+                    &s,
+                    [Channel::EnvironmentForce, Channel::MasterToSlave],
+                );
                 Self::robot_figures(
                     &mut self.latency,
                     &mut self.processes[2],
@@ -308,6 +346,19 @@ impl Recorder {
         latency::record(&mut figures.tick, s.tick_ns);
         figures.late_inputs = figures.late_inputs.max(s.late_inputs);
         figures.deadline_misses = figures.deadline_misses.max(s.deadline_misses);
+    }
+
+    fn consumer_counts(
+        rejected: &mut [u64; 8],
+        first_safe: &mut Option<u64>,
+        s: &TelemetrySample,
+        [local, remote]: [Channel; 2],
+    ) {
+        rejected[index(local)] = rejected[index(local)].max(s.local_rejected);
+        rejected[index(remote)] = rejected[index(remote)].max(s.remote_rejected);
+        if s.health != 0 && first_safe.is_none_or(|t| s.header.tick < t) {
+            *first_safe = Some(s.header.tick);
+        }
     }
 
     fn write_complete_rows(&mut self) -> Result<()> {

@@ -27,6 +27,8 @@ pub struct Header {
 
 /// An input of this tick was late (realtime) and the last value was held.
 pub const FLAG_LATE_INPUT: u32 = 1;
+/// The sender of a bilateral sample is in its safe state.
+pub const FLAG_SAFE: u32 = 2;
 
 /// A payload: a header and a body.
 pub trait Payload: Copy + Default + core::fmt::Debug + ZeroCopySend + 'static {
@@ -78,6 +80,8 @@ pub struct ForceSample {
     pub input_latency_ns: u64,
     /// Time spent computing this sample, ns.
     pub compute_ns: u64,
+    /// Input samples rejected by validation so far.
+    pub input_rejected: u64,
 }
 payload!(ForceSample);
 
@@ -128,6 +132,10 @@ pub struct TelemetrySample {
     pub late_inputs: u64,
     /// Ticks that ended after the next tick's deadline, so far.
     pub deadline_misses: u64,
+    /// Local force samples rejected by validation so far.
+    pub local_rejected: u64,
+    /// Remote samples rejected by validation so far.
+    pub remote_rejected: u64,
 }
 payload!(TelemetrySample);
 
@@ -178,6 +186,13 @@ impl From<Bilateral> for BilateralSample {
 }
 
 impl BilateralSample {
+    /// The header flags that carry the sample's own state.
+    pub fn flags_of(b: &Bilateral) -> u32 {
+        if b.safe { FLAG_SAFE } else { 0 }
+    }
+}
+
+impl BilateralSample {
     /// The model's view.
     pub fn bilateral(&self) -> Bilateral {
         Bilateral {
@@ -187,6 +202,7 @@ impl BilateralSample {
                 a: Vector2::from(self.a),
             },
             force: Vector2::from(self.f),
+            safe: self.header.flags & FLAG_SAFE != 0,
         }
     }
 }

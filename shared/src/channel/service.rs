@@ -229,3 +229,20 @@ impl<T: Payload> Service<T> {
         )
     }
 }
+
+impl Session {
+    /// Removes what the run's dead nodes left (a killed process cannot). Costs milliseconds:
+    /// the supervisor calls it, never a 1 kHz loop. Returns how many nodes were cleaned.
+    pub fn clean_dead_nodes(&self) -> usize {
+        let mut cleaned = 0;
+        let _ = Node::<Ipc>::list(self.node.config(), |state| {
+            if let NodeState::Dead(view) = state
+                && view.try_remove_stale_resources().is_ok()
+            {
+                cleaned += 1;
+            }
+            CallbackProgression::Continue
+        });
+        cleaned
+    }
+}

@@ -152,6 +152,19 @@ fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<(), Scena
     };
     let key = key.trim();
     let value = parse_value(raw.trim());
+    // `fault+={...}` appends an entry to an array of tables (`teleop run --fault`).
+    if let Some(array) = key.strip_suffix('+') {
+        let entry = table
+            .entry(array.to_string())
+            .or_insert_with(|| toml::Value::Array(Vec::new()));
+        return match entry {
+            toml::Value::Array(items) => {
+                items.push(value);
+                Ok(())
+            }
+            _ => Err(err(key, &format!("`{array}` is not an array"))),
+        };
+    }
     let segments: Vec<&str> = key.split('.').collect();
     let (last, parents) = segments.split_last().expect("split yields one segment");
     let mut node = table;
@@ -200,7 +213,8 @@ fn set_in(
     }
 }
 
-fn parse_value(raw: &str) -> toml::Value {
+/// A value in TOML syntax, or else the raw text as a string.
+pub fn parse_value(raw: &str) -> toml::Value {
     format!("v = {raw}")
         .parse::<toml::Table>()
         .ok()

@@ -7,7 +7,7 @@
 mod load;
 mod validate;
 
-pub use load::{PAPER_FIG4, ScenarioError};
+pub use load::{PAPER_FIG4, ScenarioError, parse_value};
 
 use nalgebra::{Vector2, Vector3};
 use serde::{Deserialize, Serialize};
@@ -304,6 +304,8 @@ pub struct SafetyConfig {
     pub safe_damping: f64,
     /// Stiffness with which the slave holds its position in its safe state, N/m.
     pub hold_stiffness: f64,
+    /// Whether a robot may leave the watchdog's safe state once its inputs are back.
+    pub recover: bool,
 }
 
 impl Default for SafetyConfig {
@@ -315,6 +317,7 @@ impl Default for SafetyConfig {
             workspace_radius: 0.6,
             safe_damping: 20.0,
             hold_stiffness: 200.0,
+            recover: false,
         }
     }
 }

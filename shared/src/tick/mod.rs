@@ -17,7 +17,7 @@ use crate::channel::clock::{monotonic_ns, sleep_until};
 use crate::channel::payload::StartSample;
 use crate::channel::port::WaitError;
 use crate::channel::service::{START, Session};
-use crate::scenario::Mode;
+use crate::scenario::{FaultKind, Mode, Process, Scenario};
 use crate::signals::{Bilateral, Kinematics, Telemetry};
 
 /// A robot's tick in three phases (master: handle, to-slave, step; slave: tool, to-master, step).
@@ -139,6 +139,17 @@ impl Pacing {
     pub fn missed(&self, k: u64, end_ns: u64) -> bool {
         self.mode == Mode::Realtime && end_ns > self.start_of(k + 1)
     }
+}
+
+/// The tick at which `process` must abort itself (an injected `crash`), if any.
+pub(crate) fn crash_tick(scenario: &Scenario, process: Process) -> Option<u64> {
+    let period_s = scenario.run.period_s();
+    scenario
+        .faults
+        .iter()
+        .filter(|f| f.kind == FaultKind::Crash && f.process == Some(process))
+        .map(|f| f.tick_window(period_s).0)
+        .min()
 }
 
 /// Waits for the supervisor's start signal; returns `t0`.

@@ -1,15 +1,16 @@
 //! An operator or environment process: wait for the tip of tick `k`, answer with a force.
 
-use super::{ReactiveTick, RoleError, RoleExit, SILENCE_NS, on_wait_error, wait_start};
+use super::{ReactiveTick, RoleError, RoleExit, SILENCE_NS, crash_tick, on_wait_error, wait_start};
 use crate::channel::clock::monotonic_ns;
 use crate::channel::payload::{ForceSample, KinematicsSample};
 use crate::channel::service::{ROLE_BUFFER, Session};
 use crate::link::Link;
-use crate::scenario::{Channel, Scenario};
+use crate::scenario::{Channel, Process, Scenario};
 
 /// Runs `role` through every tick: `input` (a tip) in, `output` (a force) out.
 pub fn run_reactive(
     role: &mut impl ReactiveTick,
+    process: Process,
     session: &Session,
     input: Channel,
     output: Channel,
@@ -24,7 +25,11 @@ pub fn run_reactive(
     if let Err(exit) = wait_start(session)? {
         return Ok(exit);
     }
+    let crash = crash_tick(scenario, process);
     for k in 0..run.ticks() {
+        if crash == Some(k) {
+            std::process::abort(); // an injected crash
+        }
         // The robots never skip a tick, so a reactive role waits for each one.
         let (tip, input_latency_ns) = match tip_in.wait_for(k, None, SILENCE_NS) {
             Ok(Some((s, latency))) => (link.deliver(k, s.kinematics()), latency),
@@ -37,6 +42,7 @@ pub fn run_reactive(
             f: f.into(),
             input_latency_ns,
             compute_ns: monotonic_ns() - start,
+            input_rejected: link.invalid,
             ..ForceSample::default()
         };
         force_out.publish(k, sample, 0)?;

@@ -4,8 +4,8 @@
 use nalgebra::Vector2;
 
 use super::{
-    LOCAL_BUDGET, Pacing, REMOTE_BUDGET, RobotTick, RoleError, RoleExit, SILENCE_NS, on_wait_error,
-    wait_start,
+    LOCAL_BUDGET, Pacing, REMOTE_BUDGET, RobotTick, RoleError, RoleExit, SILENCE_NS, crash_tick,
+    on_wait_error, wait_start,
 };
 use crate::channel::clock::monotonic_ns;
 use crate::channel::payload::{
@@ -13,11 +13,13 @@ use crate::channel::payload::{
 };
 use crate::channel::service::{ROLE_BUFFER, Session};
 use crate::link::Link;
-use crate::scenario::{Channel, Scenario};
+use crate::scenario::{Channel, Process, Scenario};
 
 /// The channels of one robot.
 #[derive(Debug, Clone, Copy)]
 pub struct RobotChannels {
+    /// Which process this is.
+    pub process: Process,
     /// Its tip, to the local partner (operator or environment).
     pub sense: Channel,
     /// The local partner's force.
@@ -32,6 +34,7 @@ pub struct RobotChannels {
 
 /// The master's channels.
 pub const MASTER: RobotChannels = RobotChannels {
+    process: Process::Master,
     sense: Channel::MasterHandle,
     local_in: Channel::OperatorForce,
     remote_out: Channel::MasterToSlave,
@@ -41,6 +44,7 @@ pub const MASTER: RobotChannels = RobotChannels {
 
 /// The slave's channels.
 pub const SLAVE: RobotChannels = RobotChannels {
+    process: Process::Slave,
     sense: Channel::SlaveTool,
     local_in: Channel::EnvironmentForce,
     remote_out: Channel::SlaveToMaster,
@@ -81,8 +85,12 @@ pub fn run_robot(
     let pacing = Pacing::new(run.mode, t0, run.period_us);
     let (mut late_inputs, mut deadline_misses) = (0u64, 0u64);
     let (local_name, remote_name) = (channels.local_in.name(), channels.remote_in.name());
+    let crash = crash_tick(scenario, channels.process);
 
     for k in 0..run.ticks() {
+        if crash == Some(k) {
+            std::process::abort(); // an injected crash
+        }
         let (start, wake_late_ns) = pacing.begin(k);
         let mut flags = 0;
         sense_out.publish(k, robot.sense().into(), 0)?;
@@ -97,7 +105,12 @@ pub fn run_robot(
                 }
                 Err(e) => return on_wait_error(e, local_name),
             };
-        remote_out.publish(k, robot.measure(local_force).into(), flags)?;
+        let outgoing = robot.measure(local_force);
+        remote_out.publish(
+            k,
+            outgoing.into(),
+            flags | BilateralSample::flags_of(&outgoing),
+        )?;
 
         let (remote, remote_latency_ns) =
             match remote_in.wait_for(k, pacing.deadline(k, REMOTE_BUDGET), SILENCE_NS) {
@@ -123,6 +136,8 @@ pub fn run_robot(
             tick_ns: end - start,
             late_inputs,
             deadline_misses,
+            local_rejected: local_link.invalid,
+            remote_rejected: remote_link.invalid,
             ..TelemetrySample::from_telemetry(&telemetry)
         };
         telemetry_out.publish(k, sample, flags)?;

@@ -1,0 +1,289 @@
+//! The supervisor's watch over a running set: it records, injects the scenario's process faults
+//! at their ticks, detects dead, crashed and silent processes off the 1 kHz path, and decides
+//! when and how the run ends (RUNTIME.md §5).
+
+use std::time::{Duration, Instant};
+
+use anyhow::Result;
+use indicatif::{ProgressBar, ProgressStyle};
+use serde_json::{Value, json};
+use teleop_shared::channel::clock::wait_readable;
+use teleop_shared::channel::service::Session;
+use teleop_shared::channel::shutdown;
+use teleop_shared::scenario::{FaultKind, Process, Scenario};
+use teleop_shared::signals::Trip;
+
+use super::launch::RoleProcess;
+use super::recorder::Recorder;
+use crate::sim::Outcome;
+
+/// A process silent this long (while alive) is reported hung.
+const SILENT_AFTER: Duration = Duration::from_millis(100);
+
+fn process_index(p: Process) -> usize {
+    Process::ALL.iter().position(|&q| q == p).unwrap_or(0)
+}
+
+/// An injected process fault and where it stands.
+struct Planned {
+    kind: FaultKind,
+    process: Process,
+    at_tick: u64,
+    duration: Option<Duration>,
+    injected: Option<Instant>,
+    resumed: bool,
+}
+
+/// What the watch decided, and how long the record may still run to show the reaction.
+struct Ending {
+    outcome: Outcome,
+    stop_at: Instant,
+}
+
+/// Watches the run until it ends; returns how, and the fault log of `summary.json`.
+pub fn watch(
+    scenario: &Scenario,
+    session: &Session,
+    recorder: &mut Recorder,
+    children: &mut [RoleProcess],
+    progress: bool,
+) -> Result<(Outcome, Vec<Value>)> {
+    let ticks = scenario.run.ticks();
+    let period = Duration::from_micros(scenario.run.period_us);
+    let mut planned: Vec<Planned> = scenario
+        .faults
+        .iter()
+        .filter(|f| !f.kind.is_channel_fault())
+        .filter_map(|f| {
+            Some(Planned {
+                kind: f.kind,
+                process: f.process?,
+                at_tick: f.tick_window(scenario.run.period_s()).0,
+                duration: f.duration_s.map(Duration::from_secs_f64),
+                injected: None,
+                resumed: false,
+            })
+        })
+        .collect();
+    let mut log: Vec<Value> = Vec::new();
+    let mut reported_dead = [false; 4];
+    let mut reported_silent = [false; 4];
+    let mut ending: Option<Ending> = None;
+    // Time enough for the survivors' watchdogs to fire and be recorded.
+    let reaction = period * (scenario.safety.watchdog_ticks + 30) + Duration::from_millis(100);
+
+    let bar = progress_bar(progress, ticks);
+    let started = Instant::now();
+    let mut next_interval = Duration::from_secs(1);
+    let fds = recorder.fds();
+    let outcome = loop {
+        // Woken by telemetry (the last sample of a tick), a signal, or every 20 ms.
+        wait_readable(&fds, Some(20_000_000));
+        recorder.drain()?;
+        let done = recorder.complete_rows() as u64;
+        let now = Instant::now();
+        bar.set_position(done);
+        if started.elapsed() >= next_interval {
+            recorder.latency.close_interval(next_interval)?;
+            recorder.flush()?;
+            next_interval += Duration::from_secs(1);
+        }
+
+        inject(&mut planned, children, done, now, &mut log);
+
+        if let Some(e) = &ending {
+            let survivors_safe =
+                [(Process::Master, 0), (Process::Slave, 1)]
+                    .iter()
+                    .all(|&(p, r)| {
+                        children[process_index(p)].exit.is_some()
+                            || recorder.first_safe[r].is_some()
+                    });
+            if survivors_safe || now >= e.stop_at {
+                break ending
+                    .take()
+                    .map(|e| e.outcome)
+                    .unwrap_or(Outcome::Completed);
+            }
+        }
+        if recorder.safe_stop.is_some() || done == ticks {
+            break Outcome::Completed;
+        }
+        if shutdown::requested().is_some() {
+            break Outcome::Interrupted { ticks: done };
+        }
+
+        for c in children.iter_mut() {
+            c.poll();
+        }
+        for (i, c) in children.iter().enumerate() {
+            let Some(end) = c.exit else { continue };
+            if reported_dead[i] || end.clean() {
+                continue;
+            }
+            reported_dead[i] = true;
+            let injected = planned
+                .iter()
+                .filter(|p| {
+                    p.process == c.process && matches!(p.kind, FaultKind::Kill | FaultKind::Crash)
+                })
+                .find_map(|p| p.injected);
+            let fault_tick = recorder.last_tick[i].map_or(0, |t| t + 1);
+            let cleaned = session.clean_dead_nodes();
+            log.push(json!({
+                "source": "detected",
+                "what": "process ended",
+                "process": c.process.name(),
+                "how": end.describe(),
+                "tick": fault_tick,
+                "detection_latency_ms": injected.map(|t| now.duration_since(t).as_secs_f64() * 1e3),
+                "dead_nodes_cleaned": cleaned,
+                "reaction": "stop the run",
+            }));
+            if ending.is_none() {
+                ending = Some(Ending {
+                    outcome: Outcome::Failed {
+                        reason: format!(
+                            "the {} process ended ({}) at tick {fault_tick}",
+                            c.process.name(),
+                            end.describe()
+                        ),
+                    },
+                    stop_at: now + reaction,
+                });
+            }
+        }
+        for (i, c) in children.iter().enumerate() {
+            let silent =
+                c.exit.is_none() && now.duration_since(recorder.last_heard[i]) > SILENT_AFTER;
+            if silent && !reported_silent[i] {
+                log.push(json!({
+                    "source": "detected",
+                    "what": "process silent",
+                    "process": c.process.name(),
+                    "tick": recorder.last_tick[i].map_or(0, |t| t + 1),
+                    "silent_ms": SILENT_AFTER.as_millis() as u64,
+                }));
+            }
+            if !silent && reported_silent[i] {
+                log.push(json!({
+                    "source": "detected",
+                    "what": "process heard again",
+                    "process": c.process.name(),
+                    "tick": recorder.last_tick[i],
+                }));
+            }
+            reported_silent[i] = silent;
+        }
+
+        // A robot in its safe state without recovery allowed ends the run, once every stopped
+        // process is running again (so the record shows what it did on resumption).
+        let paused = planned
+            .iter()
+            .any(|p| p.kind == FaultKind::Stop && p.injected.is_some() && !p.resumed);
+        if ending.is_none() && !scenario.safety.recover && !paused {
+            if let Some((robot, tick)) = [
+                ("master", recorder.first_safe[0]),
+                ("slave", recorder.first_safe[1]),
+            ]
+            .into_iter()
+            .find_map(|(r, t)| Some((r, t?)))
+            {
+                log.push(json!({
+                    "source": "detected",
+                    "what": "safe state",
+                    "process": robot,
+                    "tick": tick,
+                    "reaction": "stop the run (safety.recover = false)",
+                }));
+                ending = Some(Ending {
+                    outcome: Outcome::SafeStop {
+                        tick,
+                        robot,
+                        trip: Trip::Watchdog,
+                    },
+                    stop_at: now + reaction,
+                });
+            }
+        }
+
+        if children.iter().all(|c| c.exit.is_some()) {
+            recorder.drain()?;
+            let done = recorder.complete_rows() as u64;
+            if done == ticks || recorder.safe_stop.is_some() {
+                break Outcome::Completed;
+            }
+            break ending.take().map(|e| e.outcome).unwrap_or(Outcome::Failed {
+                reason: format!(
+                    "every process ended, but only {done} of {ticks} ticks were recorded"
+                ),
+            });
+        }
+    };
+    bar.finish_and_clear();
+    for (robot, first) in [
+        ("master", recorder.first_safe[0]),
+        ("slave", recorder.first_safe[1]),
+    ] {
+        if let Some(tick) = first {
+            log.push(json!({ "source": "detected", "what": "first safe-state tick", "process": robot, "tick": tick }));
+        }
+    }
+    Ok((outcome, log))
+}
+
+/// Fires the process faults that are due, and resumes stopped processes whose time is up.
+fn inject(
+    planned: &mut [Planned],
+    children: &[RoleProcess],
+    done: u64,
+    now: Instant,
+    log: &mut Vec<Value>,
+) {
+    for p in planned.iter_mut() {
+        let child = &children[process_index(p.process)];
+        if p.injected.is_none() && done >= p.at_tick {
+            p.injected = Some(now);
+            match p.kind {
+                FaultKind::Kill => child.signal(libc::SIGKILL),
+                FaultKind::Stop => child.signal(libc::SIGSTOP),
+                // The role aborts itself at its tick; nothing to send.
+                _ => {}
+            }
+            log.push(json!({
+                "source": "injected",
+                "kind": format!("{:?}", p.kind).to_lowercase(),
+                "process": p.process.name(),
+                "tick": p.at_tick,
+                "recorded_tick": done,
+            }));
+        }
+        if p.kind == FaultKind::Stop && !p.resumed {
+            if let (Some(at), Some(d)) = (p.injected, p.duration) {
+                if now >= at + d {
+                    child.signal(libc::SIGCONT);
+                    p.resumed = true;
+                    log.push(json!({
+                        "source": "injected",
+                        "kind": "continue",
+                        "process": p.process.name(),
+                        "recorded_tick": done,
+                    }));
+                }
+            }
+        }
+    }
+}
+
+fn progress_bar(progress: bool, ticks: u64) -> ProgressBar {
+    if !progress {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(ticks);
+    bar.set_style(
+        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} ticks {msg}")
+            .expect("a valid template")
+            .progress_chars("=> "),
+    );
+    bar
+}
