@@ -7,7 +7,7 @@ use teleop_master::Master;
 use teleop_operator::Operator;
 use teleop_shared::link::Link;
 use teleop_shared::scenario::{Channel, Scenario};
-use teleop_shared::signals::{Health, Telemetry, Trip};
+use teleop_shared::signals::{Health, Trip};
 use teleop_slave::Slave;
 
 use crate::trace::TraceRow;
@@ -53,10 +53,16 @@ impl Outcome {
     pub fn reason(&self) -> Option<String> {
         match self {
             Outcome::Completed => None,
-            Outcome::SafeStop { tick, robot, trip } => Some(format!(
-                "{robot} safety guard at tick {tick}: {}",
-                trip.describe()
-            )),
+            Outcome::SafeStop { tick, robot, trip } => {
+                let what = match trip {
+                    Trip::Watchdog => "watchdog",
+                    _ => "safety guard",
+                };
+                Some(format!(
+                    "{robot} {what} at tick {tick}: {}",
+                    trip.describe()
+                ))
+            }
             Outcome::Interrupted { ticks } => Some(format!("interrupted after {ticks} ticks")),
             Outcome::Failed { reason } => Some(reason.clone()),
         }
@@ -108,23 +114,26 @@ pub fn simulate(scenario: &Scenario, mut record: impl FnMut(&TraceRow)) -> Outco
             theta_m: tm.theta.into(),
             theta_s: ts.theta.into(),
         });
-        if let Some(outcome) = safe_stop(k, &tm, &ts) {
-            return outcome;
+        if let Some((robot, trip)) = stop_reason(tm.health, ts.health, scenario.safety.recover) {
+            return Outcome::SafeStop {
+                tick: k,
+                robot,
+                trip,
+            };
         }
     }
     Outcome::Completed
 }
 
-/// The run stops at the first tick either robot's guard trips.
-pub fn safe_stop(k: u64, master: &Telemetry, slave: &Telemetry) -> Option<Outcome> {
+/// Why a run stops at a tick, from the two robots' health: a tripped guard, or a safe state
+/// that the scenario does not allow to recover from (master first). Both drivers use this rule,
+/// so their traces end at the same row.
+pub fn stop_reason(master: Health, slave: Health, recover: bool) -> Option<(&'static str, Trip)> {
     [("master", master), ("slave", slave)]
         .into_iter()
-        .find_map(|(robot, t)| match t.health {
-            Health::Tripped(trip) => Some(Outcome::SafeStop {
-                tick: k,
-                robot,
-                trip,
-            }),
+        .find_map(|(robot, health)| match health {
+            Health::Tripped(trip) => Some((robot, trip)),
+            Health::SafeState if !recover => Some((robot, Trip::Watchdog)),
             _ => None,
         })
 }

@@ -127,8 +127,7 @@ fn supervise(
 ) -> Result<RunResult> {
     let session = Session::new(run_id, "supervisor")?;
     let services = Services::create(&session)?;
-    let ticks = scenario.run.ticks();
-    let mut recorder = Recorder::new(&session, ticks, scenario.run.period_s(), dir)?;
+    let mut recorder = Recorder::new(&session, scenario, dir)?;
     let mut start = services.start.publisher()?;
     let scenario_path = dir.join("scenario.toml");
     let mut children = Vec::new();
@@ -256,6 +255,7 @@ fn summarise(
         v["received"] = recorder.counts[i].received.into();
         v["lost"] = recorder.counts[i].lost.into();
         v["late"] = recorder.late[i].into();
+        v["rejected"] = recorder.rejected[i].into();
         summary.channels.insert(channel.name().into(), v);
     }
     for (i, process) in Process::ALL.iter().enumerate() {

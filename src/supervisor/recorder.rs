@@ -13,10 +13,11 @@ use teleop_shared::channel::payload::{
 };
 use teleop_shared::channel::port::Inbox;
 use teleop_shared::channel::service::{RECORDER_BUFFER, Session};
-use teleop_shared::scenario::Channel;
+use teleop_shared::scenario::{Channel, Scenario};
 use teleop_shared::signals::{Health, Trip};
 
 use super::latency::{self, IntervalLog};
+use crate::sim::stop_reason;
 use crate::trace::{self, TraceRow};
 
 /// Parts of a row, one bit each.
@@ -125,6 +126,8 @@ pub struct Recorder {
     pub first_safe: [Option<u64>; 2],
     /// Samples rejected by validation at their consumer, per channel in `Channel::ALL` order.
     pub rejected: [u64; 8],
+    /// `safety.recover`: whether a safe state ends the trace.
+    recover: bool,
 }
 
 fn index(channel: Channel) -> usize {
@@ -132,8 +135,10 @@ fn index(channel: Channel) -> usize {
 }
 
 impl Recorder {
-    /// Subscribes to every channel of `session` for a run of `ticks` ticks, writing into `dir`.
-    pub fn new(session: &Session, ticks: u64, period_s: f64, dir: &Path) -> Result<Self> {
+    /// Subscribes to every channel of `session` for `scenario`'s run, writing into `dir`.
+    pub fn new(session: &Session, scenario: &Scenario, dir: &Path) -> Result<Self> {
+        let (ticks, period_s) = (scenario.run.ticks(), scenario.run.period_s());
+        let recover = scenario.safety.recover;
         let quiet = |c: Channel| -> Result<Inbox<KinematicsSample>> {
             Ok(session.open_channel(c)?.quiet_subscriber(RECORDER_BUFFER)?)
         };
@@ -179,6 +184,7 @@ impl Recorder {
             last_heard: [std::time::Instant::now(); 4],
             first_safe: [None; 2],
             rejected: [0; 8],
+            recover,
         })
     }
 
@@ -369,16 +375,13 @@ impl Recorder {
             let p = self.rows[self.written];
             p.row.write_csv(&mut self.trace)?;
             self.written += 1;
-            // The reference stops at the first tick either guard trips, master first.
-            for (robot, health) in [("master", p.master), ("slave", p.slave)] {
-                if let Health::Tripped(trip) = health {
-                    self.safe_stop = Some(SafeStop {
-                        tick: p.row.tick,
-                        robot,
-                        trip,
-                    });
-                    break;
-                }
+            // The same rule as the reference: this row is the last.
+            if let Some((robot, trip)) = stop_reason(p.master, p.slave, self.recover) {
+                self.safe_stop = Some(SafeStop {
+                    tick: p.row.tick,
+                    robot,
+                    trip,
+                });
             }
         }
         Ok(())

@@ -11,7 +11,6 @@ use teleop_shared::channel::clock::wait_readable;
 use teleop_shared::channel::service::Session;
 use teleop_shared::channel::shutdown;
 use teleop_shared::scenario::{FaultKind, Process, Scenario};
-use teleop_shared::signals::Trip;
 
 use super::launch::RoleProcess;
 use super::recorder::Recorder;
@@ -174,37 +173,6 @@ pub fn watch(
                 }));
             }
             reported_silent[i] = silent;
-        }
-
-        // A robot in its safe state without recovery allowed ends the run, once every stopped
-        // process is running again (so the record shows what it did on resumption).
-        let paused = planned
-            .iter()
-            .any(|p| p.kind == FaultKind::Stop && p.injected.is_some() && !p.resumed);
-        if ending.is_none() && !scenario.safety.recover && !paused {
-            if let Some((robot, tick)) = [
-                ("master", recorder.first_safe[0]),
-                ("slave", recorder.first_safe[1]),
-            ]
-            .into_iter()
-            .find_map(|(r, t)| Some((r, t?)))
-            {
-                log.push(json!({
-                    "source": "detected",
-                    "what": "safe state",
-                    "process": robot,
-                    "tick": tick,
-                    "reaction": "stop the run (safety.recover = false)",
-                }));
-                ending = Some(Ending {
-                    outcome: Outcome::SafeStop {
-                        tick,
-                        robot,
-                        trip: Trip::Watchdog,
-                    },
-                    stop_at: now + reaction,
-                });
-            }
         }
 
         if children.iter().all(|c| c.exit.is_some()) {
