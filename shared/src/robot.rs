@@ -66,6 +66,7 @@ impl Robot {
                 },
                 force: Vector2::zeros(),
                 safe: false,
+                index: Vector2::zeros(),
             },
             local_force: Vector2::zeros(),
             silent_remote: 0,
@@ -102,6 +103,7 @@ impl Robot {
             // Only its own state: a partner-induced safe state must not echo back, or neither
             // side could ever recover.
             safe: self.safe || self.tripped.is_some(),
+            index: self.index,
         }
     }
 
@@ -128,11 +130,23 @@ impl Robot {
         if self.silent_remote >= self.watchdog_ticks || self.silent_local >= self.watchdog_ticks {
             self.safe = true;
         } else if self.safe && self.recover && self.fresh >= self.watchdog_ticks {
-            self.safe = false;
-            self.hold = None;
             // Re-index, as after a clutch: track the partner's motion from here on rather than
-            // lunge to where it went meanwhile.
-            self.index = local.x - self.remote.kinematics.x;
+            // lunge to where it went meanwhile. The master sets the offset; the slave follows
+            // it, and only once the master has recovered, so both see the same error.
+            match self.side {
+                Side::Master => {
+                    self.safe = false;
+                    self.index = local.x - self.remote.kinematics.x;
+                }
+                Side::Slave if !self.remote.safe => self.safe = false,
+                Side::Slave => {}
+            }
+            if !self.safe {
+                self.hold = None;
+            }
+        }
+        if self.side == Side::Slave {
+            self.index = -self.remote.index;
         }
         if self.tripped.is_none() {
             self.tripped = self

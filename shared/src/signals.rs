@@ -84,6 +84,9 @@ pub struct Bilateral {
     pub force: Vector2<f64>,
     /// The sender is in its safe state (watchdog or guard): its partner must not track it.
     pub safe: bool,
+    /// The master's re-indexing offset `x_m - x_s` since its last recovery (zero until then);
+    /// the slave takes its own from it, so that both track the same error.
+    pub index: Vector2<f64>,
 }
 
 /// The safety state a robot reports with each tick.

@@ -100,6 +100,8 @@ pub struct BilateralSample {
     pub a: [f64; 2],
     /// `f_h` (master → slave) or `f_e` (slave → master), N.
     pub f: [f64; 2],
+    /// The master's re-indexing offset, m.
+    pub index: [f64; 2],
 }
 payload!(BilateralSample);
 
@@ -181,6 +183,7 @@ impl From<Bilateral> for BilateralSample {
             v: b.kinematics.v.into(),
             a: b.kinematics.a.into(),
             f: b.force.into(),
+            index: b.index.into(),
         }
     }
 }
@@ -203,6 +206,7 @@ impl BilateralSample {
             },
             force: Vector2::from(self.f),
             safe: self.header.flags & FLAG_SAFE != 0,
+            index: Vector2::from(self.index),
         }
     }
 }

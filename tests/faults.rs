@@ -1,0 +1,270 @@
+//! Faults through real processes (RUNTIME.md §5): killed, stopped and crashing roles, corrupt,
+//! delayed and dropped channels. Each test checks what the run recorded and that nothing of it
+//! is left behind.
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+
+use teleop::trace::read_csv;
+use teleop_shared::channel::service::run_files;
+
+const WATCHDOG_TICKS: u64 = 20;
+
+fn teleop() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_teleop"))
+}
+
+/// Runs `teleop <args> --out dir`; returns its exit code and summary.
+fn run(dir: &Path, args: &[&str]) -> (i32, serde_json::Value) {
+    let status = teleop()
+        .args(args)
+        .args(["--no-plots", "--out"])
+        .arg(dir)
+        .stdout(Stdio::null())
+        .status()
+        .unwrap();
+    let summary =
+        serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
+    (status.code().unwrap_or(-1), summary)
+}
+
+fn assert_cleaned_up(summary: &serde_json::Value) {
+    let id = summary["run_id"].as_str().unwrap();
+    let left: Vec<u32> = std::fs::read_dir("/proc")
+        .unwrap()
+        .flatten()
+        .filter_map(|e| e.file_name().to_str()?.parse().ok())
+        .filter(|pid: &u32| {
+            std::fs::read(format!("/proc/{pid}/cmdline"))
+                .is_ok_and(|c| String::from_utf8_lossy(&c).contains(id))
+        })
+        .collect();
+    assert!(left.is_empty(), "processes of run {id} left: {left:?}");
+    let files = run_files(u64::from_str_radix(id, 16).unwrap());
+    assert!(files.is_empty(), "files of run {id} left: {files:?}");
+}
+
+fn detected<'a>(summary: &'a serde_json::Value, what: &str) -> Vec<&'a serde_json::Value> {
+    summary["faults"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|f| f["source"] == "detected" && f["what"] == what)
+        .collect()
+}
+
+fn first_safe_tick(summary: &serde_json::Value, robot: &str) -> Option<u64> {
+    detected(summary, "first safe-state tick")
+        .into_iter()
+        .find(|f| f["process"] == robot)
+        .and_then(|f| f["tick"].as_u64())
+}
+
+fn trace_rows(dir: &Path) -> usize {
+    let rows = read_csv(&std::fs::read_to_string(dir.join("trace.csv")).unwrap()).unwrap();
+    assert!(
+        rows.iter().enumerate().all(|(i, r)| r.tick == i as u64),
+        "trace rows not contiguous"
+    );
+    rows.len()
+}
+
+#[test]
+fn killing_each_process_is_detected_and_the_survivors_go_safe() {
+    // Which robots must reach their safe state when each process dies.
+    let cases = [
+        ("operator", &["master", "slave"][..]),
+        ("master", &["slave"][..]),
+        ("slave", &["master"][..]),
+        ("environment", &["slave", "master"][..]),
+    ];
+    for (victim, survivors) in cases {
+        let dir = tempfile::tempdir().unwrap();
+        let fault = format!("kind=kill,process={victim},at_s=0.5");
+        let (code, s) = run(
+            dir.path(),
+            &["run", "--set", "run.duration_s=3", "--fault", &fault],
+        );
+        assert_eq!(code, 1, "{victim}: {s}");
+        assert_eq!(s["outcome"], "failed", "{victim}");
+        let death = detected(&s, "process ended");
+        assert_eq!(death.len(), 1, "{victim}: {death:?}");
+        assert_eq!(death[0]["process"], victim);
+        assert_eq!(death[0]["how"], "killed by signal 9");
+        assert!(
+            death[0]["detection_latency_ms"].as_f64().is_some(),
+            "{victim}: no detection latency"
+        );
+        let fault_tick = death[0]["tick"].as_u64().unwrap();
+        assert!(
+            fault_tick >= 500,
+            "{victim}: died at tick {fault_tick}, before the fault"
+        );
+        for robot in survivors {
+            let safe = first_safe_tick(&s, robot)
+                .unwrap_or_else(|| panic!("{victim} killed: {robot} never safe"));
+            assert!(
+                safe < fault_tick + WATCHDOG_TICKS + 2,
+                "{victim} killed at tick {fault_tick}: {robot} safe only at {safe}"
+            );
+        }
+        // Every tick up to the fault is in the trace.
+        let rows = trace_rows(dir.path());
+        assert!(
+            rows as u64 >= 500 && rows as u64 <= fault_tick,
+            "{victim}: {rows} rows, fault at {fault_tick}"
+        );
+        assert_eq!(s["ticks"], rows as u64);
+        assert_cleaned_up(&s);
+    }
+}
+
+#[test]
+fn a_stopped_slave_puts_the_master_in_its_safe_state_then_the_policy_decides() {
+    let stop = "kind=stop,process=slave,at_s=0.5,duration_s=0.2";
+    // Without recovery the run ends in a safe stop at the master's safe-state tick.
+    let dir = tempfile::tempdir().unwrap();
+    let (code, s) = run(
+        dir.path(),
+        &["run", "--set", "run.duration_s=2", "--fault", stop],
+    );
+    assert_eq!(code, 1);
+    assert_eq!(s["outcome"], "safe-stop");
+    assert!(
+        s["reason"].as_str().unwrap().contains("watchdog"),
+        "{}",
+        s["reason"]
+    );
+    let safe = first_safe_tick(&s, "master").expect("the master went safe");
+    assert!(
+        (500..500 + WATCHDOG_TICKS + 2 + 20).contains(&safe),
+        "master safe at {safe}"
+    );
+    assert!(
+        !detected(&s, "process silent").is_empty(),
+        "the stop was not detected"
+    );
+    assert_cleaned_up(&s);
+
+    // With recovery the run goes on to the end. (With the paper's 100 N operator the damped
+    // master is pushed out of its workspace while the slave is stopped: a gentler hand.)
+    let dir = tempfile::tempdir().unwrap();
+    let (code, s) = run(
+        dir.path(),
+        &[
+            "run",
+            "--set",
+            "run.duration_s=2",
+            "--set",
+            "safety.recover=true",
+            "--set",
+            "operator.force={kind=\"sine\",amplitude=[30.0,0.0],omega=2.0}",
+            "--fault",
+            stop,
+        ],
+    );
+    assert_eq!(s["outcome"], "completed", "{}", s["reason"]);
+    assert_eq!(code, 0);
+    assert!(
+        first_safe_tick(&s, "master").is_some(),
+        "the master never went safe"
+    );
+    assert_eq!(trace_rows(dir.path()), 2000);
+    assert_cleaned_up(&s);
+}
+
+#[test]
+fn a_crashing_role_is_reported() {
+    let dir = tempfile::tempdir().unwrap();
+    let (code, s) = run(
+        dir.path(),
+        &[
+            "run",
+            "--set",
+            "run.duration_s=2",
+            "--fault",
+            "kind=crash,process=environment,at_s=0.3",
+        ],
+    );
+    assert_eq!(code, 1);
+    assert_eq!(s["outcome"], "failed");
+    let death = detected(&s, "process ended");
+    assert_eq!(death[0]["process"], "environment");
+    assert_eq!(death[0]["how"], "killed by signal 6");
+    assert_eq!(death[0]["tick"], 300);
+    assert_eq!(trace_rows(dir.path()), 300);
+    assert_cleaned_up(&s);
+}
+
+/// `teleop sim` and `teleop run --mode lockstep` with the same faults: identical traces.
+fn assert_lockstep_equals_sim(faults: &[&str]) -> serde_json::Value {
+    let dir = tempfile::tempdir().unwrap();
+    let mut args = vec!["--set", "run.duration_s=2"];
+    for f in faults {
+        args.extend(["--fault", f]);
+    }
+    let (sim, proc_) = (dir.path().join("sim"), dir.path().join("run"));
+    let (_, sim_summary) = run(&sim, &[&["sim"][..], &args].concat());
+    let (_, s) = run(
+        &proc_,
+        &[&["run", "--mode", "lockstep"][..], &args].concat(),
+    );
+    assert_eq!(s["outcome"], sim_summary["outcome"], "{faults:?}");
+    let (a, b) = (
+        std::fs::read(sim.join("trace.csv")).unwrap(),
+        std::fs::read(proc_.join("trace.csv")).unwrap(),
+    );
+    assert!(a == b, "{faults:?}: the traces differ");
+    assert_eq!(s["reference"]["equal"], true);
+    assert_cleaned_up(&s);
+    s
+}
+
+#[test]
+fn delays_and_drops_on_the_bilateral_channels_equal_the_reference() {
+    for ticks in [5, 50] {
+        let a = format!("kind=delay,channel=master/to-slave,ticks={ticks}");
+        let b = format!("kind=delay,channel=slave/to-master,ticks={ticks}");
+        assert_lockstep_equals_sim(&[&a, &b]);
+    }
+    assert_lockstep_equals_sim(&[
+        "kind=drop,channel=master/to-slave,probability=0.2",
+        "kind=drop,channel=slave/to-master,probability=0.2",
+    ]);
+}
+
+#[test]
+fn corrupt_samples_on_every_channel_are_rejected_and_counted() {
+    let channels = [
+        "master/handle",
+        "slave/tool",
+        "operator/force",
+        "environment/force",
+        "master/to-slave",
+        "slave/to-master",
+    ];
+    for (i, value) in ["nan", "inf", "huge"].iter().enumerate() {
+        // A short burst (below the watchdog) on every channel: counted, and the run completes.
+        let short: Vec<String> = channels
+            .iter()
+            .map(|c| {
+                format!(
+                    "kind=corrupt,channel={c},at_s=0.{},duration_s=0.005,value={value}",
+                    i + 2
+                )
+            })
+            .collect();
+        let short: Vec<&str> = short.iter().map(String::as_str).collect();
+        let s = assert_lockstep_equals_sim(&short);
+        assert_eq!(s["outcome"], "completed", "{value}");
+        for c in channels {
+            assert_eq!(s["channels"][c]["rejected"], 5, "{value} on {c}");
+        }
+    }
+    // A long one: the watchdog puts the slave in its safe state and the run stops there.
+    let s = assert_lockstep_equals_sim(&[
+        "kind=corrupt,channel=master/to-slave,at_s=0.5,duration_s=0.5,value=nan",
+    ]);
+    assert_eq!(s["outcome"], "safe-stop");
+    assert_eq!(s["ticks"], 500 + WATCHDOG_TICKS);
+}
