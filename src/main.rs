@@ -50,6 +50,12 @@ enum Command {
         /// The run's resolved scenario.
         #[arg(long)]
         scenario: PathBuf,
+        /// A restarted process: the first tick it runs.
+        #[arg(long)]
+        resume_tick: Option<u64>,
+        /// A restarted robot: `x1,x2,v1,v2,θ1,θ2,θ3` as the run recorded them.
+        #[arg(long, allow_hyphen_values = true)]
+        resume_state: Option<String>,
     },
 }
 
@@ -65,6 +71,21 @@ enum ProcessArg {
     Master,
     Slave,
     Environment,
+}
+
+fn parse_state(s: &str) -> Result<Vec<f64>, String> {
+    let values: Vec<f64> = s
+        .split(',')
+        .map(|v| v.trim().parse::<f64>().map_err(|e| format!("`{v}`: {e}")))
+        .collect::<Result<_, _>>()?;
+    if values.len() == 7 {
+        Ok(values)
+    } else {
+        Err(format!(
+            "expected 7 values x1,x2,v1,v2,θ1,θ2,θ3, got {}",
+            values.len()
+        ))
+    }
 }
 
 fn parse_hex(s: &str) -> Result<u64, String> {
@@ -131,7 +152,9 @@ fn main() -> ExitCode {
             process,
             run_id,
             scenario,
-        } => role(process, run_id, &scenario),
+            resume_tick,
+            resume_state,
+        } => role(process, run_id, &scenario, resume_tick, resume_state),
     };
     match result {
         Ok(code) => code,
@@ -225,14 +248,36 @@ fn run(args: ScenarioArgs, mode: Option<ModeArg>, pin: String) -> Result<ExitCod
     Ok(exit_code(&result.outcome))
 }
 
-fn role(process: ProcessArg, run_id: u64, scenario: &std::path::Path) -> Result<ExitCode> {
+fn role(
+    process: ProcessArg,
+    run_id: u64,
+    scenario: &std::path::Path,
+    resume_tick: Option<u64>,
+    resume_state: Option<String>,
+) -> Result<ExitCode> {
+    let resume_state = resume_state
+        .map(|s| parse_state(&s))
+        .transpose()
+        .map_err(anyhow::Error::msg)?;
     let process = match process {
         ProcessArg::Operator => Process::Operator,
         ProcessArg::Master => Process::Master,
         ProcessArg::Slave => Process::Slave,
         ProcessArg::Environment => Process::Environment,
     };
-    teleop::role::run(process, run_id, scenario)?;
+    let resume = resume_tick.map(|tick| {
+        let s = resume_state.unwrap_or_default();
+        let at = |i: usize| s.get(i).copied().unwrap_or(0.0);
+        teleop::role::Resume {
+            tick,
+            state: teleop_shared::robot::ResumeState {
+                x: [at(0), at(1)],
+                v: [at(2), at(3)],
+                theta: [at(4), at(5), at(6)],
+            },
+        }
+    });
+    teleop::role::run(process, run_id, scenario, resume)?;
     Ok(ExitCode::SUCCESS)
 }
 

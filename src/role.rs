@@ -10,16 +10,41 @@ use teleop_operator::Operator;
 use teleop_shared::channel::clock::tighten_timer_slack;
 use teleop_shared::channel::service::Session;
 use teleop_shared::channel::shutdown;
+use teleop_shared::robot::ResumeState;
 use teleop_shared::scenario::{Channel, Process, Scenario};
 use teleop_shared::tick::{self, MASTER, RoleExit, SLAVE};
 use teleop_slave::Slave;
 
-/// Runs `process` of run `run_id` with the resolved scenario at `scenario`.
-pub fn run(process: Process, run_id: u64, scenario: &Path) -> Result<RoleExit> {
+/// Where a restarted role process picks up.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Resume {
+    /// The first tick it runs.
+    pub tick: u64,
+    /// A robot's state as the run recorded it.
+    pub state: ResumeState,
+}
+
+/// Runs `process` of run `run_id` with the resolved scenario at `scenario`, from the start or,
+/// for a restarted process, from `resume`.
+pub fn run(
+    process: Process,
+    run_id: u64,
+    scenario: &Path,
+    resume: Option<Resume>,
+) -> Result<RoleExit> {
     shutdown::install();
     tighten_timer_slack();
     let scenario = Scenario::load(scenario, &[]).context("reading the run's scenario")?;
     let session = Session::new(run_id, process.name())?;
+    let first = resume.map_or(0, |r| r.tick);
+    let master = || match &resume {
+        Some(r) => Master::resume(&scenario, &r.state),
+        None => Master::new(&scenario),
+    };
+    let slave = || match &resume {
+        Some(r) => Slave::resume(&scenario, &r.state),
+        None => Slave::new(&scenario),
+    };
     let exit = match process {
         Process::Operator => tick::run_reactive(
             &mut Operator::new(&scenario),
@@ -28,6 +53,7 @@ pub fn run(process: Process, run_id: u64, scenario: &Path) -> Result<RoleExit> {
             Channel::MasterHandle,
             Channel::OperatorForce,
             &scenario,
+            first,
         ),
         Process::Environment => tick::run_reactive(
             &mut Environment::new(&scenario),
@@ -36,11 +62,10 @@ pub fn run(process: Process, run_id: u64, scenario: &Path) -> Result<RoleExit> {
             Channel::SlaveTool,
             Channel::EnvironmentForce,
             &scenario,
+            first,
         ),
-        Process::Master => {
-            tick::run_robot(&mut Master::new(&scenario), &session, &MASTER, &scenario)
-        }
-        Process::Slave => tick::run_robot(&mut Slave::new(&scenario), &session, &SLAVE, &scenario),
+        Process::Master => tick::run_robot(&mut master(), &session, &MASTER, &scenario, first),
+        Process::Slave => tick::run_robot(&mut slave(), &session, &SLAVE, &scenario, first),
     };
     Ok(exit?)
 }

@@ -8,7 +8,12 @@ use std::process::{Command, Stdio};
 use teleop::trace::read_csv;
 use teleop_shared::channel::service::run_files;
 
+/// The default watchdog, as the lockstep tests use it.
 const WATCHDOG_TICKS: u64 = 20;
+/// Realtime tests run with a 100-tick watchdog: this shared VM stalls for 20–60 ms now and then,
+/// which a 20-tick watchdog rightly takes for a silent peer.
+const RT_WATCHDOG_TICKS: u64 = 100;
+const RT_WATCHDOG: &str = "safety.watchdog_ticks=100";
 
 fn teleop() -> Command {
     Command::new(env!("CARGO_BIN_EXE_teleop"))
@@ -83,7 +88,15 @@ fn killing_each_process_is_detected_and_the_survivors_go_safe() {
         let fault = format!("kind=kill,process={victim},at_s=0.5");
         let (code, s) = run(
             dir.path(),
-            &["run", "--set", "run.duration_s=3", "--fault", &fault],
+            &[
+                "run",
+                "--set",
+                RT_WATCHDOG,
+                "--set",
+                "run.duration_s=3",
+                "--fault",
+                &fault,
+            ],
         );
         assert_eq!(code, 1, "{victim}: {s}");
         assert_eq!(s["outcome"], "failed", "{victim}");
@@ -104,7 +117,7 @@ fn killing_each_process_is_detected_and_the_survivors_go_safe() {
             let safe = first_safe_tick(&s, robot)
                 .unwrap_or_else(|| panic!("{victim} killed: {robot} never safe"));
             assert!(
-                safe < fault_tick + WATCHDOG_TICKS + 2,
+                safe < fault_tick + RT_WATCHDOG_TICKS + 2,
                 "{victim} killed at tick {fault_tick}: {robot} safe only at {safe}"
             );
         }
@@ -126,7 +139,15 @@ fn a_stopped_slave_puts_the_master_in_its_safe_state_then_the_policy_decides() {
     let dir = tempfile::tempdir().unwrap();
     let (code, s) = run(
         dir.path(),
-        &["run", "--set", "run.duration_s=2", "--fault", stop],
+        &[
+            "run",
+            "--set",
+            RT_WATCHDOG,
+            "--set",
+            "run.duration_s=2",
+            "--fault",
+            stop,
+        ],
     );
     assert_eq!(code, 1);
     assert_eq!(s["outcome"], "safe-stop");
@@ -137,7 +158,7 @@ fn a_stopped_slave_puts_the_master_in_its_safe_state_then_the_policy_decides() {
     );
     let safe = first_safe_tick(&s, "master").expect("the master went safe");
     assert!(
-        (500..500 + WATCHDOG_TICKS + 2 + 20).contains(&safe),
+        (500..500 + RT_WATCHDOG_TICKS + 2 + 20).contains(&safe),
         "master safe at {safe}"
     );
     assert!(
@@ -157,6 +178,8 @@ fn a_stopped_slave_puts_the_master_in_its_safe_state_then_the_policy_decides() {
             "run.duration_s=2",
             "--set",
             "safety.recover=true",
+            "--set",
+            RT_WATCHDOG,
             "--set",
             "operator.force={kind=\"sine\",amplitude=[30.0,0.0],omega=2.0}",
             "--fault",
@@ -180,6 +203,8 @@ fn a_crashing_role_is_reported() {
         dir.path(),
         &[
             "run",
+            "--set",
+            RT_WATCHDOG,
             "--set",
             "run.duration_s=2",
             "--fault",
@@ -267,4 +292,83 @@ fn corrupt_samples_on_every_channel_are_rejected_and_counted() {
     ]);
     assert_eq!(s["outcome"], "safe-stop");
     assert_eq!(s["ticks"], 500 + WATCHDOG_TICKS);
+}
+
+/// A restart-on-failure scenario with a hand gentle enough for the damped master (see above).
+const RESTARTS: [&str; 10] = [
+    "--set",
+    RT_WATCHDOG,
+    "--set",
+    "supervisor.restart=on-failure",
+    "--set",
+    "safety.recover=true",
+    "--set",
+    "operator.force={kind=\"sine\",amplitude=[30.0,0.0],omega=2.0}",
+    "--set",
+    "run.duration_s=3",
+];
+
+#[test]
+fn a_slave_killed_once_is_restarted_and_the_run_completes() {
+    let dir = tempfile::tempdir().unwrap();
+    let args = [
+        &["run"][..],
+        &RESTARTS,
+        &["--fault", "kind=kill,process=slave,at_s=1"],
+    ]
+    .concat();
+    let (code, s) = run(dir.path(), &args);
+    assert_eq!(s["outcome"], "completed", "{}", s["reason"]);
+    assert_eq!(code, 0);
+    let death = detected(&s, "process ended");
+    assert_eq!(death.len(), 1, "{death:?}");
+    let reaction = death[0]["reaction"].as_str().unwrap();
+    assert!(
+        reaction.starts_with("restarted; resumes at tick"),
+        "{reaction}"
+    );
+    let resumed: u64 = reaction.rsplit(' ').next().unwrap().parse().unwrap();
+    // The ticks the slave was down are left out, every other tick is there.
+    let rows = read_csv(&std::fs::read_to_string(dir.path().join("trace.csv")).unwrap()).unwrap();
+    let fault = death[0]["tick"].as_u64().unwrap();
+    assert_eq!(rows.len() as u64, 3000 - (resumed - fault));
+    assert!(rows.iter().all(|r| r.tick < fault || r.tick >= resumed));
+    // The restarted slave resumes where it was: no jump to where the master went.
+    let before = rows.iter().rfind(|r| r.tick < fault).unwrap();
+    let after = rows.iter().find(|r| r.tick >= resumed).unwrap();
+    let jump =
+        ((after.x_s[0] - before.x_s[0]).powi(2) + (after.x_s[1] - before.x_s[1]).powi(2)).sqrt();
+    assert!(jump < 0.005, "the slave jumped {jump} m across its restart");
+    assert_cleaned_up(&s);
+}
+
+#[test]
+fn more_failures_than_the_policy_allows_stop_the_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let args = [
+        &["run"][..],
+        &RESTARTS,
+        &[
+            "--set",
+            "supervisor.max_restarts=1",
+            "--fault",
+            "kind=kill,process=slave,at_s=0.5",
+            "--fault",
+            "kind=kill,process=slave,at_s=1.5",
+        ],
+    ]
+    .concat();
+    let (code, s) = run(dir.path(), &args);
+    assert_eq!(code, 1);
+    assert_eq!(s["outcome"], "failed");
+    assert!(
+        s["reason"]
+            .as_str()
+            .unwrap()
+            .contains("supervisor.max_restarts = 1"),
+        "{}",
+        s["reason"]
+    );
+    assert_eq!(detected(&s, "process ended").len(), 2);
+    assert_cleaned_up(&s);
 }

@@ -165,7 +165,14 @@ fn ctrl_c_leaves_a_complete_readable_run_folder() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
     let mut child = teleop()
-        .args(["run", "--no-plots", "--out"])
+        // A 100-tick watchdog: a stall of this shared VM must not end the run before Ctrl-C.
+        .args([
+            "run",
+            "--no-plots",
+            "--set",
+            "safety.watchdog_ticks=100",
+            "--out",
+        ])
         .arg(&out)
         .stdout(Stdio::null())
         .spawn()

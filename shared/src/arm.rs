@@ -39,6 +39,19 @@ impl ArmModel {
         Vector2::new(self.l1 * c1 + self.l2 * c12, self.l1 * s1 + self.l2 * s12)
     }
 
+    /// Joint angles that put the tip at `x`, on the elbow side of `elbow` (the sign of `q2`);
+    /// `None` outside the reachable annulus.
+    pub fn inverse_kinematics(&self, x: &Vector2<f64>, elbow: f64) -> Option<Vector2<f64>> {
+        let (l1, l2) = (self.l1, self.l2);
+        let c2 = (x.norm_squared() - l1 * l1 - l2 * l2) / (2.0 * l1 * l2);
+        if !(-1.0..=1.0).contains(&c2) {
+            return None;
+        }
+        let q2 = c2.acos().copysign(elbow);
+        let q1 = x[1].atan2(x[0]) - (l2 * q2.sin()).atan2(l1 + l2 * q2.cos());
+        Some(Vector2::new(q1, q2))
+    }
+
     /// Jacobian `J = ∂x/∂q`, so that `v = J q̇`.
     pub fn jacobian(&self, q: &Vector2<f64>) -> Matrix2<f64> {
         let (s1, c1) = q[0].sin_cos();

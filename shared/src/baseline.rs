@@ -37,6 +37,11 @@ impl Baseline {
         self.theta
     }
 
+    /// Resumes from estimates `theta` (a restarted process), projected into the bounds.
+    pub fn set_theta(&mut self, theta: Vector3<f64>) {
+        self.theta = self.projection.apply(theta);
+    }
+
     /// `f(k) = Y_skew(q, q̇, a_r, v_r) θ̂ - K_d ε`, then `θ̂(k+1) = θ̂(k) - T Γ Y_skewᵀ ε`.
     pub fn command(&mut self, s: &ControlInputs) -> Vector2<f64> {
         let e = s.local.x - s.remote.x; // e_m = x_m - x_s

@@ -62,6 +62,14 @@ impl Controller {
         }
     }
 
+    /// Resumes from estimates `theta` (a restarted process).
+    pub fn set_theta(&mut self, theta: Vector3<f64>) {
+        match self {
+            Controller::Proposed(c) => c.set_theta(theta),
+            Controller::Baseline(c) => c.set_theta(theta),
+        }
+    }
+
     /// The current estimates `θ̂(k)`.
     pub fn theta(&self) -> Vector3<f64> {
         match self {

@@ -76,6 +76,11 @@ impl Proposed {
         self.theta
     }
 
+    /// Resumes from estimates `theta` (a restarted process), projected into the bounds.
+    pub fn set_theta(&mut self, theta: Vector3<f64>) {
+        self.theta = self.projection.apply(theta);
+    }
+
     /// `f_m(k)` by (5) or `f_s(k)` by (6); then `θ̂(k+1)` by (7) or (8).
     pub fn command(&mut self, s: &ControlInputs) -> Vector2<f64> {
         let theta_m = match self.inertia {

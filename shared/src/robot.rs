@@ -9,7 +9,18 @@ use crate::controller::{ControlInputs, Controller, Side};
 use crate::plant::Plant;
 use crate::safety::Guard;
 use crate::scenario::{ArmConfig, Scenario};
-use crate::signals::{Bilateral, Health, Kinematics, Telemetry, Trip};
+use crate::signals::{Bilateral, Health, Kinematics, Telemetry, Trip, Validate};
+
+/// What a restarted robot process resumes from.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ResumeState {
+    /// Tip position, m.
+    pub x: [f64; 2],
+    /// Tip velocity, m/s.
+    pub v: [f64; 2],
+    /// Estimates.
+    pub theta: [f64; 3],
+}
 
 /// A simulated robot with its controller.
 #[derive(Debug, Clone)]
@@ -81,6 +92,30 @@ impl Robot {
         }
     }
 
+    /// A robot resumed by a restarted process from what the run recorded of it: tip `x`, `v`
+    /// and estimates `theta`. It starts in its safe state, holding where it is, and re-joins
+    /// through the watchdog's recovery, so it never jumps to where its partner went meanwhile.
+    pub fn resume(scenario: &Scenario, side: Side, state: &ResumeState) -> Self {
+        let mut robot = Robot::new(scenario, side);
+        let own = match side {
+            Side::Master => &scenario.master,
+            Side::Slave => &scenario.slave,
+        };
+        let model = own.model();
+        let x = Vector2::from(state.x);
+        if let Some(q) = model.inverse_kinematics(&x, own.q0()[1]) {
+            let qd = model
+                .jacobian(&q)
+                .try_inverse()
+                .map_or(Vector2::zeros(), |j_inv| j_inv * Vector2::from(state.v));
+            robot.plant =
+                Plant::new_at(model, q, qd, scenario.run.period_s(), scenario.run.substeps);
+        }
+        robot.controller.set_theta(state.theta.into());
+        robot.safe = true;
+        robot
+    }
+
     /// Step 1 of a tick: the tip as sensed, `x(k), v(k), a(k)`.
     pub fn sense(&self) -> Kinematics {
         self.plant.sense()
@@ -90,7 +125,8 @@ impl Robot {
     /// master, `f_e` at the slave; `None` keeps the last one) and returns the channel sample
     /// for the other robot.
     pub fn measure_force(&mut self, local_force: Option<Vector2<f64>>) -> Bilateral {
-        match local_force {
+        // Validated here too: a robot must hold whatever reaches it, not only what a link passed.
+        match local_force.filter(Validate::is_valid) {
             Some(f) => {
                 self.local_force = f;
                 self.silent_local = 0;
@@ -113,7 +149,7 @@ impl Robot {
     pub fn step(&mut self, remote: Option<Bilateral>) -> Telemetry {
         let local = self.plant.sense();
         let (q, qd) = (self.plant.q(), self.plant.qd());
-        match remote {
+        match remote.filter(Validate::is_valid) {
             Some(remote) => {
                 self.remote = remote;
                 self.silent_remote = 0;
@@ -174,6 +210,10 @@ impl Robot {
         if !command.iter().all(|f| f.is_finite()) {
             self.tripped = Some(Trip::NonFinite);
             command = self.safe_command(&local);
+            if !command.iter().all(|f| f.is_finite()) {
+                // The plant itself is gone (a simulated one can be): command nothing at all.
+                command = Vector2::zeros();
+            }
         }
         // The plant feels the command plus the local contact: f_m + f_h, or f_s - f_e.
         let external = match self.side {
@@ -204,5 +244,36 @@ impl Robot {
                 (hold - local.x) * self.hold_stiffness + damping + self.local_force
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Found by the `sample` fuzz target: a force so large that the plant's state overflows
+    /// must not make the robot command NaN.
+    #[test]
+    fn a_blown_up_plant_commands_nothing_rather_than_nan() {
+        let scenario = Scenario::paper();
+        let mut robot = Robot::new(&scenario, Side::Master);
+        robot.plant.advance(&Vector2::new(1e300, -1e300));
+        for _ in 0..3 {
+            robot.measure_force(Some(Vector2::new(1.0, 0.0)));
+            let t = robot.step(None);
+            assert!(t.command.iter().all(|f| f.is_finite()), "{t:?}");
+            assert_eq!(t.health, Health::Tripped(Trip::NonFinite));
+        }
+    }
+
+    #[test]
+    fn invalid_inputs_count_as_silence() {
+        let scenario = Scenario::paper();
+        let mut robot = Robot::new(&scenario, Side::Slave);
+        for _ in 0..scenario.safety.watchdog_ticks {
+            robot.measure_force(Some(Vector2::new(f64::NAN, 0.0)));
+            robot.step(None);
+        }
+        assert_eq!(robot.step(None).health, Health::SafeState);
     }
 }

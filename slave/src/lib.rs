@@ -4,7 +4,7 @@
 
 use nalgebra::Vector2;
 use teleop_shared::controller::Side;
-use teleop_shared::robot::Robot;
+use teleop_shared::robot::{ResumeState, Robot};
 use teleop_shared::scenario::Scenario;
 use teleop_shared::signals::{Bilateral, Kinematics, Telemetry};
 
@@ -19,6 +19,13 @@ impl Slave {
     pub fn new(scenario: &Scenario) -> Self {
         Slave {
             robot: Robot::new(scenario, Side::Slave),
+        }
+    }
+
+    /// The slave of a restarted process, resumed from what the run recorded of it.
+    pub fn resume(scenario: &Scenario, state: &ResumeState) -> Self {
+        Slave {
+            robot: Robot::resume(scenario, Side::Slave, state),
         }
     }
 

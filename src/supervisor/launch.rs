@@ -53,6 +53,7 @@ pub fn spawn(
     run_id: u64,
     scenario: &Path,
     cpu: Option<usize>,
+    extra: &[String],
 ) -> Result<RoleProcess> {
     let exe = std::env::current_exe().context("locating the teleop executable")?;
     let supervisor = std::process::id() as libc::pid_t;
@@ -66,6 +67,7 @@ pub fn spawn(
             "--scenario",
         ])
         .arg(scenario)
+        .args(extra)
         .stdin(Stdio::null());
     // SAFETY: only async-signal-safe calls between fork and exec.
     unsafe {

@@ -134,7 +134,7 @@ fn supervise(
     let mut elapsed_s = 0.0;
     let mut fault_log = Vec::new();
     for process in Process::ALL {
-        match spawn(process, run_id, &scenario_path, options.role_cpu) {
+        match spawn(process, run_id, &scenario_path, options.role_cpu, &[]) {
             Ok(child) => children.push(child),
             Err(e) => {
                 stop_all(&mut children, Duration::from_secs(2));
@@ -154,11 +154,19 @@ fn supervise(
                 },
                 0,
             )?;
+            let respawn = watch::Respawn {
+                run_id,
+                scenario: scenario_path.clone(),
+                cpu: options.role_cpu,
+                t0_ns: t0,
+            };
             let (outcome, log) = watch::watch(
                 scenario,
                 &session,
                 &mut recorder,
                 &mut children,
+                &respawn,
+                &mut start,
                 options.progress,
             )?;
             fault_log = log;
@@ -172,9 +180,7 @@ fn supervise(
     recorder.flush()?;
     let rows = recorder.rows();
     let outcome = match (outcome, recorder.safe_stop) {
-        (Outcome::Completed, Some(s)) | (Outcome::Interrupted { .. }, Some(s))
-            if rows.len() as u64 == s.tick + 1 =>
-        {
+        (Outcome::Completed, Some(s)) | (Outcome::Interrupted { .. }, Some(s)) => {
             Outcome::SafeStop {
                 tick: s.tick,
                 robot: s.robot,

@@ -128,6 +128,14 @@ pub struct Recorder {
     pub rejected: [u64; 8],
     /// `safety.recover`: whether a safe state ends the trace.
     recover: bool,
+    /// Per channel in `Channel::ALL` order: the last tick received.
+    pub channel_tick: [Option<u64>; 8],
+    /// Per robot (master, slave): the last tip (x, v) and estimates recorded.
+    pub last_robot: [teleop_shared::robot::ResumeState; 2],
+    /// Ticks whose rows can never complete (a process was down): skipped in the trace.
+    skip: Vec<(u64, u64)>,
+    /// Rows skipped so far.
+    pub skipped: u64,
 }
 
 fn index(channel: Channel) -> usize {
@@ -185,6 +193,10 @@ impl Recorder {
             first_safe: [None; 2],
             rejected: [0; 8],
             recover,
+            channel_tick: [None; 8],
+            last_robot: Default::default(),
+            skip: Vec::new(),
+            skipped: 0,
         })
     }
 
@@ -213,6 +225,7 @@ impl Recorder {
                 while let Some(($s, $lat)) = $inbox.try_receive()? {
                     let h = *$s.header();
                     self.counts[index($channel)].saw(h.seq);
+                    self.channel_tick[index($channel)] = Some(h.tick);
                     self.last_tick[$process] =
                         Some(self.last_tick[$process].map_or(h.tick, |t| t.max(h.tick)));
                     self.last_heard[$process] = now;
@@ -230,11 +243,13 @@ impl Recorder {
         each!(self.handle, Channel::MasterHandle, 1, |s, lat, p| {
             p.row.x_m = s.x;
             p.row.v_m = s.v;
+            (self.last_robot[0].x, self.last_robot[0].v) = (s.x, s.v);
             p.parts |= HANDLE;
         });
         each!(self.tool, Channel::SlaveTool, 2, |s, lat, p| {
             p.row.x_s = s.x;
             p.row.v_s = s.v;
+            (self.last_robot[1].x, self.last_robot[1].v) = (s.x, s.v);
             p.parts |= TOOL;
         });
         each!(
@@ -276,6 +291,7 @@ impl Recorder {
             |s, lat, p| {
                 p.row.f_m = s.command;
                 p.row.theta_m = s.theta;
+                self.last_robot[0].theta = s.theta;
                 p.master = s.telemetry().health;
                 p.parts |= MASTER_TELEMETRY;
                 Self::consumer_counts(
@@ -305,6 +321,7 @@ impl Recorder {
             |s, lat, p| {
                 p.row.f_s = s.command;
                 p.row.theta_s = s.theta;
+                self.last_robot[1].theta = s.theta;
                 p.slave = s.telemetry().health;
                 p.parts |= SLAVE_TELEMETRY;
                 Self::consumer_counts(
@@ -367,11 +384,29 @@ impl Recorder {
         }
     }
 
+    /// Declares ticks `from..to` lost (a process was down and restarted): their rows are
+    /// left out of the trace instead of holding it up.
+    pub fn skip(&mut self, from: u64, to: u64) {
+        self.skip.push((from, to));
+    }
+
+    fn skipped(&self, tick: usize) -> bool {
+        self.skip
+            .iter()
+            .any(|&(a, b)| (a..b).contains(&(tick as u64)))
+    }
+
     fn write_complete_rows(&mut self) -> Result<()> {
-        while self.safe_stop.is_none()
-            && self.written < self.rows.len()
-            && self.rows[self.written].parts == COMPLETE
-        {
+        while self.safe_stop.is_none() && self.written < self.rows.len() {
+            if self.skipped(self.written) {
+                self.rows[self.written].parts = 0;
+                self.written += 1;
+                self.skipped += 1;
+                continue;
+            }
+            if self.rows[self.written].parts != COMPLETE {
+                break;
+            }
             let p = self.rows[self.written];
             p.row.write_csv(&mut self.trace)?;
             self.written += 1;
@@ -392,8 +427,12 @@ impl Recorder {
         self.trace.flush().context("writing trace.csv")
     }
 
-    /// The complete rows, in order.
+    /// The complete rows, in order (skipped ticks left out).
     pub fn rows(&self) -> Vec<TraceRow> {
-        self.rows[..self.written].iter().map(|p| p.row).collect()
+        self.rows[..self.written]
+            .iter()
+            .filter(|p| p.parts == COMPLETE)
+            .map(|p| p.row)
+            .collect()
     }
 }

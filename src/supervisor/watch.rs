@@ -7,12 +7,14 @@ use std::time::{Duration, Instant};
 use anyhow::Result;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::{Value, json};
-use teleop_shared::channel::clock::wait_readable;
+use teleop_shared::channel::clock::{monotonic_ns, wait_readable};
+use teleop_shared::channel::payload::StartSample;
+use teleop_shared::channel::port::Outbox;
 use teleop_shared::channel::service::Session;
 use teleop_shared::channel::shutdown;
-use teleop_shared::scenario::{FaultKind, Process, Scenario};
+use teleop_shared::scenario::{Channel, FaultKind, Mode, Process, RestartPolicy, Scenario};
 
-use super::launch::RoleProcess;
+use super::launch::{RoleProcess, spawn};
 use super::recorder::Recorder;
 use crate::sim::Outcome;
 
@@ -33,6 +35,28 @@ struct Planned {
     resumed: bool,
 }
 
+/// What a restart needs to start a role again.
+pub struct Respawn {
+    /// The run id.
+    pub run_id: u64,
+    /// The run's resolved scenario.
+    pub scenario: std::path::PathBuf,
+    /// Where the roles are pinned.
+    pub cpu: Option<usize>,
+    /// CLOCK_MONOTONIC of tick 0.
+    pub t0_ns: u64,
+}
+
+/// The channel a process publishes last in its tick: once it has tick `k`, so has the rest.
+fn last_channel(p: Process) -> Channel {
+    match p {
+        Process::Operator => Channel::OperatorForce,
+        Process::Master => Channel::MasterTelemetry,
+        Process::Slave => Channel::SlaveTelemetry,
+        Process::Environment => Channel::EnvironmentForce,
+    }
+}
+
 /// What the watch decided, and how long the record may still run to show the reaction.
 struct Ending {
     outcome: Outcome,
@@ -45,8 +69,18 @@ pub fn watch(
     session: &Session,
     recorder: &mut Recorder,
     children: &mut [RoleProcess],
+    respawn: &Respawn,
+    start: &mut Outbox<StartSample>,
     progress: bool,
 ) -> Result<(Outcome, Vec<Value>)> {
+    // iceoryx2 hands its history to a new subscriber only when the publisher sends again: after
+    // a restart the start signal is repeated until the new process has had time to read it.
+    let mut repeat_start_until: Option<Instant> = None;
+    let policy = &scenario.supervisor;
+    let can_restart =
+        policy.restart == RestartPolicy::OnFailure && scenario.run.mode == Mode::Realtime;
+    let window = Duration::from_secs_f64(policy.restart_window_s);
+    let mut restarts: [Vec<Instant>; 4] = Default::default();
     let ticks = scenario.run.ticks();
     let period = Duration::from_micros(scenario.run.period_us);
     let mut planned: Vec<Planned> = scenario
@@ -89,6 +123,13 @@ pub fn watch(
         }
 
         inject(&mut planned, children, done, now, &mut log);
+        if repeat_start_until.is_some_and(|t| now < t) {
+            let sample = StartSample {
+                t0_ns: respawn.t0_ns,
+                ..StartSample::default()
+            };
+            start.publish(0, sample, 0)?;
+        }
 
         if let Some(e) = &ending {
             let survivors_safe =
@@ -115,6 +156,7 @@ pub fn watch(
         for c in children.iter_mut() {
             c.poll();
         }
+        let mut replacements: Vec<(usize, RoleProcess)> = Vec::new();
         for (i, c) in children.iter().enumerate() {
             let Some(end) = c.exit else { continue };
             if reported_dead[i] || end.clean() {
@@ -127,30 +169,79 @@ pub fn watch(
                     p.process == c.process && matches!(p.kind, FaultKind::Kill | FaultKind::Crash)
                 })
                 .find_map(|p| p.injected);
-            let fault_tick = recorder.last_tick[i].map_or(0, |t| t + 1);
+            let channel = Channel::ALL
+                .iter()
+                .position(|&ch| ch == last_channel(c.process))
+                .unwrap_or(0);
+            let fault_tick = recorder.channel_tick[channel].map_or(0, |t| t + 1);
             let cleaned = session.clean_dead_nodes();
-            log.push(json!({
+            let mut entry = json!({
                 "source": "detected",
                 "what": "process ended",
                 "process": c.process.name(),
                 "how": end.describe(),
                 "tick": fault_tick,
-                "detection_latency_ms": injected.map(|t| now.duration_since(t).as_secs_f64() * 1e3),
+                "detection_latency_ms": injected.map(|t| t.elapsed().as_secs_f64() * 1e3),
                 "dead_nodes_cleaned": cleaned,
-                "reaction": "stop the run",
-            }));
+            });
+            restarts[i].retain(|t| now.duration_since(*t) < window);
+            if can_restart && restarts[i].len() < policy.max_restarts as usize && ending.is_none() {
+                restarts[i].push(now);
+                let resume_tick = restart(respawn, scenario, recorder, fault_tick);
+                entry["reaction"] = format!("restarted; resumes at tick {resume_tick}").into();
+                entry["restart"] = restarts[i].len().into();
+                log.push(entry);
+                let args = resume_args(c.process, resume_tick, recorder);
+                match spawn(
+                    c.process,
+                    respawn.run_id,
+                    &respawn.scenario,
+                    respawn.cpu,
+                    &args,
+                ) {
+                    Ok(child) => {
+                        replacements.push((i, child));
+                        repeat_start_until = Some(now + Duration::from_secs(2));
+                    }
+                    Err(e) => {
+                        ending = Some(Ending {
+                            outcome: Outcome::Failed {
+                                reason: format!("restarting the {}: {e:#}", c.process.name()),
+                            },
+                            stop_at: now,
+                        })
+                    }
+                }
+                continue;
+            }
+            let reason = if can_restart && restarts[i].len() >= policy.max_restarts as usize {
+                format!(
+                    "the {} process ended ({}) at tick {fault_tick}, more than supervisor.max_restarts = {} times within {} s",
+                    c.process.name(),
+                    end.describe(),
+                    policy.max_restarts,
+                    policy.restart_window_s
+                )
+            } else {
+                format!(
+                    "the {} process ended ({}) at tick {fault_tick}",
+                    c.process.name(),
+                    end.describe()
+                )
+            };
+            entry["reaction"] = "stop the run".into();
+            log.push(entry);
             if ending.is_none() {
                 ending = Some(Ending {
-                    outcome: Outcome::Failed {
-                        reason: format!(
-                            "the {} process ended ({}) at tick {fault_tick}",
-                            c.process.name(),
-                            end.describe()
-                        ),
-                    },
+                    outcome: Outcome::Failed { reason },
                     stop_at: now + reaction,
                 });
             }
+        }
+        for (i, child) in replacements.drain(..) {
+            children[i] = child;
+            reported_dead[i] = false;
+            recorder.last_heard[i] = now;
         }
         for (i, c) in children.iter().enumerate() {
             let silent =
@@ -200,6 +291,44 @@ pub fn watch(
     Ok((outcome, log))
 }
 
+/// Prepares a restart of `process`, dead since `fault_tick`: the tick it resumes at (a few
+/// ticks ahead of the clock, for the process to start), with the ticks in between left out.
+fn restart(
+    respawn: &Respawn,
+    scenario: &Scenario,
+    recorder: &mut Recorder,
+    fault_tick: u64,
+) -> u64 {
+    let period_ns = scenario.run.period_us * 1000;
+    let now_tick = monotonic_ns().saturating_sub(respawn.t0_ns) / period_ns;
+    // Starting a process takes some tens of ms here: resume 50 ticks ahead.
+    let resume = (now_tick + 50).max(fault_tick).min(scenario.run.ticks());
+    recorder.skip(fault_tick, resume);
+    resume
+}
+
+/// The `teleop role` arguments of a restarted process.
+fn resume_args(process: Process, tick: u64, recorder: &Recorder) -> Vec<String> {
+    let mut args = vec!["--resume-tick".to_string(), tick.to_string()];
+    let robot = match process {
+        Process::Master => Some(0),
+        Process::Slave => Some(1),
+        _ => None,
+    };
+    if let Some(r) = robot {
+        let s = recorder.last_robot[r];
+        let values: Vec<String> =
+            s.x.iter()
+                .chain(&s.v)
+                .chain(&s.theta)
+                .map(|v| v.to_string())
+                .collect();
+        // One argument with `=`: a negative first value must not read as a flag.
+        args.push(format!("--resume-state={}", values.join(",")));
+    }
+    args
+}
+
 /// Fires the process faults that are due, and resumes stopped processes whose time is up.
 fn inject(
     planned: &mut [Planned],
@@ -226,19 +355,19 @@ fn inject(
                 "recorded_tick": done,
             }));
         }
-        if p.kind == FaultKind::Stop && !p.resumed {
-            if let (Some(at), Some(d)) = (p.injected, p.duration) {
-                if now >= at + d {
-                    child.signal(libc::SIGCONT);
-                    p.resumed = true;
-                    log.push(json!({
-                        "source": "injected",
-                        "kind": "continue",
-                        "process": p.process.name(),
-                        "recorded_tick": done,
-                    }));
-                }
-            }
+        if p.kind == FaultKind::Stop
+            && !p.resumed
+            && let (Some(at), Some(d)) = (p.injected, p.duration)
+            && now >= at + d
+        {
+            child.signal(libc::SIGCONT);
+            p.resumed = true;
+            log.push(json!({
+                "source": "injected",
+                "kind": "continue",
+                "process": p.process.name(),
+                "recorded_tick": done,
+            }));
         }
     }
 }

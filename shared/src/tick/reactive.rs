@@ -7,7 +7,7 @@ use crate::channel::service::{ROLE_BUFFER, Session};
 use crate::link::Link;
 use crate::scenario::{Channel, Process, Scenario};
 
-/// Runs `role` through every tick: `input` (a tip) in, `output` (a force) out.
+/// Runs `role` through the ticks `first_tick..`: `input` (a tip) in, `output` (a force) out.
 pub fn run_reactive(
     role: &mut impl ReactiveTick,
     process: Process,
@@ -15,6 +15,7 @@ pub fn run_reactive(
     input: Channel,
     output: Channel,
     scenario: &Scenario,
+    first_tick: u64,
 ) -> Result<RoleExit, RoleError> {
     let mut tip_in = session
         .open_channel::<KinematicsSample>(input)?
@@ -26,7 +27,7 @@ pub fn run_reactive(
         return Ok(exit);
     }
     let crash = crash_tick(scenario, process);
-    for k in 0..run.ticks() {
+    for k in first_tick..run.ticks() {
         if crash == Some(k) {
             std::process::abort(); // an injected crash
         }

@@ -52,12 +52,14 @@ pub const SLAVE: RobotChannels = RobotChannels {
     telemetry: Channel::SlaveTelemetry,
 };
 
-/// Runs `robot` through every tick of `scenario` on its channels.
+/// Runs `robot` through the ticks `first_tick..` of `scenario` on its channels (`first_tick`
+/// is 0 but for a restarted process).
 pub fn run_robot(
     robot: &mut impl RobotTick,
     session: &Session,
     channels: &RobotChannels,
     scenario: &Scenario,
+    first_tick: u64,
 ) -> Result<RoleExit, RoleError> {
     let mut sense_out = session
         .open_channel::<KinematicsSample>(channels.sense)?
@@ -87,7 +89,7 @@ pub fn run_robot(
     let (local_name, remote_name) = (channels.local_in.name(), channels.remote_in.name());
     let crash = crash_tick(scenario, channels.process);
 
-    for k in 0..run.ticks() {
+    for k in first_tick..run.ticks() {
         if crash == Some(k) {
             std::process::abort(); // an injected crash
         }
