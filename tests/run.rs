@@ -274,3 +274,82 @@ fn a_bad_scenario_starts_nothing() {
     assert!(String::from_utf8_lossy(&output.stderr).contains("`master.m1`"));
     assert!(!out.exists());
 }
+
+/// The role processes whose parent is `pid`, with their command lines.
+fn children_of(pid: u32) -> Vec<(u32, String)> {
+    std::fs::read_dir("/proc")
+        .unwrap()
+        .flatten()
+        .filter_map(|e| e.file_name().to_str()?.parse::<u32>().ok())
+        .filter_map(|p| {
+            let stat = std::fs::read_to_string(format!("/proc/{p}/stat")).ok()?;
+            // The parent pid is the second field after the parenthesised command name.
+            let ppid: u32 = stat
+                .rsplit(')')
+                .next()?
+                .split_whitespace()
+                .nth(1)?
+                .parse()
+                .ok()?;
+            let cmdline = std::fs::read(format!("/proc/{p}/cmdline")).ok()?;
+            (ppid == pid).then(|| (p, String::from_utf8_lossy(&cmdline).replace('\0', " ")))
+        })
+        .collect()
+}
+
+#[test]
+fn killing_the_supervisor_takes_its_roles_along_and_the_next_run_cleans_up() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let mut supervisor = teleop()
+        .args(["run", "--no-plots", "--out"])
+        .arg(&out)
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while std::fs::metadata(out.join("trace.csv")).map_or(0, |m| m.len()) < 10_000 {
+        assert!(Instant::now() < deadline, "the run never got going");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let roles = children_of(supervisor.id());
+    assert_eq!(roles.len(), 4, "{roles:?}");
+    let id = roles[0]
+        .1
+        .split("--run-id ")
+        .nth(1)
+        .unwrap()
+        .split(' ')
+        .next()
+        .unwrap()
+        .to_string();
+    supervisor.kill().unwrap();
+    supervisor.wait().unwrap();
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while !processes_of(&id).is_empty() {
+        assert!(
+            Instant::now() < deadline,
+            "roles of run {id} outlived their supervisor"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    // Its files stay until the next supervisor finds no live node of that run.
+    let run_id = u64::from_str_radix(&id, 16).unwrap();
+    assert!(!run_files(run_id).is_empty());
+    let status = teleop()
+        .args([
+            "run",
+            "--mode",
+            "lockstep",
+            "--no-plots",
+            "--set",
+            "run.duration_s=0.1",
+            "--out",
+        ])
+        .arg(dir.path().join("next"))
+        .stdout(Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    assert_eq!(run_files(run_id), Vec::<PathBuf>::new());
+}

@@ -111,6 +111,8 @@ fn new_run_id() -> u64 {
 /// Runs `scenario` on four processes, recording into `dir` (which holds `scenario.toml`).
 pub fn run(scenario: &Scenario, name: &str, dir: &Path, options: &RunOptions) -> Result<RunResult> {
     shutdown::install();
+    // What earlier runs left when their supervisor was killed (no node of theirs alive).
+    teleop_shared::channel::stale::remove_stale_runs();
     let run_id = new_run_id();
     let result = supervise(scenario, name, dir, options, run_id);
     // Whatever happened, the run's iceoryx2 files go (every child has been reaped by now).

@@ -8,6 +8,7 @@ pub mod payload;
 pub mod port;
 pub mod service;
 pub mod shutdown;
+pub mod stale;
 
 use std::fmt;
 
