@@ -4,6 +4,7 @@
 //! Only the process drivers use this; the model and the controllers know nothing of it.
 
 pub mod clock;
+pub mod kind;
 pub mod payload;
 pub mod port;
 pub mod service;

@@ -1,33 +1,28 @@
 //! The two ends of a channel. `Outbox::publish` stamps the header, sends and wakes the
-//! subscribers; `Inbox::wait_for` sleeps until exactly tick `k` arrives or its deadline passes.
-//! Neither allocates nor logs.
+//! subscribers; `Inbox::wait_for` sleeps until exactly tick `k` arrives or its deadline passes
+//! (optionally polling for a bounded time first). Neither allocates nor logs.
 
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
-use iceoryx2::prelude::*;
 
 use super::ChannelError;
 use super::clock::{Readiness, monotonic_ns, wait_readable};
+use super::kind::{Ipc, Kind};
 use super::payload::Payload;
-use super::service::Ipc;
 use super::shutdown;
 
 /// The publishing end.
-pub struct Outbox<T: Payload> {
-    publisher: Publisher<Ipc, T, ()>,
-    notifier: Notifier<Ipc>,
+pub struct Outbox<T: Payload, S: Kind = Ipc> {
+    publisher: Publisher<S, T, ()>,
+    notifier: Notifier<S>,
     run_id: u64,
     seq: u64,
 }
 
-impl<T: Payload> Outbox<T> {
-    pub(super) fn new(
-        publisher: Publisher<Ipc, T, ()>,
-        notifier: Notifier<Ipc>,
-        run_id: u64,
-    ) -> Self {
+impl<T: Payload, S: Kind> Outbox<T, S> {
+    pub(super) fn new(publisher: Publisher<S, T, ()>, notifier: Notifier<S>, run_id: u64) -> Self {
         Outbox {
             publisher,
             notifier,
@@ -75,10 +70,12 @@ pub enum WaitError {
 pub type Received<T> = (T, u64);
 
 /// The subscribing end.
-pub struct Inbox<T: Payload> {
-    subscriber: Subscriber<Ipc, T, ()>,
-    listener: Option<Listener<Ipc>>,
+pub struct Inbox<T: Payload, S: Kind = Ipc> {
+    subscriber: Subscriber<S, T, ()>,
+    listener: Option<Listener<S>>,
     run_id: u64,
+    /// Poll this long (yielding the CPU between polls) before blocking, ns; 0: block at once.
+    spin_ns: u64,
     /// A sample of a later tick than the one waited for, kept for its turn.
     pending: Option<Received<T>>,
     /// Samples of earlier ticks that arrived after their tick was given up on.
@@ -87,39 +84,44 @@ pub struct Inbox<T: Payload> {
     pub foreign: u64,
 }
 
-impl<T: Payload> Inbox<T> {
+impl<T: Payload, S: Kind> Inbox<T, S> {
     pub(super) fn new(
-        subscriber: Subscriber<Ipc, T, ()>,
-        listener: Listener<Ipc>,
+        subscriber: Subscriber<S, T, ()>,
+        listener: Listener<S>,
         run_id: u64,
     ) -> Self {
         Inbox {
             subscriber,
             listener: Some(listener),
             run_id,
+            spin_ns: 0,
             pending: None,
             stale: 0,
             foreign: 0,
         }
     }
 
-    pub(super) fn without_listener(subscriber: Subscriber<Ipc, T, ()>, run_id: u64) -> Self {
+    pub(super) fn without_listener(subscriber: Subscriber<S, T, ()>, run_id: u64) -> Self {
         Inbox {
             subscriber,
             listener: None,
             run_id,
+            spin_ns: 0,
             pending: None,
             stale: 0,
             foreign: 0,
         }
     }
 
-    /// The listener's descriptor, for waiting on several inboxes at once.
+    /// The listener's descriptor, for waiting on several inboxes at once (socket events only).
     pub fn fd(&self) -> Option<i32> {
-        // SAFETY: the descriptor stays valid while the listener lives; it is never closed here.
-        self.listener
-            .as_ref()
-            .map(|l| unsafe { l.file_descriptor().native_handle() })
+        self.listener.as_ref().and_then(S::fd)
+    }
+
+    /// Makes `wait_for` poll for up to `spin_ns` (yielding the CPU between polls) before it
+    /// blocks. 0, the default, blocks at once.
+    pub fn set_spin(&mut self, spin_ns: u64) {
+        self.spin_ns = spin_ns;
     }
 
     /// Consumes pending wake-ups, so that the next wait sleeps until new data.
@@ -161,6 +163,7 @@ impl<T: Payload> Inbox<T> {
         deadline_ns: Option<u64>,
         silence_ns: u64,
     ) -> Result<Option<Received<T>>, WaitError> {
+        let mut spin_until = (self.spin_ns > 0).then(|| monotonic_ns() + self.spin_ns);
         loop {
             while let Some((payload, latency)) = self.try_receive().map_err(WaitError::Transport)? {
                 let k = payload.header().tick;
@@ -182,11 +185,21 @@ impl<T: Payload> Inbox<T> {
                 },
                 None => silence_ns,
             };
-            let fd = self.fd().unwrap_or(-1);
-            match wait_readable(&[fd], Some(timeout)) {
-                Readiness::Ready(_) => self.clear_wakeups(),
+            if let Some(until) = spin_until {
+                if monotonic_ns() < until {
+                    std::thread::yield_now();
+                    continue;
+                }
+                spin_until = None;
+            }
+            let woken = match &self.listener {
+                Some(listener) => S::wait(listener, Some(timeout)),
+                // Nothing will wake a quiet subscriber: it sleeps out the timeout and looks again.
+                None => wait_readable(&[], Some(timeout)),
+            };
+            match woken {
                 Readiness::Timeout if deadline_ns.is_none() => return Err(WaitError::Silent),
-                Readiness::Timeout | Readiness::Interrupted => {}
+                Readiness::Ready(_) | Readiness::Timeout | Readiness::Interrupted => {}
             }
         }
     }

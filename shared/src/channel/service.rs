@@ -8,12 +8,11 @@ use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 
 use super::ChannelError;
+pub use super::kind::Ipc;
+use super::kind::Kind;
 use super::payload::Payload;
 use super::port::{Inbox, Outbox};
 use crate::scenario::Channel;
-
-/// The service type: iceoryx2's default inter-process service.
-pub type Ipc = ipc::Service;
 
 /// Samples a subscriber may hold unread. The recorder needs slack to ride out being descheduled
 /// while a lockstep run goes at tens of kHz; the roles never fall more than a tick or two behind.
@@ -79,29 +78,61 @@ pub fn remove_run_files(run_id: u64) {
     }
 }
 
-/// One process's membership in a run: its node, created with the run's configuration.
-pub struct Session {
+/// The settings of a service that every opener must repeat.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Settings {
+    /// Samples kept for a subscriber that connects late.
+    pub history: usize,
+    /// The most samples a subscriber may hold unread. The publisher's shared memory holds this
+    /// many samples per subscriber, so large payloads want a small buffer.
+    pub max_buffer: usize,
+    /// Publishers, subscribers (and as many notifiers and listeners).
+    pub max_publishers: usize,
+    /// Subscribers and listeners.
+    pub max_subscribers: usize,
+}
+
+impl Settings {
+    /// The run's channels.
+    pub const RUN: Settings = Settings {
+        history: 0,
+        max_buffer: RECORDER_BUFFER,
+        max_publishers: 2,
+        max_subscribers: 6,
+    };
+}
+
+/// One process's membership in a run: its node, created with the run's configuration. `S` is
+/// the iceoryx2 service type, i.e. how subscribers are woken (default: socket events).
+pub struct Session<S: Kind = Ipc> {
     run_id: u64,
-    node: Node<Ipc>,
+    node: Node<S>,
 }
 
 /// A publish-subscribe service and its paired wake-up event.
-pub struct Service<T: Payload> {
-    data: PubSubFactory<Ipc, T, ()>,
-    event: EventFactory<Ipc>,
+pub struct Service<T: Payload, S: Kind = Ipc> {
+    data: PubSubFactory<S, T, ()>,
+    event: EventFactory<S>,
     run_id: u64,
 }
 
-impl Session {
+impl Session<Ipc> {
     /// Joins run `run_id` as node `name`.
     pub fn new(run_id: u64, name: &str) -> Result<Session, ChannelError> {
+        Session::join(run_id, name)
+    }
+}
+
+impl<S: Kind> Session<S> {
+    /// Joins run `run_id` as node `name`, with the service type `S`.
+    pub fn join(run_id: u64, name: &str) -> Result<Session<S>, ChannelError> {
         set_log_level(LogLevel::Error);
         let config = run_config(run_id)?;
         let node = NodeBuilder::new()
             .name(&NodeName::new(name).map_err(|e| ChannelError::new("node name", e))?)
             .config(&config)
             .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<Ipc>()
+            .create::<S>()
             .map_err(|e| ChannelError::new("creating the node", e))?;
         Ok(Session { run_id, node })
     }
@@ -112,36 +143,69 @@ impl Session {
     }
 
     /// Creates the service of `channel` (the supervisor does this before starting the roles).
-    pub fn create<T: Payload>(&self, channel: &str) -> Result<Service<T>, ChannelError> {
-        self.service(channel, true)
+    pub fn create<T: Payload>(&self, channel: &str) -> Result<Service<T, S>, ChannelError> {
+        self.service(channel, true, &Self::settings(channel))
     }
 
     /// Opens the service of `channel`, created by the supervisor.
-    pub fn open<T: Payload>(&self, channel: &str) -> Result<Service<T>, ChannelError> {
-        self.service(channel, false)
+    pub fn open<T: Payload>(&self, channel: &str) -> Result<Service<T, S>, ChannelError> {
+        self.service(channel, false, &Self::settings(channel))
+    }
+
+    /// Creates the service of `channel` with other settings than the run's.
+    pub fn create_with<T: Payload>(
+        &self,
+        channel: &str,
+        settings: &Settings,
+    ) -> Result<Service<T, S>, ChannelError> {
+        self.service(channel, true, settings)
+    }
+
+    /// Opens the service of `channel`, created with `settings`.
+    pub fn open_with<T: Payload>(
+        &self,
+        channel: &str,
+        settings: &Settings,
+    ) -> Result<Service<T, S>, ChannelError> {
+        self.service(channel, false, settings)
     }
 
     /// Opens the service of one of RUNTIME.md's channels.
-    pub fn open_channel<T: Payload>(&self, channel: Channel) -> Result<Service<T>, ChannelError> {
+    pub fn open_channel<T: Payload>(
+        &self,
+        channel: Channel,
+    ) -> Result<Service<T, S>, ChannelError> {
         self.open(channel.name())
     }
 
-    fn service<T: Payload>(&self, channel: &str, create: bool) -> Result<Service<T>, ChannelError> {
+    fn settings(channel: &str) -> Settings {
+        // The start signal is kept for a subscriber that connects after it was sent.
+        Settings {
+            history: usize::from(channel == START),
+            ..Settings::RUN
+        }
+    }
+
+    fn service<T: Payload>(
+        &self,
+        channel: &str,
+        create: bool,
+        settings: &Settings,
+    ) -> Result<Service<T, S>, ChannelError> {
         let what = |verb: &str| format!("{verb} service {channel}");
         let name = ServiceName::new(&service_name(self.run_id, channel))
             .map_err(|e| ChannelError::new(&what("naming"), e))?;
-        // The start signal is kept for a subscriber that connects after it was sent.
-        let history = usize::from(channel == START);
+        let nodes = settings.max_publishers + settings.max_subscribers;
         let data = self
             .node
             .service_builder(&name)
             .publish_subscribe::<T>()
-            .history_size(history)
-            .subscriber_max_buffer_size(RECORDER_BUFFER)
+            .history_size(settings.history)
+            .subscriber_max_buffer_size(settings.max_buffer)
             .subscriber_max_borrowed_samples(2)
-            .max_publishers(2)
-            .max_subscribers(6)
-            .max_nodes(8)
+            .max_publishers(settings.max_publishers)
+            .max_subscribers(settings.max_subscribers)
+            .max_nodes(nodes)
             .enable_safe_overflow(true);
         let data = if create {
             data.create()
@@ -156,9 +220,9 @@ impl Session {
             .node
             .service_builder(&event_name)
             .event()
-            .max_notifiers(2)
-            .max_listeners(6)
-            .max_nodes(8);
+            .max_notifiers(settings.max_publishers)
+            .max_listeners(settings.max_subscribers)
+            .max_nodes(nodes);
         let event = if create {
             event
                 .create()
@@ -176,9 +240,9 @@ impl Session {
     }
 }
 
-impl<T: Payload> Service<T> {
+impl<T: Payload, S: Kind> Service<T, S> {
     /// A publisher with its notifier.
-    pub fn publisher(&self) -> Result<Outbox<T>, ChannelError> {
+    pub fn publisher(&self) -> Result<Outbox<T, S>, ChannelError> {
         let publisher = self
             .data
             .publisher_builder()
@@ -193,7 +257,7 @@ impl<T: Payload> Service<T> {
     }
 
     /// A subscriber holding up to `buffer` samples, with its listener.
-    pub fn subscriber(&self, buffer: usize) -> Result<Inbox<T>, ChannelError> {
+    pub fn subscriber(&self, buffer: usize) -> Result<Inbox<T, S>, ChannelError> {
         let subscriber = self
             .data
             .subscriber_builder()
@@ -209,7 +273,7 @@ impl<T: Payload> Service<T> {
     }
 
     /// A subscriber without a listener: its owner wakes for other reasons and drains it then.
-    pub fn quiet_subscriber(&self, buffer: usize) -> Result<Inbox<T>, ChannelError> {
+    pub fn quiet_subscriber(&self, buffer: usize) -> Result<Inbox<T, S>, ChannelError> {
         let subscriber = self
             .data
             .subscriber_builder()
