@@ -38,6 +38,12 @@ enum Command {
         #[arg(long, default_value = "0")]
         pin: String,
     },
+    /// Latency of the iceoryx2 transport against UDP, a Unix socket, a pipe and threads, side
+    /// by side in one run.
+    Bench(teleop::bench::BenchArgs),
+    /// The ponger of `teleop bench` (started by it).
+    #[command(hide = true)]
+    BenchPeer(teleop::bench::PeerArgs),
     /// One role process of a run (started by `teleop run`).
     #[command(hide = true)]
     Role {
@@ -105,6 +111,8 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Sim(args) => sim(args),
         Command::Run { args, mode, pin } => run(args, mode, pin),
+        Command::Bench(args) => teleop::bench::run(&args),
+        Command::BenchPeer(args) => teleop::bench::peer::main(&args).map(|()| ExitCode::SUCCESS),
         Command::Role {
             process,
             run_id,

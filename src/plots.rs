@@ -59,6 +59,7 @@ fn draw<DB: DrawingBackend>(
     y_label: &str,
     series: &[Series],
     log_x: bool,
+    log_y: bool,
 ) -> Result<()>
 where
     DB::ErrorType: 'static,
@@ -74,8 +75,19 @@ where
     if x0 > x1 {
         (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
     }
-    let pad = ((y1 - y0) * 0.08).max(1e-9 * y1.abs().max(1.0));
-    let (y0, y1) = (y0 - pad, y1 + pad);
+    let (y0, y1) = if log_y {
+        // A log axis needs positive bounds: a margin of a factor instead of a difference.
+        let low = series
+            .iter()
+            .flat_map(|s| s.points.iter().map(|p| p.1))
+            .filter(|&y| y > 0.0)
+            .fold(f64::MAX, f64::min);
+        let low = if low == f64::MAX { 1e-3 } else { low };
+        (low / 1.3, y1.max(low * 2.0) * 1.3)
+    } else {
+        let pad = ((y1 - y0) * 0.08).max(1e-9 * y1.abs().max(1.0));
+        (y0 - pad, y1 + pad)
+    };
     let x1 = if x1 > x0 { x1 } else { x0 + 1.0 };
     let err = |e| anyhow!("drawing {title}: {e:?}");
     let mut builder = ChartBuilder::on(area);
@@ -117,14 +129,23 @@ where
                 .map_err(err)?;
         }};
     }
-    if log_x {
-        finish!(
+    match (log_x, log_y) {
+        (true, false) => finish!(
             builder
                 .build_cartesian_2d((x0.max(1e-9)..x1).log_scale(), y0..y1)
                 .map_err(err)?
-        );
-    } else {
-        finish!(builder.build_cartesian_2d(x0..x1, y0..y1).map_err(err)?);
+        ),
+        (true, true) => finish!(
+            builder
+                .build_cartesian_2d((x0.max(1e-9)..x1).log_scale(), (y0..y1).log_scale())
+                .map_err(err)?
+        ),
+        (false, true) => finish!(
+            builder
+                .build_cartesian_2d(x0..x1, (y0..y1).log_scale())
+                .map_err(err)?
+        ),
+        (false, false) => finish!(builder.build_cartesian_2d(x0..x1, y0..y1).map_err(err)?),
     }
     Ok(())
 }
@@ -136,13 +157,24 @@ pub fn chart_png(
     panels: &[(&str, &str, Vec<Series>)],
     log_x: bool,
 ) -> Result<()> {
+    chart_png_scaled(path, x_label, panels, log_x, false)
+}
+
+/// As `chart_png`, with a logarithmic y axis if `log_y`.
+pub fn chart_png_scaled(
+    path: &Path,
+    x_label: &str,
+    panels: &[(&str, &str, Vec<Series>)],
+    log_x: bool,
+    log_y: bool,
+) -> Result<()> {
     register_font();
     let height = SIZE.1 * panels.len() as u32;
     let root = BitMapBackend::new(path, (SIZE.0, height)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| anyhow!("{e:?}"))?;
     for (area, (title, y_label, series)) in root.split_evenly((panels.len(), 1)).iter().zip(panels)
     {
-        draw(area, title, x_label, y_label, series, log_x)?;
+        draw(area, title, x_label, y_label, series, log_x, log_y)?;
     }
     root.present()
         .map_err(|e| anyhow!("{e:?}"))

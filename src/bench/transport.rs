@@ -1,0 +1,631 @@
+//! The transports under test, each one small type behind one trait: the runtime's iceoryx2 path
+//! (three ways of waking), UDP on 127.0.0.1, a Unix datagram socket pair, a pair of pipes, and
+//! two threads handing a buffer over a standard channel.
+//!
+//! Every transport moves whole messages of one size. The pinger's end and the ponger's end of a
+//! transport are the same type; which end it is only decides who creates what.
+
+use std::io;
+use std::os::fd::{AsRawFd, OwnedFd, RawFd};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender};
+use std::time::Duration;
+
+use anyhow::{Result, anyhow, bail};
+use teleop_shared::channel::clock::{Readiness, monotonic_ns, wait_readable};
+use teleop_shared::channel::kind::{Ipc, Kind, SemIpc};
+use teleop_shared::channel::payload::BilateralSample;
+use teleop_shared::channel::port::{Inbox, Outbox, WaitError};
+use teleop_shared::channel::service::{Service, Session, Settings};
+use teleop_shared::channel::shutdown;
+
+use super::payload::{
+    BenchPayload, Blob1K, Blob4K, Blob16K, Blob64K, HEADER_BYTES, Size, read_echo, write_echo,
+};
+
+/// The first sample of a round: sent and answered, not recorded (it follows another transport's
+/// round, with cold caches).
+pub const FLAG_WARMUP: u32 = 1 << 8;
+/// The last sample of a round: the ponger reports once it has answered it.
+pub const FLAG_LAST: u32 = 1 << 9;
+
+/// What a message carries, whatever its size.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Stamp {
+    /// Sequence number (the header's tick).
+    pub seq: u64,
+    /// `FLAG_*` bits.
+    pub flags: u32,
+    /// CLOCK_MONOTONIC when the sender handed it to the transport, ns (set by `send`).
+    pub sent_ns: u64,
+    /// A pong's echo: the ping's `sent_ns` and its arrival at the ponger.
+    pub echo: [u64; 2],
+}
+
+/// One end of a transport.
+pub trait Transport {
+    /// Sends a whole message carrying `stamp` (its `sent_ns` is stamped here, last).
+    fn send(&mut self, stamp: &Stamp) -> Result<()>;
+    /// Waits up to `timeout_ns` for the message of sequence number `seq`; returns its stamp and
+    /// CLOCK_MONOTONIC at its arrival. `None`: silence, or a later message (one was lost).
+    fn recv(&mut self, seq: u64, timeout_ns: u64) -> Result<Option<(Stamp, u64)>>;
+}
+
+/// The transports, in the order reports list them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Which {
+    /// `teleop run`'s path: `Outbox::publish`, `Inbox::wait_for` (`ppoll` on the socket event).
+    Iceoryx2,
+    /// The same, polling (with `sched_yield`) for a bounded time before blocking.
+    Iceoryx2Spin,
+    /// The same channel code on a service type whose event is a POSIX semaphore.
+    Iceoryx2Sem,
+    /// UDP on 127.0.0.1 (64 KiB goes as two datagrams: one may carry at most 65 507 bytes).
+    Udp,
+    /// A Unix datagram socket pair.
+    Unix,
+    /// Two pipes.
+    Pipe,
+    /// Two threads of one process, a buffer handed over a `std::sync::mpsc` channel (no copy).
+    Threads,
+}
+
+impl Which {
+    /// Every transport.
+    pub const ALL: [Which; 7] = [
+        Which::Iceoryx2,
+        Which::Iceoryx2Spin,
+        Which::Iceoryx2Sem,
+        Which::Udp,
+        Which::Unix,
+        Which::Pipe,
+        Which::Threads,
+    ];
+
+    /// The name in reports, `summary.json` and `--transport`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Which::Iceoryx2 => "iceoryx2",
+            Which::Iceoryx2Spin => "iceoryx2-spin",
+            Which::Iceoryx2Sem => "iceoryx2-sem",
+            Which::Udp => "udp",
+            Which::Unix => "unix",
+            Which::Pipe => "pipe",
+            Which::Threads => "threads",
+        }
+    }
+
+    /// The transport called `name`.
+    pub fn parse(name: &str) -> Result<Which, String> {
+        Which::ALL
+            .into_iter()
+            .find(|w| w.name() == name.trim())
+            .ok_or_else(|| {
+                format!(
+                    "unknown transport `{name}`: one of {}",
+                    Which::ALL.map(|w| w.name()).join(", ")
+                )
+            })
+    }
+
+    /// The socket baselines the iceoryx2 paths are compared against.
+    pub fn is_socket(self) -> bool {
+        matches!(self, Which::Udp | Which::Unix)
+    }
+
+    /// Whether the ponger runs in the other process.
+    pub fn is_ipc(self) -> bool {
+        self != Which::Threads
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Bytes: the layout of the `#[repr(C)]` payloads, for the transports that move bytes.
+
+fn encode(buf: &mut [u8], stamp: &Stamp) {
+    buf[8..16].copy_from_slice(&stamp.seq.to_ne_bytes());
+    buf[32..36].copy_from_slice(&stamp.flags.to_ne_bytes());
+    write_echo(&mut buf[HEADER_BYTES..], stamp.echo);
+}
+
+fn stamp_send_time(buf: &mut [u8]) {
+    buf[24..32].copy_from_slice(&monotonic_ns().to_ne_bytes());
+}
+
+fn decode(buf: &[u8]) -> Stamp {
+    let word = |i: usize| u64::from_ne_bytes(buf[i..i + 8].try_into().expect("8 bytes"));
+    Stamp {
+        seq: word(8),
+        sent_ns: word(24),
+        flags: u32::from_ne_bytes(buf[32..36].try_into().expect("4 bytes")),
+        echo: read_echo(&buf[HEADER_BYTES..]),
+    }
+}
+
+/// An end that moves bytes through descriptors: a socket (datagrams) or a pair of pipes.
+pub struct FdEnd {
+    rx: RawFd,
+    tx: RawFd,
+    buf: Vec<u8>,
+    /// Datagram sockets: the most bytes one datagram may carry. Pipes: `None` (a byte stream).
+    datagram: Option<usize>,
+    _fds: Vec<OwnedFd>,
+}
+
+/// The most a UDP datagram carries over IPv4.
+pub const UDP_MAX: usize = 65_507;
+
+impl FdEnd {
+    /// An end over `fds` (kept open as long as the end lives) reading `rx`, writing `tx`.
+    pub fn new(
+        fds: Vec<OwnedFd>,
+        rx: RawFd,
+        tx: RawFd,
+        bytes: usize,
+        datagram: Option<usize>,
+    ) -> Self {
+        FdEnd {
+            rx,
+            tx,
+            buf: vec![0; bytes],
+            datagram,
+            _fds: fds,
+        }
+    }
+
+    fn write_all(&self, mut bytes: &[u8]) -> Result<()> {
+        while !bytes.is_empty() {
+            // SAFETY: a valid buffer of the given length and a descriptor we own.
+            let n = unsafe { libc::write(self.tx, bytes.as_ptr().cast(), bytes.len()) };
+            if n < 0 {
+                let e = io::Error::last_os_error();
+                if e.kind() == io::ErrorKind::Interrupted {
+                    continue;
+                }
+                return Err(anyhow!("writing: {e}"));
+            }
+            bytes = &bytes[n as usize..];
+        }
+        Ok(())
+    }
+
+    fn read_into(&mut self, from: usize) -> Result<usize> {
+        let rest = &mut self.buf[from..];
+        // SAFETY: as in `write_all`.
+        let n = unsafe { libc::read(self.rx, rest.as_mut_ptr().cast(), rest.len()) };
+        if n < 0 {
+            let e = io::Error::last_os_error();
+            if e.kind() == io::ErrorKind::Interrupted {
+                return Ok(0);
+            }
+            return Err(anyhow!("reading: {e}"));
+        }
+        if n == 0 && self.datagram.is_none() {
+            bail!("the pipe was closed");
+        }
+        Ok(n as usize)
+    }
+}
+
+impl Transport for FdEnd {
+    fn send(&mut self, stamp: &Stamp) -> Result<()> {
+        encode(&mut self.buf, stamp);
+        stamp_send_time(&mut self.buf);
+        match self.datagram {
+            Some(max) => {
+                let chunks = self.buf.len().div_ceil(max);
+                let chunk = self.buf.len().div_ceil(chunks);
+                for part in self.buf.chunks(chunk) {
+                    self.write_all(part)?;
+                }
+                Ok(())
+            }
+            None => self.write_all(&self.buf),
+        }
+    }
+
+    fn recv(&mut self, seq: u64, timeout_ns: u64) -> Result<Option<(Stamp, u64)>> {
+        let until = monotonic_ns() + timeout_ns;
+        loop {
+            if let Some(signal) = shutdown::requested() {
+                bail!("stopped by signal {signal}");
+            }
+            let Some(left) = until.checked_sub(monotonic_ns()).filter(|&l| l > 0) else {
+                return Ok(None);
+            };
+            match wait_readable(&[self.rx], Some(left)) {
+                Readiness::Ready(_) => break,
+                Readiness::Timeout => return Ok(None),
+                Readiness::Interrupted => {}
+            }
+        }
+        // The rest of a message follows at once: plain blocking reads.
+        let mut got = 0;
+        while got < self.buf.len() {
+            got += self.read_into(got)?;
+        }
+        let at = monotonic_ns();
+        let stamp = decode(&self.buf);
+        Ok((stamp.seq == seq).then_some((stamp, at)))
+    }
+}
+
+/// An end of the in-process transport: the one buffer goes back and forth by pointer.
+pub struct ThreadEnd {
+    tx: SyncSender<Box<[u8]>>,
+    rx: Receiver<Box<[u8]>>,
+    buf: Option<Box<[u8]>>,
+    bytes: usize,
+}
+
+/// Both ends of the in-process transport for messages of `bytes`.
+pub fn thread_pair(bytes: usize) -> (ThreadEnd, ThreadEnd) {
+    let (a_tx, b_rx) = std::sync::mpsc::sync_channel(1);
+    let (b_tx, a_rx) = std::sync::mpsc::sync_channel(1);
+    let end = |tx, rx| ThreadEnd {
+        tx,
+        rx,
+        buf: None,
+        bytes,
+    };
+    (end(a_tx, a_rx), end(b_tx, b_rx))
+}
+
+impl Transport for ThreadEnd {
+    fn send(&mut self, stamp: &Stamp) -> Result<()> {
+        let mut buf = self
+            .buf
+            .take()
+            .unwrap_or_else(|| vec![0; self.bytes].into_boxed_slice());
+        encode(&mut buf, stamp);
+        stamp_send_time(&mut buf);
+        self.tx
+            .send(buf)
+            .map_err(|_| anyhow!("the other thread is gone"))
+    }
+
+    fn recv(&mut self, seq: u64, timeout_ns: u64) -> Result<Option<(Stamp, u64)>> {
+        match self.rx.recv_timeout(Duration::from_nanos(timeout_ns)) {
+            Ok(buf) => {
+                let at = monotonic_ns();
+                let stamp = decode(&buf);
+                self.buf = Some(buf);
+                Ok((stamp.seq == seq).then_some((stamp, at)))
+            }
+            Err(RecvTimeoutError::Timeout) => Ok(None),
+            Err(RecvTimeoutError::Disconnected) => bail!("the other thread is gone"),
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// iceoryx2 through the project's channel module.
+
+/// The settings of the benchmark's services: one publisher and one subscriber each, and a small
+/// buffer (the publisher's shared memory holds that many samples per subscriber: 64 KiB each).
+pub const SETTINGS: Settings = Settings {
+    history: 0,
+    max_buffer: 4,
+    max_publishers: 1,
+    max_subscribers: 1,
+};
+
+/// An iceoryx2 end: an `Outbox` and an `Inbox` of the runtime's channel module.
+pub struct IoxEnd<T: BenchPayload, S: Kind> {
+    outbox: Outbox<T, S>,
+    inbox: Inbox<T, S>,
+    msg: T,
+    _services: [Service<T, S>; 2],
+}
+
+/// The service name of one direction of `which` at `size`.
+pub fn service_channel(which: Which, size: Size, direction: &str) -> String {
+    format!("bench/{}/{}/{direction}", which.name(), size.name())
+}
+
+impl<T: BenchPayload, S: Kind> IoxEnd<T, S> {
+    /// The pinger's end creates both services; the ponger's end opens them.
+    fn new(
+        session: &Session<S>,
+        which: Which,
+        size: Size,
+        pinger: bool,
+        spin_ns: u64,
+    ) -> Result<Self> {
+        let (ping, pong) = (
+            service_channel(which, size, "ping"),
+            service_channel(which, size, "pong"),
+        );
+        let [ping, pong]: [Service<T, S>; 2] = if pinger {
+            [
+                session.create_with(&ping, &SETTINGS)?,
+                session.create_with(&pong, &SETTINGS)?,
+            ]
+        } else {
+            [
+                session.open_with(&ping, &SETTINGS)?,
+                session.open_with(&pong, &SETTINGS)?,
+            ]
+        };
+        let (out, inn) = if pinger {
+            (&ping, &pong)
+        } else {
+            (&pong, &ping)
+        };
+        let outbox = out.publisher()?;
+        let mut inbox = inn.subscriber(SETTINGS.max_buffer)?;
+        inbox.set_spin(spin_ns);
+        Ok(IoxEnd {
+            outbox,
+            inbox,
+            msg: T::default(),
+            _services: [ping, pong],
+        })
+    }
+}
+
+impl<T: BenchPayload, S: Kind> Transport for IoxEnd<T, S> {
+    fn send(&mut self, stamp: &Stamp) -> Result<()> {
+        self.msg.set_echo(stamp.echo);
+        // As the roles do: the body by value, the header stamped by `publish`.
+        Ok(self.outbox.publish(stamp.seq, self.msg, stamp.flags)?)
+    }
+
+    fn recv(&mut self, seq: u64, timeout_ns: u64) -> Result<Option<(Stamp, u64)>> {
+        match self.inbox.wait_for(seq, None, timeout_ns) {
+            Ok(Some((msg, latency))) => {
+                let h = msg.header();
+                let stamp = Stamp {
+                    seq: h.tick,
+                    flags: h.flags,
+                    sent_ns: h.publish_ns,
+                    echo: msg.echo(),
+                };
+                Ok(Some((stamp, h.publish_ns + latency)))
+            }
+            Ok(None) | Err(WaitError::Silent) => Ok(None),
+            Err(WaitError::Stopped(signal)) => bail!("stopped by signal {signal}"),
+            Err(WaitError::Transport(e)) => Err(e.into()),
+        }
+    }
+}
+
+/// The sessions an end of the iceoryx2 transports needs (one node per service type).
+pub struct IoxSessions {
+    /// Socket events.
+    pub ipc: Session<Ipc>,
+    /// Semaphore events.
+    pub sem: Session<SemIpc>,
+}
+
+impl IoxSessions {
+    /// Joins run `run_id` as `name`.
+    pub fn join(run_id: u64, name: &str) -> Result<Self> {
+        Ok(IoxSessions {
+            ipc: Session::join(run_id, name)?,
+            sem: Session::join(run_id, name)?,
+        })
+    }
+}
+
+fn iox_sized<S: Kind>(
+    session: &Session<S>,
+    which: Which,
+    size: Size,
+    pinger: bool,
+    spin_ns: u64,
+) -> Result<Box<dyn Transport>> {
+    Ok(match size {
+        Size::Bilateral => Box::new(IoxEnd::<BilateralSample, S>::new(
+            session, which, size, pinger, spin_ns,
+        )?),
+        Size::K1 => Box::new(IoxEnd::<Blob1K, S>::new(
+            session, which, size, pinger, spin_ns,
+        )?),
+        Size::K4 => Box::new(IoxEnd::<Blob4K, S>::new(
+            session, which, size, pinger, spin_ns,
+        )?),
+        Size::K16 => Box::new(IoxEnd::<Blob16K, S>::new(
+            session, which, size, pinger, spin_ns,
+        )?),
+        Size::K64 => Box::new(IoxEnd::<Blob64K, S>::new(
+            session, which, size, pinger, spin_ns,
+        )?),
+    })
+}
+
+/// An end of one of the iceoryx2 transports.
+pub fn iox_end(
+    sessions: &IoxSessions,
+    which: Which,
+    size: Size,
+    pinger: bool,
+    spin_ns: u64,
+) -> Result<Box<dyn Transport>> {
+    match which {
+        Which::Iceoryx2 => iox_sized(&sessions.ipc, which, size, pinger, 0),
+        Which::Iceoryx2Spin => iox_sized(&sessions.ipc, which, size, pinger, spin_ns),
+        Which::Iceoryx2Sem => iox_sized(&sessions.sem, which, size, pinger, 0),
+        _ => bail!("{} is not an iceoryx2 transport", which.name()),
+    }
+}
+
+/// The descriptors of the byte transports between the two processes, created by the pinger; the
+/// ponger inherits its half.
+pub struct FdPairs {
+    /// UDP sockets bound to 127.0.0.1, connected to each other: (pinger, ponger).
+    pub udp: (OwnedFd, OwnedFd),
+    /// A Unix datagram socket pair: (pinger, ponger).
+    pub unix: (OwnedFd, OwnedFd),
+    /// The ping pipe: (read end for the ponger, write end for the pinger).
+    pub ping: (OwnedFd, OwnedFd),
+    /// The pong pipe: (read end for the pinger, write end for the ponger).
+    pub pong: (OwnedFd, OwnedFd),
+}
+
+fn pipe() -> Result<(OwnedFd, OwnedFd)> {
+    let mut fds = [0; 2];
+    // SAFETY: pipe2 writes two descriptors into the array.
+    if unsafe { libc::pipe2(fds.as_mut_ptr(), libc::O_CLOEXEC) } != 0 {
+        bail!("pipe2: {}", io::Error::last_os_error());
+    }
+    // SAFETY: fresh descriptors, owned from here on.
+    Ok(unsafe {
+        use std::os::fd::FromRawFd;
+        (OwnedFd::from_raw_fd(fds[0]), OwnedFd::from_raw_fd(fds[1]))
+    })
+}
+
+impl FdPairs {
+    /// Creates every pair (close-on-exec; the launcher clears it on the ponger's half).
+    pub fn create() -> Result<Self> {
+        let a = std::net::UdpSocket::bind("127.0.0.1:0")?;
+        let b = std::net::UdpSocket::bind("127.0.0.1:0")?;
+        a.connect(b.local_addr()?)?;
+        b.connect(a.local_addr()?)?;
+        let (ua, ub) = std::os::unix::net::UnixDatagram::pair()?;
+        Ok(FdPairs {
+            udp: (a.into(), b.into()),
+            unix: (ua.into(), ub.into()),
+            ping: pipe()?,
+            pong: pipe()?,
+        })
+    }
+
+    /// The ponger's descriptors, in the order `ponger_ends` takes them: udp, unix, ping read,
+    /// pong write.
+    pub fn ponger_fds(&self) -> [RawFd; 4] {
+        [
+            self.udp.1.as_raw_fd(),
+            self.unix.1.as_raw_fd(),
+            self.ping.0.as_raw_fd(),
+            self.pong.1.as_raw_fd(),
+        ]
+    }
+
+    /// The pinger's end of `which` for messages of `bytes` (descriptors duplicated, so that
+    /// every size has an end of its own).
+    pub fn pinger_end(&self, which: Which, bytes: usize) -> Result<FdEnd> {
+        let dup = |fd: &OwnedFd| fd.try_clone();
+        Ok(match which {
+            Which::Udp => {
+                let s = dup(&self.udp.0)?;
+                let fd = s.as_raw_fd();
+                FdEnd::new(vec![s], fd, fd, bytes, Some(UDP_MAX))
+            }
+            Which::Unix => {
+                let s = dup(&self.unix.0)?;
+                let fd = s.as_raw_fd();
+                FdEnd::new(vec![s], fd, fd, bytes, Some(usize::MAX))
+            }
+            Which::Pipe => {
+                let (r, w) = (dup(&self.pong.0)?, dup(&self.ping.1)?);
+                let (rx, tx) = (r.as_raw_fd(), w.as_raw_fd());
+                FdEnd::new(vec![r, w], rx, tx, bytes, None)
+            }
+            _ => bail!("{} is not a descriptor transport", which.name()),
+        })
+    }
+}
+
+/// The ponger's end of `which` over the inherited descriptors `fds` (see `FdPairs::ponger_fds`).
+/// The descriptors stay open for the life of the process.
+pub fn ponger_fd_end(which: Which, fds: [RawFd; 4], bytes: usize) -> Result<FdEnd> {
+    Ok(match which {
+        Which::Udp => FdEnd::new(Vec::new(), fds[0], fds[0], bytes, Some(UDP_MAX)),
+        Which::Unix => FdEnd::new(Vec::new(), fds[1], fds[1], bytes, Some(usize::MAX)),
+        Which::Pipe => FdEnd::new(Vec::new(), fds[2], fds[3], bytes, None),
+        _ => bail!("{} is not a descriptor transport", which.name()),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_parse_back() {
+        for w in Which::ALL {
+            assert_eq!(Which::parse(w.name()), Ok(w));
+        }
+        assert!(Which::parse("tcp").is_err());
+    }
+
+    #[test]
+    fn the_byte_layout_matches_the_repr_c_header() {
+        use teleop_shared::channel::payload::Payload;
+        let mut buf = vec![0u8; 104];
+        let stamp = Stamp {
+            seq: 7,
+            flags: FLAG_LAST,
+            sent_ns: 0,
+            echo: [11, 13],
+        };
+        encode(&mut buf, &stamp);
+        let mut sample = BilateralSample::default();
+        // SAFETY: BilateralSample is repr(C) plain data of exactly 104 bytes.
+        unsafe { std::ptr::copy_nonoverlapping(buf.as_ptr(), (&raw mut sample).cast::<u8>(), 104) };
+        assert_eq!(sample.header().tick, 7);
+        assert_eq!(sample.header().flags, FLAG_LAST);
+        assert_eq!(sample.echo(), [11, 13]);
+        assert_eq!(decode(&buf), stamp);
+    }
+
+    #[test]
+    fn every_in_process_message_arrives_in_order_with_its_stamps() {
+        let (mut a, mut b) = thread_pair(4096);
+        let ponger = std::thread::spawn(move || {
+            for seq in 0..100 {
+                let (s, at) = b.recv(seq, 1_000_000_000).unwrap().unwrap();
+                assert!(at >= s.sent_ns);
+                b.send(&Stamp {
+                    seq,
+                    echo: [s.sent_ns, at],
+                    ..Stamp::default()
+                })
+                .unwrap();
+            }
+        });
+        let mut last = 0;
+        for seq in 0..100 {
+            a.send(&Stamp {
+                seq,
+                ..Stamp::default()
+            })
+            .unwrap();
+            let (s, at) = a.recv(seq, 1_000_000_000).unwrap().unwrap();
+            // Monotonic all along: ping sent <= ping arrived <= pong sent <= pong arrived.
+            assert!(last <= s.echo[0] && s.echo[0] <= s.echo[1]);
+            assert!(s.echo[1] <= s.sent_ns && s.sent_ns <= at);
+            last = at;
+        }
+        ponger.join().unwrap();
+    }
+
+    #[test]
+    fn a_udp_message_larger_than_a_datagram_arrives_whole() {
+        let pairs = FdPairs::create().unwrap();
+        let mut a = pairs.pinger_end(Which::Udp, 65536).unwrap();
+        let mut b = ponger_fd_end(Which::Udp, pairs.ponger_fds(), 65536).unwrap();
+        a.send(&Stamp {
+            seq: 3,
+            echo: [5, 6],
+            ..Stamp::default()
+        })
+        .unwrap();
+        let (s, _) = b.recv(3, 1_000_000_000).unwrap().unwrap();
+        assert_eq!((s.seq, s.echo), (3, [5, 6]));
+        let mut p = pairs.pinger_end(Which::Pipe, 65536).unwrap();
+        let mut q = ponger_fd_end(Which::Pipe, pairs.ponger_fds(), 65536).unwrap();
+        let writer = std::thread::spawn(move || {
+            p.send(&Stamp {
+                seq: 9,
+                ..Stamp::default()
+            })
+            .unwrap();
+            p
+        });
+        let (s, _) = q.recv(9, 1_000_000_000).unwrap().unwrap();
+        assert_eq!(s.seq, 9);
+        writer.join().unwrap();
+    }
+}
