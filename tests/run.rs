@@ -39,15 +39,29 @@ fn processes_of(run_id: &str) -> Vec<u32> {
 
 fn assert_cleaned_up(summary: &serde_json::Value) {
     let id = run_id(summary);
-    assert_eq!(processes_of(&id), Vec::<u32>::new(), "processes of run {id} left");
+    assert_eq!(
+        processes_of(&id),
+        Vec::<u32>::new(),
+        "processes of run {id} left"
+    );
     let files = run_files(u64::from_str_radix(&id, 16).unwrap());
-    assert!(files.is_empty(), "iceoryx2 files of run {id} left: {files:?}");
+    assert!(
+        files.is_empty(),
+        "iceoryx2 files of run {id} left: {files:?}"
+    );
 }
 
 /// `teleop sim` and `teleop run --mode lockstep` on the same arguments; returns both folders.
 fn sim_and_run(dir: &Path, args: &[&str]) -> (PathBuf, PathBuf, i32) {
     let (sim, run) = (dir.join("sim"), dir.join("run"));
-    let status = teleop().arg("sim").args(args).arg("--no-plots").arg("--out").arg(&sim).status().unwrap();
+    let status = teleop()
+        .arg("sim")
+        .args(args)
+        .arg("--no-plots")
+        .arg("--out")
+        .arg(&sim)
+        .status()
+        .unwrap();
     assert!(status.code().is_some());
     let status = teleop()
         .args(["run", "--mode", "lockstep"])
@@ -65,7 +79,10 @@ fn lockstep_run_equals_the_reference_byte_for_byte() {
     let dir = tempfile::tempdir().unwrap();
     let (sim, run, code) = sim_and_run(dir.path(), &["--set", "run.duration_s=3"]);
     assert_eq!(code, 0);
-    let (a, b) = (std::fs::read(sim.join("trace.csv")).unwrap(), std::fs::read(run.join("trace.csv")).unwrap());
+    let (a, b) = (
+        std::fs::read(sim.join("trace.csv")).unwrap(),
+        std::fs::read(run.join("trace.csv")).unwrap(),
+    );
     assert!(a == b, "trace.csv of teleop run differs from teleop sim's");
     let s = summary(&run);
     assert_eq!(s["outcome"], "completed");
@@ -91,12 +108,16 @@ fn lockstep_run_equals_the_reference_byte_for_byte() {
 #[test]
 fn a_safe_stop_through_processes_equals_the_reference() {
     let dir = tempfile::tempdir().unwrap();
-    let (sim, run, code) = sim_and_run(dir.path(), &["--set", "controller.theta0=[5.06,2.53,5.06]"]);
+    let (sim, run, code) =
+        sim_and_run(dir.path(), &["--set", "controller.theta0=[5.06,2.53,5.06]"]);
     assert_eq!(code, 1);
     let s = summary(&run);
     assert_eq!(s["outcome"], "safe-stop");
     assert_eq!(s["reason"], summary(&sim)["reason"]);
-    assert_eq!(std::fs::read(sim.join("trace.csv")).unwrap(), std::fs::read(run.join("trace.csv")).unwrap());
+    assert_eq!(
+        std::fs::read(sim.join("trace.csv")).unwrap(),
+        std::fs::read(run.join("trace.csv")).unwrap()
+    );
     assert_cleaned_up(&s);
 }
 
@@ -106,7 +127,16 @@ fn two_runs_at_once_do_not_interfere() {
     let start = |name: &str, scenario: &str| {
         let out = dir.path().join(name);
         let child = teleop()
-            .args(["run", scenario, "--mode", "lockstep", "--no-plots", "--set", "run.duration_s=2", "--out"])
+            .args([
+                "run",
+                scenario,
+                "--mode",
+                "lockstep",
+                "--no-plots",
+                "--set",
+                "run.duration_s=2",
+                "--out",
+            ])
             .arg(&out)
             .stdout(Stdio::null())
             .spawn()
@@ -124,7 +154,10 @@ fn two_runs_at_once_do_not_interfere() {
         assert_eq!(s["reference"]["equal"], true, "{}", s["scenario"]);
         assert_cleaned_up(s);
     }
-    assert_ne!(std::fs::read(a.join("trace.csv")).unwrap(), std::fs::read(b.join("trace.csv")).unwrap());
+    assert_ne!(
+        std::fs::read(a.join("trace.csv")).unwrap(),
+        std::fs::read(b.join("trace.csv")).unwrap()
+    );
 }
 
 #[test]
@@ -153,7 +186,10 @@ fn ctrl_c_leaves_a_complete_readable_run_folder() {
     let ticks = s["ticks"].as_u64().unwrap();
     assert!(ticks > 0 && ticks < 20_000, "{ticks} ticks");
     assert_eq!(rows.len() as u64, ticks);
-    assert!(rows.iter().enumerate().all(|(i, r)| r.tick == i as u64), "rows not contiguous");
+    assert!(
+        rows.iter().enumerate().all(|(i, r)| r.tick == i as u64),
+        "rows not contiguous"
+    );
     assert_cleaned_up(&s);
 }
 
@@ -162,7 +198,15 @@ fn the_latency_log_reads_back_with_its_tags_and_counts() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
     let status = teleop()
-        .args(["run", "--mode", "lockstep", "--no-plots", "--set", "run.duration_s=2", "--out"])
+        .args([
+            "run",
+            "--mode",
+            "lockstep",
+            "--no-plots",
+            "--set",
+            "run.duration_s=2",
+            "--out",
+        ])
         .arg(&out)
         .stdout(Stdio::null())
         .status()
@@ -173,14 +217,21 @@ fn the_latency_log_reads_back_with_its_tags_and_counts() {
     let mut counts = std::collections::BTreeMap::<String, u64>::new();
     for entry in IntervalLogIterator::new(&log) {
         if let LogEntry::Interval(h) = entry.unwrap() {
-            let tag = h.tag().expect("every interval is tagged").as_str().to_string();
+            let tag = h
+                .tag()
+                .expect("every interval is tagged")
+                .as_str()
+                .to_string();
             let bytes = base64_decode(h.encoded_histogram());
-            let hist: hdrhistogram::Histogram<u64> = deserializer.deserialize(&mut bytes.as_slice()).unwrap();
+            let hist: hdrhistogram::Histogram<u64> =
+                deserializer.deserialize(&mut bytes.as_slice()).unwrap();
             *counts.entry(tag).or_default() += hist.len();
         }
     }
-    let expected: std::collections::BTreeMap<String, u64> =
-        Channel::ALL.iter().map(|c| (c.name().to_string(), 2000)).collect();
+    let expected: std::collections::BTreeMap<String, u64> = Channel::ALL
+        .iter()
+        .map(|c| (c.name().to_string(), 2000))
+        .collect();
     assert_eq!(counts, expected);
 }
 
