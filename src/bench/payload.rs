@@ -8,7 +8,7 @@
 use std::fmt;
 
 use iceoryx2::prelude::ZeroCopySend;
-use teleop_shared::channel::payload::{BilateralSample, Header, Payload};
+use teleop_shared::channel::payload::{BilateralSample, Header, Payload, Plain};
 
 /// Bytes of the header.
 pub const HEADER_BYTES: usize = std::mem::size_of::<Header>();
@@ -16,7 +16,7 @@ pub const HEADER_BYTES: usize = std::mem::size_of::<Header>();
 pub const STAMP_BYTES: usize = HEADER_BYTES + 16;
 
 /// A payload the benchmark can send: a channel payload with room for the echo stamps.
-pub trait BenchPayload: Payload {
+pub trait BenchPayload: Plain {
     /// The echo stamps.
     fn echo(&self) -> [u64; 2];
     /// Sets the echo stamps.
@@ -63,6 +63,9 @@ macro_rules! blob {
                 &mut self.header
             }
         }
+
+        // SAFETY: repr(C), a header of integers and a byte array.
+        unsafe impl Plain for $name {}
 
         impl BenchPayload for $name {
             fn echo(&self) -> [u64; 2] {

@@ -59,6 +59,9 @@ pub enum Which {
     Iceoryx2Spin,
     /// The same channel code on a service type whose event is a POSIX semaphore.
     Iceoryx2Sem,
+    /// Semaphore events, and the message written and read where it lies in shared memory
+    /// (`Outbox::publish_in_place`, `Inbox::wait_in_place`): no copy at all.
+    Iceoryx2Zc,
     /// UDP on 127.0.0.1 (64 KiB goes as two datagrams: one may carry at most 65 507 bytes).
     Udp,
     /// A Unix datagram socket pair.
@@ -71,10 +74,11 @@ pub enum Which {
 
 impl Which {
     /// Every transport.
-    pub const ALL: [Which; 7] = [
+    pub const ALL: [Which; 8] = [
         Which::Iceoryx2,
         Which::Iceoryx2Spin,
         Which::Iceoryx2Sem,
+        Which::Iceoryx2Zc,
         Which::Udp,
         Which::Unix,
         Which::Pipe,
@@ -87,6 +91,7 @@ impl Which {
             Which::Iceoryx2 => "iceoryx2",
             Which::Iceoryx2Spin => "iceoryx2-spin",
             Which::Iceoryx2Sem => "iceoryx2-sem",
+            Which::Iceoryx2Zc => "iceoryx2-zc",
             Which::Udp => "udp",
             Which::Unix => "unix",
             Which::Pipe => "pipe",
@@ -307,6 +312,7 @@ pub const SETTINGS: Settings = Settings {
     max_buffer: 4,
     max_publishers: 1,
     max_subscribers: 1,
+    event_id_max: Settings::RUN.event_id_max,
 };
 
 /// An iceoryx2 end: an `Outbox` and an `Inbox` of the runtime's channel module.
@@ -314,6 +320,7 @@ pub struct IoxEnd<T: BenchPayload, S: Kind> {
     outbox: Outbox<T, S>,
     inbox: Inbox<T, S>,
     msg: T,
+    in_place: bool,
     _services: [Service<T, S>; 2],
 }
 
@@ -358,6 +365,7 @@ impl<T: BenchPayload, S: Kind> IoxEnd<T, S> {
             outbox,
             inbox,
             msg: T::default(),
+            in_place: which == Which::Iceoryx2Zc,
             _services: [ping, pong],
         })
     }
@@ -365,23 +373,38 @@ impl<T: BenchPayload, S: Kind> IoxEnd<T, S> {
 
 impl<T: BenchPayload, S: Kind> Transport for IoxEnd<T, S> {
     fn send(&mut self, stamp: &Stamp) -> Result<()> {
+        if self.in_place {
+            let echo = stamp.echo;
+            return Ok(self
+                .outbox
+                .publish_in_place(stamp.seq, stamp.flags, |m| m.set_echo(echo))?);
+        }
         self.msg.set_echo(stamp.echo);
         // As the roles do: the body by value, the header stamped by `publish`.
         Ok(self.outbox.publish(stamp.seq, self.msg, stamp.flags)?)
     }
 
     fn recv(&mut self, seq: u64, timeout_ns: u64) -> Result<Option<(Stamp, u64)>> {
+        let stamp_of = |msg: &T, latency: u64| {
+            let h = msg.header();
+            let stamp = Stamp {
+                seq: h.tick,
+                flags: h.flags,
+                sent_ns: h.publish_ns,
+                echo: msg.echo(),
+            };
+            (stamp, h.publish_ns + latency)
+        };
+        if self.in_place {
+            return match self.inbox.wait_in_place(timeout_ns, stamp_of) {
+                Ok(got) => Ok(got.filter(|(s, _)| s.seq == seq)),
+                Err(WaitError::Stopped(signal)) => bail!("stopped by signal {signal}"),
+                Err(WaitError::Silent) => Ok(None),
+                Err(WaitError::Transport(e)) => Err(e.into()),
+            };
+        }
         match self.inbox.wait_for(seq, None, timeout_ns) {
-            Ok(Some((msg, latency))) => {
-                let h = msg.header();
-                let stamp = Stamp {
-                    seq: h.tick,
-                    flags: h.flags,
-                    sent_ns: h.publish_ns,
-                    echo: msg.echo(),
-                };
-                Ok(Some((stamp, h.publish_ns + latency)))
-            }
+            Ok(Some((msg, latency))) => Ok(Some(stamp_of(&msg, latency))),
             Ok(None) | Err(WaitError::Silent) => Ok(None),
             Err(WaitError::Stopped(signal)) => bail!("stopped by signal {signal}"),
             Err(WaitError::Transport(e)) => Err(e.into()),
@@ -444,7 +467,7 @@ pub fn iox_end(
     match which {
         Which::Iceoryx2 => iox_sized(&sessions.ipc, which, size, pinger, 0),
         Which::Iceoryx2Spin => iox_sized(&sessions.ipc, which, size, pinger, spin_ns),
-        Which::Iceoryx2Sem => iox_sized(&sessions.sem, which, size, pinger, 0),
+        Which::Iceoryx2Sem | Which::Iceoryx2Zc => iox_sized(&sessions.sem, which, size, pinger, 0),
         _ => bail!("{} is not an iceoryx2 transport", which.name()),
     }
 }

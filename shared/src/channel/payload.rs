@@ -36,6 +36,14 @@ pub trait Payload: Copy + Default + core::fmt::Debug + ZeroCopySend + 'static {
     fn header_mut(&mut self) -> &mut Header;
 }
 
+/// A payload of which every bit pattern is a valid value: it may be written where it lies in
+/// shared memory, over whatever an earlier sample left there (`Outbox::publish_in_place`).
+///
+/// # Safety
+///
+/// Only for `#[repr(C)]` types made of integers, floats and arrays of them.
+pub unsafe trait Plain: Payload {}
+
 macro_rules! payload {
     ($ty:ty) => {
         impl Payload for $ty {
@@ -46,6 +54,8 @@ macro_rules! payload {
                 &mut self.header
             }
         }
+        // SAFETY: every payload here is repr(C) integers, floats and arrays of them.
+        unsafe impl Plain for $ty {}
     };
 }
 

@@ -10,7 +10,7 @@ use iceoryx2::port::subscriber::Subscriber;
 use super::ChannelError;
 use super::clock::{Readiness, monotonic_ns, wait_readable};
 use super::kind::{Ipc, Kind};
-use super::payload::Payload;
+use super::payload::{Payload, Plain};
 use super::shutdown;
 
 /// The publishing end.
@@ -45,6 +45,42 @@ impl<T: Payload, S: Kind> Outbox<T, S> {
         header.publish_ns = monotonic_ns();
         sample
             .write_payload(body)
+            .send()
+            .map_err(|e| ChannelError::new("sending a sample", e))?;
+        self.notifier
+            .notify()
+            .map_err(|e| ChannelError::new("notifying", e))?;
+        self.seq += 1;
+        Ok(())
+    }
+}
+
+impl<T: Plain, S: Kind> Outbox<T, S> {
+    /// Publishes the sample of tick `tick` without copying it: `fill` writes it where it lies
+    /// in shared memory. That memory holds whatever an earlier sample left there, so `fill` must
+    /// set every field the subscribers read (the header is stamped here).
+    pub fn publish_in_place(
+        &mut self,
+        tick: u64,
+        flags: u32,
+        fill: impl FnOnce(&mut T),
+    ) -> Result<(), ChannelError> {
+        let mut sample = self
+            .publisher
+            .loan_uninit()
+            .map_err(|e| ChannelError::new("loaning a sample", e))?;
+        // SAFETY: the loaned chunk is mapped shared memory that the kernel zero-filled or an
+        // earlier sample wrote, and every bit pattern is a valid `T` (`Plain`).
+        let payload = unsafe { sample.payload_mut().assume_init_mut() };
+        fill(payload);
+        let header = payload.header_mut();
+        header.run_id = self.run_id;
+        header.tick = tick;
+        header.seq = self.seq;
+        header.flags = flags;
+        header.publish_ns = monotonic_ns();
+        // SAFETY: as above.
+        unsafe { sample.assume_init() }
             .send()
             .map_err(|e| ChannelError::new("sending a sample", e))?;
         self.notifier
@@ -151,6 +187,42 @@ impl<T: Payload, S: Kind> Inbox<T, S> {
                 continue;
             }
             return Ok(Some((payload, latency)));
+        }
+    }
+
+    /// Waits up to `silence_ns` for the next sample of this run, of whatever tick, and hands it
+    /// to `read` where it lies in shared memory (no copy), with its latency. Not to be mixed
+    /// with `wait_for` on one inbox (it ignores a sample `wait_for` holds back).
+    pub fn wait_in_place<R>(
+        &mut self,
+        silence_ns: u64,
+        read: impl FnOnce(&T, u64) -> R,
+    ) -> Result<Option<R>, WaitError> {
+        let until = monotonic_ns() + silence_ns;
+        loop {
+            while let Some(sample) = self
+                .subscriber
+                .receive()
+                .map_err(|e| WaitError::Transport(ChannelError::new("receiving", e)))?
+            {
+                let payload = sample.payload();
+                let latency = monotonic_ns().saturating_sub(payload.header().publish_ns);
+                if payload.header().run_id != self.run_id {
+                    self.foreign += 1;
+                    continue;
+                }
+                return Ok(Some(read(payload, latency)));
+            }
+            if let Some(signal) = shutdown::requested() {
+                return Err(WaitError::Stopped(signal));
+            }
+            let Some(left) = until.checked_sub(monotonic_ns()).filter(|&l| l > 0) else {
+                return Ok(None);
+            };
+            match &self.listener {
+                Some(listener) => S::wait(listener, Some(left)),
+                None => wait_readable(&[], Some(left)),
+            };
         }
     }
 

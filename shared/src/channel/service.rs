@@ -90,6 +90,10 @@ pub struct Settings {
     pub max_publishers: usize,
     /// Subscribers and listeners.
     pub max_subscribers: usize,
+    /// The highest event id a notifier may signal. A listener's every wake-up sweeps the ids
+    /// `0..=max` (one atomic swap each, in shared memory): iceoryx2's default of 255 cost a
+    /// measurable share of a hop; the channels only ever use id 0.
+    pub event_id_max: usize,
 }
 
 impl Settings {
@@ -99,6 +103,7 @@ impl Settings {
         max_buffer: RECORDER_BUFFER,
         max_publishers: 2,
         max_subscribers: 6,
+        event_id_max: 1,
     };
 }
 
@@ -222,6 +227,7 @@ impl<S: Kind> Session<S> {
             .event()
             .max_notifiers(settings.max_publishers)
             .max_listeners(settings.max_subscribers)
+            .event_id_max_value(settings.event_id_max)
             .max_nodes(nodes);
         let event = if create {
             event
