@@ -312,6 +312,7 @@ pub const SETTINGS: Settings = Settings {
     max_buffer: 4,
     max_publishers: 1,
     max_subscribers: 1,
+    event: None,
     event_id_max: Settings::RUN.event_id_max,
 };
 

@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
-use teleop_shared::channel::clock::{Readiness, monotonic_ns, wait_readable};
+use teleop_shared::channel::clock::{Readiness, monotonic_ns};
 use teleop_shared::channel::payload::{
     BilateralSample, ForceSample, KinematicsSample, StartSample, TelemetrySample,
 };
@@ -251,10 +251,9 @@ fn record_run(
     };
     let started = Instant::now();
     let mut next_interval = Duration::from_secs(1);
-    let fds = recorder.fds();
     let outcome = loop {
         // Woken by telemetry (the last sample of a tick), a signal, or every 20 ms.
-        let _: Readiness = wait_readable(&fds, Some(20_000_000));
+        let _: Readiness = recorder.wait(20_000_000);
         recorder.drain()?;
         let done = recorder.complete_rows() as u64;
         bar.set_position(done);

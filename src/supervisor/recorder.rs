@@ -8,6 +8,7 @@ use std::path::Path;
 
 use anyhow::{Context, Result};
 use hdrhistogram::Histogram;
+use teleop_shared::channel::clock::Readiness;
 use teleop_shared::channel::payload::{
     BilateralSample, ForceSample, KinematicsSample, Payload, TelemetrySample,
 };
@@ -157,7 +158,7 @@ impl Recorder {
                 .subscriber(RECORDER_BUFFER)?,
             slave_telemetry: session
                 .open_channel(Channel::SlaveTelemetry)?
-                .subscriber(RECORDER_BUFFER)?,
+                .quiet_subscriber(RECORDER_BUFFER)?,
             rows: vec![Partial::default(); ticks as usize],
             written: 0,
             trace,
@@ -170,12 +171,11 @@ impl Recorder {
         })
     }
 
-    /// The descriptors to wake on.
-    pub fn fds(&self) -> [i32; 2] {
-        [
-            self.master_telemetry.fd().unwrap_or(-1),
-            self.slave_telemetry.fd().unwrap_or(-1),
-        ]
+    /// Sleeps until a robot publishes telemetry, `timeout_ns` passes or a signal arrives.
+    pub fn wait(&self, timeout_ns: u64) -> Readiness {
+        // Both telemetry channels wake the one supervisor inbox event, whose listener is the
+        // master telemetry subscriber's.
+        self.master_telemetry.wait_wakeup(Some(timeout_ns))
     }
 
     /// Complete rows, in order, so far.
@@ -186,7 +186,6 @@ impl Recorder {
     /// Takes in everything that has arrived and writes the rows it completes.
     pub fn drain(&mut self) -> Result<()> {
         self.master_telemetry.clear_wakeups();
-        self.slave_telemetry.clear_wakeups();
         let ticks = self.rows.len() as u64;
         let period_s = self.period_s;
         macro_rules! each {

@@ -36,6 +36,11 @@ pub trait Kind: iceoryx2::service::Service + 'static {
 /// iceoryx2's default inter-process service: socket events.
 pub type Ipc = ipc::Service;
 
+/// The service type of `teleop run` (and the default of every channel type): semaphore events.
+/// `teleop bench` measured a hop through it cheaper than through socket events, at the median
+/// and in the tail (README, "Latency benchmark").
+pub type Runtime = SemIpc;
+
 impl Kind for Ipc {
     const NAME: &'static str = "socket-event";
 

@@ -9,12 +9,12 @@ use iceoryx2::port::subscriber::Subscriber;
 
 use super::ChannelError;
 use super::clock::{Readiness, monotonic_ns, wait_readable};
-use super::kind::{Ipc, Kind};
+use super::kind::{Kind, Runtime};
 use super::payload::{Payload, Plain};
 use super::shutdown;
 
 /// The publishing end.
-pub struct Outbox<T: Payload, S: Kind = Ipc> {
+pub struct Outbox<T: Payload, S: Kind = Runtime> {
     publisher: Publisher<S, T, ()>,
     notifier: Notifier<S>,
     run_id: u64,
@@ -106,7 +106,7 @@ pub enum WaitError {
 pub type Received<T> = (T, u64);
 
 /// The subscribing end.
-pub struct Inbox<T: Payload, S: Kind = Ipc> {
+pub struct Inbox<T: Payload, S: Kind = Runtime> {
     subscriber: Subscriber<S, T, ()>,
     listener: Option<Listener<S>>,
     run_id: u64,
@@ -158,6 +158,15 @@ impl<T: Payload, S: Kind> Inbox<T, S> {
     /// blocks. 0, the default, blocks at once.
     pub fn set_spin(&mut self, spin_ns: u64) {
         self.spin_ns = spin_ns;
+    }
+
+    /// Sleeps until the listener is woken (consuming the wake-up), `timeout_ns` passes or a
+    /// signal arrives; without a listener, sleeps out the timeout.
+    pub fn wait_wakeup(&self, timeout_ns: Option<u64>) -> Readiness {
+        match &self.listener {
+            Some(listener) => S::wait(listener, timeout_ns),
+            None => wait_readable(&[], timeout_ns),
+        }
     }
 
     /// Consumes pending wake-ups, so that the next wait sleeps until new data.

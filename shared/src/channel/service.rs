@@ -9,7 +9,7 @@ use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFac
 
 use super::ChannelError;
 pub use super::kind::Ipc;
-use super::kind::Kind;
+use super::kind::{Kind, Runtime};
 use super::payload::Payload;
 use super::port::{Inbox, Outbox};
 use crate::scenario::Channel;
@@ -22,6 +22,10 @@ pub const ROLE_BUFFER: usize = 64;
 
 /// The service of the supervisor's start signal.
 pub const START: &str = "supervisor/start";
+
+/// The one event both telemetry channels wake the supervisor with: it waits on a single
+/// listener (a semaphore event has no descriptor to wait on two at once).
+pub const SUPERVISOR_INBOX: &str = "supervisor/inbox";
 
 /// The service name of `channel` in run `run_id`.
 pub fn service_name(run_id: u64, channel: &str) -> String {
@@ -90,6 +94,9 @@ pub struct Settings {
     pub max_publishers: usize,
     /// Subscribers and listeners.
     pub max_subscribers: usize,
+    /// The event service subscribers wake on, shared with other channels; `None`: the
+    /// channel's own.
+    pub event: Option<&'static str>,
     /// The highest event id a notifier may signal. A listener's every wake-up sweeps the ids
     /// `0..=max` (one atomic swap each, in shared memory): iceoryx2's default of 255 cost a
     /// measurable share of a hop; the channels only ever use id 0.
@@ -103,25 +110,26 @@ impl Settings {
         max_buffer: RECORDER_BUFFER,
         max_publishers: 2,
         max_subscribers: 6,
+        event: None,
         event_id_max: 1,
     };
 }
 
 /// One process's membership in a run: its node, created with the run's configuration. `S` is
 /// the iceoryx2 service type, i.e. how subscribers are woken (default: socket events).
-pub struct Session<S: Kind = Ipc> {
+pub struct Session<S: Kind = Runtime> {
     run_id: u64,
     node: Node<S>,
 }
 
 /// A publish-subscribe service and its paired wake-up event.
-pub struct Service<T: Payload, S: Kind = Ipc> {
+pub struct Service<T: Payload, S: Kind = Runtime> {
     data: PubSubFactory<S, T, ()>,
     event: EventFactory<S>,
     run_id: u64,
 }
 
-impl Session<Ipc> {
+impl Session<Runtime> {
     /// Joins run `run_id` as node `name`.
     pub fn new(run_id: u64, name: &str) -> Result<Session, ChannelError> {
         Session::join(run_id, name)
@@ -184,9 +192,14 @@ impl<S: Kind> Session<S> {
     }
 
     fn settings(channel: &str) -> Settings {
-        // The start signal is kept for a subscriber that connects after it was sent.
+        let telemetry = [Channel::MasterTelemetry, Channel::SlaveTelemetry];
         Settings {
+            // The start signal is kept for a subscriber that connects after it was sent.
             history: usize::from(channel == START),
+            event: telemetry
+                .iter()
+                .any(|c| c.name() == channel)
+                .then_some(SUPERVISOR_INBOX),
             ..Settings::RUN
         }
     }
@@ -219,8 +232,12 @@ impl<S: Kind> Session<S> {
             data.open()
                 .map_err(|e| ChannelError::new(&what("opening"), e))?
         };
-        let event_name = ServiceName::new(&format!("{}/event", service_name(self.run_id, channel)))
-            .map_err(|e| ChannelError::new(&what("naming"), e))?;
+        let event_name = match settings.event {
+            Some(shared) => service_name(self.run_id, shared),
+            None => format!("{}/event", service_name(self.run_id, channel)),
+        };
+        let event_name =
+            ServiceName::new(&event_name).map_err(|e| ChannelError::new(&what("naming"), e))?;
         let event = self
             .node
             .service_builder(&event_name)
@@ -229,7 +246,12 @@ impl<S: Kind> Session<S> {
             .max_listeners(settings.max_subscribers)
             .event_id_max_value(settings.event_id_max)
             .max_nodes(nodes);
-        let event = if create {
+        let event = if create && settings.event.is_some() {
+            // Shared: the first of its channels creates it.
+            event
+                .open_or_create()
+                .map_err(|e| ChannelError::new(&what("creating the event of"), e))?
+        } else if create {
             event
                 .create()
                 .map_err(|e| ChannelError::new(&what("creating the event of"), e))?
