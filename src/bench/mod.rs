@@ -50,8 +50,8 @@ pub struct BenchArgs {
     #[arg(long, num_args = 1.., value_delimiter = ',', value_parser = Size::parse,
           default_values = ["4ch", "4k", "64k"])]
     pub payload: Vec<Size>,
-    /// Transports (default: all): iceoryx2, iceoryx2-spin, iceoryx2-sem, iceoryx2-zc, udp, unix,
-    /// pipe, threads.
+    /// Transports (default: all): iceoryx2, iceoryx2-socket, iceoryx2-spin, iceoryx2-zc,
+    /// udp, unix, pipe, threads.
     #[arg(long, num_args = 1.., value_delimiter = ',', value_parser = Which::parse)]
     pub transport: Vec<Which>,
     /// Output folder; default `runs/<timestamp>-bench/`.
@@ -320,9 +320,10 @@ fn measure_run(plan: &Plan, dir: &Path, run_id: u64) -> Result<Measured> {
     for &which in &plan.transports {
         for &size in &plan.sizes {
             let end: Box<dyn Transport> = match which {
-                Which::Iceoryx2 | Which::Iceoryx2Spin | Which::Iceoryx2Sem | Which::Iceoryx2Zc => {
-                    iox_end(&sessions, which, size, true, plan.spin_ns)?
-                }
+                Which::Iceoryx2
+                | Which::Iceoryx2Socket
+                | Which::Iceoryx2Spin
+                | Which::Iceoryx2Zc => iox_end(&sessions, which, size, true, plan.spin_ns)?,
                 Which::Udp | Which::Unix | Which::Pipe => {
                     Box::new(fds.pinger_end(which, size.bytes())?)
                 }

@@ -368,7 +368,7 @@ mod tests {
         let lines: Vec<&str> = text.lines().filter(|l| l.contains(" udp ")).collect();
         assert_eq!(lines.len(), 1, "{text}");
         let cells: Vec<&str> = lines[0]
-            .split('│')
+            .split(['│', '┆'])
             .map(str::trim)
             .filter(|c| !c.is_empty())
             .collect();

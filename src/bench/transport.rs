@@ -1,5 +1,5 @@
 //! The transports under test, each one small type behind one trait: the runtime's iceoryx2 path
-//! (three ways of waking), UDP on 127.0.0.1, a Unix datagram socket pair, a pair of pipes, and
+//! and three variants of it, UDP on 127.0.0.1, a Unix datagram socket pair, a pair of pipes, and
 //! two threads handing a buffer over a standard channel.
 //!
 //! Every transport moves whole messages of one size. The pinger's end and the ponger's end of a
@@ -12,7 +12,7 @@ use std::time::Duration;
 
 use anyhow::{Result, anyhow, bail};
 use teleop_shared::channel::clock::{Readiness, monotonic_ns, wait_readable};
-use teleop_shared::channel::kind::{Ipc, Kind, SemIpc};
+use teleop_shared::channel::kind::{Ipc, Kind, Runtime};
 use teleop_shared::channel::payload::BilateralSample;
 use teleop_shared::channel::port::{Inbox, Outbox, WaitError};
 use teleop_shared::channel::service::{Service, Session, Settings};
@@ -53,13 +53,15 @@ pub trait Transport {
 /// The transports, in the order reports list them.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum Which {
-    /// `teleop run`'s path: `Outbox::publish`, `Inbox::wait_for` (`ppoll` on the socket event).
+    /// `teleop run`'s path: `Outbox::publish`, `Inbox::wait_for` on the runtime's service type
+    /// (semaphore events: `sem_wait`, cut by a timer at a deadline).
     Iceoryx2,
-    /// The same, polling (with `sched_yield`) for a bounded time before blocking.
+    /// The same channel code on iceoryx2's default service type, whose event is a Unix datagram
+    /// socket (`ppoll` on its descriptor): the runtime's path before this benchmark.
+    Iceoryx2Socket,
+    /// The runtime's path, polling (with `sched_yield`) for a bounded time before blocking.
     Iceoryx2Spin,
-    /// The same channel code on a service type whose event is a POSIX semaphore.
-    Iceoryx2Sem,
-    /// Semaphore events, and the message written and read where it lies in shared memory
+    /// The runtime's path, the message written and read where it lies in shared memory
     /// (`Outbox::publish_in_place`, `Inbox::wait_in_place`): no copy at all.
     Iceoryx2Zc,
     /// UDP on 127.0.0.1 (64 KiB goes as two datagrams: one may carry at most 65 507 bytes).
@@ -76,8 +78,8 @@ impl Which {
     /// Every transport.
     pub const ALL: [Which; 8] = [
         Which::Iceoryx2,
+        Which::Iceoryx2Socket,
         Which::Iceoryx2Spin,
-        Which::Iceoryx2Sem,
         Which::Iceoryx2Zc,
         Which::Udp,
         Which::Unix,
@@ -89,8 +91,8 @@ impl Which {
     pub fn name(self) -> &'static str {
         match self {
             Which::Iceoryx2 => "iceoryx2",
+            Which::Iceoryx2Socket => "iceoryx2-socket",
             Which::Iceoryx2Spin => "iceoryx2-spin",
-            Which::Iceoryx2Sem => "iceoryx2-sem",
             Which::Iceoryx2Zc => "iceoryx2-zc",
             Which::Udp => "udp",
             Which::Unix => "unix",
@@ -415,18 +417,18 @@ impl<T: BenchPayload, S: Kind> Transport for IoxEnd<T, S> {
 
 /// The sessions an end of the iceoryx2 transports needs (one node per service type).
 pub struct IoxSessions {
-    /// Socket events.
+    /// The runtime's service type.
+    pub runtime: Session<Runtime>,
+    /// iceoryx2's default, socket events.
     pub ipc: Session<Ipc>,
-    /// Semaphore events.
-    pub sem: Session<SemIpc>,
 }
 
 impl IoxSessions {
     /// Joins run `run_id` as `name`.
     pub fn join(run_id: u64, name: &str) -> Result<Self> {
         Ok(IoxSessions {
+            runtime: Session::join(run_id, name)?,
             ipc: Session::join(run_id, name)?,
-            sem: Session::join(run_id, name)?,
         })
     }
 }
@@ -466,9 +468,9 @@ pub fn iox_end(
     spin_ns: u64,
 ) -> Result<Box<dyn Transport>> {
     match which {
-        Which::Iceoryx2 => iox_sized(&sessions.ipc, which, size, pinger, 0),
-        Which::Iceoryx2Spin => iox_sized(&sessions.ipc, which, size, pinger, spin_ns),
-        Which::Iceoryx2Sem | Which::Iceoryx2Zc => iox_sized(&sessions.sem, which, size, pinger, 0),
+        Which::Iceoryx2 | Which::Iceoryx2Zc => iox_sized(&sessions.runtime, which, size, pinger, 0),
+        Which::Iceoryx2Socket => iox_sized(&sessions.ipc, which, size, pinger, 0),
+        Which::Iceoryx2Spin => iox_sized(&sessions.runtime, which, size, pinger, spin_ns),
         _ => bail!("{} is not an iceoryx2 transport", which.name()),
     }
 }

@@ -1,0 +1,249 @@
+//! `teleop bench` through real processes: every transport answers every ping, the counts agree
+//! everywhere they are written, the stamps are in order, nothing is left behind. No assertion
+//! on how fast anything was.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::process::{Command, Stdio};
+
+use hdrhistogram::serialization::Deserializer;
+use hdrhistogram::serialization::interval_log::{IntervalLogIterator, LogEntry};
+use teleop_shared::channel::service::run_files;
+
+const TRANSPORTS: [&str; 8] = [
+    "iceoryx2",
+    "iceoryx2-socket",
+    "iceoryx2-spin",
+    "iceoryx2-zc",
+    "udp",
+    "unix",
+    "pipe",
+    "threads",
+];
+
+fn teleop() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_teleop"))
+}
+
+fn bench(dir: &Path, args: &[&str]) -> serde_json::Value {
+    let out = teleop()
+        .arg("bench")
+        .args(args)
+        .arg("--out")
+        .arg(dir)
+        .stdout(Stdio::piped())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "teleop bench {args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+/// Per tag, the samples in the interval log.
+fn hlog_counts(dir: &Path) -> BTreeMap<String, u64> {
+    let log = std::fs::read(dir.join("latency.hlog")).unwrap();
+    let mut deserializer = Deserializer::new();
+    let mut counts = BTreeMap::new();
+    for entry in IntervalLogIterator::new(&log) {
+        if let LogEntry::Interval(h) = entry.unwrap() {
+            let tag = h
+                .tag()
+                .expect("every interval is tagged")
+                .as_str()
+                .to_string();
+            let bytes = base64_decode(h.encoded_histogram());
+            let hist: hdrhistogram::Histogram<u64> =
+                deserializer.deserialize(&mut bytes.as_slice()).unwrap();
+            *counts.entry(tag).or_default() += hist.len();
+        }
+    }
+    counts
+}
+
+fn assert_percentiles_ordered(p: &serde_json::Value, what: &str) {
+    let v: Vec<u64> = ["p50_ns", "p90_ns", "p99_ns", "p999_ns", "max_ns"]
+        .iter()
+        .map(|k| {
+            p[k].as_u64()
+                .unwrap_or_else(|| panic!("{what}: no {k} in {p}"))
+        })
+        .collect();
+    assert!(v.windows(2).all(|w| w[0] <= w[1]), "{what}: {p}");
+    assert!(v[0] > 0, "{what}: {p}");
+}
+
+fn assert_cleaned_up(summary: &serde_json::Value) {
+    let id = summary["run_id"].as_str().unwrap();
+    let files = run_files(u64::from_str_radix(id, 16).unwrap());
+    assert!(
+        files.is_empty(),
+        "iceoryx2 files of run {id} left: {files:?}"
+    );
+    let peers: Vec<u32> = std::fs::read_dir("/proc")
+        .unwrap()
+        .flatten()
+        .filter_map(|e| e.file_name().to_str()?.parse::<u32>().ok())
+        .filter(|pid| {
+            std::fs::read(format!("/proc/{pid}/cmdline"))
+                .map(|c| String::from_utf8_lossy(&c).contains(id))
+                .unwrap_or(false)
+        })
+        .collect();
+    assert_eq!(peers, Vec::<u32>::new(), "bench peers of run {id} left");
+}
+
+#[test]
+fn every_transport_answers_every_ping_and_every_count_agrees() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = bench(dir.path(), &["--seconds", "0.2", "--round-ms", "50"]);
+    let hlog = hlog_counts(dir.path());
+    let transports = s["transports"].as_object().unwrap();
+    assert_eq!(
+        transports.keys().collect::<Vec<_>>().len(),
+        TRANSPORTS.len(),
+        "{transports:?}"
+    );
+    for name in TRANSPORTS {
+        for payload in ["4ch-104B", "4KiB", "64KiB"] {
+            let what = format!("{name} {payload}");
+            let t = &transports[name][payload];
+            let sent = t["sent"].as_u64().unwrap();
+            // Paced at 1 kHz: 4 rounds of 50 ms, 50 pings each (the warm-up not counted).
+            assert_eq!(sent, 200, "{what}: {t}");
+            assert_eq!(t["answered"], sent, "{what}: {t}");
+            assert_eq!(t["one_way"]["count"], sent, "{what}: {t}");
+            assert_eq!(t["round_trip"]["count"], sent, "{what}: {t}");
+            assert_eq!(t["clock_disorder"], 0, "{what}: stamps out of order");
+            assert_eq!(hlog[&format!("{name}/{payload}/one-way")], sent, "{what}");
+            assert_eq!(
+                hlog[&format!("{name}/{payload}/round-trip")],
+                sent,
+                "{what}"
+            );
+            assert_percentiles_ordered(&t["one_way"], &what);
+            assert_percentiles_ordered(&t["round_trip"], &what);
+            // A round trip contains its one-way hop.
+            assert!(
+                t["round_trip"]["p50_ns"].as_u64() >= t["one_way"]["p50_ns"].as_u64(),
+                "{what}: {t}"
+            );
+            assert!(t["cpu_s"]["pinger"].as_f64().unwrap() > 0.0, "{what}: {t}");
+            assert!(t["cpu_s"]["ponger"].as_f64().unwrap() > 0.0, "{what}: {t}");
+            let ratio = &t["vs_best_socket"]["one_way_p50"];
+            assert!(ratio.as_f64().unwrap() > 0.0, "{what}: {t}");
+        }
+    }
+    assert_eq!(s["floor"]["wake_late"]["count"], 200);
+    assert_eq!(hlog["floor/wake-late"], 200);
+    assert!(dir.path().join("plots/latency.png").exists());
+    assert!(dir.path().join("plots/round-trip.png").exists());
+    assert_cleaned_up(&s);
+}
+
+#[test]
+fn unpaced_counts_equal_the_pings_sent() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = bench(
+        dir.path(),
+        &[
+            "--unpaced",
+            "--seconds",
+            "0.1",
+            "--round-ms",
+            "20",
+            "--payload",
+            "4ch",
+            "64k",
+            "--transport",
+            "iceoryx2,iceoryx2-zc,unix,threads",
+            "--pin",
+            "off",
+            "--no-plots",
+        ],
+    );
+    let hlog = hlog_counts(dir.path());
+    for name in ["iceoryx2", "iceoryx2-zc", "unix", "threads"] {
+        for payload in ["4ch-104B", "64KiB"] {
+            let t = &s["transports"][name][payload];
+            let sent = t["sent"].as_u64().unwrap();
+            assert!(sent >= 5, "{name} {payload}: {t}");
+            assert_eq!(t["answered"], sent, "{name} {payload}: {t}");
+            assert_eq!(t["one_way"]["count"], sent, "{name} {payload}: {t}");
+            assert_eq!(hlog[&format!("{name}/{payload}/one-way")], sent);
+            assert_eq!(t["clock_disorder"], 0, "{name} {payload}");
+        }
+    }
+    assert!(s["transports"].get("udp").is_none());
+    assert!(!dir.path().join("plots").exists());
+    assert_cleaned_up(&s);
+}
+
+#[test]
+fn the_pipeline_reports_beside_the_transports() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = bench(
+        dir.path(),
+        &[
+            "--pipeline",
+            "--seconds",
+            "0.5",
+            "--transport",
+            "threads",
+            "--payload",
+            "4ch",
+            "--no-plots",
+        ],
+    );
+    let p = &s["pipeline"];
+    assert_eq!(p["ticks"], 500, "{p}");
+    for channel in ["master/to-slave", "slave/to-master", "master/handle"] {
+        assert!(p["channels"][channel]["count"].as_u64().unwrap() > 0, "{p}");
+    }
+    assert!(p["processes"]["master"]["tick"]["count"].as_u64().unwrap() > 0);
+    assert!(dir.path().join("pipeline/summary.json").exists());
+}
+
+#[test]
+fn bad_arguments_are_refused_before_anything_runs() {
+    for args in [
+        &["--payload", "100"][..],
+        &["--transport", "tcp"],
+        &["--pin", "zero"],
+        &["--seconds", "-1"],
+        &["--rate", "0"],
+        &["--rate", "500", "--unpaced"],
+    ] {
+        let dir = tempfile::tempdir().unwrap();
+        let out = teleop()
+            .arg("bench")
+            .args(args)
+            .arg("--out")
+            .arg(dir.path())
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        assert!(!dir.path().join("summary.json").exists());
+    }
+}
+
+/// Standard base64 (the interval log's encoding of each histogram).
+fn base64_decode(text: &str) -> Vec<u8> {
+    let value = |c: u8| match c {
+        b'A'..=b'Z' => c - b'A',
+        b'a'..=b'z' => c - b'a' + 26,
+        b'0'..=b'9' => c - b'0' + 52,
+        b'+' => 62,
+        _ => 63,
+    };
+    let bytes: Vec<u8> = text.bytes().filter(|&c| c != b'=').collect();
+    let mut out = Vec::with_capacity(bytes.len() * 3 / 4);
+    for chunk in bytes.chunks(4) {
+        let v: Vec<u32> = chunk.iter().map(|&c| u32::from(value(c))).collect();
+        let n = v.iter().fold(0u32, |acc, &x| acc << 6 | x) << (6 * (4 - v.len()));
+        out.extend_from_slice(&n.to_be_bytes()[1..v.len()]);
+    }
+    out
+}
