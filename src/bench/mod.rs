@@ -370,11 +370,14 @@ fn measure_run(plan: &Plan, dir: &Path, run_id: u64) -> Result<Measured> {
         ProgressBar::hidden()
     };
     let mut seq = 0u64;
-    let n = cells.len();
-    for pass in 0..passes {
-        for j in 0..n {
-            // Each pass starts one cell later, so that no cell always follows the same one.
-            let cell = &mut cells[(j + pass as usize) % n];
+    let mut order: Vec<usize> = (0..cells.len()).collect();
+    let mut rng = run_id | 1;
+    for _ in 0..passes {
+        // A fresh order every pass: no cell always follows the same one (after the floor's
+        // idle round, or another transport's 64 KiB copies, the first hops run cold).
+        shuffle(&mut order, &mut rng);
+        for &i in &order {
+            let cell = &mut cells[i];
             match (cell.which, cell.size) {
                 (Some(which), Some(size)) => {
                     bar.set_message(format!("{} {}", which.name(), size.name()));
@@ -413,6 +416,19 @@ fn measure_run(plan: &Plan, dir: &Path, run_id: u64) -> Result<Measured> {
     })
 }
 
+/// Pings that open every round, answered and not recorded: they follow another cell's round.
+pub const WARMUP_PINGS: u64 = 3;
+
+/// Fisher–Yates with xorshift64: a different order every pass, the same for the same run id.
+fn shuffle(v: &mut [usize], state: &mut u64) {
+    for i in (1..v.len()).rev() {
+        *state ^= *state << 13;
+        *state ^= *state >> 7;
+        *state ^= *state << 17;
+        v.swap(i, (*state % (i as u64 + 1)) as usize);
+    }
+}
+
 /// One round of pings on `end`, from sequence number `first`; returns the next free one.
 fn ping_round(
     end: &mut dyn Transport,
@@ -428,9 +444,9 @@ fn ping_round(
     };
     let mut seq = first;
     for k in 0.. {
-        let warmup = k == 0;
+        let warmup = k < WARMUP_PINGS;
         let last = !warmup
-            && (k == samples
+            && (k + 1 == WARMUP_PINGS + samples
                 || period.is_none() && monotonic_ns() >= start + plan.round_ns
                 || shutdown::requested().is_some());
         if let Some(p) = period {
@@ -624,4 +640,51 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
     }
     println!("bench folder: {}", dir.display());
     Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_pass_runs_every_cell_once_in_a_new_order() {
+        let mut order: Vec<usize> = (0..25).collect();
+        let mut rng = 0x1234_5678_9abc_def1;
+        let mut seen = std::collections::HashSet::new();
+        for _ in 0..50 {
+            shuffle(&mut order, &mut rng);
+            let mut sorted = order.clone();
+            sorted.sort();
+            assert_eq!(sorted, (0..25).collect::<Vec<_>>());
+            seen.insert(order.clone());
+        }
+        assert!(seen.len() > 45, "orders repeat: {}", seen.len());
+    }
+
+    #[test]
+    fn a_plan_gives_every_cell_its_rounds() {
+        let args = BenchArgs {
+            seconds: 0.25,
+            rate: 1000.0,
+            unpaced: false,
+            payload: vec![Size::Bilateral],
+            transport: vec![],
+            out: None,
+            pin: "off".into(),
+            spin_us: 20,
+            round_ms: 100,
+            pipeline: false,
+            no_plots: true,
+        };
+        let plan = plan_of(&args).unwrap();
+        assert_eq!(plan.passes(), 3);
+        assert_eq!(plan.round_samples(1_000_000), 100);
+        assert_eq!(plan.transports, Which::ALL.to_vec());
+        assert_eq!(plan.cpu, None);
+        let bad = BenchArgs {
+            pin: "x".into(),
+            ..args
+        };
+        assert!(plan_of(&bad).is_err());
+    }
 }

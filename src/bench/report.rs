@@ -202,6 +202,8 @@ impl Figures {
                 "seconds_per_cell": plan.per_cell_ns as f64 / 1e9,
                 "round_ms": plan.round_ns as f64 / 1e6,
                 "rounds_per_cell": plan.passes(),
+                "round_order": "shuffled every pass",
+                "warmup_pings_per_round": super::WARMUP_PINGS,
                 "rate_hz": match plan.pace {
                     super::Pace::Period(p) => Some(1e9 / p as f64),
                     super::Pace::Unpaced => None,

@@ -22,8 +22,8 @@ use super::payload::{
     BenchPayload, Blob1K, Blob4K, Blob16K, Blob64K, HEADER_BYTES, Size, read_echo, write_echo,
 };
 
-/// The first sample of a round: sent and answered, not recorded (it follows another transport's
-/// round, with cold caches).
+/// A warm-up sample, first in a round: sent and answered, not recorded (it follows another
+/// transport's round, with cold caches).
 pub const FLAG_WARMUP: u32 = 1 << 8;
 /// The last sample of a round: the ponger reports once it has answered it.
 pub const FLAG_LAST: u32 = 1 << 9;
