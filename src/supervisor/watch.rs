@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 use anyhow::Result;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::{Value, json};
-use teleop_shared::channel::clock::{monotonic_ns, wait_readable};
+use teleop_shared::channel::clock::monotonic_ns;
 use teleop_shared::channel::payload::StartSample;
 use teleop_shared::channel::port::Outbox;
 use teleop_shared::channel::service::Session;
@@ -108,10 +108,9 @@ pub fn watch(
     let bar = progress_bar(progress, ticks);
     let started = Instant::now();
     let mut next_interval = Duration::from_secs(1);
-    let fds = recorder.fds();
     let outcome = loop {
         // Woken by telemetry (the last sample of a tick), a signal, or every 20 ms.
-        wait_readable(&fds, Some(20_000_000));
+        recorder.wait(20_000_000);
         recorder.drain()?;
         let done = recorder.complete_rows() as u64;
         let now = Instant::now();
