@@ -46,7 +46,7 @@ pub struct BenchArgs {
     /// Ping back to back instead (every wait still blocks, or spins a bounded time).
     #[arg(long)]
     pub unpaced: bool,
-    /// Message sizes: 104 (4ch, the real 4-channel sample), 1024, 4096, 16384, 65536, or 4k, 64k...
+    /// Message sizes: 120 (4ch, the real 4-channel sample), 1024, 4096, 16384, 65536, or 4k, 64k...
     #[arg(long, num_args = 1.., value_delimiter = ',', value_parser = Size::parse,
           default_values = ["4ch", "4k", "64k"])]
     pub payload: Vec<Size>,

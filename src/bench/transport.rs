@@ -579,7 +579,8 @@ mod tests {
     #[test]
     fn the_byte_layout_matches_the_repr_c_header() {
         use teleop_shared::channel::payload::Payload;
-        let mut buf = vec![0u8; 104];
+        let size = std::mem::size_of::<BilateralSample>();
+        let mut buf = vec![0u8; size];
         let stamp = Stamp {
             seq: 7,
             flags: FLAG_LAST,
@@ -588,8 +589,10 @@ mod tests {
         };
         encode(&mut buf, &stamp);
         let mut sample = BilateralSample::default();
-        // SAFETY: BilateralSample is repr(C) plain data of exactly 104 bytes.
-        unsafe { std::ptr::copy_nonoverlapping(buf.as_ptr(), (&raw mut sample).cast::<u8>(), 104) };
+        // SAFETY: BilateralSample is repr(C) plain data of exactly `size` bytes.
+        unsafe {
+            std::ptr::copy_nonoverlapping(buf.as_ptr(), (&raw mut sample).cast::<u8>(), size)
+        };
         assert_eq!(sample.header().tick, 7);
         assert_eq!(sample.header().flags, FLAG_LAST);
         assert_eq!(sample.echo(), [11, 13]);
