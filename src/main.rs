@@ -239,6 +239,15 @@ fn run(args: ScenarioArgs, mode: Option<ModeArg>, pin: String) -> Result<ExitCod
     }
     println!("{}", table::metrics_table(&result.summary.metrics));
     println!("{}", table::latency_table(&result.channels));
+    let happened: Vec<&serde_json::Value> = result
+        .summary
+        .faults
+        .iter()
+        .filter(|f| f["source"] != "scenario")
+        .collect();
+    if !happened.is_empty() {
+        println!("{}", table::faults_table(&happened));
+    }
     let reference = &result.summary.extra["reference"];
     println!(
         "{} ticks, outcome: {}{}; trace equals the reference: {}",

@@ -49,3 +49,40 @@ pub fn latency_table(rows: &[(&str, crate::supervisor::latency::Percentiles)]) -
     }
     t
 }
+
+/// What was injected and detected during a run, in order: one row a fault.
+pub fn faults_table(faults: &[&serde_json::Value]) -> Table {
+    let mut t = Table::new();
+    t.load_style(presets::UTF8_FULL);
+    t.set_header(vec!["", "what", "process", "tick", "detail"]);
+    let text = |v: &serde_json::Value| match v {
+        serde_json::Value::Null => String::new(),
+        serde_json::Value::String(s) => s.clone(),
+        other => other.to_string(),
+    };
+    for f in faults {
+        let what = if f["what"].is_null() {
+            &f["kind"]
+        } else {
+            &f["what"]
+        };
+        let mut detail: Vec<String> = Vec::new();
+        if !f["how"].is_null() {
+            detail.push(text(&f["how"]));
+        }
+        if let Some(ms) = f["detection_latency_ms"].as_f64() {
+            detail.push(format!("detected after {ms:.1} ms"));
+        }
+        if !f["reaction"].is_null() {
+            detail.push(text(&f["reaction"]));
+        }
+        t.add_row(vec![
+            text(&f["source"]),
+            text(what),
+            text(&f["process"]),
+            text(&f["tick"]),
+            detail.join("; "),
+        ]);
+    }
+    t
+}

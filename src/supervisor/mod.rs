@@ -111,6 +111,7 @@ fn new_run_id() -> u64 {
 /// Runs `scenario` on four processes, recording into `dir` (which holds `scenario.toml`).
 pub fn run(scenario: &Scenario, name: &str, dir: &Path, options: &RunOptions) -> Result<RunResult> {
     shutdown::install();
+    shutdown::wake_on_child_exit();
     // What earlier runs left when their supervisor was killed (no node of theirs alive).
     teleop_shared::channel::stale::remove_stale_runs();
     let run_id = new_run_id();

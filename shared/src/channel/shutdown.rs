@@ -30,3 +30,18 @@ pub fn requested() -> Option<i32> {
         s => Some(s),
     }
 }
+
+extern "C" fn child_ended(_: libc::c_int) {}
+
+/// Makes a child's death interrupt the supervisor's blocking wait (SIGCHLD without SA_RESTART),
+/// so that it is seen at once rather than at the next wake-up.
+pub fn wake_on_child_exit() {
+    // SAFETY: a zeroed sigaction with a valid no-op handler and an empty mask.
+    unsafe {
+        let mut sa: libc::sigaction = core::mem::zeroed();
+        sa.sa_sigaction = child_ended as *const () as libc::sighandler_t;
+        sa.sa_flags = libc::SA_NOCLDSTOP;
+        libc::sigemptyset(&mut sa.sa_mask);
+        libc::sigaction(libc::SIGCHLD, &sa, core::ptr::null_mut());
+    }
+}
