@@ -4,11 +4,13 @@
 
 use std::collections::BTreeMap;
 use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 
 use hdrhistogram::serialization::Deserializer;
 use hdrhistogram::serialization::interval_log::{IntervalLogIterator, LogEntry};
-use teleop_shared::channel::service::run_files;
+
+mod common;
+use common::{assert_cleaned_up, base64_decode, teleop};
 
 const TRANSPORTS: [&str; 8] = [
     "iceoryx2",
@@ -20,10 +22,6 @@ const TRANSPORTS: [&str; 8] = [
     "pipe",
     "threads",
 ];
-
-fn teleop() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_teleop"))
-}
 
 fn bench(dir: &Path, args: &[&str]) -> serde_json::Value {
     let out = teleop()
@@ -73,26 +71,6 @@ fn assert_percentiles_ordered(p: &serde_json::Value, what: &str) {
         .collect();
     assert!(v.windows(2).all(|w| w[0] <= w[1]), "{what}: {p}");
     assert!(v[0] > 0, "{what}: {p}");
-}
-
-fn assert_cleaned_up(summary: &serde_json::Value) {
-    let id = summary["run_id"].as_str().unwrap();
-    let files = run_files(u64::from_str_radix(id, 16).unwrap());
-    assert!(
-        files.is_empty(),
-        "iceoryx2 files of run {id} left: {files:?}"
-    );
-    let peers: Vec<u32> = std::fs::read_dir("/proc")
-        .unwrap()
-        .flatten()
-        .filter_map(|e| e.file_name().to_str()?.parse::<u32>().ok())
-        .filter(|pid| {
-            std::fs::read(format!("/proc/{pid}/cmdline"))
-                .map(|c| String::from_utf8_lossy(&c).contains(id))
-                .unwrap_or(false)
-        })
-        .collect();
-    assert_eq!(peers, Vec::<u32>::new(), "bench peers of run {id} left");
 }
 
 #[test]
@@ -227,23 +205,4 @@ fn bad_arguments_are_refused_before_anything_runs() {
         assert_eq!(out.status.code(), Some(2), "{args:?}");
         assert!(!dir.path().join("summary.json").exists());
     }
-}
-
-/// Standard base64 (the interval log's encoding of each histogram).
-fn base64_decode(text: &str) -> Vec<u8> {
-    let value = |c: u8| match c {
-        b'A'..=b'Z' => c - b'A',
-        b'a'..=b'z' => c - b'a' + 26,
-        b'0'..=b'9' => c - b'0' + 52,
-        b'+' => 62,
-        _ => 63,
-    };
-    let bytes: Vec<u8> = text.bytes().filter(|&c| c != b'=').collect();
-    let mut out = Vec::with_capacity(bytes.len() * 3 / 4);
-    for chunk in bytes.chunks(4) {
-        let v: Vec<u32> = chunk.iter().map(|&c| u32::from(value(c))).collect();
-        let n = v.iter().fold(0u32, |acc, &x| acc << 6 | x) << (6 * (4 - v.len()));
-        out.extend_from_slice(&n.to_be_bytes()[1..v.len()]);
-    }
-    out
 }

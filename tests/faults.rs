@@ -3,10 +3,12 @@
 //! is left behind.
 
 use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 
 use teleop::trace::read_csv;
-use teleop_shared::channel::service::run_files;
+
+mod common;
+use common::{assert_cleaned_up, teleop};
 
 /// The default watchdog, as the lockstep tests use it.
 const WATCHDOG_TICKS: u64 = 20;
@@ -14,10 +16,6 @@ const WATCHDOG_TICKS: u64 = 20;
 /// which a 20-tick watchdog rightly takes for a silent peer.
 const RT_WATCHDOG_TICKS: u64 = 100;
 const RT_WATCHDOG: &str = "safety.watchdog_ticks=100";
-
-fn teleop() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_teleop"))
-}
 
 /// Runs `teleop <args> --out dir`; returns its exit code and summary.
 fn run(dir: &Path, args: &[&str]) -> (i32, serde_json::Value) {
@@ -31,22 +29,6 @@ fn run(dir: &Path, args: &[&str]) -> (i32, serde_json::Value) {
     let summary =
         serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
     (status.code().unwrap_or(-1), summary)
-}
-
-fn assert_cleaned_up(summary: &serde_json::Value) {
-    let id = summary["run_id"].as_str().unwrap();
-    let left: Vec<u32> = std::fs::read_dir("/proc")
-        .unwrap()
-        .flatten()
-        .filter_map(|e| e.file_name().to_str()?.parse().ok())
-        .filter(|pid: &u32| {
-            std::fs::read(format!("/proc/{pid}/cmdline"))
-                .is_ok_and(|c| String::from_utf8_lossy(&c).contains(id))
-        })
-        .collect();
-    assert!(left.is_empty(), "processes of run {id} left: {left:?}");
-    let files = run_files(u64::from_str_radix(id, 16).unwrap());
-    assert!(files.is_empty(), "files of run {id} left: {files:?}");
 }
 
 fn detected<'a>(summary: &'a serde_json::Value, what: &str) -> Vec<&'a serde_json::Value> {

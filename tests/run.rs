@@ -2,54 +2,17 @@
 //! Ctrl-C, the latency log.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 use hdrhistogram::serialization::Deserializer;
 use hdrhistogram::serialization::interval_log::{IntervalLogIterator, LogEntry};
 use teleop::trace::read_csv;
 use teleop_shared::channel::service::run_files;
+
+mod common;
+use common::{assert_cleaned_up, base64_decode, processes_of, run_id, summary, teleop};
 use teleop_shared::scenario::Channel;
-
-fn teleop() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_teleop"))
-}
-
-fn summary(dir: &Path) -> serde_json::Value {
-    serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap()
-}
-
-fn run_id(summary: &serde_json::Value) -> String {
-    summary["run_id"].as_str().unwrap().to_string()
-}
-
-/// Pids of live processes whose command line names run `run_id`.
-fn processes_of(run_id: &str) -> Vec<u32> {
-    std::fs::read_dir("/proc")
-        .unwrap()
-        .flatten()
-        .filter_map(|e| e.file_name().to_str()?.parse::<u32>().ok())
-        .filter(|pid| {
-            std::fs::read(format!("/proc/{pid}/cmdline"))
-                .map(|c| String::from_utf8_lossy(&c).contains(run_id))
-                .unwrap_or(false)
-        })
-        .collect()
-}
-
-fn assert_cleaned_up(summary: &serde_json::Value) {
-    let id = run_id(summary);
-    assert_eq!(
-        processes_of(&id),
-        Vec::<u32>::new(),
-        "processes of run {id} left"
-    );
-    let files = run_files(u64::from_str_radix(&id, 16).unwrap());
-    assert!(
-        files.is_empty(),
-        "iceoryx2 files of run {id} left: {files:?}"
-    );
-}
 
 /// `teleop sim` and `teleop run --mode lockstep` on the same arguments; returns both folders.
 fn sim_and_run(dir: &Path, args: &[&str]) -> (PathBuf, PathBuf, i32) {
@@ -240,25 +203,6 @@ fn the_latency_log_reads_back_with_its_tags_and_counts() {
         .map(|c| (c.name().to_string(), 2000))
         .collect();
     assert_eq!(counts, expected);
-}
-
-/// Standard base64 (the interval log's encoding of each histogram).
-fn base64_decode(text: &str) -> Vec<u8> {
-    let value = |c: u8| match c {
-        b'A'..=b'Z' => c - b'A',
-        b'a'..=b'z' => c - b'a' + 26,
-        b'0'..=b'9' => c - b'0' + 52,
-        b'+' => 62,
-        _ => 63,
-    };
-    let bytes: Vec<u8> = text.bytes().filter(|&c| c != b'=').collect();
-    let mut out = Vec::with_capacity(bytes.len() * 3 / 4);
-    for chunk in bytes.chunks(4) {
-        let v: Vec<u32> = chunk.iter().map(|&c| u32::from(value(c))).collect();
-        let n = v.iter().fold(0u32, |acc, &x| acc << 6 | x) << (6 * (4 - v.len()));
-        out.extend_from_slice(&n.to_be_bytes()[1..v.len()]);
-    }
-    out
 }
 
 #[test]
