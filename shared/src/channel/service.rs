@@ -7,6 +7,8 @@ use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 
+use iceoryx2::port::subscriber::Subscriber;
+
 use super::ChannelError;
 pub use super::kind::Ipc;
 use super::kind::{Kind, Runtime};
@@ -286,12 +288,7 @@ impl<T: Payload, S: Kind> Service<T, S> {
 
     /// A subscriber holding up to `buffer` samples, with its listener.
     pub fn subscriber(&self, buffer: usize) -> Result<Inbox<T, S>, ChannelError> {
-        let subscriber = self
-            .data
-            .subscriber_builder()
-            .buffer_size(buffer)
-            .create()
-            .map_err(|e| ChannelError::new("creating a subscriber", e))?;
+        let subscriber = self.bare_subscriber(buffer)?;
         let listener = self
             .event
             .listener_builder()
@@ -302,13 +299,18 @@ impl<T: Payload, S: Kind> Service<T, S> {
 
     /// A subscriber without a listener: its owner wakes for other reasons and drains it then.
     pub fn quiet_subscriber(&self, buffer: usize) -> Result<Inbox<T, S>, ChannelError> {
-        let subscriber = self
-            .data
+        Ok(Inbox::without_listener(
+            self.bare_subscriber(buffer)?,
+            self.run_id,
+        ))
+    }
+
+    fn bare_subscriber(&self, buffer: usize) -> Result<Subscriber<S, T, ()>, ChannelError> {
+        self.data
             .subscriber_builder()
             .buffer_size(buffer)
             .create()
-            .map_err(|e| ChannelError::new("creating a subscriber", e))?;
-        Ok(Inbox::without_listener(subscriber, self.run_id))
+            .map_err(|e| ChannelError::new("creating a subscriber", e))
     }
 
     /// Connected (publishers, subscribers, listeners): the supervisor starts the run when every
