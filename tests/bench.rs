@@ -2,15 +2,11 @@
 //! everywhere they are written, the stamps are in order, nothing is left behind. No assertion
 //! on how fast anything was.
 
-use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::Stdio;
 
-use hdrhistogram::serialization::Deserializer;
-use hdrhistogram::serialization::interval_log::{IntervalLogIterator, LogEntry};
-
 mod common;
-use common::{assert_cleaned_up, base64_decode, teleop};
+use common::{assert_cleaned_up, hlog_counts, teleop};
 
 const TRANSPORTS: [&str; 8] = [
     "iceoryx2",
@@ -38,27 +34,6 @@ fn bench(dir: &Path, args: &[&str]) -> serde_json::Value {
         String::from_utf8_lossy(&out.stderr)
     );
     serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap()
-}
-
-/// Per tag, the samples in the interval log.
-fn hlog_counts(dir: &Path) -> BTreeMap<String, u64> {
-    let log = std::fs::read(dir.join("latency.hlog")).unwrap();
-    let mut deserializer = Deserializer::new();
-    let mut counts = BTreeMap::new();
-    for entry in IntervalLogIterator::new(&log) {
-        if let LogEntry::Interval(h) = entry.unwrap() {
-            let tag = h
-                .tag()
-                .expect("every interval is tagged")
-                .as_str()
-                .to_string();
-            let bytes = base64_decode(h.encoded_histogram());
-            let hist: hdrhistogram::Histogram<u64> =
-                deserializer.deserialize(&mut bytes.as_slice()).unwrap();
-            *counts.entry(tag).or_default() += hist.len();
-        }
-    }
-    counts
 }
 
 fn assert_percentiles_ordered(p: &serde_json::Value, what: &str) {

@@ -5,13 +5,11 @@ use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
-use hdrhistogram::serialization::Deserializer;
-use hdrhistogram::serialization::interval_log::{IntervalLogIterator, LogEntry};
 use teleop::trace::read_csv;
 use teleop_shared::channel::service::run_files;
 
 mod common;
-use common::{assert_cleaned_up, base64_decode, processes_of, run_id, summary, teleop};
+use common::{assert_cleaned_up, hlog_counts, processes_of, run_id, summary, teleop};
 use teleop_shared::scenario::Channel;
 
 /// `teleop sim` and `teleop run --mode lockstep` on the same arguments; returns both folders.
@@ -182,22 +180,7 @@ fn the_latency_log_reads_back_with_its_tags_and_counts() {
         .status()
         .unwrap();
     assert!(status.success());
-    let log = std::fs::read(out.join("latency.hlog")).unwrap();
-    let mut deserializer = Deserializer::new();
-    let mut counts = std::collections::BTreeMap::<String, u64>::new();
-    for entry in IntervalLogIterator::new(&log) {
-        if let LogEntry::Interval(h) = entry.unwrap() {
-            let tag = h
-                .tag()
-                .expect("every interval is tagged")
-                .as_str()
-                .to_string();
-            let bytes = base64_decode(h.encoded_histogram());
-            let hist: hdrhistogram::Histogram<u64> =
-                deserializer.deserialize(&mut bytes.as_slice()).unwrap();
-            *counts.entry(tag).or_default() += hist.len();
-        }
-    }
+    let counts = hlog_counts(&out);
     let expected: std::collections::BTreeMap<String, u64> = Channel::ALL
         .iter()
         .map(|c| (c.name().to_string(), 2000))

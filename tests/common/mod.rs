@@ -3,9 +3,12 @@
 // Each test binary uses its own subset of these.
 #![allow(dead_code)]
 
+use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::Command;
 
+use hdrhistogram::serialization::Deserializer;
+use hdrhistogram::serialization::interval_log::{IntervalLogIterator, LogEntry};
 use teleop_shared::channel::service::run_files;
 
 /// The `teleop` binary under test.
@@ -68,4 +71,25 @@ pub fn base64_decode(text: &str) -> Vec<u8> {
         out.extend_from_slice(&n.to_be_bytes()[1..v.len()]);
     }
     out
+}
+
+/// Per tag, the samples in the interval log.
+pub fn hlog_counts(dir: &Path) -> BTreeMap<String, u64> {
+    let log = std::fs::read(dir.join("latency.hlog")).unwrap();
+    let mut deserializer = Deserializer::new();
+    let mut counts = BTreeMap::new();
+    for entry in IntervalLogIterator::new(&log) {
+        if let LogEntry::Interval(h) = entry.unwrap() {
+            let tag = h
+                .tag()
+                .expect("every interval is tagged")
+                .as_str()
+                .to_string();
+            let bytes = base64_decode(h.encoded_histogram());
+            let hist: hdrhistogram::Histogram<u64> =
+                deserializer.deserialize(&mut bytes.as_slice()).unwrap();
+            *counts.entry(tag).or_default() += hist.len();
+        }
+    }
+    counts
 }
