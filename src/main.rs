@@ -133,6 +133,19 @@ impl ScenarioArgs {
     }
 }
 
+impl ScenarioArgs {
+    /// The run's name and folder, created with the resolved scenario in it.
+    fn run_dir(&self, scenario: &Scenario) -> Result<(String, PathBuf)> {
+        let name = Scenario::name_of(self.scenario.as_deref());
+        let dir = self
+            .out
+            .clone()
+            .unwrap_or_else(|| record::default_run_dir(&name));
+        record::create_run_dir(&dir, scenario)?;
+        Ok((name, dir))
+    }
+}
+
 /// `kind=kill,process=slave,at_s=1` → `fault+={kind="kill",process="slave",at_s=1}`.
 fn fault_override(spec: &str) -> String {
     let fields: Vec<String> = spec
@@ -179,12 +192,7 @@ fn main() -> ExitCode {
 
 fn sim(args: ScenarioArgs) -> Result<ExitCode> {
     let scenario = args.load()?;
-    let name = Scenario::name_of(args.scenario.as_deref());
-    let dir = args
-        .out
-        .clone()
-        .unwrap_or_else(|| record::default_run_dir(&name));
-    record::create_run_dir(&dir, &scenario)?;
+    let (name, dir) = args.run_dir(&scenario)?;
     let mut rows = Vec::with_capacity(scenario.run.ticks() as usize);
     let outcome = simulate(&scenario, |row| rows.push(*row));
     record::write_trace(&dir, &rows)?;
@@ -216,12 +224,7 @@ fn run(args: ScenarioArgs, mode: Option<ModeArg>, pin: String) -> Result<ExitCod
             ModeArg::Realtime => Mode::Realtime,
         };
     }
-    let name = Scenario::name_of(args.scenario.as_deref());
-    let dir = args
-        .out
-        .clone()
-        .unwrap_or_else(|| record::default_run_dir(&name));
-    record::create_run_dir(&dir, &scenario)?;
+    let (name, dir) = args.run_dir(&scenario)?;
     let options = supervisor::RunOptions {
         progress: std::io::stderr().is_terminal(),
         role_cpu: match pin.as_str() {
