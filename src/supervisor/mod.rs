@@ -350,10 +350,12 @@ fn latency_plot(dir: &Path, recorder: &Recorder) -> Result<()> {
     }
     let plots = dir.join("plots");
     std::fs::create_dir_all(&plots).with_context(|| format!("creating {}", plots.display()))?;
-    crate::plots::chart_png(
+    // Log on both axes: the median and the millisecond tail on one picture.
+    crate::plots::chart_png_scaled(
         &plots.join("latency.png"),
         "percentile (x = 1/(1-q): 10 = p90, 100 = p99, 1000 = p99.9)",
         &[("Channel latency at the subscriber", "latency (µs)", series)],
+        true,
         true,
     )
 }
