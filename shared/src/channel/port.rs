@@ -10,7 +10,7 @@ use iceoryx2::port::subscriber::Subscriber;
 use super::ChannelError;
 use super::clock::{Readiness, monotonic_ns, wait_readable};
 use super::kind::{Kind, Runtime};
-use super::payload::{Payload, Plain};
+use super::payload::{Header, Payload, Plain};
 use super::shutdown;
 
 /// The publishing end.
@@ -37,16 +37,26 @@ impl<T: Payload, S: Kind> Outbox<T, S> {
             .publisher
             .loan_uninit()
             .map_err(|e| ChannelError::new("loaning a sample", e))?;
-        let header = body.header_mut();
+        self.stamp(body.header_mut(), tick, flags);
+        sample
+            .write_payload(body)
+            .send()
+            .map_err(|e| ChannelError::new("sending a sample", e))?;
+        self.sent()
+    }
+
+    /// Fills in the header of the next sample; the publish time is taken last, just before
+    /// the send.
+    fn stamp(&self, header: &mut Header, tick: u64, flags: u32) {
         header.run_id = self.run_id;
         header.tick = tick;
         header.seq = self.seq;
         header.flags = flags;
         header.publish_ns = monotonic_ns();
-        sample
-            .write_payload(body)
-            .send()
-            .map_err(|e| ChannelError::new("sending a sample", e))?;
+    }
+
+    /// After a send: wakes the subscribers and counts the sample.
+    fn sent(&mut self) -> Result<(), ChannelError> {
         self.notifier
             .notify()
             .map_err(|e| ChannelError::new("notifying", e))?;
@@ -73,21 +83,12 @@ impl<T: Plain, S: Kind> Outbox<T, S> {
         // earlier sample wrote, and every bit pattern is a valid `T` (`Plain`).
         let payload = unsafe { sample.payload_mut().assume_init_mut() };
         fill(payload);
-        let header = payload.header_mut();
-        header.run_id = self.run_id;
-        header.tick = tick;
-        header.seq = self.seq;
-        header.flags = flags;
-        header.publish_ns = monotonic_ns();
+        self.stamp(payload.header_mut(), tick, flags);
         // SAFETY: as above.
         unsafe { sample.assume_init() }
             .send()
             .map_err(|e| ChannelError::new("sending a sample", e))?;
-        self.notifier
-            .notify()
-            .map_err(|e| ChannelError::new("notifying", e))?;
-        self.seq += 1;
-        Ok(())
+        self.sent()
     }
 }
 
