@@ -76,11 +76,6 @@ impl<T: Copy + Default + Validate> Link<T> {
         }
     }
 
-    /// Whether any fault acts on this link (without one, delivery is the identity).
-    pub fn is_faulted(&self) -> bool {
-        !self.windows.is_empty()
-    }
-
     /// Takes the sample produced at tick `k` and returns what the consumer uses at tick `k`:
     /// `None` when it is dropped or fails validation.
     pub fn deliver(&mut self, k: u64, produced: T) -> Option<T> {
@@ -191,7 +186,6 @@ mod tests {
             0.001,
             1,
         );
-        assert!(!link.is_faulted());
         assert!((0..50).all(|k| link.deliver(k, k) == Some(k)));
     }
 

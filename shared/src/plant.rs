@@ -47,11 +47,6 @@ impl Plant {
         }
     }
 
-    /// The arm's true parameters.
-    pub fn model(&self) -> &ArmModel {
-        &self.model
-    }
-
     /// Joint angles `q(k)`, rad.
     pub fn q(&self) -> Vector2<f64> {
         self.q

@@ -2,24 +2,15 @@
 //! waits on file descriptors. iceoryx2's own timeouts round up to milliseconds here, so deadline
 //! waits go through `ppoll` on the listener's descriptor instead.
 
-fn clock_ns(clock: libc::clockid_t) -> u64 {
+/// CLOCK_MONOTONIC, ns.
+pub fn monotonic_ns() -> u64 {
     let mut ts = libc::timespec {
         tv_sec: 0,
         tv_nsec: 0,
     };
     // SAFETY: clock_gettime writes into the timespec it is given.
-    unsafe { libc::clock_gettime(clock, &mut ts) };
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
     ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
-}
-
-/// CLOCK_MONOTONIC, ns.
-pub fn monotonic_ns() -> u64 {
-    clock_ns(libc::CLOCK_MONOTONIC)
-}
-
-/// This process's CPU time (user + system), ns.
-pub fn process_cpu_ns() -> u64 {
-    clock_ns(libc::CLOCK_PROCESS_CPUTIME_ID)
 }
 
 fn timespec(ns: u64) -> libc::timespec {

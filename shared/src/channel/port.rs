@@ -115,9 +115,8 @@ pub struct Inbox<T: Payload, S: Kind = Runtime> {
     spin_ns: u64,
     /// A sample of a later tick than the one waited for, kept for its turn.
     pending: Option<Received<T>>,
-    /// Samples of earlier ticks that arrived after their tick was given up on.
-    pub stale: u64,
-    /// Samples rejected because their header did not belong to this run.
+    /// Samples rejected because their header did not belong to this run (reported with the
+    /// channel's rejected samples).
     pub foreign: u64,
 }
 
@@ -133,7 +132,6 @@ impl<T: Payload, S: Kind> Inbox<T, S> {
             run_id,
             spin_ns: 0,
             pending: None,
-            stale: 0,
             foreign: 0,
         }
     }
@@ -145,7 +143,6 @@ impl<T: Payload, S: Kind> Inbox<T, S> {
             run_id,
             spin_ns: 0,
             pending: None,
-            stale: 0,
             foreign: 0,
         }
     }
@@ -255,7 +252,7 @@ impl<T: Payload, S: Kind> Inbox<T, S> {
                     self.pending = Some((payload, latency));
                     return Ok(None);
                 }
-                self.stale += 1;
+                // A sample of a tick already given up on (held as late): it is too old to use.
             }
             if let Some(signal) = shutdown::requested() {
                 return Err(WaitError::Stopped(signal));

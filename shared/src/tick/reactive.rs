@@ -43,7 +43,7 @@ pub fn run_reactive(
             f: f.into(),
             input_latency_ns,
             compute_ns: monotonic_ns() - start,
-            input_rejected: link.invalid,
+            input_rejected: link.invalid + tip_in.foreign,
             ..ForceSample::default()
         };
         force_out.publish(k, sample, 0)?;

@@ -138,8 +138,8 @@ pub fn run_robot(
             tick_ns: end - start,
             late_inputs,
             deadline_misses,
-            local_rejected: local_link.invalid,
-            remote_rejected: remote_link.invalid,
+            local_rejected: local_link.invalid + local_in.foreign,
+            remote_rejected: remote_link.invalid + remote_in.foreign,
             ..TelemetrySample::from_telemetry(&telemetry)
         };
         telemetry_out.publish(k, sample, flags)?;
