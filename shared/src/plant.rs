@@ -17,8 +17,8 @@ pub struct Plant {
     q: Vector2<f64>,
     /// Joint rates, rad/s.
     qd: Vector2<f64>,
-    /// Tip velocity of the previous tick, for the measured acceleration; `None` at tick 0.
-    v_prev: Option<Vector2<f64>>,
+    /// The tip as sensed at this tick; computed once per tick, read several times.
+    sensed: Kinematics,
     period_s: f64,
     substeps: u32,
 }
@@ -37,14 +37,16 @@ impl Plant {
         period_s: f64,
         substeps: u32,
     ) -> Self {
-        Plant {
+        let mut plant = Plant {
             model,
             q,
             qd,
-            v_prev: None,
+            sensed: Kinematics::default(),
             period_s,
             substeps,
-        }
+        };
+        plant.sensed = plant.measure(None);
+        plant
     }
 
     /// Joint angles `q(k)`, rad.
@@ -59,9 +61,14 @@ impl Plant {
 
     /// The tip as sensed at this tick: `x(k)`, `v(k) = J q̇`, `a(k) = (v(k) - v(k-1)) / T`.
     pub fn sense(&self) -> Kinematics {
+        self.sensed
+    }
+
+    /// Senses the current joint state; `v_prev` is `v(k-1)` (`None` at tick 0: `a(0) = 0`).
+    fn measure(&self, v_prev: Option<Vector2<f64>>) -> Kinematics {
         let x = self.model.forward_kinematics(&self.q);
         let v = self.model.jacobian(&self.q) * self.qd;
-        let a = match self.v_prev {
+        let a = match v_prev {
             Some(v_prev) => (v - v_prev) / self.period_s,
             None => Vector2::zeros(),
         };
@@ -70,7 +77,7 @@ impl Plant {
 
     /// Integrates `[t_k, t_k+1]` under the Cartesian tip force `f` (zero-order hold).
     pub fn advance(&mut self, f: &Vector2<f64>) {
-        self.v_prev = Some(self.model.jacobian(&self.q) * self.qd);
+        let v_prev = self.sensed.v;
         let h = self.period_s / f64::from(self.substeps);
         let model = self.model;
         let rhs = |y: &Vector4<f64>| {
@@ -85,5 +92,6 @@ impl Plant {
         }
         self.q = Vector2::new(y[0], y[1]);
         self.qd = Vector2::new(y[2], y[3]);
+        self.sensed = self.measure(Some(v_prev));
     }
 }
