@@ -150,14 +150,14 @@ impl ScenarioArgs {
 fn fault_override(spec: &str) -> String {
     let fields: Vec<String> = spec
         .split(',')
-        .map(
-            |item| match item.split_once('=').map(|(k, v)| (k.trim(), v.trim())) {
-                // Names stay strings: `value=nan` is the word, not the float.
-                Some((k @ ("kind" | "process" | "channel" | "value"), v)) => format!("{k}={v:?}"),
-                Some((k, v)) => format!("{k}={}", teleop_shared::scenario::parse_value(v)),
-                None => item.trim().to_string(),
-            },
-        )
+        .map(|item| match item.split_once('=') {
+            Some((k, v)) => format!(
+                "{}={}",
+                k.trim(),
+                teleop_shared::scenario::parse_value(v.trim())
+            ),
+            None => item.trim().to_string(),
+        })
         .collect();
     format!("fault+={{{}}}", fields.join(","))
 }

@@ -475,7 +475,7 @@ impl Channel {
 }
 
 /// The value a `corrupt` fault writes into every float of a sample.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum CorruptValue {
     /// NaN.
@@ -484,6 +484,36 @@ pub enum CorruptValue {
     Inf,
     /// 1e300.
     Huge,
+}
+
+/// `"nan"`, `"inf"`, `"huge"`, or the same as TOML floats (`nan`, `inf`): a `--set value=nan`
+/// reaches here as a float, and means the same as the word.
+impl<'de> Deserialize<'de> for CorruptValue {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        struct Visitor;
+        impl serde::de::Visitor<'_> for Visitor {
+            type Value = CorruptValue;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("\"nan\", \"inf\" or \"huge\"")
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<CorruptValue, E> {
+                match v {
+                    "nan" => Ok(CorruptValue::Nan),
+                    "inf" => Ok(CorruptValue::Inf),
+                    "huge" => Ok(CorruptValue::Huge),
+                    _ => Err(E::invalid_value(serde::de::Unexpected::Str(v), &self)),
+                }
+            }
+            fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<CorruptValue, E> {
+                match v {
+                    v if v.is_nan() => Ok(CorruptValue::Nan),
+                    v if v.is_infinite() => Ok(CorruptValue::Inf),
+                    _ => Err(E::invalid_value(serde::de::Unexpected::Float(v), &self)),
+                }
+            }
+        }
+        deserializer.deserialize_any(Visitor)
+    }
 }
 
 /// One `[[fault]]` entry.
@@ -570,6 +600,28 @@ mod tests {
         assert_eq!(s.slave.m2, 6.0);
         assert_eq!(s.faults[0].probability, Some(0.3));
         assert_eq!(s.controller.theta0, [1.0; 3]);
+    }
+
+    #[test]
+    fn a_corrupt_value_may_be_the_word_or_the_float() {
+        let text = "[[fault]]\nkind = \"corrupt\"\nchannel = \"slave/tool\"\nvalue = \"huge\"\n";
+        for (set, want) in [
+            ("fault.0.value=nan", CorruptValue::Nan),
+            ("fault.0.value=inf", CorruptValue::Inf),
+        ] {
+            assert_eq!(
+                parse(text, &[set]).unwrap().faults[0].value,
+                Some(want),
+                "{set}"
+            );
+        }
+        assert_eq!(
+            parse(text, &[]).unwrap().faults[0].value,
+            Some(CorruptValue::Huge)
+        );
+        let e = parse(text, &["fault.0.value=zero"]).unwrap_err();
+        assert_eq!(e.key.as_deref(), Some("fault[0].value"), "{e}");
+        assert!(e.reason.contains("\"nan\", \"inf\" or \"huge\""), "{e}");
     }
 
     #[test]
