@@ -14,7 +14,7 @@ use teleop_shared::channel::payload::{
 };
 use teleop_shared::channel::port::Inbox;
 use teleop_shared::channel::service::{RECORDER_BUFFER, Session};
-use teleop_shared::scenario::{Channel, Scenario};
+use teleop_shared::scenario::{Channel, Process, Scenario};
 use teleop_shared::signals::{Health, Trip};
 
 use super::latency::{self, IntervalLog};
@@ -119,8 +119,6 @@ pub struct Recorder {
     pub late: [u64; 8],
     /// The first row whose robot tripped, once it is complete.
     pub safe_stop: Option<SafeStop>,
-    /// Per process (operator, master, slave, environment): the last tick it published.
-    pub last_tick: [Option<u64>; 4],
     /// Per process: when the recorder last heard from it.
     pub last_heard: [std::time::Instant; 4],
     /// Per robot (master, slave): the first tick it reported its safe state.
@@ -130,7 +128,7 @@ pub struct Recorder {
     /// `safety.recover`: whether a safe state ends the trace.
     recover: bool,
     /// Per channel in `Channel::ALL` order: the last tick received.
-    pub channel_tick: [Option<u64>; 8],
+    channel_tick: [Option<u64>; 8],
     /// Per robot (master, slave): the last tip (x, v) and estimates recorded.
     pub last_robot: [teleop_shared::robot::ResumeState; 2],
     /// Ticks whose rows can never complete (a process was down): skipped in the trace.
@@ -189,7 +187,6 @@ impl Recorder {
             processes: [(); 4].map(|_| ProcessFigures::new()),
             late: [0; 8],
             safe_stop: None,
-            last_tick: [None; 4],
             last_heard: [std::time::Instant::now(); 4],
             first_safe: [None; 2],
             rejected: [0; 8],
@@ -206,6 +203,18 @@ impl Recorder {
         // Both telemetry channels wake the one supervisor inbox event, whose listener is the
         // master telemetry subscriber's.
         self.master_telemetry.wait_wakeup(Some(timeout_ns))
+    }
+
+    /// The first tick `process` has not completed: the one after the last it published on the
+    /// channel it publishes last in a tick (once that has tick `k`, so has the rest).
+    pub fn first_missing_tick(&self, process: Process) -> u64 {
+        let last = match process {
+            Process::Operator => Channel::OperatorForce,
+            Process::Master => Channel::MasterTelemetry,
+            Process::Slave => Channel::SlaveTelemetry,
+            Process::Environment => Channel::EnvironmentForce,
+        };
+        self.channel_tick[index(last)].map_or(0, |t| t + 1)
     }
 
     /// Complete rows, in order, so far.
@@ -225,8 +234,6 @@ impl Recorder {
                     let h = *$s.header();
                     self.counts[index($channel)].saw(h.seq);
                     self.channel_tick[index($channel)] = Some(h.tick);
-                    self.last_tick[$process] =
-                        Some(self.last_tick[$process].map_or(h.tick, |t| t.max(h.tick)));
                     self.last_heard[$process] = now;
                     if h.tick >= ticks {
                         continue;

@@ -12,7 +12,7 @@ use teleop_shared::channel::payload::StartSample;
 use teleop_shared::channel::port::Outbox;
 use teleop_shared::channel::service::Session;
 use teleop_shared::channel::shutdown;
-use teleop_shared::scenario::{Channel, FaultKind, Mode, Process, RestartPolicy, Scenario};
+use teleop_shared::scenario::{FaultKind, Mode, Process, RestartPolicy, Scenario};
 
 use super::launch::{RoleProcess, spawn};
 use super::recorder::Recorder;
@@ -45,16 +45,6 @@ pub struct Respawn {
     pub cpu: Option<usize>,
     /// CLOCK_MONOTONIC of tick 0.
     pub t0_ns: u64,
-}
-
-/// The channel a process publishes last in its tick: once it has tick `k`, so has the rest.
-fn last_channel(p: Process) -> Channel {
-    match p {
-        Process::Operator => Channel::OperatorForce,
-        Process::Master => Channel::MasterTelemetry,
-        Process::Slave => Channel::SlaveTelemetry,
-        Process::Environment => Channel::EnvironmentForce,
-    }
 }
 
 /// What the watch decided, and how long the record may still run to show the reaction.
@@ -168,11 +158,7 @@ pub fn watch(
                     p.process == c.process && matches!(p.kind, FaultKind::Kill | FaultKind::Crash)
                 })
                 .find_map(|p| p.injected);
-            let channel = Channel::ALL
-                .iter()
-                .position(|&ch| ch == last_channel(c.process))
-                .unwrap_or(0);
-            let fault_tick = recorder.channel_tick[channel].map_or(0, |t| t + 1);
+            let fault_tick = recorder.first_missing_tick(c.process);
             let cleaned = session.clean_dead_nodes();
             let mut entry = json!({
                 "source": "detected",
@@ -250,7 +236,7 @@ pub fn watch(
                     "source": "detected",
                     "what": "process silent",
                     "process": c.process.name(),
-                    "tick": recorder.last_tick[i].map_or(0, |t| t + 1),
+                    "tick": recorder.first_missing_tick(c.process),
                     "silent_ms": SILENT_AFTER.as_millis() as u64,
                 }));
             }
@@ -259,7 +245,7 @@ pub fn watch(
                     "source": "detected",
                     "what": "process heard again",
                     "process": c.process.name(),
-                    "tick": recorder.last_tick[i],
+                    "tick": recorder.first_missing_tick(c.process).checked_sub(1),
                 }));
             }
             reported_silent[i] = silent;
