@@ -5,7 +5,7 @@
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use std::hint::black_box;
 use teleop::sim::simulate;
-use teleop_shared::scenario::Scenario;
+use teleop_scenario::Scenario;
 
 fn paper_run(c: &mut Criterion) {
     let scenario = Scenario::paper();

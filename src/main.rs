@@ -9,7 +9,7 @@ use std::io::IsTerminal;
 use teleop::record::{self, Summary};
 use teleop::sim::{Outcome, simulate};
 use teleop::{supervisor, table};
-use teleop_shared::scenario::{Mode, Process, Scenario, ScenarioError};
+use teleop_scenario::{Mode, Process, Scenario, ScenarioError};
 
 #[derive(Parser)]
 #[command(
@@ -124,7 +124,7 @@ impl ScenarioArgs {
         match &self.scenario {
             Some(path) => Scenario::load(path, &overrides),
             None => Scenario::parse(
-                teleop_shared::scenario::PAPER_FIG4,
+                teleop_scenario::PAPER_FIG4,
                 "<embedded paper-fig4>",
                 std::path::Path::new("."),
                 &overrides,
@@ -151,11 +151,7 @@ fn fault_override(spec: &str) -> String {
     let fields: Vec<String> = spec
         .split(',')
         .map(|item| match item.split_once('=') {
-            Some((k, v)) => format!(
-                "{}={}",
-                k.trim(),
-                teleop_shared::scenario::parse_value(v.trim())
-            ),
+            Some((k, v)) => format!("{}={}", k.trim(), teleop_scenario::parse_value(v.trim())),
             None => item.trim().to_string(),
         })
         .collect();
@@ -290,7 +286,7 @@ fn role(
         let at = |i: usize| s.get(i).copied().unwrap_or(0.0);
         teleop::role::Resume {
             tick,
-            state: teleop_shared::robot::ResumeState {
+            state: teleop_model::robot::ResumeState {
                 x: [at(0), at(1)],
                 v: [at(2), at(3)],
                 theta: [at(4), at(5), at(6)],

@@ -7,7 +7,7 @@ use std::time::{SystemTime, UNIX_EPOCH};
 
 use anyhow::{Context, Result};
 use serde::Serialize;
-use teleop_shared::scenario::Scenario;
+use teleop_scenario::Scenario;
 
 use crate::metrics::Metrics;
 use crate::plots;
@@ -130,7 +130,7 @@ pub fn write_summary(dir: &Path, summary: &Summary) -> Result<()> {
 
 /// Draws the tracking figures into `plots/`.
 pub fn write_plots(dir: &Path, scenario: &Scenario, rows: &[TraceRow]) -> Result<()> {
-    let truth = |a: &teleop_shared::scenario::ArmConfig| a.model().theta().into();
+    let truth = |a: &teleop_scenario::ArmConfig| a.model().theta().into();
     plots::tracking_figures(
         &dir.join("plots"),
         rows,

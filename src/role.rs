@@ -6,14 +6,14 @@ use std::path::Path;
 use anyhow::{Context, Result};
 use teleop_environment::Environment;
 use teleop_master::Master;
+use teleop_model::robot::ResumeState;
 use teleop_operator::Operator;
-use teleop_shared::channel::clock::tighten_timer_slack;
-use teleop_shared::channel::service::Session;
-use teleop_shared::channel::shutdown;
-use teleop_shared::robot::ResumeState;
-use teleop_shared::scenario::{Channel, Process, Scenario};
-use teleop_shared::tick::{self, MASTER, RoleExit, SLAVE};
+use teleop_scenario::{Process, Scenario};
 use teleop_slave::Slave;
+use teleop_tick::{RobotChannels, RoleExit};
+use teleop_transport::clock::tighten_timer_slack;
+use teleop_transport::service::Session;
+use teleop_transport::shutdown;
 
 /// Where a restarted role process picks up.
 #[derive(Debug, Clone, Copy, Default)]
@@ -46,26 +46,29 @@ pub fn run(
         None => Slave::new(&scenario),
     };
     let exit = match process {
-        Process::Operator => tick::run_reactive(
+        Process::Operator => teleop_tick::run_reactive(
             &mut Operator::new(&scenario),
             process,
             &session,
-            Channel::MasterHandle,
-            Channel::OperatorForce,
             &scenario,
             first,
         ),
-        Process::Environment => tick::run_reactive(
+        Process::Environment => teleop_tick::run_reactive(
             &mut Environment::new(&scenario),
             process,
             &session,
-            Channel::SlaveTool,
-            Channel::EnvironmentForce,
             &scenario,
             first,
         ),
-        Process::Master => tick::run_robot(&mut master(), &session, &MASTER, &scenario, first),
-        Process::Slave => tick::run_robot(&mut slave(), &session, &SLAVE, &scenario, first),
+        Process::Master | Process::Slave => {
+            let channels = RobotChannels::of(process).context("a robot's channels")?;
+            match process {
+                Process::Master => {
+                    teleop_tick::run_robot(&mut master(), &session, &channels, &scenario, first)
+                }
+                _ => teleop_tick::run_robot(&mut slave(), &session, &channels, &scenario, first),
+            }
+        }
     };
     Ok(exit?)
 }

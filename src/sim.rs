@@ -4,10 +4,9 @@
 
 use teleop_environment::Environment;
 use teleop_master::Master;
+use teleop_model::signals::{Health, Trip};
 use teleop_operator::Operator;
-use teleop_shared::link::Link;
-use teleop_shared::scenario::{Channel, Scenario};
-use teleop_shared::signals::{Health, Trip};
+use teleop_scenario::{Channel, Scenario};
 use teleop_slave::Slave;
 
 use crate::trace::TraceRow;
@@ -72,14 +71,13 @@ impl Outcome {
 /// Runs `scenario` to the end (or to a safe stop), handing every row to `record`.
 pub fn simulate(scenario: &Scenario, mut record: impl FnMut(&TraceRow)) -> Outcome {
     let run = &scenario.run;
-    let (period_s, seed) = (run.period_s(), run.seed);
-    let faults = &scenario.faults;
-    let mut handle_link = Link::new(Channel::MasterHandle, faults, period_s, seed);
-    let mut tool_link = Link::new(Channel::SlaveTool, faults, period_s, seed);
-    let mut operator_force_link = Link::new(Channel::OperatorForce, faults, period_s, seed);
-    let mut environment_force_link = Link::new(Channel::EnvironmentForce, faults, period_s, seed);
-    let mut to_slave_link = Link::new(Channel::MasterToSlave, faults, period_s, seed);
-    let mut to_master_link = Link::new(Channel::SlaveToMaster, faults, period_s, seed);
+    let period_s = run.period_s();
+    let mut handle_link = scenario.link(Channel::MasterHandle);
+    let mut tool_link = scenario.link(Channel::SlaveTool);
+    let mut operator_force_link = scenario.link(Channel::OperatorForce);
+    let mut environment_force_link = scenario.link(Channel::EnvironmentForce);
+    let mut to_slave_link = scenario.link(Channel::MasterToSlave);
+    let mut to_master_link = scenario.link(Channel::SlaveToMaster);
 
     let mut master = Master::new(scenario);
     let mut slave = Slave::new(scenario);

@@ -3,7 +3,7 @@
 use teleop::metrics::Metrics;
 use teleop::sim::{Outcome, simulate};
 use teleop::trace::TraceRow;
-use teleop_shared::scenario::Scenario;
+use teleop_scenario::Scenario;
 
 fn load(name: &str, overrides: &[&str]) -> Scenario {
     let path = format!("{}/scenarios/{name}.toml", env!("CARGO_MANIFEST_DIR"));

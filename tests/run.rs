@@ -6,11 +6,11 @@ use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 use teleop::trace::read_csv;
-use teleop_shared::channel::service::run_files;
+use teleop_transport::service::run_files;
 
 mod common;
 use common::{assert_cleaned_up, hlog_counts, processes_of, run_id, summary, teleop};
-use teleop_shared::scenario::Channel;
+use teleop_scenario::Channel;
 
 /// `teleop sim` and `teleop run --mode lockstep` on the same arguments; returns both folders.
 fn sim_and_run(dir: &Path, args: &[&str]) -> (PathBuf, PathBuf, i32) {

@@ -2,9 +2,9 @@
 //! `slave/tool(k)` into `environment/force(k)` by MODEL.md §3.2.
 
 use nalgebra::Vector2;
-use teleop_shared::contact::Contact;
-use teleop_shared::scenario::Scenario;
-use teleop_shared::signals::Kinematics;
+use teleop_model::contact::Contact;
+use teleop_model::signals::Kinematics;
+use teleop_scenario::Scenario;
 
 /// The contact model bound to the slave's start, and the last tool sample.
 #[derive(Debug, Clone)]
@@ -36,7 +36,7 @@ impl Environment {
     }
 }
 
-impl teleop_shared::tick::ReactiveTick for Environment {
+impl teleop_model::step::ReactiveTick for Environment {
     fn step(&mut self, _k: u64, tool: Option<Kinematics>) -> Vector2<f64> {
         Environment::step(self, tool)
     }

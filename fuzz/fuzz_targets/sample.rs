@@ -4,11 +4,11 @@
 
 use libfuzzer_sys::fuzz_target;
 use nalgebra::Vector2;
-use teleop_shared::channel::payload::{BilateralSample, TelemetrySample};
-use teleop_shared::controller::Side;
-use teleop_shared::link::Link;
-use teleop_shared::robot::Robot;
-use teleop_shared::scenario::{Channel, Scenario};
+use teleop_transport::payload::{BilateralSample, TelemetrySample};
+use teleop_model::controller::Side;
+use teleop_model::link::Link;
+use teleop_model::robot::Robot;
+use teleop_scenario::{Channel, Scenario};
 
 fn floats(data: &[u8]) -> impl Iterator<Item = f64> + '_ {
     data.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap()))
@@ -17,7 +17,7 @@ fn floats(data: &[u8]) -> impl Iterator<Item = f64> + '_ {
 fuzz_target!(|data: &[u8]| {
     let scenario = Scenario::paper();
     let mut robot = Robot::new(&scenario, Side::Master);
-    let mut link: Link<teleop_shared::signals::Bilateral> =
+    let mut link: Link<teleop_model::signals::Bilateral> =
         Link::new(Channel::SlaveToMaster, &scenario.faults, 0.001, 1);
     let mut values = floats(data);
     for k in 0..8u64 {

@@ -1,31 +1,76 @@
 //! The master role: the operator's robot. Its tick, in the order of RUNTIME.md §2, is
 //! `handle` (publish `master/handle`), `to_slave` (on `operator/force`, publish
 //! `master/to-slave`), `step` (on `slave/to-master`: control, integrate, telemetry).
+//!
+//! What is the master's own: after a recovery it re-indexes, as after a clutch, and sends the
+//! offset to the slave; its safe state is damping only; the hand's force pushes its plant.
 
 use nalgebra::Vector2;
-use teleop_shared::controller::Side;
-use teleop_shared::robot::{ResumeState, Robot};
-use teleop_shared::scenario::Scenario;
-use teleop_shared::signals::{Bilateral, Kinematics, Telemetry};
+use teleop_model::controller::Side;
+use teleop_model::robot::{ResumeState, Robot, SideRules};
+use teleop_model::signals::{Bilateral, Kinematics, Telemetry};
+use teleop_model::step::RobotTick;
+use teleop_scenario::Scenario;
 
 /// The master robot and its controller.
 #[derive(Debug, Clone)]
 pub struct Master {
     robot: Robot,
+    clutch: Clutch,
+}
+
+/// The master's re-indexing offset `x_m - x_s`, set when it leaves the safe state (zero until
+/// then): it tracks the slave's motion from there rather than lunge to where it went meanwhile.
+#[derive(Debug, Clone, Copy, Default)]
+struct Clutch {
+    offset: Vector2<f64>,
+}
+
+impl SideRules for Clutch {
+    fn may_recover(&mut self, local: &Kinematics, remote: &Bilateral) -> bool {
+        self.offset = local.x - remote.kinematics.x;
+        true
+    }
+
+    fn left_safe_state(&mut self) {}
+
+    fn index(&mut self, _remote: &Bilateral) -> Vector2<f64> {
+        self.offset
+    }
+
+    fn sent_index(&self) -> Vector2<f64> {
+        self.offset
+    }
+
+    fn safe_command(
+        &mut self,
+        _local: &Kinematics,
+        _f_h: &Vector2<f64>,
+        damping: Vector2<f64>,
+    ) -> Vector2<f64> {
+        damping
+    }
+
+    /// The plant feels `f_m + f_h`.
+    fn contact_force(&self, f_h: &Vector2<f64>) -> Vector2<f64> {
+        *f_h
+    }
 }
 
 impl Master {
     /// The master of `scenario`, at rest at its start.
     pub fn new(scenario: &Scenario) -> Self {
         Master {
-            robot: Robot::new(scenario, Side::Master),
+            robot: Robot::new(&scenario.robot_setup(Side::Master)),
+            clutch: Clutch::default(),
         }
     }
 
     /// The master of a restarted process, resumed from what the run recorded of it.
     pub fn resume(scenario: &Scenario, state: &ResumeState) -> Self {
         Master {
-            robot: Robot::resume(scenario, Side::Master, state),
+            robot: Robot::resume(&scenario.robot_setup(Side::Master), state),
+            clutch: Clutch::default(),
         }
     }
 
@@ -36,16 +81,16 @@ impl Master {
 
     /// Tick step 3: given `f_h(k)` from the operator (`None`: keep the last), `master/to-slave(k)`.
     pub fn to_slave(&mut self, f_h: Option<Vector2<f64>>) -> Bilateral {
-        self.robot.measure_force(f_h)
+        self.robot.measure_force(f_h, self.clutch.sent_index())
     }
 
     /// Tick step 4: given `slave/to-master(k)`, compute `f_m(k)`, integrate to `k+1`.
     pub fn step(&mut self, from_slave: Option<Bilateral>) -> Telemetry {
-        self.robot.step(from_slave)
+        self.robot.step(from_slave, &mut self.clutch)
     }
 }
 
-impl teleop_shared::tick::RobotTick for Master {
+impl RobotTick for Master {
     fn sense(&self) -> Kinematics {
         self.handle()
     }
@@ -54,5 +99,42 @@ impl teleop_shared::tick::RobotTick for Master {
     }
     fn step(&mut self, from_slave: Option<Bilateral>) -> Telemetry {
         Master::step(self, from_slave)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use teleop_model::signals::{Health, Trip};
+
+    #[test]
+    fn after_a_recovery_the_master_re_indexes_on_the_slave() {
+        let mut scenario = Scenario::paper();
+        scenario.safety.recover = true;
+        let mut master = Master::new(&scenario);
+        let far = Bilateral {
+            kinematics: Kinematics {
+                x: master.handle().x + Vector2::new(0.01, 0.0),
+                ..Kinematics::default()
+            },
+            ..Bilateral::default()
+        };
+        // Silent long enough for the safe state, then back for long enough to recover.
+        let wd = scenario.safety.watchdog_ticks;
+        for _ in 0..wd {
+            master.to_slave(Some(Vector2::zeros()));
+            assert_ne!(master.step(None).health, Health::Tripped(Trip::Watchdog));
+        }
+        let mut health = Health::SafeState;
+        for _ in 0..=wd {
+            master.to_slave(Some(Vector2::zeros()));
+            health = master.step(Some(far)).health;
+        }
+        assert_eq!(health, Health::Nominal);
+        let sent = master.to_slave(Some(Vector2::zeros())).index;
+        assert!(
+            (sent - (master.handle().x - far.kinematics.x)).norm() < 1e-3,
+            "{sent}"
+        );
     }
 }

@@ -2,9 +2,9 @@
 //! `master/handle(k)` into `operator/force(k)` by MODEL.md §3.1.
 
 use nalgebra::Vector2;
-use teleop_shared::operator::{ForceProfile, Hand};
-use teleop_shared::scenario::Scenario;
-use teleop_shared::signals::Kinematics;
+use teleop_model::operator::{ForceProfile, Hand};
+use teleop_model::signals::Kinematics;
+use teleop_scenario::Scenario;
 
 /// The operator's state: where the hand grabbed the handle, and the last handle sample.
 #[derive(Debug, Clone)]
@@ -44,7 +44,7 @@ impl Operator {
     }
 }
 
-impl teleop_shared::tick::ReactiveTick for Operator {
+impl teleop_model::step::ReactiveTick for Operator {
     fn step(&mut self, k: u64, handle: Option<Kinematics>) -> Vector2<f64> {
         Operator::step(self, k, handle)
     }

@@ -1,31 +1,97 @@
 //! The slave role: the robot at the remote site. Its tick, in the order of RUNTIME.md §2, is
 //! `tool` (publish `slave/tool`), `to_master` (on `environment/force`, publish
 //! `slave/to-master`), `step` (on `master/to-slave`: control, integrate, telemetry).
+//!
+//! What is the slave's own: it takes its re-indexing offset from the master's and recovers only
+//! once the master has; in its safe state it holds where it entered against the contact; the
+//! environment's force pushes its plant back.
 
 use nalgebra::Vector2;
-use teleop_shared::controller::Side;
-use teleop_shared::robot::{ResumeState, Robot};
-use teleop_shared::scenario::Scenario;
-use teleop_shared::signals::{Bilateral, Kinematics, Telemetry};
+use teleop_model::controller::Side;
+use teleop_model::robot::{ResumeState, Robot, SideRules};
+use teleop_model::signals::{Bilateral, Kinematics, Telemetry};
+use teleop_model::step::RobotTick;
+use teleop_scenario::Scenario;
 
 /// The slave robot and its controller.
 #[derive(Debug, Clone)]
 pub struct Slave {
     robot: Robot,
+    hold: Hold,
+}
+
+/// The slave's side of the safe state and of re-indexing.
+#[derive(Debug, Clone, Copy)]
+struct Hold {
+    /// `-(x_m - x_s)` of the master's last recovery, so that both track the same error, m.
+    offset: Vector2<f64>,
+    /// Where it holds in its safe state (set on entry), m.
+    at: Option<Vector2<f64>>,
+    /// Stiffness of the hold, N/m.
+    stiffness: f64,
+}
+
+impl SideRules for Hold {
+    /// Only once the master has recovered, so that both see the same error.
+    fn may_recover(&mut self, _local: &Kinematics, remote: &Bilateral) -> bool {
+        !remote.safe
+    }
+
+    fn left_safe_state(&mut self) {
+        self.at = None;
+    }
+
+    fn index(&mut self, remote: &Bilateral) -> Vector2<f64> {
+        self.offset = -remote.index;
+        self.offset
+    }
+
+    fn sent_index(&self) -> Vector2<f64> {
+        self.offset
+    }
+
+    /// Holds where it entered, pushing back the last measured contact force so that the
+    /// environment cannot move it.
+    fn safe_command(
+        &mut self,
+        local: &Kinematics,
+        f_e: &Vector2<f64>,
+        damping: Vector2<f64>,
+    ) -> Vector2<f64> {
+        let hold = *self.at.get_or_insert(local.x);
+        (hold - local.x) * self.stiffness + damping + f_e
+    }
+
+    /// The plant feels `f_s - f_e`.
+    fn contact_force(&self, f_e: &Vector2<f64>) -> Vector2<f64> {
+        -f_e
+    }
+}
+
+impl Hold {
+    fn of(scenario: &Scenario) -> Self {
+        Hold {
+            offset: Vector2::zeros(),
+            at: None,
+            stiffness: scenario.safety.hold_stiffness,
+        }
+    }
 }
 
 impl Slave {
     /// The slave of `scenario`, at rest at its start.
     pub fn new(scenario: &Scenario) -> Self {
         Slave {
-            robot: Robot::new(scenario, Side::Slave),
+            robot: Robot::new(&scenario.robot_setup(Side::Slave)),
+            hold: Hold::of(scenario),
         }
     }
 
     /// The slave of a restarted process, resumed from what the run recorded of it.
     pub fn resume(scenario: &Scenario, state: &ResumeState) -> Self {
         Slave {
-            robot: Robot::resume(scenario, Side::Slave, state),
+            robot: Robot::resume(&scenario.robot_setup(Side::Slave), state),
+            hold: Hold::of(scenario),
         }
     }
 
@@ -36,16 +102,16 @@ impl Slave {
 
     /// Tick step 3: given `f_e(k)` from the environment (`None`: keep the last), `slave/to-master(k)`.
     pub fn to_master(&mut self, f_e: Option<Vector2<f64>>) -> Bilateral {
-        self.robot.measure_force(f_e)
+        self.robot.measure_force(f_e, self.hold.sent_index())
     }
 
     /// Tick step 4: given `master/to-slave(k)`, compute `f_s(k)`, integrate to `k+1`.
     pub fn step(&mut self, from_master: Option<Bilateral>) -> Telemetry {
-        self.robot.step(from_master)
+        self.robot.step(from_master, &mut self.hold)
     }
 }
 
-impl teleop_shared::tick::RobotTick for Slave {
+impl RobotTick for Slave {
     fn sense(&self) -> Kinematics {
         self.tool()
     }
@@ -54,5 +120,53 @@ impl teleop_shared::tick::RobotTick for Slave {
     }
     fn step(&mut self, from_master: Option<Bilateral>) -> Telemetry {
         Slave::step(self, from_master)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use teleop_model::signals::Health;
+
+    #[test]
+    fn invalid_inputs_count_as_silence() {
+        let scenario = Scenario::paper();
+        let mut slave = Slave::new(&scenario);
+        for _ in 0..scenario.safety.watchdog_ticks {
+            slave.to_master(Some(Vector2::new(f64::NAN, 0.0)));
+            slave.step(None);
+        }
+        assert_eq!(slave.step(None).health, Health::SafeState);
+    }
+
+    #[test]
+    fn in_its_safe_state_the_slave_holds_against_the_contact() {
+        let scenario = Scenario::paper();
+        let mut slave = Slave::new(&scenario);
+        let start = slave.tool().x;
+        // A steady push from the environment while the master is silent.
+        for _ in 0..2000 {
+            slave.to_master(Some(Vector2::new(30.0, 0.0)));
+            slave.step(None);
+        }
+        let moved = (slave.tool().x - start).norm();
+        assert!(moved < 1e-3, "moved {moved} m");
+    }
+
+    #[test]
+    fn the_slave_follows_the_masters_offset() {
+        let mut slave = Slave::new(&Scenario::paper());
+        let from_master = Bilateral {
+            kinematics: Kinematics {
+                x: slave.tool().x,
+                ..Kinematics::default()
+            },
+            index: Vector2::new(0.002, -0.001),
+            ..Bilateral::default()
+        };
+        slave.to_master(Some(Vector2::zeros()));
+        slave.step(Some(from_master));
+        let sent = slave.to_master(Some(Vector2::zeros())).index;
+        assert_eq!(sent, -from_master.index);
     }
 }

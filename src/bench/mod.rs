@@ -21,10 +21,10 @@ use std::process::ExitCode;
 use anyhow::{Result, bail};
 use hdrhistogram::Histogram;
 use indicatif::{ProgressBar, ProgressStyle};
-use teleop_shared::channel::clock::{monotonic_ns, sleep_until, tighten_timer_slack};
-use teleop_shared::channel::service::remove_run_files;
-use teleop_shared::channel::shutdown;
-use teleop_shared::scenario::{PAPER_FIG4, Scenario, ScenarioError};
+use teleop_scenario::{PAPER_FIG4, Scenario, ScenarioError};
+use teleop_transport::clock::{monotonic_ns, sleep_until, tighten_timer_slack};
+use teleop_transport::service::remove_run_files;
+use teleop_transport::shutdown;
 
 use crate::supervisor::{self, latency::IntervalLog};
 use payload::Size;

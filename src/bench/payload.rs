@@ -8,7 +8,7 @@
 use std::fmt;
 
 use iceoryx2::prelude::ZeroCopySend;
-use teleop_shared::channel::payload::{BilateralSample, Header, Payload, Plain};
+use teleop_transport::payload::{BilateralSample, Header, Payload, Plain};
 
 /// Bytes of the header.
 pub const HEADER_BYTES: usize = std::mem::size_of::<Header>();

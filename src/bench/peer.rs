@@ -13,8 +13,8 @@ use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
 use std::sync::mpsc;
 
 use anyhow::{Context, Result, anyhow, bail};
-use teleop_shared::channel::clock::tighten_timer_slack;
-use teleop_shared::channel::shutdown;
+use teleop_transport::clock::tighten_timer_slack;
+use teleop_transport::shutdown;
 
 use super::payload::Size;
 use super::thread_cpu_ns;

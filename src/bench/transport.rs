@@ -11,12 +11,12 @@ use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender};
 use std::time::Duration;
 
 use anyhow::{Result, anyhow, bail};
-use teleop_shared::channel::clock::{Readiness, monotonic_ns, wait_readable};
-use teleop_shared::channel::kind::{Ipc, Kind, Runtime};
-use teleop_shared::channel::payload::BilateralSample;
-use teleop_shared::channel::port::{Inbox, Outbox, WaitError};
-use teleop_shared::channel::service::{Service, Session, Settings};
-use teleop_shared::channel::shutdown;
+use teleop_transport::clock::{Readiness, monotonic_ns, wait_readable};
+use teleop_transport::kind::{Ipc, Kind, Runtime};
+use teleop_transport::payload::BilateralSample;
+use teleop_transport::port::{Inbox, Outbox, WaitError};
+use teleop_transport::service::{Service, Session, Settings};
+use teleop_transport::shutdown;
 
 use super::payload::{
     BenchPayload, Blob1K, Blob4K, Blob16K, Blob64K, HEADER_BYTES, Size, read_echo, write_echo,
@@ -578,7 +578,7 @@ mod tests {
 
     #[test]
     fn the_byte_layout_matches_the_repr_c_header() {
-        use teleop_shared::channel::payload::Payload;
+        use teleop_transport::payload::Payload;
         let size = std::mem::size_of::<BilateralSample>();
         let mut buf = vec![0u8; size];
         let stamp = Stamp {

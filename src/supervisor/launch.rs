@@ -6,7 +6,7 @@ use std::path::Path;
 use std::process::{Child, Command, Stdio};
 
 use anyhow::{Context, Result};
-use teleop_shared::scenario::Process;
+use teleop_scenario::Process;
 
 /// A running role process.
 pub struct RoleProcess {

@@ -14,13 +14,14 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use serde_json::json;
-use teleop_shared::channel::clock::monotonic_ns;
-use teleop_shared::channel::payload::{
+use teleop_scenario::topology::START;
+use teleop_scenario::{Channel, Mode, Process, Scenario};
+use teleop_transport::clock::monotonic_ns;
+use teleop_transport::payload::{
     BilateralSample, ForceSample, KinematicsSample, StartSample, TelemetrySample,
 };
-use teleop_shared::channel::service::{START, Service, Session, remove_run_files};
-use teleop_shared::channel::shutdown;
-use teleop_shared::scenario::{Channel, Mode, Process, Scenario};
+use teleop_transport::service::{Service, Session, remove_run_files};
+use teleop_transport::shutdown;
 
 use crate::record::{self, Summary};
 use crate::sim::{Outcome, simulate};
@@ -113,7 +114,7 @@ pub fn run(scenario: &Scenario, name: &str, dir: &Path, options: &RunOptions) ->
     shutdown::install();
     shutdown::wake_on_child_exit();
     // What earlier runs left when their supervisor was killed (no node of theirs alive).
-    teleop_shared::channel::stale::remove_stale_runs();
+    teleop_transport::stale::remove_stale_runs();
     let run_id = new_run_id();
     let result = supervise(scenario, name, dir, options, run_id);
     // Whatever happened, the run's iceoryx2 files go (every child has been reaped by now).

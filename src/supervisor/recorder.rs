@@ -8,14 +8,14 @@ use std::path::Path;
 
 use anyhow::{Context, Result};
 use hdrhistogram::Histogram;
-use teleop_shared::channel::clock::Readiness;
-use teleop_shared::channel::payload::{
+use teleop_model::signals::{Health, Trip};
+use teleop_scenario::{Channel, Process, Scenario};
+use teleop_transport::clock::Readiness;
+use teleop_transport::payload::{
     BilateralSample, ForceSample, KinematicsSample, Payload, TelemetrySample,
 };
-use teleop_shared::channel::port::Inbox;
-use teleop_shared::channel::service::{RECORDER_BUFFER, Session};
-use teleop_shared::scenario::{Channel, Process, Scenario};
-use teleop_shared::signals::{Health, Trip};
+use teleop_transport::port::Inbox;
+use teleop_transport::service::{RECORDER_BUFFER, Session};
 
 use super::latency::{self, IntervalLog};
 use crate::sim::stop_reason;
@@ -130,7 +130,7 @@ pub struct Recorder {
     /// Per channel in `Channel::ALL` order: the last tick received.
     channel_tick: [Option<u64>; 8],
     /// Per robot (master, slave): the last tip (x, v) and estimates recorded.
-    pub last_robot: [teleop_shared::robot::ResumeState; 2],
+    pub last_robot: [teleop_model::robot::ResumeState; 2],
     /// Ticks whose rows can never complete (a process was down): skipped in the trace.
     skip: Vec<(u64, u64)>,
     /// Rows skipped so far.

@@ -7,12 +7,12 @@ use std::time::{Duration, Instant};
 use anyhow::Result;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::{Value, json};
-use teleop_shared::channel::clock::monotonic_ns;
-use teleop_shared::channel::payload::StartSample;
-use teleop_shared::channel::port::Outbox;
-use teleop_shared::channel::service::Session;
-use teleop_shared::channel::shutdown;
-use teleop_shared::scenario::{FaultKind, Mode, Process, RestartPolicy, Scenario};
+use teleop_scenario::{FaultKind, Mode, Process, RestartPolicy, Scenario};
+use teleop_transport::clock::monotonic_ns;
+use teleop_transport::payload::StartSample;
+use teleop_transport::port::Outbox;
+use teleop_transport::service::Session;
+use teleop_transport::shutdown;
 
 use super::launch::{RoleProcess, spawn};
 use super::recorder::Recorder;

@@ -9,7 +9,7 @@ use std::process::Command;
 
 use hdrhistogram::serialization::Deserializer;
 use hdrhistogram::serialization::interval_log::{IntervalLogIterator, LogEntry};
-use teleop_shared::channel::service::run_files;
+use teleop_transport::service::run_files;
 
 /// The `teleop` binary under test.
 pub fn teleop() -> Command {

@@ -1,0 +1,130 @@
+//! The environment the slave touches (MODEL.md §3 step 2). `f_e` is the force the slave applies
+//! to the environment, so it points into the obstacle; the slave feels `-f_e`.
+
+use nalgebra::Vector2;
+
+use crate::signals::Kinematics;
+
+/// A contact model, as written in the scenario's `[environment]` table.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)
+)]
+pub enum ContactModel {
+    /// Soft tissue anchored at the slave's start: `f_e = K_e (x_s - x_s(0)) + B_e v_s`.
+    SpringDamper {
+        /// `K_e`, N/m.
+        #[cfg_attr(feature = "serde", serde(default = "default_tissue_stiffness"))]
+        stiffness: f64,
+        /// `B_e`, N·s/m.
+        #[cfg_attr(feature = "serde", serde(default = "default_tissue_damping"))]
+        damping: f64,
+    },
+    /// No contact: `f_e = 0`.
+    Free {},
+    /// A unilateral wall: `f_e = max(0, K δ + B n·v_s) n` while `δ = n·x_s - offset > 0`.
+    Wall {
+        /// Outward normal into the wall (normalised when the scenario is resolved).
+        normal: [f64; 2],
+        /// Surface position along `n`, m; default `n·x_s(0)`.
+        offset: Option<f64>,
+        /// `K`, N/m.
+        stiffness: f64,
+        /// `B`, N·s/m.
+        #[cfg_attr(feature = "serde", serde(default))]
+        damping: f64,
+    },
+    /// Hunt–Crossley: `f_e = max(0, K δ^p + B δ^p n·v_s) n` while `δ > 0`.
+    HuntCrossley {
+        /// Normal into the obstacle (normalised when the scenario is resolved).
+        normal: [f64; 2],
+        /// Surface position along `n`, m; default `n·x_s(0)`.
+        offset: Option<f64>,
+        /// `K`, N/m^p.
+        stiffness: f64,
+        /// `B`, N·s/m^(p+1).
+        #[cfg_attr(feature = "serde", serde(default))]
+        damping: f64,
+        /// `p`.
+        #[cfg_attr(feature = "serde", serde(default = "default_exponent"))]
+        exponent: f64,
+    },
+}
+
+fn default_tissue_stiffness() -> f64 {
+    1000.0
+}
+fn default_tissue_damping() -> f64 {
+    10.0
+}
+fn default_exponent() -> f64 {
+    1.5
+}
+
+impl Default for ContactModel {
+    fn default() -> Self {
+        ContactModel::SpringDamper {
+            stiffness: default_tissue_stiffness(),
+            damping: default_tissue_damping(),
+        }
+    }
+}
+
+/// A contact model bound to the slave's start: anchor and surface offsets resolved.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Contact {
+    model: ContactModel,
+    anchor: Vector2<f64>,
+}
+
+impl Contact {
+    /// Binds `model` to the slave's start position `x_s(0)`.
+    pub fn new(model: ContactModel, x_s0: Vector2<f64>) -> Self {
+        Contact {
+            model,
+            anchor: x_s0,
+        }
+    }
+
+    /// `f_e(k)` for the slave's tip at tick `k`.
+    pub fn force(&self, tool: &Kinematics) -> Vector2<f64> {
+        match self.model {
+            ContactModel::SpringDamper { stiffness, damping } => {
+                (tool.x - self.anchor) * stiffness + tool.v * damping
+            }
+            ContactModel::Free {} => Vector2::zeros(),
+            ContactModel::Wall {
+                normal,
+                offset,
+                stiffness,
+                damping,
+            } => {
+                let n = Vector2::from(normal).normalize();
+                let delta = n.dot(&tool.x) - offset.unwrap_or_else(|| n.dot(&self.anchor));
+                if delta > 0.0 {
+                    n * (stiffness * delta + damping * n.dot(&tool.v)).max(0.0)
+                } else {
+                    Vector2::zeros()
+                }
+            }
+            ContactModel::HuntCrossley {
+                normal,
+                offset,
+                stiffness,
+                damping,
+                exponent,
+            } => {
+                let n = Vector2::from(normal).normalize();
+                let delta = n.dot(&tool.x) - offset.unwrap_or_else(|| n.dot(&self.anchor));
+                if delta > 0.0 {
+                    let dp = delta.powf(exponent);
+                    n * (stiffness * dp + damping * dp * n.dot(&tool.v)).max(0.0)
+                } else {
+                    Vector2::zeros()
+                }
+            }
+        }
+    }
+}

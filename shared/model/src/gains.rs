@@ -1,0 +1,114 @@
+//! The gains and bounds of both controllers (MODEL.md §§4–5), by their names there: the
+//! constant part of a controller, read from the scenario's `[controller]` table.
+
+use nalgebra::Vector3;
+
+/// Which controller runs on both robots.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+pub enum ControllerKind {
+    /// Liu & Tavakoli's adaptive inverse-dynamics 4-channel controller (MODEL.md §4).
+    #[default]
+    Proposed,
+    /// Conventional Slotine–Li-type adaptive bilateral control (MODEL.md §5).
+    Baseline,
+}
+
+/// How the proposed controller forms `M̂`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+pub enum InertiaMode {
+    /// `M̂ = M0(θ̂(k), q)`.
+    #[default]
+    Adaptive,
+    /// Remark 2: `M̂ = M0(θ̂(0), q)`, never updated.
+    APriori,
+}
+
+/// A gain or bound given either for all three parameters or per parameter.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(untagged))]
+pub enum PerParameter {
+    /// The same value for `θ1, θ2, θ3`.
+    All(f64),
+    /// One value per parameter.
+    Each([f64; 3]),
+}
+
+impl PerParameter {
+    /// As a vector (the diagonal of a gain matrix).
+    pub fn vector(&self) -> Vector3<f64> {
+        match *self {
+            PerParameter::All(v) => Vector3::repeat(v),
+            PerParameter::Each(v) => Vector3::from(v),
+        }
+    }
+}
+
+/// `[controller]`: the gains of MODEL.md by their names there.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
+pub struct ControllerConfig {
+    /// Which controller.
+    pub kind: ControllerKind,
+    /// `α`, 1/s.
+    pub alpha: f64,
+    /// `K_mv`, 1/s.
+    pub kmv: f64,
+    /// `K_sv`, 1/s.
+    pub ksv: f64,
+    /// `K_mp`, 1/s².
+    pub kmp: f64,
+    /// `K_sp`, 1/s².
+    pub ksp: f64,
+    /// `C2`, m/(N·s²).
+    pub c2: f64,
+    /// `C3`, m/(N·s²).
+    pub c3: f64,
+    /// `L_md` (diagonal).
+    pub l_md: PerParameter,
+    /// `L_sd` (diagonal).
+    pub l_sd: PerParameter,
+    /// `θ̂(0)`.
+    pub theta0: [f64; 3],
+    /// Projection lower bound.
+    pub theta_min: PerParameter,
+    /// Projection upper bound (`inf`: unbounded).
+    pub theta_max: PerParameter,
+    /// Remark 2's variant.
+    pub inertia: InertiaMode,
+    /// Baseline `λ`, 1/s.
+    pub lambda: f64,
+    /// Baseline `K_d`, N·s/m.
+    pub kd: f64,
+    /// Baseline `Γ` (diagonal).
+    pub gamma: PerParameter,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        ControllerConfig {
+            kind: ControllerKind::Proposed,
+            alpha: 0.1,
+            kmv: 1.0,
+            ksv: 1.0,
+            kmp: 2.0,
+            ksp: 2.0,
+            c2: 0.05,
+            c3: 0.05,
+            l_md: PerParameter::All(0.1),
+            l_sd: PerParameter::All(0.1),
+            theta0: [3.22, 1.61, 3.22],
+            theta_min: PerParameter::All(0.05),
+            theta_max: PerParameter::All(f64::INFINITY),
+            inertia: InertiaMode::Adaptive,
+            lambda: 20.0,
+            kd: 100.0,
+            gamma: PerParameter::All(0.1),
+        }
+    }
+}

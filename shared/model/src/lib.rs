@@ -1,0 +1,22 @@
+//! The model and controllers of teleop: the 2-link arm and its task-space dynamics, the plant
+//! and its integrator, the operator and contact models, the proposed and baseline controllers,
+//! the safety guard and watchdog, and what a channel delivers under injected faults.
+//!
+//! Nothing here knows of processes, transports or files; its only dependency is nalgebra
+//! (and serde's derives, behind the `serde` feature, for the scenario format).
+
+pub mod arm;
+pub mod baseline;
+pub mod contact;
+pub mod controller;
+pub mod gains;
+pub mod integrator;
+pub mod link;
+pub mod operator;
+pub mod plant;
+pub mod proposed;
+pub mod robot;
+pub mod safety;
+pub mod signals;
+pub mod step;
+pub mod task_space;

@@ -1,0 +1,328 @@
+//! What both robots share in a tick: plant, controller, safety guard and watchdog.
+//!
+//! The master and slave crates own their side's rules (how they re-index after a recovery, what
+//! offset they send, their safe state, which way the local contact pushes) and hand them to
+//! `Robot::step` as a `SideRules`.
+
+use nalgebra::Vector2;
+
+use crate::arm::ArmModel;
+use crate::controller::{ControlInputs, Controller, Side};
+use crate::gains::ControllerConfig;
+use crate::plant::Plant;
+use crate::safety::{Guard, SafetyConfig};
+use crate::signals::{Bilateral, Health, Kinematics, Telemetry, Trip, Validate};
+
+/// The constant facts a robot is built from.
+#[derive(Debug, Clone)]
+pub struct RobotSetup {
+    /// Which side it is on.
+    pub side: Side,
+    /// Its arm's true model.
+    pub arm: ArmModel,
+    /// Its start joint angles `q(0)`, rad.
+    pub q0: Vector2<f64>,
+    /// Where the partner's tip starts, m: assumed until the first remote sample.
+    pub partner_start: Vector2<f64>,
+    /// The tick period `T`, s.
+    pub period_s: f64,
+    /// RK4 steps per tick.
+    pub substeps: u32,
+    /// Controller kind and gains.
+    pub controller: ControllerConfig,
+    /// Guard, watchdog and safe states.
+    pub safety: SafetyConfig,
+}
+
+/// What a restarted robot process resumes from.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ResumeState {
+    /// Tip position, m.
+    pub x: [f64; 2],
+    /// Tip velocity, m/s.
+    pub v: [f64; 2],
+    /// Estimates.
+    pub theta: [f64; 3],
+}
+
+/// The rules in which master and slave differ, implemented by their crates.
+pub trait SideRules {
+    /// The watchdog allows recovery and both inputs are back: whether to leave the safe state
+    /// now. `local` is this tick's tip, `remote` the partner's last valid sample.
+    fn may_recover(&mut self, local: &Kinematics, remote: &Bilateral) -> bool;
+    /// The safe state was left.
+    fn left_safe_state(&mut self);
+    /// The offset added to the partner's position this tick, m.
+    fn index(&mut self, remote: &Bilateral) -> Vector2<f64>;
+    /// The offset this robot sends its partner, m.
+    fn sent_index(&self) -> Vector2<f64>;
+    /// The command of the safe state; `damping` is `-B_safe v(k)`, `local_force` the last
+    /// valid local force.
+    fn safe_command(
+        &mut self,
+        local: &Kinematics,
+        local_force: &Vector2<f64>,
+        damping: Vector2<f64>,
+    ) -> Vector2<f64>;
+    /// The force the local contact applies to the plant, from the local force measured.
+    fn contact_force(&self, local_force: &Vector2<f64>) -> Vector2<f64>;
+}
+
+/// A simulated robot with its controller.
+#[derive(Debug, Clone)]
+pub struct Robot {
+    plant: Plant,
+    controller: Controller,
+    guard: Guard,
+    watchdog_ticks: u32,
+    safe_damping: f64,
+    /// The last valid remote sample and local force.
+    remote: Bilateral,
+    local_force: Vector2<f64>,
+    /// Consecutive ticks without a valid remote sample / local force.
+    silent_remote: u32,
+    silent_local: u32,
+    /// Consecutive ticks with both inputs valid: recovery waits for `watchdog_ticks` of them,
+    /// so that it re-indexes on current samples, not on a backlog.
+    fresh: u32,
+    /// In the watchdog's safe state; left only when `recover` allows it.
+    safe: bool,
+    recover: bool,
+    tripped: Option<Trip>,
+}
+
+impl Robot {
+    /// The robot of `setup`, at rest at its start.
+    pub fn new(setup: &RobotSetup) -> Self {
+        let plant = Plant::new(setup.arm, setup.q0, setup.period_s, setup.substeps);
+        let start = plant.sense().x;
+        Robot {
+            controller: Controller::new(&setup.controller, setup.side, setup.period_s),
+            guard: Guard::new(&setup.safety, start),
+            watchdog_ticks: setup.safety.watchdog_ticks,
+            safe_damping: setup.safety.safe_damping,
+            remote: Bilateral {
+                kinematics: Kinematics {
+                    x: setup.partner_start,
+                    ..Kinematics::default()
+                },
+                force: Vector2::zeros(),
+                safe: false,
+                index: Vector2::zeros(),
+            },
+            local_force: Vector2::zeros(),
+            silent_remote: 0,
+            silent_local: 0,
+            fresh: 0,
+            safe: false,
+            recover: setup.safety.recover,
+            tripped: None,
+            plant,
+        }
+    }
+
+    /// A robot resumed by a restarted process from what the run recorded of it: tip `x`, `v`
+    /// and estimates `theta`. It starts in its safe state, holding where it is, and re-joins
+    /// through the watchdog's recovery, so it never jumps to where its partner went meanwhile.
+    pub fn resume(setup: &RobotSetup, state: &ResumeState) -> Self {
+        let mut robot = Robot::new(setup);
+        let x = Vector2::from(state.x);
+        if let Some(q) = setup.arm.inverse_kinematics(&x, setup.q0[1]) {
+            let qd = setup
+                .arm
+                .jacobian(&q)
+                .try_inverse()
+                .map_or(Vector2::zeros(), |j_inv| j_inv * Vector2::from(state.v));
+            robot.plant = Plant::new_at(setup.arm, q, qd, setup.period_s, setup.substeps);
+        }
+        robot.controller.set_theta(state.theta.into());
+        robot.safe = true;
+        robot
+    }
+
+    /// Step 1 of a tick: the tip as sensed, `x(k), v(k), a(k)`.
+    pub fn sense(&self) -> Kinematics {
+        self.plant.sense()
+    }
+
+    /// Step 3 of a tick: takes the local force sensor's reading for tick `k` (`f_h` at the
+    /// master, `f_e` at the slave; `None` keeps the last one) and returns the channel sample
+    /// for the other robot, carrying `index`.
+    pub fn measure_force(
+        &mut self,
+        local_force: Option<Vector2<f64>>,
+        index: Vector2<f64>,
+    ) -> Bilateral {
+        // Validated here too: a robot must hold whatever reaches it, not only what a link passed.
+        match local_force.filter(Validate::is_valid) {
+            Some(f) => {
+                self.local_force = f;
+                self.silent_local = 0;
+            }
+            None => self.silent_local = self.silent_local.saturating_add(1),
+        }
+        Bilateral {
+            kinematics: self.plant.sense(),
+            force: self.local_force,
+            // Only its own state: a partner-induced safe state must not echo back, or neither
+            // side could ever recover.
+            safe: self.safe || self.tripped.is_some(),
+            index,
+        }
+    }
+
+    /// Step 4 of a tick: control from the tick-`k` inputs, then integrate to `k+1`. `remote` is
+    /// the other robot's sample for tick `k` (after any injected delay); `None` means nothing
+    /// valid arrived, and the last one is kept. Returns the telemetry of tick `k`.
+    pub fn step(&mut self, remote: Option<Bilateral>, rules: &mut impl SideRules) -> Telemetry {
+        let local = self.plant.sense();
+        let (q, qd) = (self.plant.q(), self.plant.qd());
+        match remote.filter(Validate::is_valid) {
+            Some(remote) => {
+                self.remote = remote;
+                self.silent_remote = 0;
+            }
+            None => self.silent_remote = self.silent_remote.saturating_add(1),
+        }
+        // The watchdog: a side silent or invalid for `watchdog_ticks` puts the robot in its
+        // safe state; it leaves only when the scenario allows recovery and both sides are back.
+        self.fresh = if self.silent_remote == 0 && self.silent_local == 0 {
+            self.fresh.saturating_add(1)
+        } else {
+            0
+        };
+        if self.silent_remote >= self.watchdog_ticks || self.silent_local >= self.watchdog_ticks {
+            self.safe = true;
+        } else if self.safe
+            && self.recover
+            && self.fresh >= self.watchdog_ticks
+            && rules.may_recover(&local, &self.remote)
+        {
+            self.safe = false;
+            rules.left_safe_state();
+        }
+        let index = rules.index(&self.remote);
+        if self.tripped.is_none() {
+            self.tripped = self
+                .guard
+                .check(&q, &local, &(self.remote.kinematics.x + index));
+        }
+        let theta = self.controller.theta();
+        // A partner in its safe state is not tracked either.
+        let safe = self.tripped.is_some() || self.safe || self.remote.safe;
+        let damping = -local.v * self.safe_damping;
+        let mut command = if safe {
+            rules.safe_command(&local, &self.local_force, damping)
+        } else {
+            self.controller.command(&ControlInputs {
+                q,
+                qd,
+                local,
+                remote: Kinematics {
+                    x: self.remote.kinematics.x + index,
+                    ..self.remote.kinematics
+                },
+                local_force: self.local_force,
+                remote_force: self.remote.force,
+            })
+        };
+        if !command.iter().all(|f| f.is_finite()) {
+            self.tripped = Some(Trip::NonFinite);
+            command = rules.safe_command(&local, &self.local_force, damping);
+            if !command.iter().all(|f| f.is_finite()) {
+                // The plant itself is gone (a simulated one can be): command nothing at all.
+                command = Vector2::zeros();
+            }
+        }
+        self.plant
+            .advance(&(command + rules.contact_force(&self.local_force)));
+        let health = match self.tripped {
+            Some(trip) => Health::Tripped(trip),
+            None if safe => Health::SafeState,
+            None => Health::Nominal,
+        };
+        Telemetry {
+            command,
+            theta,
+            health,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gains::ControllerConfig;
+
+    /// The simplest side: damping-only safe state, no re-indexing.
+    struct Plain;
+
+    impl SideRules for Plain {
+        fn may_recover(&mut self, _: &Kinematics, _: &Bilateral) -> bool {
+            true
+        }
+        fn left_safe_state(&mut self) {}
+        fn index(&mut self, _: &Bilateral) -> Vector2<f64> {
+            Vector2::zeros()
+        }
+        fn sent_index(&self) -> Vector2<f64> {
+            Vector2::zeros()
+        }
+        fn safe_command(
+            &mut self,
+            _: &Kinematics,
+            _: &Vector2<f64>,
+            damping: Vector2<f64>,
+        ) -> Vector2<f64> {
+            damping
+        }
+        fn contact_force(&self, f: &Vector2<f64>) -> Vector2<f64> {
+            *f
+        }
+    }
+
+    fn setup() -> RobotSetup {
+        let arm = ArmModel::PAPER;
+        let q0 = Vector2::new(30f64.to_radians(), 135f64.to_radians());
+        RobotSetup {
+            side: Side::Master,
+            arm,
+            q0,
+            partner_start: arm.forward_kinematics(&q0),
+            period_s: 0.001,
+            substeps: 4,
+            controller: ControllerConfig::default(),
+            safety: SafetyConfig::default(),
+        }
+    }
+
+    /// Found by the `sample` fuzz target: a force so large that the plant's state overflows
+    /// must not make the robot command NaN.
+    #[test]
+    fn a_blown_up_plant_commands_nothing_rather_than_nan() {
+        let mut robot = Robot::new(&setup());
+        robot.plant.advance(&Vector2::new(1e300, -1e300));
+        for _ in 0..3 {
+            robot.measure_force(Some(Vector2::new(1.0, 0.0)), Vector2::zeros());
+            let t = robot.step(None, &mut Plain);
+            assert!(t.command.iter().all(|f| f.is_finite()), "{t:?}");
+            assert_eq!(t.health, Health::Tripped(Trip::NonFinite));
+        }
+    }
+
+    #[test]
+    fn a_silent_partner_puts_the_robot_in_its_safe_state_after_watchdog_ticks() {
+        let setup = setup();
+        let mut robot = Robot::new(&setup);
+        for k in 1..=setup.safety.watchdog_ticks {
+            robot.measure_force(Some(Vector2::zeros()), Vector2::zeros());
+            let health = robot.step(None, &mut Plain).health;
+            let want = if k < setup.safety.watchdog_ticks {
+                Health::Nominal
+            } else {
+                Health::SafeState
+            };
+            assert_eq!(health, want, "tick {k}");
+        }
+    }
+}

@@ -1,0 +1,22 @@
+//! The shapes of the roles' step functions. The role crates implement them; the process loops
+//! (`teleop-tick`) and the in-process reference drive them, so both call the same code.
+
+use nalgebra::Vector2;
+
+use crate::signals::{Bilateral, Kinematics, Telemetry};
+
+/// A robot's tick in three phases (master: handle, to-slave, step; slave: tool, to-master, step).
+pub trait RobotTick {
+    /// Step 1: the tip, `x, v, a (k)`.
+    fn sense(&self) -> Kinematics;
+    /// Step 3: the local force sensor's reading in, the sample for the other robot out.
+    fn measure(&mut self, local_force: Option<Vector2<f64>>) -> Bilateral;
+    /// Step 4: control from the remote sample, integrate to `k+1`.
+    fn step(&mut self, remote: Option<Bilateral>) -> Telemetry;
+}
+
+/// A role that answers a tip with a force (operator, environment).
+pub trait ReactiveTick {
+    /// `f(k)` from the tip sample of tick `k` (`None`: keep the last).
+    fn step(&mut self, k: u64, tip: Option<Kinematics>) -> Vector2<f64>;
+}

@@ -1,0 +1,493 @@
+//! The scenario of RUNTIME.md section 7: everything a run needs, as read from a TOML file.
+//!
+//! Every key has the paper's value as default, so an empty file is the paper's Fig. 4 set-up.
+//! `load` parses and applies `--set` overrides, `validate` refuses impossible values; a
+//! `Scenario` that exists has passed both.
+
+mod forces;
+mod load;
+pub mod topology;
+mod validate;
+
+pub use forces::parse_force_csv;
+pub use load::{PAPER_FIG4, ScenarioError, parse_value};
+pub use teleop_model::gains::{ControllerConfig, ControllerKind, InertiaMode, PerParameter};
+pub use teleop_model::safety::SafetyConfig;
+pub use topology::{Channel, Process};
+
+use nalgebra::Vector2;
+use serde::{Deserialize, Serialize};
+use teleop_model::arm::ArmModel;
+use teleop_model::contact::ContactModel;
+use teleop_model::controller::Side;
+use teleop_model::link::{Effect, Impairment, Link};
+use teleop_model::operator::{ForceProfile, Hand};
+use teleop_model::robot::RobotSetup;
+use teleop_model::signals::Validate;
+
+/// A complete, validated scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Timing of the run.
+    #[serde(default)]
+    pub run: RunConfig,
+    /// The master arm's true parameters and start.
+    #[serde(default)]
+    pub master: ArmConfig,
+    /// The slave arm's true parameters and start.
+    #[serde(default)]
+    pub slave: ArmConfig,
+    /// Controller kind and gains (MODEL.md §§4–5).
+    #[serde(default)]
+    pub controller: ControllerConfig,
+    /// The human operator.
+    #[serde(default)]
+    pub operator: OperatorConfig,
+    /// The contact model.
+    #[serde(default)]
+    pub environment: ContactModel,
+    /// Safety guard and watchdog.
+    #[serde(default)]
+    pub safety: SafetyConfig,
+    /// What the supervisor does when a process fails.
+    #[serde(default)]
+    pub supervisor: SupervisorConfig,
+    /// Injected faults, `[[fault]]` entries.
+    #[serde(default, rename = "fault", skip_serializing_if = "Vec::is_empty")]
+    pub faults: Vec<Fault>,
+}
+
+/// How ticks are paced.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Mode {
+    /// As fast as the data dependencies allow.
+    Lockstep,
+    /// Absolute 1/T deadlines from a shared `t0`.
+    #[default]
+    Realtime,
+}
+
+/// `[run]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunConfig {
+    /// Simulated length of the run, s.
+    pub duration_s: f64,
+    /// Tick period `T`, µs.
+    pub period_us: u64,
+    /// Pacing of `teleop run`.
+    pub mode: Mode,
+    /// RK4 steps per tick.
+    pub substeps: u32,
+    /// Seed of every random choice (drops).
+    pub seed: u64,
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        RunConfig {
+            duration_s: 20.0,
+            period_us: 1000,
+            mode: Mode::Realtime,
+            substeps: 4,
+            seed: 1,
+        }
+    }
+}
+
+impl RunConfig {
+    /// `T`, s.
+    pub fn period_s(&self) -> f64 {
+        self.period_us as f64 / 1e6
+    }
+
+    /// `N = round(duration_s · 1e6 / period_us)` (MODEL.md §3).
+    pub fn ticks(&self) -> u64 {
+        (self.duration_s * 1e6 / self.period_us as f64).round() as u64
+    }
+}
+
+/// `[master]` and `[slave]`: one arm.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ArmConfig {
+    /// Mass at the elbow, kg.
+    pub m1: f64,
+    /// Mass at the tip, kg.
+    pub m2: f64,
+    /// Link 1 length, m.
+    pub l1: f64,
+    /// Link 2 length, m.
+    pub l2: f64,
+    /// Start joint angles, degrees.
+    pub q0_deg: [f64; 2],
+}
+
+impl Default for ArmConfig {
+    fn default() -> Self {
+        let ArmModel { m1, m2, l1, l2 } = ArmModel::PAPER;
+        ArmConfig {
+            m1,
+            m2,
+            l1,
+            l2,
+            q0_deg: [30.0, 135.0],
+        }
+    }
+}
+
+impl ArmConfig {
+    /// The arm's true model.
+    pub fn model(&self) -> ArmModel {
+        ArmModel {
+            m1: self.m1,
+            m2: self.m2,
+            l1: self.l1,
+            l2: self.l2,
+        }
+    }
+
+    /// `q(0)` in radians.
+    pub fn q0(&self) -> Vector2<f64> {
+        Vector2::new(self.q0_deg[0].to_radians(), self.q0_deg[1].to_radians())
+    }
+}
+
+/// `[operator]`: the hand's impedance and the intended force.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OperatorConfig {
+    /// `M_h`, kg.
+    pub mass: f64,
+    /// `B_h`, N·s/m.
+    pub damping: f64,
+    /// `K_h`, N/m.
+    pub stiffness: f64,
+    /// `f*(t)`.
+    pub force: ForceProfile,
+}
+
+impl Default for OperatorConfig {
+    fn default() -> Self {
+        OperatorConfig {
+            mass: 1.0,
+            damping: 20.0,
+            stiffness: 200.0,
+            force: ForceProfile::default(),
+        }
+    }
+}
+
+impl OperatorConfig {
+    /// The hand's impedance.
+    pub fn hand(&self) -> Hand {
+        Hand {
+            mass: self.mass,
+            damping: self.damping,
+            stiffness: self.stiffness,
+        }
+    }
+}
+
+/// What the supervisor does when a process dies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum RestartPolicy {
+    /// Stop the whole run.
+    #[default]
+    Never,
+    /// Restart the process, at most `max_restarts` times within `restart_window_s`.
+    OnFailure,
+}
+
+/// `[supervisor]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SupervisorConfig {
+    /// Restart policy.
+    pub restart: RestartPolicy,
+    /// Restarts allowed within the window.
+    pub max_restarts: u32,
+    /// The window, s.
+    pub restart_window_s: f64,
+}
+
+impl Default for SupervisorConfig {
+    fn default() -> Self {
+        SupervisorConfig {
+            restart: RestartPolicy::Never,
+            max_restarts: 3,
+            restart_window_s: 10.0,
+        }
+    }
+}
+
+/// What a `[[fault]]` does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FaultKind {
+    /// SIGKILL a process.
+    Kill,
+    /// SIGSTOP a process for `duration_s`, then SIGCONT.
+    Stop,
+    /// The process aborts itself.
+    Crash,
+    /// Delay a channel by `ticks`.
+    Delay,
+    /// Drop samples of a channel with `probability`.
+    Drop,
+    /// Replace a channel's values with `value`.
+    Corrupt,
+}
+
+impl FaultKind {
+    /// Whether the fault acts on a channel (else on a process).
+    pub fn is_channel_fault(self) -> bool {
+        matches!(
+            self,
+            FaultKind::Delay | FaultKind::Drop | FaultKind::Corrupt
+        )
+    }
+}
+
+/// The value a `corrupt` fault writes into every float of a sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CorruptValue {
+    /// NaN.
+    Nan,
+    /// +∞ (and −∞ on odd fields).
+    Inf,
+    /// 1e300.
+    Huge,
+}
+
+/// `"nan"`, `"inf"`, `"huge"`, or the same as TOML floats (`nan`, `inf`): a `--set value=nan`
+/// reaches here as a float, and means the same as the word.
+impl<'de> Deserialize<'de> for CorruptValue {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        struct Visitor;
+        impl serde::de::Visitor<'_> for Visitor {
+            type Value = CorruptValue;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("\"nan\", \"inf\" or \"huge\"")
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<CorruptValue, E> {
+                match v {
+                    "nan" => Ok(CorruptValue::Nan),
+                    "inf" => Ok(CorruptValue::Inf),
+                    "huge" => Ok(CorruptValue::Huge),
+                    _ => Err(E::invalid_value(serde::de::Unexpected::Str(v), &self)),
+                }
+            }
+            fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<CorruptValue, E> {
+                match v {
+                    v if v.is_nan() => Ok(CorruptValue::Nan),
+                    v if v.is_infinite() => Ok(CorruptValue::Inf),
+                    _ => Err(E::invalid_value(serde::de::Unexpected::Float(v), &self)),
+                }
+            }
+        }
+        deserializer.deserialize_any(Visitor)
+    }
+}
+
+/// One `[[fault]]` entry.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Fault {
+    /// What the fault does.
+    pub kind: FaultKind,
+    /// Target of `kill`, `stop`, `crash`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub process: Option<Process>,
+    /// Target of `delay`, `drop`, `corrupt`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub channel: Option<Channel>,
+    /// Simulated time at which it starts, s.
+    #[serde(default)]
+    pub at_s: f64,
+    /// How long it lasts, s (omitted: to the end).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub duration_s: Option<f64>,
+    /// Delay in ticks.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ticks: Option<u32>,
+    /// Drop probability.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub probability: Option<f64>,
+    /// Corruption value.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub value: Option<CorruptValue>,
+}
+
+impl CorruptValue {
+    /// The float it writes.
+    pub fn value(self) -> f64 {
+        match self {
+            CorruptValue::Nan => f64::NAN,
+            CorruptValue::Inf => f64::INFINITY,
+            CorruptValue::Huge => 1e300,
+        }
+    }
+}
+
+impl Fault {
+    /// What the fault does to its channel's samples (`None` for a process fault).
+    pub fn effect(&self) -> Option<Effect> {
+        Some(match self.kind {
+            FaultKind::Delay => Effect::Delay(u64::from(self.ticks.unwrap_or(0))),
+            FaultKind::Drop => Effect::Drop(self.probability.unwrap_or(0.0)),
+            FaultKind::Corrupt => Effect::Corrupt(self.value.unwrap_or(CorruptValue::Nan).value()),
+            FaultKind::Kill | FaultKind::Stop | FaultKind::Crash => return None,
+        })
+    }
+
+    /// The fault's tick window `[start, end)` for a tick period `period_s`.
+    pub fn tick_window(&self, period_s: f64) -> (u64, u64) {
+        let start = (self.at_s / period_s).round() as u64;
+        let end = match self.duration_s {
+            Some(d) => ((self.at_s + d) / period_s).round() as u64,
+            None => u64::MAX,
+        };
+        (start, end)
+    }
+}
+
+impl Scenario {
+    /// The constant facts of the robot on `side`.
+    pub fn robot_setup(&self, side: Side) -> RobotSetup {
+        let (own, partner) = match side {
+            Side::Master => (&self.master, &self.slave),
+            Side::Slave => (&self.slave, &self.master),
+        };
+        RobotSetup {
+            side,
+            arm: own.model(),
+            q0: own.q0(),
+            partner_start: partner.model().forward_kinematics(&partner.q0()),
+            period_s: self.run.period_s(),
+            substeps: self.run.substeps,
+            controller: self.controller.clone(),
+            safety: self.safety.clone(),
+        }
+    }
+
+    /// What the consumer of `channel` receives under this scenario's faults: the same link in
+    /// both drivers, so that their runs stay equal.
+    pub fn link<T: Copy + Default + Validate>(&self, channel: Channel) -> Link<T> {
+        let period_s = self.run.period_s();
+        let impairments = self
+            .faults
+            .iter()
+            .filter(|f| f.channel == Some(channel))
+            .filter_map(|f| {
+                let (start, end) = f.tick_window(period_s);
+                Some(Impairment {
+                    start,
+                    end,
+                    effect: f.effect()?,
+                })
+            })
+            .collect();
+        Link::new(impairments, channel.spec().stream, self.run.seed)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::Path;
+
+    fn parse(text: &str, overrides: &[&str]) -> Result<Scenario, ScenarioError> {
+        let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+        Scenario::parse(text, "t.toml", Path::new("."), &o)
+    }
+
+    #[test]
+    fn a_channel_fault_reaches_its_channel_only() {
+        let text = "[[fault]]\nkind = \"delay\"\nchannel = \"slave/to-master\"\nticks = 3\n";
+        let s = parse(text, &[]).unwrap();
+        let f = |k: u64| Vector2::new(k as f64, 0.0);
+        let mut delayed: Link<Vector2<f64>> = s.link(Channel::SlaveToMaster);
+        let mut other: Link<Vector2<f64>> = s.link(Channel::MasterToSlave);
+        let got: Vec<_> = (0..6)
+            .map(|k| delayed.deliver(k, f(k)).unwrap()[0])
+            .collect();
+        assert_eq!(got, [0.0, 0.0, 0.0, 0.0, 1.0, 2.0]);
+        assert!((0..50).all(|k| other.deliver(k, f(k)) == Some(f(k))));
+    }
+
+    #[test]
+    fn an_empty_file_is_the_paper() {
+        assert_eq!(parse("", &[]).unwrap(), Scenario::paper());
+    }
+
+    #[test]
+    fn the_resolved_scenario_reads_back_identically() {
+        let s = parse(
+            "",
+            &[
+                "controller.kind=baseline",
+                "fault=[{kind=\"delay\",channel=\"slave/to-master\",ticks=5}]",
+            ],
+        )
+        .unwrap();
+        assert_eq!(parse(&s.to_toml(), &[]).unwrap(), s);
+    }
+
+    #[test]
+    fn overrides_reach_nested_keys_and_array_entries() {
+        let text = "[[fault]]\nkind = \"drop\"\nchannel = \"master/to-slave\"\nprobability = 0.1\n";
+        let s = parse(
+            text,
+            &[
+                "slave.m2=6",
+                "fault.0.probability=0.3",
+                "controller.theta0=[1.0,1.0,1.0]",
+            ],
+        )
+        .unwrap();
+        assert_eq!(s.slave.m2, 6.0);
+        assert_eq!(s.faults[0].probability, Some(0.3));
+        assert_eq!(s.controller.theta0, [1.0; 3]);
+    }
+
+    #[test]
+    fn a_corrupt_value_may_be_the_word_or_the_float() {
+        let text = "[[fault]]\nkind = \"corrupt\"\nchannel = \"slave/tool\"\nvalue = \"huge\"\n";
+        for (set, want) in [
+            ("fault.0.value=nan", CorruptValue::Nan),
+            ("fault.0.value=inf", CorruptValue::Inf),
+        ] {
+            assert_eq!(
+                parse(text, &[set]).unwrap().faults[0].value,
+                Some(want),
+                "{set}"
+            );
+        }
+        assert_eq!(
+            parse(text, &[]).unwrap().faults[0].value,
+            Some(CorruptValue::Huge)
+        );
+        let e = parse(text, &["fault.0.value=zero"]).unwrap_err();
+        assert_eq!(e.key.as_deref(), Some("fault[0].value"), "{e}");
+        assert!(e.reason.contains("\"nan\", \"inf\" or \"huge\""), "{e}");
+    }
+
+    #[test]
+    fn errors_name_file_key_and_reason() {
+        let e = parse("[master]\nm1 = -2.0\n", &[]).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "t.toml: key `master.m1`: must be positive (got -2)"
+        );
+        let e = parse("[slave]\nmass = 3.0\n", &[]).unwrap_err();
+        assert_eq!(e.key.as_deref(), Some("slave.mass"));
+        assert!(e.reason.contains("unknown field `mass`"), "{e}");
+        let e = parse("", &["run.period_us=0"]).unwrap_err();
+        assert_eq!(e.key.as_deref(), Some("run.period_us"));
+    }
+}

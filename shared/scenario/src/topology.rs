@@ -1,0 +1,292 @@
+//! The run's topology, declared once: the four role processes and every channel between them
+//! (RUNTIME.md §1) with its payload, producer, consumers, wake-up event and stable id. The
+//! supervisor's services, each role's wiring, the recorder's subscriptions and the in-process
+//! driver's links are all derived from `CHANNELS`; a channel's name is written only here.
+
+use serde::{Deserialize, Serialize};
+
+/// The four role processes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Process {
+    /// The human force source.
+    Operator,
+    /// Master controller and plant.
+    Master,
+    /// Slave controller and plant.
+    Slave,
+    /// The contact model.
+    Environment,
+}
+
+impl Process {
+    /// All four, in launch order.
+    pub const ALL: [Process; 4] = [
+        Process::Operator,
+        Process::Master,
+        Process::Slave,
+        Process::Environment,
+    ];
+
+    /// The process name used on the command line and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Process::Operator => "operator",
+            Process::Master => "master",
+            Process::Slave => "slave",
+            Process::Environment => "environment",
+        }
+    }
+
+    /// The process called `name`.
+    pub fn from_name(name: &str) -> Option<Process> {
+        Process::ALL.into_iter().find(|p| p.name() == name)
+    }
+
+    /// The channel of `carries` this process publishes, if any.
+    pub fn output(self, carries: Carries) -> Option<Channel> {
+        Channel::ALL
+            .into_iter()
+            .find(|c| c.spec().producer == self && c.spec().carries == carries)
+    }
+
+    /// The channel of `carries` this process subscribes to, if any.
+    pub fn input(self, carries: Carries) -> Option<Channel> {
+        Channel::ALL
+            .into_iter()
+            .find(|c| c.spec().consumers.contains(&self) && c.spec().carries == carries)
+    }
+}
+
+/// What a channel's samples carry; decides its payload type.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Carries {
+    /// A tip's x, v, a.
+    Kinematics,
+    /// A force.
+    Force,
+    /// One direction of Lawrence's four channels: x, v, a and a force.
+    Bilateral,
+    /// A robot's internal state and timing for one tick.
+    Telemetry,
+}
+
+/// Which event a channel's publisher notifies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Wakes {
+    /// The channel's own: its consumer sleeps on it.
+    Own,
+    /// `SUPERVISOR_INBOX`, shared with other channels: only the supervisor listens.
+    SupervisorInbox,
+}
+
+/// One channel of the topology.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ChannelSpec {
+    /// Which channel.
+    pub channel: Channel,
+    /// Its name in RUNTIME.md (and in `[[fault]] channel = ..`).
+    pub name: &'static str,
+    /// What it carries.
+    pub carries: Carries,
+    /// The process that publishes it.
+    pub producer: Process,
+    /// The role processes that subscribe to it (the supervisor's recorder subscribes to all).
+    pub consumers: &'static [Process],
+    /// The event its publisher notifies.
+    pub wakes: Wakes,
+    /// Stable id: seeds the channel's random draws, so they never depend on declaration order.
+    pub stream: u64,
+}
+
+/// The channels of RUNTIME.md section 1.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Channel {
+    /// `x, v, a (k)`, master → operator.
+    MasterHandle,
+    /// `x, v, a (k)`, slave → environment.
+    SlaveTool,
+    /// `f_h(k)`, operator → master.
+    OperatorForce,
+    /// `f_e(k)`, environment → slave.
+    EnvironmentForce,
+    /// `x, v, a, f_h (k)`, master → slave.
+    MasterToSlave,
+    /// `x, v, a, f_e (k)`, slave → master.
+    SlaveToMaster,
+    /// Master telemetry.
+    MasterTelemetry,
+    /// Slave telemetry.
+    SlaveTelemetry,
+}
+
+use Process::{Environment, Master, Operator, Slave};
+
+/// Every channel, in the order of `Channel`'s variants.
+pub const CHANNELS: [ChannelSpec; 8] = [
+    ChannelSpec {
+        channel: Channel::MasterHandle,
+        name: "master/handle",
+        carries: Carries::Kinematics,
+        producer: Master,
+        consumers: &[Operator],
+        wakes: Wakes::Own,
+        stream: 0,
+    },
+    ChannelSpec {
+        channel: Channel::SlaveTool,
+        name: "slave/tool",
+        carries: Carries::Kinematics,
+        producer: Slave,
+        consumers: &[Environment],
+        wakes: Wakes::Own,
+        stream: 1,
+    },
+    ChannelSpec {
+        channel: Channel::OperatorForce,
+        name: "operator/force",
+        carries: Carries::Force,
+        producer: Operator,
+        consumers: &[Master],
+        wakes: Wakes::Own,
+        stream: 2,
+    },
+    ChannelSpec {
+        channel: Channel::EnvironmentForce,
+        name: "environment/force",
+        carries: Carries::Force,
+        producer: Environment,
+        consumers: &[Slave],
+        wakes: Wakes::Own,
+        stream: 3,
+    },
+    ChannelSpec {
+        channel: Channel::MasterToSlave,
+        name: "master/to-slave",
+        carries: Carries::Bilateral,
+        producer: Master,
+        consumers: &[Slave],
+        wakes: Wakes::Own,
+        stream: 4,
+    },
+    ChannelSpec {
+        channel: Channel::SlaveToMaster,
+        name: "slave/to-master",
+        carries: Carries::Bilateral,
+        producer: Slave,
+        consumers: &[Master],
+        wakes: Wakes::Own,
+        stream: 5,
+    },
+    ChannelSpec {
+        channel: Channel::MasterTelemetry,
+        name: "master/telemetry",
+        carries: Carries::Telemetry,
+        producer: Master,
+        consumers: &[],
+        wakes: Wakes::SupervisorInbox,
+        stream: 6,
+    },
+    ChannelSpec {
+        channel: Channel::SlaveTelemetry,
+        name: "slave/telemetry",
+        carries: Carries::Telemetry,
+        producer: Slave,
+        consumers: &[],
+        wakes: Wakes::SupervisorInbox,
+        stream: 7,
+    },
+];
+
+/// The supervisor's start signal to the roles (kept for a subscriber that connects late).
+pub const START: &str = "supervisor/start";
+
+/// The one event both telemetry channels wake the supervisor with: it waits on a single
+/// listener (a semaphore event has no descriptor to wait on two at once).
+pub const SUPERVISOR_INBOX: &str = "supervisor/inbox";
+
+impl Channel {
+    /// Every channel.
+    pub const ALL: [Channel; 8] = {
+        let mut all = [Channel::MasterHandle; 8];
+        let mut i = 0;
+        while i < CHANNELS.len() {
+            all[i] = CHANNELS[i].channel;
+            i += 1;
+        }
+        all
+    };
+
+    /// Its entry in the topology.
+    pub fn spec(self) -> &'static ChannelSpec {
+        &CHANNELS[self as usize]
+    }
+
+    /// The channel's name in RUNTIME.md.
+    pub fn name(self) -> &'static str {
+        self.spec().name
+    }
+
+    /// The channel called `name`.
+    pub fn from_name(name: &str) -> Option<Channel> {
+        CHANNELS.iter().find(|c| c.name == name).map(|c| c.channel)
+    }
+}
+
+impl Serialize for Channel {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.serialize_str(self.name())
+    }
+}
+
+impl<'de> Deserialize<'de> for Channel {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        let name = String::deserialize(deserializer)?;
+        Channel::from_name(&name).ok_or_else(|| {
+            let names: Vec<&str> = CHANNELS.iter().map(|c| c.name).collect();
+            serde::de::Error::custom(format!(
+                "unknown channel `{name}`, expected one of {}",
+                names.join(", ")
+            ))
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_table_is_in_variant_order_with_unique_names_and_streams() {
+        for (i, spec) in CHANNELS.iter().enumerate() {
+            assert_eq!(spec.channel as usize, i, "{}", spec.name);
+            assert_eq!(Channel::from_name(spec.name), Some(spec.channel));
+        }
+        let mut streams: Vec<u64> = CHANNELS.iter().map(|c| c.stream).collect();
+        streams.sort();
+        streams.dedup();
+        assert_eq!(streams.len(), CHANNELS.len());
+    }
+
+    #[test]
+    fn every_channel_is_named_after_its_producer() {
+        for spec in &CHANNELS {
+            assert!(spec.name.starts_with(spec.producer.name()), "{}", spec.name);
+        }
+    }
+
+    #[test]
+    fn each_robot_has_one_channel_of_each_kind_each_way() {
+        for robot in [Master, Slave] {
+            for carries in [Carries::Kinematics, Carries::Bilateral, Carries::Telemetry] {
+                assert!(robot.output(carries).is_some(), "{robot:?} {carries:?}");
+            }
+            assert!(robot.input(Carries::Force).is_some());
+            assert!(robot.input(Carries::Bilateral).is_some());
+        }
+        assert_eq!(
+            Master.input(Carries::Bilateral),
+            Slave.output(Carries::Bilateral)
+        );
+    }
+}

@@ -1,0 +1,328 @@
+//! Refuses scenarios that cannot describe a physical run: every check names its key.
+
+use super::{
+    ArmConfig, ControllerConfig, Fault, FaultKind, OperatorConfig, Scenario, ScenarioError,
+};
+use teleop_model::contact::ContactModel;
+use teleop_model::operator::ForceProfile;
+
+type Check = Result<(), ScenarioError>;
+
+struct Checker<'a> {
+    origin: &'a str,
+}
+
+impl Checker<'_> {
+    fn fail(&self, key: &str, reason: String) -> ScenarioError {
+        ScenarioError::at(self.origin, key, reason)
+    }
+
+    fn finite(&self, key: &str, v: f64) -> Check {
+        if v.is_finite() {
+            Ok(())
+        } else {
+            Err(self.fail(key, format!("must be a finite number (got {v})")))
+        }
+    }
+
+    fn positive(&self, key: &str, v: f64) -> Check {
+        self.finite(key, v)?;
+        if v > 0.0 {
+            Ok(())
+        } else {
+            Err(self.fail(key, format!("must be positive (got {v})")))
+        }
+    }
+
+    fn non_negative(&self, key: &str, v: f64) -> Check {
+        self.finite(key, v)?;
+        if v >= 0.0 {
+            Ok(())
+        } else {
+            Err(self.fail(key, format!("must not be negative (got {v})")))
+        }
+    }
+
+    fn all(&self, key: &str, vs: &[f64], check: fn(&Self, &str, f64) -> Check) -> Check {
+        vs.iter().try_for_each(|&v| check(self, key, v))
+    }
+}
+
+impl Scenario {
+    pub(super) fn validate(&self, origin: &str) -> Check {
+        let c = Checker { origin };
+        let run = &self.run;
+        c.positive("run.duration_s", run.duration_s)?;
+        if run.period_us == 0 {
+            return Err(c.fail("run.period_us", "must be at least 1 µs (got 0)".into()));
+        }
+        if run.period_us > 1_000_000 {
+            return Err(c.fail(
+                "run.period_us",
+                format!("must be at most 1 s (got {} µs)", run.period_us),
+            ));
+        }
+        if !(1..=1000).contains(&run.substeps) {
+            return Err(c.fail(
+                "run.substeps",
+                format!("must be within 1..=1000 (got {})", run.substeps),
+            ));
+        }
+        if run.ticks() == 0 {
+            return Err(c.fail("run.duration_s", "is shorter than one tick".into()));
+        }
+        self.validate_safety(&c)?;
+        let min_sin = self.safety.min_abs_sin_q2;
+        validate_arm(&c, "master", &self.master, min_sin)?;
+        validate_arm(&c, "slave", &self.slave, min_sin)?;
+        validate_controller(&c, &self.controller)?;
+        validate_operator(&c, &self.operator)?;
+        validate_environment(&c, &self.environment)?;
+        c.positive(
+            "supervisor.restart_window_s",
+            self.supervisor.restart_window_s,
+        )?;
+        for (i, fault) in self.faults.iter().enumerate() {
+            validate_fault(&c, i, fault, run.duration_s)?;
+        }
+        Ok(())
+    }
+
+    fn validate_safety(&self, c: &Checker) -> Check {
+        let s = &self.safety;
+        if s.watchdog_ticks == 0 {
+            return Err(c.fail("safety.watchdog_ticks", "must be at least 1".into()));
+        }
+        c.positive("safety.min_abs_sin_q2", s.min_abs_sin_q2)?;
+        if s.min_abs_sin_q2 >= 1.0 {
+            return Err(c.fail(
+                "safety.min_abs_sin_q2",
+                format!("must be below 1 (got {})", s.min_abs_sin_q2),
+            ));
+        }
+        c.positive("safety.max_position_error", s.max_position_error)?;
+        c.positive("safety.workspace_radius", s.workspace_radius)?;
+        c.non_negative("safety.safe_damping", s.safe_damping)?;
+        c.non_negative("safety.hold_stiffness", s.hold_stiffness)
+    }
+}
+
+fn validate_arm(c: &Checker, side: &str, arm: &ArmConfig, min_abs_sin_q2: f64) -> Check {
+    c.positive(&format!("{side}.m1"), arm.m1)?;
+    c.positive(&format!("{side}.m2"), arm.m2)?;
+    c.positive(&format!("{side}.l1"), arm.l1)?;
+    c.positive(&format!("{side}.l2"), arm.l2)?;
+    let key = format!("{side}.q0_deg");
+    c.all(&key, &arm.q0_deg, Checker::finite)?;
+    let s2 = arm.q0()[1].sin().abs();
+    if s2 < min_abs_sin_q2 {
+        return Err(c.fail(
+            &key,
+            format!(
+                "q2 = {}° starts at the singularity (|sin q2| = {s2:.3} < safety.min_abs_sin_q2 = {min_abs_sin_q2})",
+                arm.q0_deg[1]
+            ),
+        ));
+    }
+    Ok(())
+}
+
+fn validate_controller(c: &Checker, k: &ControllerConfig) -> Check {
+    for (key, v) in [
+        ("controller.alpha", k.alpha),
+        ("controller.kmv", k.kmv),
+        ("controller.ksv", k.ksv),
+        ("controller.kmp", k.kmp),
+        ("controller.ksp", k.ksp),
+        ("controller.c2", k.c2),
+        ("controller.lambda", k.lambda),
+        ("controller.kd", k.kd),
+    ] {
+        c.non_negative(key, v)?;
+    }
+    c.positive("controller.c3", k.c3)?;
+    c.all(
+        "controller.l_md",
+        k.l_md.vector().as_slice(),
+        Checker::non_negative,
+    )?;
+    c.all(
+        "controller.l_sd",
+        k.l_sd.vector().as_slice(),
+        Checker::non_negative,
+    )?;
+    c.all(
+        "controller.gamma",
+        k.gamma.vector().as_slice(),
+        Checker::non_negative,
+    )?;
+    c.all("controller.theta0", &k.theta0, Checker::positive)?;
+    c.all(
+        "controller.theta_min",
+        k.theta_min.vector().as_slice(),
+        Checker::positive,
+    )?;
+    let (lo, hi) = (k.theta_min.vector(), k.theta_max.vector());
+    for i in 0..3 {
+        if hi[i].is_nan() || hi[i] < lo[i] {
+            return Err(c.fail(
+                "controller.theta_max",
+                format!("θ{} bound {} is below theta_min {}", i + 1, hi[i], lo[i]),
+            ));
+        }
+        if !(lo[i]..=hi[i]).contains(&k.theta0[i]) {
+            return Err(c.fail(
+                "controller.theta0",
+                format!(
+                    "θ{} = {} lies outside [theta_min, theta_max] = [{}, {}]",
+                    i + 1,
+                    k.theta0[i],
+                    lo[i],
+                    hi[i]
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn validate_operator(c: &Checker, o: &OperatorConfig) -> Check {
+    c.non_negative("operator.mass", o.mass)?;
+    c.non_negative("operator.damping", o.damping)?;
+    c.non_negative("operator.stiffness", o.stiffness)?;
+    match &o.force {
+        ForceProfile::Sine { amplitude, omega } => {
+            c.all("operator.force.amplitude", amplitude, Checker::finite)?;
+            c.finite("operator.force.omega", *omega)
+        }
+        ForceProfile::Step { amplitude, at_s } => {
+            c.all("operator.force.amplitude", amplitude, Checker::finite)?;
+            c.non_negative("operator.force.at_s", *at_s)
+        }
+        ForceProfile::Chirp {
+            amplitude,
+            f0_hz,
+            f1_hz,
+            duration_s,
+        } => {
+            c.all("operator.force.amplitude", amplitude, Checker::finite)?;
+            c.non_negative("operator.force.f0_hz", *f0_hz)?;
+            c.non_negative("operator.force.f1_hz", *f1_hz)?;
+            c.positive("operator.force.duration_s", *duration_s)
+        }
+        ForceProfile::File { .. } => Ok(()),
+    }
+}
+
+fn validate_environment(c: &Checker, e: &ContactModel) -> Check {
+    match *e {
+        ContactModel::SpringDamper { stiffness, damping } => {
+            c.non_negative("environment.stiffness", stiffness)?;
+            c.non_negative("environment.damping", damping)
+        }
+        ContactModel::Free {} => Ok(()),
+        ContactModel::Wall {
+            normal,
+            offset,
+            stiffness,
+            damping,
+        } => validate_surface(c, normal, offset, stiffness, damping),
+        ContactModel::HuntCrossley {
+            normal,
+            offset,
+            stiffness,
+            damping,
+            exponent,
+        } => {
+            validate_surface(c, normal, offset, stiffness, damping)?;
+            c.positive("environment.exponent", exponent)
+        }
+    }
+}
+
+fn validate_surface(c: &Checker, normal: [f64; 2], offset: Option<f64>, k: f64, b: f64) -> Check {
+    c.all("environment.normal", &normal, Checker::finite)?;
+    if normal[0].hypot(normal[1]) < 1e-9 {
+        return Err(c.fail("environment.normal", "must not be the zero vector".into()));
+    }
+    if let Some(offset) = offset {
+        c.finite("environment.offset", offset)?;
+    }
+    c.non_negative("environment.stiffness", k)?;
+    c.non_negative("environment.damping", b)
+}
+
+fn validate_fault(c: &Checker, i: usize, f: &Fault, duration_s: f64) -> Check {
+    let key = |field: &str| format!("fault[{i}].{field}");
+    let kind = f.kind;
+    let name = format!("{kind:?}").to_lowercase();
+    c.non_negative(&key("at_s"), f.at_s)?;
+    if f.at_s >= duration_s {
+        return Err(c.fail(
+            &key("at_s"),
+            format!(
+                "{} s is not before the end of the run ({duration_s} s)",
+                f.at_s
+            ),
+        ));
+    }
+    if let Some(d) = f.duration_s {
+        c.positive(&key("duration_s"), d)?;
+    }
+    let require = |present: bool, field: &str| -> Check {
+        if present {
+            Ok(())
+        } else {
+            Err(c.fail(&key(field), format!("is required by kind = \"{name}\"")))
+        }
+    };
+    let forbid = |present: bool, field: &str| -> Check {
+        if present {
+            Err(c.fail(&key(field), format!("is not used by kind = \"{name}\"")))
+        } else {
+            Ok(())
+        }
+    };
+    if kind.is_channel_fault() {
+        require(f.channel.is_some(), "channel")?;
+        forbid(f.process.is_some(), "process")?;
+    } else {
+        require(f.process.is_some(), "process")?;
+        forbid(f.channel.is_some(), "channel")?;
+    }
+    require(
+        kind != FaultKind::Stop || f.duration_s.is_some(),
+        "duration_s",
+    )?;
+    forbid(
+        kind == FaultKind::Kill && f.duration_s.is_some(),
+        "duration_s",
+    )?;
+    forbid(
+        kind == FaultKind::Crash && f.duration_s.is_some(),
+        "duration_s",
+    )?;
+    forbid(kind != FaultKind::Delay && f.ticks.is_some(), "ticks")?;
+    forbid(
+        kind != FaultKind::Drop && f.probability.is_some(),
+        "probability",
+    )?;
+    forbid(kind != FaultKind::Corrupt && f.value.is_some(), "value")?;
+    match kind {
+        FaultKind::Delay => match f.ticks {
+            Some(t) if t >= 1 => Ok(()),
+            Some(_) => Err(c.fail(&key("ticks"), "must be at least 1".into())),
+            None => require(false, "ticks"),
+        },
+        FaultKind::Drop => match f.probability {
+            Some(p) if (0.0..=1.0).contains(&p) => Ok(()),
+            Some(p) => Err(c.fail(
+                &key("probability"),
+                format!("must be within [0, 1] (got {p})"),
+            )),
+            None => require(false, "probability"),
+        },
+        FaultKind::Corrupt => require(f.value.is_some(), "value"),
+        _ => Ok(()),
+    }
+}

@@ -1,0 +1,142 @@
+//! A robot process (master or slave): publish the tip, take the local force, exchange the
+//! bilateral sample, step, publish telemetry, once a tick.
+
+use nalgebra::Vector2;
+
+use super::{
+    LOCAL_BUDGET, Pacing, REMOTE_BUDGET, RobotTick, RoleError, RoleExit, SILENCE_NS, crash_tick,
+    on_wait_error, wait_start,
+};
+use teleop_transport::clock::monotonic_ns;
+use teleop_transport::payload::{
+    BilateralSample, FLAG_LATE_INPUT, ForceSample, KinematicsSample, TelemetrySample,
+};
+use teleop_transport::service::{ROLE_BUFFER, Session};
+
+use teleop_scenario::topology::Carries;
+use teleop_scenario::{Channel, Process, Scenario};
+
+/// The channels of one robot, as the topology declares them.
+#[derive(Debug, Clone, Copy)]
+pub struct RobotChannels {
+    /// Which process this is.
+    pub process: Process,
+    /// Its tip, to the local partner (operator or environment).
+    pub sense: Channel,
+    /// The local partner's force.
+    pub local_in: Channel,
+    /// To the other robot.
+    pub remote_out: Channel,
+    /// From the other robot.
+    pub remote_in: Channel,
+    /// Its telemetry.
+    pub telemetry: Channel,
+}
+
+impl RobotChannels {
+    /// The channels of robot `process` (master or slave); `None` for a process that is no robot.
+    pub fn of(process: Process) -> Option<Self> {
+        Some(RobotChannels {
+            process,
+            sense: process.output(Carries::Kinematics)?,
+            local_in: process.input(Carries::Force)?,
+            remote_out: process.output(Carries::Bilateral)?,
+            remote_in: process.input(Carries::Bilateral)?,
+            telemetry: process.output(Carries::Telemetry)?,
+        })
+    }
+}
+
+/// Runs `robot` through the ticks `first_tick..` of `scenario` on its channels (`first_tick`
+/// is 0 but for a restarted process).
+pub fn run_robot(
+    robot: &mut impl RobotTick,
+    session: &Session,
+    channels: &RobotChannels,
+    scenario: &Scenario,
+    first_tick: u64,
+) -> Result<RoleExit, RoleError> {
+    let mut sense_out = session
+        .open_channel::<KinematicsSample>(channels.sense)?
+        .publisher()?;
+    let mut remote_out = session
+        .open_channel::<BilateralSample>(channels.remote_out)?
+        .publisher()?;
+    let mut telemetry_out = session
+        .open_channel::<TelemetrySample>(channels.telemetry)?
+        .publisher()?;
+    let mut local_in = session
+        .open_channel::<ForceSample>(channels.local_in)?
+        .subscriber(ROLE_BUFFER)?;
+    let mut remote_in = session
+        .open_channel::<BilateralSample>(channels.remote_in)?
+        .subscriber(ROLE_BUFFER)?;
+    let run = &scenario.run;
+    let mut local_link = scenario.link(channels.local_in);
+    let mut remote_link = scenario.link(channels.remote_in);
+    let t0 = match wait_start(session)? {
+        Ok(t0) => t0,
+        Err(exit) => return Ok(exit),
+    };
+    let pacing = Pacing::new(run.mode, t0, run.period_us);
+    let (mut late_inputs, mut deadline_misses) = (0u64, 0u64);
+    let (local_name, remote_name) = (channels.local_in.name(), channels.remote_in.name());
+    let crash = crash_tick(scenario, channels.process);
+
+    for k in first_tick..run.ticks() {
+        if crash == Some(k) {
+            std::process::abort(); // an injected crash
+        }
+        let (start, wake_late_ns) = pacing.begin(k);
+        let mut flags = 0;
+        sense_out.publish(k, robot.sense().into(), 0)?;
+
+        let (local_force, local_latency_ns) =
+            match local_in.wait_for(k, pacing.deadline(k, LOCAL_BUDGET), SILENCE_NS) {
+                Ok(Some((s, latency))) => (local_link.deliver(k, Vector2::from(s.f)), latency),
+                Ok(None) => {
+                    late_inputs += 1;
+                    flags |= FLAG_LATE_INPUT;
+                    (None, 0)
+                }
+                Err(e) => return on_wait_error(e, local_name),
+            };
+        let outgoing = robot.measure(local_force);
+        remote_out.publish(
+            k,
+            outgoing.into(),
+            flags | BilateralSample::flags_of(&outgoing),
+        )?;
+
+        let (remote, remote_latency_ns) =
+            match remote_in.wait_for(k, pacing.deadline(k, REMOTE_BUDGET), SILENCE_NS) {
+                Ok(Some((s, latency))) => (remote_link.deliver(k, s.bilateral()), latency),
+                Ok(None) => {
+                    late_inputs += 1;
+                    flags |= FLAG_LATE_INPUT;
+                    (None, 0)
+                }
+                Err(e) => return on_wait_error(e, remote_name),
+            };
+        let compute_start = monotonic_ns();
+        let telemetry = robot.step(remote);
+        let end = monotonic_ns();
+        if pacing.missed(k, end) {
+            deadline_misses += 1;
+        }
+        let sample = TelemetrySample {
+            local_latency_ns,
+            remote_latency_ns,
+            wake_late_ns,
+            compute_ns: end - compute_start,
+            tick_ns: end - start,
+            late_inputs,
+            deadline_misses,
+            local_rejected: local_link.invalid + local_in.foreign,
+            remote_rejected: remote_link.invalid + remote_in.foreign,
+            ..TelemetrySample::from_telemetry(&telemetry)
+        };
+        telemetry_out.publish(k, sample, flags)?;
+    }
+    Ok(RoleExit::Completed)
+}

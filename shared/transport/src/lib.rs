@@ -1,0 +1,42 @@
+//! The transport of RUNTIME.md section 1: one iceoryx2 publish-subscribe service per channel
+//! of the topology, fixed-size payloads, an event per channel so that subscribers sleep until
+//! data arrives; and the clocks and signals of the 1 kHz path.
+//!
+//! Only the process drivers use this; the model and the controllers know nothing of it.
+
+pub mod clock;
+pub mod kind;
+pub mod payload;
+pub mod port;
+pub mod service;
+pub mod shutdown;
+pub mod stale;
+
+use std::fmt;
+
+/// An iceoryx2 operation that failed, with what was being done.
+#[derive(Debug, Clone)]
+pub struct ChannelError {
+    /// What was being done.
+    pub what: String,
+    /// iceoryx2's account.
+    pub detail: String,
+}
+
+impl ChannelError {
+    /// Wraps an iceoryx2 error.
+    pub fn new(what: &str, detail: impl fmt::Debug) -> Self {
+        ChannelError {
+            what: what.to_string(),
+            detail: format!("{detail:?}"),
+        }
+    }
+}
+
+impl fmt::Display for ChannelError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}: {}", self.what, self.detail)
+    }
+}
+
+impl std::error::Error for ChannelError {}

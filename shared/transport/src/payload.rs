@@ -1,0 +1,273 @@
+//! The fixed-size `#[repr(C)]` payloads of the channels (RUNTIME.md §1): a header, then plain
+//! `f64` arrays, converted to and from the model's types at this edge only.
+
+use iceoryx2::prelude::ZeroCopySend;
+use nalgebra::{Vector2, Vector3};
+
+use teleop_model::signals::{Bilateral, Health, Kinematics, Telemetry, Trip};
+
+/// Every sample starts with this.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("teleop::Header")]
+pub struct Header {
+    /// The run this sample belongs to.
+    pub run_id: u64,
+    /// Tick `k`.
+    pub tick: u64,
+    /// Per-publisher sequence number, from 0.
+    pub seq: u64,
+    /// CLOCK_MONOTONIC at publication, ns.
+    pub publish_ns: u64,
+    /// `FLAG_*` bits.
+    pub flags: u32,
+    /// Keeps the layout free of implicit padding.
+    pub reserved: u32,
+}
+
+/// An input of this tick was late (realtime) and the last value was held.
+pub const FLAG_LATE_INPUT: u32 = 1;
+/// The sender of a bilateral sample is in its safe state.
+pub const FLAG_SAFE: u32 = 2;
+
+/// A payload: a header and a body.
+pub trait Payload: Copy + Default + core::fmt::Debug + ZeroCopySend + 'static {
+    /// The header.
+    fn header(&self) -> &Header;
+    /// The header, to fill in.
+    fn header_mut(&mut self) -> &mut Header;
+}
+
+/// A payload of which every bit pattern is a valid value: it may be written where it lies in
+/// shared memory, over whatever an earlier sample left there (`Outbox::publish_in_place`).
+///
+/// # Safety
+///
+/// Only for `#[repr(C)]` types made of integers, floats and arrays of them.
+pub unsafe trait Plain: Payload {}
+
+macro_rules! payload {
+    ($ty:ty) => {
+        impl Payload for $ty {
+            fn header(&self) -> &Header {
+                &self.header
+            }
+            fn header_mut(&mut self) -> &mut Header {
+                &mut self.header
+            }
+        }
+        // SAFETY: every payload here is repr(C) integers, floats and arrays of them.
+        unsafe impl Plain for $ty {}
+    };
+}
+
+/// `master/handle`, `slave/tool`: a tip's x, v, a.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("teleop::KinematicsSample")]
+pub struct KinematicsSample {
+    /// Header.
+    pub header: Header,
+    /// Position, m.
+    pub x: [f64; 2],
+    /// Velocity, m/s.
+    pub v: [f64; 2],
+    /// Measured acceleration, m/s².
+    pub a: [f64; 2],
+}
+payload!(KinematicsSample);
+
+/// `operator/force`, `environment/force`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("teleop::ForceSample")]
+pub struct ForceSample {
+    /// Header.
+    pub header: Header,
+    /// Force, N.
+    pub f: [f64; 2],
+    /// Latency of the input this force was computed from, at its subscriber, ns.
+    pub input_latency_ns: u64,
+    /// Time spent computing this sample, ns.
+    pub compute_ns: u64,
+    /// Input samples rejected by validation so far.
+    pub input_rejected: u64,
+}
+payload!(ForceSample);
+
+/// `master/to-slave`, `slave/to-master`: one direction of the four channels.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("teleop::BilateralSample")]
+pub struct BilateralSample {
+    /// Header.
+    pub header: Header,
+    /// Position, m.
+    pub x: [f64; 2],
+    /// Velocity, m/s.
+    pub v: [f64; 2],
+    /// Measured acceleration, m/s².
+    pub a: [f64; 2],
+    /// `f_h` (master → slave) or `f_e` (slave → master), N.
+    pub f: [f64; 2],
+    /// The master's re-indexing offset, m.
+    pub index: [f64; 2],
+}
+payload!(BilateralSample);
+
+/// `master/telemetry`, `slave/telemetry`: a robot's internal state and timing for one tick.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("teleop::TelemetrySample")]
+pub struct TelemetrySample {
+    /// Header.
+    pub header: Header,
+    /// `f_m(k)` or `f_s(k)`, N.
+    pub command: [f64; 2],
+    /// `θ̂(k)`.
+    pub theta: [f64; 3],
+    /// 0 nominal, 1 safe state, 2 tripped.
+    pub health: u32,
+    /// The `Trip` when tripped (1 singularity, 2 divergence, 3 workspace, 4 non-finite).
+    pub trip: u32,
+    /// Latency of the local force input (`operator/force` or `environment/force`), ns.
+    pub local_latency_ns: u64,
+    /// Latency of the remote input (`slave/to-master` or `master/to-slave`), ns.
+    pub remote_latency_ns: u64,
+    /// How late the tick started against its deadline (realtime), ns.
+    pub wake_late_ns: u64,
+    /// Control and integration time, ns.
+    pub compute_ns: u64,
+    /// From the start of the tick to this publication, ns.
+    pub tick_ns: u64,
+    /// Inputs held because they were late, so far.
+    pub late_inputs: u64,
+    /// Ticks that ended after the next tick's deadline, so far.
+    pub deadline_misses: u64,
+    /// Local force samples rejected by validation so far.
+    pub local_rejected: u64,
+    /// Remote samples rejected by validation so far.
+    pub remote_rejected: u64,
+}
+payload!(TelemetrySample);
+
+/// The supervisor's go signal on `supervisor/start`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("teleop::StartSample")]
+pub struct StartSample {
+    /// Header.
+    pub header: Header,
+    /// CLOCK_MONOTONIC of tick 0's deadline, ns.
+    pub t0_ns: u64,
+}
+payload!(StartSample);
+
+impl From<Kinematics> for KinematicsSample {
+    fn from(k: Kinematics) -> Self {
+        KinematicsSample {
+            header: Header::default(),
+            x: k.x.into(),
+            v: k.v.into(),
+            a: k.a.into(),
+        }
+    }
+}
+
+impl KinematicsSample {
+    /// The model's view.
+    pub fn kinematics(&self) -> Kinematics {
+        Kinematics {
+            x: Vector2::from(self.x),
+            v: Vector2::from(self.v),
+            a: Vector2::from(self.a),
+        }
+    }
+}
+
+impl From<Bilateral> for BilateralSample {
+    fn from(b: Bilateral) -> Self {
+        BilateralSample {
+            header: Header::default(),
+            x: b.kinematics.x.into(),
+            v: b.kinematics.v.into(),
+            a: b.kinematics.a.into(),
+            f: b.force.into(),
+            index: b.index.into(),
+        }
+    }
+}
+
+impl BilateralSample {
+    /// The header flags that carry the sample's own state.
+    pub fn flags_of(b: &Bilateral) -> u32 {
+        if b.safe { FLAG_SAFE } else { 0 }
+    }
+}
+
+impl BilateralSample {
+    /// The model's view.
+    pub fn bilateral(&self) -> Bilateral {
+        Bilateral {
+            kinematics: Kinematics {
+                x: Vector2::from(self.x),
+                v: Vector2::from(self.v),
+                a: Vector2::from(self.a),
+            },
+            force: Vector2::from(self.f),
+            safe: self.header.flags & FLAG_SAFE != 0,
+            index: Vector2::from(self.index),
+        }
+    }
+}
+
+const TRIPS: [Trip; 4] = [
+    Trip::Singularity,
+    Trip::Divergence,
+    Trip::Workspace,
+    Trip::NonFinite,
+];
+
+impl TelemetrySample {
+    /// The model's telemetry in a sample (timing fields zero).
+    pub fn from_telemetry(t: &Telemetry) -> Self {
+        let (health, trip) = match t.health {
+            Health::Nominal => (0, 0),
+            Health::SafeState => (1, 0),
+            Health::Tripped(trip) => (
+                2,
+                TRIPS
+                    .iter()
+                    .position(|&x| x == trip)
+                    .map_or(0, |i| i as u32 + 1),
+            ),
+        };
+        TelemetrySample {
+            command: t.command.into(),
+            theta: t.theta.into(),
+            health,
+            trip,
+            ..TelemetrySample::default()
+        }
+    }
+
+    /// The model's telemetry.
+    pub fn telemetry(&self) -> Telemetry {
+        let health = match (self.health, self.trip) {
+            (2, i) => Health::Tripped(
+                (i as usize)
+                    .checked_sub(1)
+                    .and_then(|i| TRIPS.get(i))
+                    .copied()
+                    .unwrap_or(Trip::NonFinite),
+            ),
+            (1, _) => Health::SafeState,
+            _ => Health::Nominal,
+        };
+        Telemetry {
+            command: Vector2::from(self.command),
+            theta: Vector3::from(self.theta),
+            health,
+        }
+    }
+}

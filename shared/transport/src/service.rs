@@ -1,0 +1,332 @@
+//! The run's iceoryx2 services: names, the settings every opener must repeat (so they live
+//! here, once), a per-run configuration whose files carry the run id, and their removal.
+
+use std::path::PathBuf;
+
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+
+use iceoryx2::port::subscriber::Subscriber;
+
+use super::ChannelError;
+pub use super::kind::Ipc;
+use super::kind::{Kind, Runtime};
+use super::payload::Payload;
+use super::port::{Inbox, Outbox};
+use teleop_scenario::topology::{Channel, START, SUPERVISOR_INBOX, Wakes};
+
+/// Samples a subscriber may hold unread. The recorder needs slack to ride out being descheduled
+/// while a lockstep run goes at tens of kHz; the roles never fall more than a tick or two behind.
+pub const RECORDER_BUFFER: usize = 8192;
+/// The roles' subscriber buffer.
+pub const ROLE_BUFFER: usize = 64;
+
+/// The service name of `channel` in run `run_id`.
+pub fn service_name(run_id: u64, channel: &str) -> String {
+    format!("teleop/{run_id:016x}/{channel}")
+}
+
+/// The file prefix of everything the run creates in `/dev/shm` and under its root.
+pub fn file_prefix(run_id: u64) -> String {
+    format!("iox2_teleop_{run_id:016x}_")
+}
+
+/// The run's root folder (sockets, node and service records).
+pub fn root_dir(run_id: u64) -> PathBuf {
+    PathBuf::from(format!("/tmp/iceoryx2/teleop-{run_id:016x}"))
+}
+
+/// An iceoryx2 configuration private to the run: two runs never see each other's services.
+pub fn run_config(run_id: u64) -> Result<Config, ChannelError> {
+    let mut config = Config::default();
+    config.global.prefix = FileName::new(file_prefix(run_id).as_bytes())
+        .map_err(|e| ChannelError::new("run file prefix", e))?;
+    let root = format!("{}/", root_dir(run_id).display());
+    config.global.set_root_path(
+        &Path::new(root.as_bytes()).map_err(|e| ChannelError::new("run root path", e))?,
+    );
+    Ok(config)
+}
+
+/// Every file the run left behind: `/dev/shm/<prefix>*` and its root folder.
+pub fn run_files(run_id: u64) -> Vec<PathBuf> {
+    let prefix = file_prefix(run_id);
+    let mut files: Vec<PathBuf> = std::fs::read_dir("/dev/shm")
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().starts_with(&prefix))
+        .map(|e| e.path())
+        .collect();
+    let root = root_dir(run_id);
+    if root.exists() {
+        files.push(root);
+    }
+    files
+}
+
+/// Removes every file of the run. Only call once no process of the run is alive.
+pub fn remove_run_files(run_id: u64) {
+    for path in run_files(run_id) {
+        let _ = if path.is_dir() {
+            std::fs::remove_dir_all(&path)
+        } else {
+            std::fs::remove_file(&path)
+        };
+    }
+}
+
+/// The settings of a service that every opener must repeat.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Settings {
+    /// Samples kept for a subscriber that connects late.
+    pub history: usize,
+    /// The most samples a subscriber may hold unread. The publisher's shared memory holds this
+    /// many samples per subscriber, so large payloads want a small buffer.
+    pub max_buffer: usize,
+    /// Publishers, subscribers (and as many notifiers and listeners).
+    pub max_publishers: usize,
+    /// Subscribers and listeners.
+    pub max_subscribers: usize,
+    /// The event service subscribers wake on, shared with other channels; `None`: the
+    /// channel's own.
+    pub event: Option<&'static str>,
+    /// The highest event id a notifier may signal. A listener's every wake-up sweeps the ids
+    /// `0..=max` (one atomic swap each, in shared memory): iceoryx2's default of 255 cost a
+    /// measurable share of a hop; the channels only ever use id 0.
+    pub event_id_max: usize,
+}
+
+impl Settings {
+    /// The run's channels.
+    pub const RUN: Settings = Settings {
+        history: 0,
+        max_buffer: RECORDER_BUFFER,
+        max_publishers: 2,
+        max_subscribers: 6,
+        event: None,
+        event_id_max: 1,
+    };
+}
+
+/// One process's membership in a run: its node, created with the run's configuration. `S` is
+/// the iceoryx2 service type, i.e. how subscribers are woken (default: socket events).
+pub struct Session<S: Kind = Runtime> {
+    run_id: u64,
+    node: Node<S>,
+}
+
+/// A publish-subscribe service and its paired wake-up event.
+pub struct Service<T: Payload, S: Kind = Runtime> {
+    data: PubSubFactory<S, T, ()>,
+    event: EventFactory<S>,
+    run_id: u64,
+}
+
+impl Session<Runtime> {
+    /// Joins run `run_id` as node `name`.
+    pub fn new(run_id: u64, name: &str) -> Result<Session, ChannelError> {
+        Session::join(run_id, name)
+    }
+}
+
+impl<S: Kind> Session<S> {
+    /// Joins run `run_id` as node `name`, with the service type `S`.
+    pub fn join(run_id: u64, name: &str) -> Result<Session<S>, ChannelError> {
+        set_log_level(LogLevel::Error);
+        let config = run_config(run_id)?;
+        let node = NodeBuilder::new()
+            .name(&NodeName::new(name).map_err(|e| ChannelError::new("node name", e))?)
+            .config(&config)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<S>()
+            .map_err(|e| ChannelError::new("creating the node", e))?;
+        Ok(Session { run_id, node })
+    }
+
+    /// The run id.
+    pub fn run_id(&self) -> u64 {
+        self.run_id
+    }
+
+    /// Creates the service of `channel` (the supervisor does this before starting the roles).
+    pub fn create<T: Payload>(&self, channel: &str) -> Result<Service<T, S>, ChannelError> {
+        self.service(channel, true, &Self::settings(channel))
+    }
+
+    /// Opens the service of `channel`, created by the supervisor.
+    pub fn open<T: Payload>(&self, channel: &str) -> Result<Service<T, S>, ChannelError> {
+        self.service(channel, false, &Self::settings(channel))
+    }
+
+    /// Creates the service of `channel` with other settings than the run's.
+    pub fn create_with<T: Payload>(
+        &self,
+        channel: &str,
+        settings: &Settings,
+    ) -> Result<Service<T, S>, ChannelError> {
+        self.service(channel, true, settings)
+    }
+
+    /// Opens the service of `channel`, created with `settings`.
+    pub fn open_with<T: Payload>(
+        &self,
+        channel: &str,
+        settings: &Settings,
+    ) -> Result<Service<T, S>, ChannelError> {
+        self.service(channel, false, settings)
+    }
+
+    /// Opens the service of one of RUNTIME.md's channels.
+    pub fn open_channel<T: Payload>(
+        &self,
+        channel: Channel,
+    ) -> Result<Service<T, S>, ChannelError> {
+        self.open(channel.name())
+    }
+
+    fn settings(channel: &str) -> Settings {
+        let wakes = Channel::from_name(channel).map_or(Wakes::Own, |c| c.spec().wakes);
+        Settings {
+            // The start signal is kept for a subscriber that connects after it was sent.
+            history: usize::from(channel == START),
+            event: (wakes == Wakes::SupervisorInbox).then_some(SUPERVISOR_INBOX),
+            ..Settings::RUN
+        }
+    }
+
+    fn service<T: Payload>(
+        &self,
+        channel: &str,
+        create: bool,
+        settings: &Settings,
+    ) -> Result<Service<T, S>, ChannelError> {
+        let what = |verb: &str| format!("{verb} service {channel}");
+        let name = ServiceName::new(&service_name(self.run_id, channel))
+            .map_err(|e| ChannelError::new(&what("naming"), e))?;
+        let nodes = settings.max_publishers + settings.max_subscribers;
+        let data = self
+            .node
+            .service_builder(&name)
+            .publish_subscribe::<T>()
+            .history_size(settings.history)
+            .subscriber_max_buffer_size(settings.max_buffer)
+            .subscriber_max_borrowed_samples(2)
+            .max_publishers(settings.max_publishers)
+            .max_subscribers(settings.max_subscribers)
+            .max_nodes(nodes)
+            .enable_safe_overflow(true);
+        let data = if create {
+            data.create()
+                .map_err(|e| ChannelError::new(&what("creating"), e))?
+        } else {
+            data.open()
+                .map_err(|e| ChannelError::new(&what("opening"), e))?
+        };
+        let event_name = match settings.event {
+            Some(shared) => service_name(self.run_id, shared),
+            None => format!("{}/event", service_name(self.run_id, channel)),
+        };
+        let event_name =
+            ServiceName::new(&event_name).map_err(|e| ChannelError::new(&what("naming"), e))?;
+        let event = self
+            .node
+            .service_builder(&event_name)
+            .event()
+            .max_notifiers(settings.max_publishers)
+            .max_listeners(settings.max_subscribers)
+            .event_id_max_value(settings.event_id_max)
+            .max_nodes(nodes);
+        let event = if create && settings.event.is_some() {
+            // Shared: the first of its channels creates it.
+            event
+                .open_or_create()
+                .map_err(|e| ChannelError::new(&what("creating the event of"), e))?
+        } else if create {
+            event
+                .create()
+                .map_err(|e| ChannelError::new(&what("creating the event of"), e))?
+        } else {
+            event
+                .open()
+                .map_err(|e| ChannelError::new(&what("opening the event of"), e))?
+        };
+        Ok(Service {
+            data,
+            event,
+            run_id: self.run_id,
+        })
+    }
+}
+
+impl<T: Payload, S: Kind> Service<T, S> {
+    /// A publisher with its notifier.
+    pub fn publisher(&self) -> Result<Outbox<T, S>, ChannelError> {
+        let publisher = self
+            .data
+            .publisher_builder()
+            .create()
+            .map_err(|e| ChannelError::new("creating a publisher", e))?;
+        let notifier = self
+            .event
+            .notifier_builder()
+            .create()
+            .map_err(|e| ChannelError::new("creating a notifier", e))?;
+        Ok(Outbox::new(publisher, notifier, self.run_id))
+    }
+
+    /// A subscriber holding up to `buffer` samples, with its listener.
+    pub fn subscriber(&self, buffer: usize) -> Result<Inbox<T, S>, ChannelError> {
+        let subscriber = self.bare_subscriber(buffer)?;
+        let listener = self
+            .event
+            .listener_builder()
+            .create()
+            .map_err(|e| ChannelError::new("creating a listener", e))?;
+        Ok(Inbox::new(subscriber, listener, self.run_id))
+    }
+
+    /// A subscriber without a listener: its owner wakes for other reasons and drains it then.
+    pub fn quiet_subscriber(&self, buffer: usize) -> Result<Inbox<T, S>, ChannelError> {
+        Ok(Inbox::without_listener(
+            self.bare_subscriber(buffer)?,
+            self.run_id,
+        ))
+    }
+
+    fn bare_subscriber(&self, buffer: usize) -> Result<Subscriber<S, T, ()>, ChannelError> {
+        self.data
+            .subscriber_builder()
+            .buffer_size(buffer)
+            .create()
+            .map_err(|e| ChannelError::new("creating a subscriber", e))
+    }
+
+    /// Connected (publishers, subscribers, listeners): the supervisor starts the run when every
+    /// role is connected.
+    pub fn connections(&self) -> (usize, usize, usize) {
+        (
+            self.data.dynamic_config().number_of_publishers(),
+            self.data.dynamic_config().number_of_subscribers(),
+            self.event.dynamic_config().number_of_listeners(),
+        )
+    }
+}
+
+impl Session {
+    /// Removes what the run's dead nodes left (a killed process cannot). Costs milliseconds:
+    /// the supervisor calls it, never a 1 kHz loop. Returns how many nodes were cleaned.
+    pub fn clean_dead_nodes(&self) -> usize {
+        let mut cleaned = 0;
+        let _ = Node::<Ipc>::list(self.node.config(), |state| {
+            if let NodeState::Dead(view) = state
+                && view.try_remove_stale_resources().is_ok()
+            {
+                cleaned += 1;
+            }
+            CallbackProgression::Continue
+        });
+        cleaned
+    }
+}
