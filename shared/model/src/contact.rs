@@ -59,6 +59,7 @@ fn default_tissue_stiffness() -> f64 {
 fn default_tissue_damping() -> f64 {
     10.0
 }
+#[cfg(feature = "serde")]
 fn default_exponent() -> f64 {
     1.5
 }

@@ -35,8 +35,10 @@ pub struct Impairment {
 #[derive(Debug, Clone)]
 pub struct Link<T> {
     windows: Vec<Impairment>,
-    /// Ring buffer of the last `history.len()` produced samples, indexed by tick.
-    history: Vec<T>,
+    /// Ring buffer of the last `history.len()` produced samples with their ticks, indexed by
+    /// tick; a slot whose tick is not the one looked for holds nothing usable (a sample that
+    /// never arrived, or ticks before a restarted consumer's first).
+    history: Vec<Option<(u64, T)>>,
     first: Option<T>,
     seed: u64,
     stream: u64,
@@ -44,6 +46,8 @@ pub struct Link<T> {
     pub invalid: u64,
     /// Samples dropped by an injected drop fault.
     pub dropped: u64,
+    /// Ticks whose sample was due but never recorded (it arrived too late).
+    pub missing: u64,
 }
 
 impl<T: Copy + Default + Validate> Link<T> {
@@ -59,21 +63,35 @@ impl<T: Copy + Default + Validate> Link<T> {
             .sum();
         Link {
             windows: impairments,
-            history: vec![T::default(); max_delay as usize + 1],
+            history: vec![None; max_delay as usize + 1],
             first: None,
             seed,
             stream,
             invalid: 0,
             dropped: 0,
+            missing: 0,
         }
     }
 
     /// Takes the sample produced at tick `k` and returns what the consumer uses at tick `k`:
-    /// `None` when it is dropped or fails validation.
+    /// `None` when it is dropped, missing or fails validation.
     pub fn deliver(&mut self, k: u64, produced: T) -> Option<T> {
+        self.record(k, produced);
+        self.take(k)
+    }
+
+    /// Stores the sample produced at tick `k`, for the tick that will use it.
+    pub fn record(&mut self, k: u64, produced: T) {
         let len = self.history.len() as u64;
-        self.history[(k % len) as usize] = produced;
-        let first = *self.first.get_or_insert(produced);
+        self.history[(k % len) as usize] = Some((k, produced));
+        self.first.get_or_insert(produced);
+    }
+
+    /// What the consumer uses at tick `k`, from the samples recorded so far: `None` when it is
+    /// dropped, was never recorded (it came too late) or fails validation. Never a stale or
+    /// made-up sample in place of a missing one.
+    pub fn take(&mut self, k: u64) -> Option<T> {
+        let len = self.history.len() as u64;
         let mut delay = 0;
         let mut corrupt = None;
         for w in &self.windows {
@@ -90,10 +108,17 @@ impl<T: Copy + Default + Validate> Link<T> {
                 }
             }
         }
-        let mut sample = if delay > k {
-            first
+        let source = if delay > k {
+            self.first
         } else {
-            self.history[((k - delay) % len) as usize]
+            match self.history[((k - delay) % len) as usize] {
+                Some((tick, sample)) if tick == k - delay => Some(sample),
+                _ => None,
+            }
+        };
+        let Some(mut sample) = source else {
+            self.missing += 1;
+            return None;
         };
         if let Some(value) = corrupt {
             sample.corrupt(value);
@@ -155,6 +180,38 @@ mod tests {
     fn a_link_without_impairments_passes_everything() {
         let mut link: Link<u64> = Link::new(Vec::new(), 5, 1);
         assert!((0..50).all(|k| link.deliver(k, k) == Some(k)));
+    }
+
+    /// In realtime a late sample is never recorded: the tick that would have used it holds
+    /// the last value, rather than read an old or default slot of the ring.
+    #[test]
+    fn a_sample_that_never_arrived_is_missing_not_stale() {
+        let mut link = link(0, u64::MAX, Effect::Delay(3), 1);
+        let got: Vec<_> = (0..9)
+            .map(|k| {
+                if k == 2 || k == 6 {
+                    link.take(k)
+                } else {
+                    link.deliver(k, 100 + k)
+                }
+            })
+            .collect();
+        let want = [100, 100, 100, 100, 101, 0, 103, 104, 105].map(Some);
+        let mut want = want.to_vec();
+        want[5] = None; // tick 2's sample never came
+        assert_eq!(got, want);
+        assert_eq!(link.missing, 1);
+        // Tick 6's sample, due at tick 9, never came either.
+        assert_eq!(link.take(9), None);
+    }
+
+    #[test]
+    fn a_restarted_consumer_starts_with_nothing_due_from_before() {
+        let mut link = link(0, u64::MAX, Effect::Delay(2), 1);
+        // A consumer restarted at tick 10 has not seen ticks 8 and 9.
+        assert_eq!(link.deliver(10, 110), None);
+        assert_eq!(link.deliver(11, 111), None);
+        assert_eq!(link.deliver(12, 112), Some(110));
     }
 
     #[test]

@@ -40,7 +40,7 @@ pub fn run_reactive(
         // The robots never skip a tick, so a reactive role waits for each one.
         let (tip, input_latency_ns) = match tip_in.wait_for(k, None, SILENCE_NS) {
             Ok(Some((s, latency))) => (link.deliver(k, s.kinematics()), latency),
-            Ok(None) => (None, 0),
+            Ok(None) => (link.take(k), 0),
             Err(e) => return on_wait_error(e, input.name()),
         };
         let start = monotonic_ns();

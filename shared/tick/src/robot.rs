@@ -94,10 +94,12 @@ pub fn run_robot(
         let (local_force, local_latency_ns) =
             match local_in.wait_for(k, pacing.deadline(k, LOCAL_BUDGET), SILENCE_NS) {
                 Ok(Some((s, latency))) => (local_link.deliver(k, Vector2::from(s.f)), latency),
+                // Late: held, counted, flagged; the link still serves the tick (with a delay
+                // it is due an older sample that did arrive).
                 Ok(None) => {
                     late_inputs += 1;
                     flags |= FLAG_LATE_INPUT;
-                    (None, 0)
+                    (local_link.take(k), 0)
                 }
                 Err(e) => return on_wait_error(e, local_name),
             };
@@ -114,7 +116,7 @@ pub fn run_robot(
                 Ok(None) => {
                     late_inputs += 1;
                     flags |= FLAG_LATE_INPUT;
-                    (None, 0)
+                    (remote_link.take(k), 0)
                 }
                 Err(e) => return on_wait_error(e, remote_name),
             };
