@@ -54,7 +54,7 @@ pub trait Transport {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum Which {
     /// `teleop run`'s path: `Outbox::publish`, `Inbox::wait_for` on the runtime's service type
-    /// (semaphore events: `sem_wait`, cut by a timer at a deadline).
+    /// (futex events: one `FUTEX_WAIT_BITSET` to an absolute deadline).
     Iceoryx2,
     /// The same channel code on iceoryx2's default service type, whose event is a Unix datagram
     /// socket (`ppoll` on its descriptor): the runtime's path before this benchmark.
@@ -398,17 +398,17 @@ impl<T: BenchPayload, S: Kind> Transport for IoxEnd<T, S> {
             };
             (stamp, h.publish_ns + latency)
         };
+        let until = monotonic_ns() + timeout_ns;
         if self.in_place {
-            return match self.inbox.wait_in_place(timeout_ns, stamp_of) {
+            return match self.inbox.wait_in_place(until, stamp_of) {
                 Ok(got) => Ok(got.filter(|(s, _)| s.seq == seq)),
                 Err(WaitError::Stopped(signal)) => bail!("stopped by signal {signal}"),
-                Err(WaitError::Silent) => Ok(None),
                 Err(WaitError::Transport(e)) => Err(e.into()),
             };
         }
-        match self.inbox.wait_for(seq, None, timeout_ns) {
+        match self.inbox.wait_for(seq, Some(until)) {
             Ok(Some((msg, latency))) => Ok(Some(stamp_of(&msg, latency))),
-            Ok(None) | Err(WaitError::Silent) => Ok(None),
+            Ok(None) => Ok(None),
             Err(WaitError::Stopped(signal)) => bail!("stopped by signal {signal}"),
             Err(WaitError::Transport(e)) => Err(e.into()),
         }

@@ -202,7 +202,7 @@ pub const CHANNELS: [ChannelSpec; 8] = [
 pub const START: &str = "supervisor/start";
 
 /// The one event both telemetry channels wake the supervisor with: it waits on a single
-/// listener (a semaphore event has no descriptor to wait on two at once).
+/// listener (the runtime's futex event has no descriptor to wait on two at once).
 pub const SUPERVISOR_INBOX: &str = "supervisor/inbox";
 
 impl Channel {

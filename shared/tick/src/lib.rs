@@ -24,8 +24,8 @@ use teleop_transport::service::Session;
 pub const LOCAL_BUDGET: f64 = 0.4;
 /// Share of the tick by which the remote sample must have arrived (realtime).
 pub const REMOTE_BUDGET: f64 = 0.8;
-/// In lockstep, a peer silent this long is gone (a fault, not a hang).
-pub const SILENCE_NS: u64 = 5_000_000_000;
+/// How long a role waits for the supervisor's start signal.
+pub const START_WAIT_NS: u64 = 60_000_000_000;
 
 /// How a role process ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -60,7 +60,7 @@ impl std::fmt::Display for RoleError {
             RoleError::Silent(channel) => write!(
                 f,
                 "nothing on {channel} for {} s",
-                SILENCE_NS / 1_000_000_000
+                START_WAIT_NS / 1_000_000_000
             ),
         }
     }
@@ -74,11 +74,10 @@ impl From<ChannelError> for RoleError {
     }
 }
 
-/// Maps a wait's failure: a stop request ends the loop, silence and transport errors fail it.
-pub(crate) fn on_wait_error(e: WaitError, channel: &'static str) -> Result<RoleExit, RoleError> {
+/// Maps a wait's failure: a stop request ends the loop, a transport error fails it.
+pub(crate) fn on_wait_error(e: WaitError) -> Result<RoleExit, RoleError> {
     match e {
         WaitError::Stopped(signal) => Ok(RoleExit::Stopped(signal)),
-        WaitError::Silent => Err(RoleError::Silent(channel)),
         WaitError::Transport(e) => Err(RoleError::Channel(e)),
     }
 }
@@ -147,9 +146,9 @@ pub(crate) fn crash_tick(scenario: &Scenario, process: Process) -> Option<u64> {
 /// Waits for the supervisor's start signal; returns `t0`.
 pub(crate) fn wait_start(session: &Session) -> Result<Result<u64, RoleExit>, RoleError> {
     let mut inbox = session.open::<StartSample>(START)?.subscriber(4)?;
-    match inbox.wait_for(0, None, 60 * 1_000_000_000) {
+    match inbox.wait_for(0, Some(monotonic_ns() + START_WAIT_NS)) {
         Ok(Some((start, _))) => Ok(Ok(start.t0_ns)),
         Ok(None) => Err(RoleError::Silent(START)),
-        Err(e) => on_wait_error(e, START).map(Err),
+        Err(e) => on_wait_error(e).map(Err),
     }
 }

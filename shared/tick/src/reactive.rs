@@ -1,6 +1,6 @@
 //! An operator or environment process: wait for the tip of tick `k`, answer with a force.
 
-use super::{ReactiveTick, RoleError, RoleExit, SILENCE_NS, crash_tick, on_wait_error, wait_start};
+use super::{ReactiveTick, RoleError, RoleExit, crash_tick, on_wait_error, wait_start};
 use teleop_transport::clock::monotonic_ns;
 use teleop_transport::payload::{ForceSample, KinematicsSample};
 use teleop_transport::service::{ROLE_BUFFER, Session};
@@ -38,10 +38,10 @@ pub fn run_reactive(
             std::process::abort(); // an injected crash
         }
         // The robots never skip a tick, so a reactive role waits for each one.
-        let (tip, input_latency_ns) = match tip_in.wait_for(k, None, SILENCE_NS) {
+        let (tip, input_latency_ns) = match tip_in.wait_for(k, None) {
             Ok(Some((s, latency))) => (link.deliver(k, s.kinematics()), latency),
             Ok(None) => (link.take(k), 0),
-            Err(e) => return on_wait_error(e, input.name()),
+            Err(e) => return on_wait_error(e),
         };
         let start = monotonic_ns();
         let f = role.step(k, tip);

@@ -4,8 +4,8 @@
 use nalgebra::Vector2;
 
 use super::{
-    LOCAL_BUDGET, Pacing, REMOTE_BUDGET, RobotTick, RoleError, RoleExit, SILENCE_NS, crash_tick,
-    on_wait_error, wait_start,
+    LOCAL_BUDGET, Pacing, REMOTE_BUDGET, RobotTick, RoleError, RoleExit, crash_tick, on_wait_error,
+    wait_start,
 };
 use teleop_transport::clock::monotonic_ns;
 use teleop_transport::payload::{
@@ -80,7 +80,6 @@ pub fn run_robot(
     };
     let pacing = Pacing::new(run.mode, t0, run.period_us);
     let (mut late_inputs, mut deadline_misses) = (0u64, 0u64);
-    let (local_name, remote_name) = (channels.local_in.name(), channels.remote_in.name());
     let crash = crash_tick(scenario, channels.process);
 
     for k in first_tick..run.ticks() {
@@ -92,7 +91,7 @@ pub fn run_robot(
         sense_out.publish(k, robot.sense().into(), 0)?;
 
         let (local_force, local_latency_ns) =
-            match local_in.wait_for(k, pacing.deadline(k, LOCAL_BUDGET), SILENCE_NS) {
+            match local_in.wait_for(k, pacing.deadline(k, LOCAL_BUDGET)) {
                 Ok(Some((s, latency))) => (local_link.deliver(k, Vector2::from(s.f)), latency),
                 // Late: held, counted, flagged; the link still serves the tick (with a delay
                 // it is due an older sample that did arrive).
@@ -101,7 +100,7 @@ pub fn run_robot(
                     flags |= FLAG_LATE_INPUT;
                     (local_link.take(k), 0)
                 }
-                Err(e) => return on_wait_error(e, local_name),
+                Err(e) => return on_wait_error(e),
             };
         let outgoing = robot.measure(local_force);
         remote_out.publish(
@@ -111,14 +110,14 @@ pub fn run_robot(
         )?;
 
         let (remote, remote_latency_ns) =
-            match remote_in.wait_for(k, pacing.deadline(k, REMOTE_BUDGET), SILENCE_NS) {
+            match remote_in.wait_for(k, pacing.deadline(k, REMOTE_BUDGET)) {
                 Ok(Some((s, latency))) => (remote_link.deliver(k, s.bilateral()), latency),
                 Ok(None) => {
                     late_inputs += 1;
                     flags |= FLAG_LATE_INPUT;
                     (remote_link.take(k), 0)
                 }
-                Err(e) => return on_wait_error(e, remote_name),
+                Err(e) => return on_wait_error(e),
             };
         let compute_start = monotonic_ns();
         let telemetry = robot.step(remote);

@@ -2,14 +2,13 @@
 //!
 //! `Ipc` is iceoryx2's default: the event is a Unix datagram socket, so a wait is `ppoll` on its
 //! descriptor with a nanosecond timeout (iceoryx2's own timeouts are millisecond-coarse here).
-//! `SemIpc` is the same service with a POSIX semaphore (a futex) as the event: no descriptor, and
-//! iceoryx2's timed wait on it spins, so a bounded wait blocks in `sem_wait` and lets a one-shot
-//! per-thread POSIX timer interrupt it at the deadline.
+//! `FutexIpc` is the same service with a futex word in the event's shared management segment
+//! (futex_event.rs): no descriptor; a bounded wait is one `FUTEX_WAIT_BITSET` system call with an
+//! absolute CLOCK_MONOTONIC deadline (no timer to arm), an unbounded one the same call without a
+//! timeout. Both sleep in the kernel and return on a signal handled without SA_RESTART.
 
 use core::fmt::Debug;
-use std::cell::Cell;
-use std::sync::Once;
-use std::sync::atomic::{AtomicU64, Ordering};
+use core::time::Duration;
 
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::*;
@@ -19,15 +18,25 @@ use iceoryx2_cal::shm_allocator::pool_allocator::PoolAllocator;
 use iceoryx2_cal::*;
 
 use super::clock::{Readiness, monotonic_ns, wait_readable};
+use super::futex_event::FutexShmCountingBitSet;
 
 /// An iceoryx2 service type and the way its listeners wait.
 pub trait Kind: iceoryx2::service::Service + 'static {
     /// A short name, for reports.
     const NAME: &'static str;
 
-    /// Blocks until `listener` is notified (and consumes the notification), `timeout_ns` passes
-    /// (`None`: never) or a signal arrives. Sleeps in the kernel.
-    fn wait(listener: &Listener<Self>, timeout_ns: Option<u64>) -> Readiness;
+    /// Blocks until `listener` is notified (and consumes the notification), CLOCK_MONOTONIC
+    /// reaches `deadline_ns` (`None`: never) or a signal handler runs. Sleeps in the kernel.
+    /// `Timeout` only once the deadline has passed.
+    fn wait_until(listener: &Listener<Self>, deadline_ns: Option<u64>) -> Readiness;
+
+    /// As `wait_until`, `timeout_ns` from now.
+    fn wait(listener: &Listener<Self>, timeout_ns: Option<u64>) -> Readiness {
+        Self::wait_until(
+            listener,
+            timeout_ns.map(|t| monotonic_ns().saturating_add(t)),
+        )
+    }
 
     /// The listener's descriptor, if its event is descriptor-based (to wait on several at once).
     fn fd(listener: &Listener<Self>) -> Option<i32>;
@@ -36,17 +45,16 @@ pub trait Kind: iceoryx2::service::Service + 'static {
 /// iceoryx2's default inter-process service: socket events.
 pub type Ipc = ipc::Service;
 
-/// The service type of `teleop run` (and the default of every channel type): semaphore events.
-/// `teleop bench` measured a hop through it cheaper than through socket events, at the median
-/// and in the tail (README, "Latency benchmark").
-pub type Runtime = SemIpc;
+/// The service type of `teleop run` (and the default of every channel type): futex events.
+pub type Runtime = FutexIpc;
 
 impl Kind for Ipc {
     const NAME: &'static str = "socket-event";
 
-    fn wait(listener: &Listener<Self>, timeout_ns: Option<u64>) -> Readiness {
+    fn wait_until(listener: &Listener<Self>, deadline_ns: Option<u64>) -> Readiness {
         let fd = Self::fd(listener).unwrap_or(-1);
-        let r = wait_readable(&[fd], timeout_ns);
+        let timeout = deadline_ns.map(|d| d.saturating_sub(monotonic_ns()));
+        let r = wait_readable(&[fd], timeout);
         if let Readiness::Ready(_) = r {
             let _ = listener.try_wait(|_| {});
         }
@@ -59,12 +67,12 @@ impl Kind for Ipc {
     }
 }
 
-/// iceoryx2's inter-process service with a semaphore event: every associated type as in
+/// iceoryx2's inter-process service with a futex event: every associated type as in
 /// `iceoryx2::service::ipc::Service` except `Event`.
 #[derive(Debug, Clone)]
-pub struct SemIpc {}
+pub struct FutexIpc {}
 
-impl iceoryx2::service::Service for SemIpc {
+impl iceoryx2::service::Service for FutexIpc {
     type StaticStorage = static_storage::recommended::Ipc;
     type ConfigSerializer = serialize::recommended::Recommended;
     type PersistentDynamicStorage<T: Debug + Send + Sync + ZeroCopySend + 'static> =
@@ -76,7 +84,7 @@ impl iceoryx2::service::Service for SemIpc {
     type SharedMemory = shared_memory::recommended::Ipc<PoolAllocator>;
     type ResizableSharedMemory = resizable_shared_memory::recommended::Ipc<PoolAllocator>;
     type Connection = zero_copy_connection::recommended::Ipc;
-    type Event = event::SemaphoreShmCountingBitSet;
+    type Event = FutexShmCountingBitSet;
     type Monitoring = monitoring::recommended::Ipc;
     type Reactor = reactor::recommended::Ipc;
     type ArcThreadSafetyPolicy<T: Send + Debug + Abandonable> =
@@ -87,119 +95,32 @@ impl iceoryx2::service::Service for SemIpc {
     type UniqueId = iceoryx2::unique_id_generator::unique_system_id::UniqueSystemId;
 }
 
-impl iceoryx2::service::internal::ServiceInternal<SemIpc> for SemIpc {}
+impl iceoryx2::service::internal::ServiceInternal<FutexIpc> for FutexIpc {}
 
-impl Kind for SemIpc {
-    const NAME: &'static str = "semaphore-event";
+impl Kind for FutexIpc {
+    const NAME: &'static str = "futex-event";
 
-    fn wait(listener: &Listener<Self>, timeout_ns: Option<u64>) -> Readiness {
-        let Some(timeout) = timeout_ns else {
-            return match listener.blocking_wait(|_| {}) {
-                Ok(_) => Readiness::Ready(1),
-                Err(_) => Readiness::Interrupted,
-            };
+    fn wait_until(listener: &Listener<Self>, deadline_ns: Option<u64>) -> Readiness {
+        let r = match deadline_ns {
+            None => listener.blocking_wait(|_| {}),
+            Some(deadline) => match deadline.checked_sub(monotonic_ns()) {
+                Some(left) if left > 0 => listener.timed_wait(|_| {}, Duration::from_nanos(left)),
+                _ => listener.try_wait(|_| {}),
+            },
         };
-        if listener.try_wait(|_| {}).is_ok_and(|n| n > 0) {
-            return Readiness::Ready(1);
-        }
-        let Some(fired) = alarm::arm(monotonic_ns() + timeout) else {
-            return Readiness::Interrupted;
-        };
-        let r = listener.blocking_wait(|_| {});
-        alarm::disarm();
         match r {
-            Ok(_) => Readiness::Ready(1),
-            Err(_) if alarm::fired() != fired => Readiness::Timeout,
+            Ok(n) if n > 0 => Readiness::Ready(1),
+            // Nothing drained: the deadline passed, or a wake-up whose events an earlier wait
+            // already took (the caller looks at its subscriber and waits again).
+            Ok(_) => match deadline_ns {
+                Some(deadline) if monotonic_ns() >= deadline => Readiness::Timeout,
+                _ => Readiness::Ready(1),
+            },
             Err(_) => Readiness::Interrupted,
         }
     }
 
     fn fd(_: &Listener<Self>) -> Option<i32> {
         None
-    }
-}
-
-/// A one-shot per-thread timer that interrupts a blocking call with a signal at a deadline.
-mod alarm {
-    use super::*;
-
-    /// Counts expirations; the handler only increments it.
-    static FIRED: AtomicU64 = AtomicU64::new(0);
-    static INSTALL: Once = Once::new();
-
-    thread_local! {
-        static TIMER: Cell<Option<libc::timer_t>> = const { Cell::new(None) };
-    }
-
-    extern "C" fn on_alarm(_: libc::c_int) {
-        FIRED.fetch_add(1, Ordering::SeqCst);
-    }
-
-    fn signal() -> libc::c_int {
-        libc::SIGRTMIN() + 4
-    }
-
-    /// Expirations so far.
-    pub fn fired() -> u64 {
-        FIRED.load(Ordering::SeqCst)
-    }
-
-    fn timer() -> Option<libc::timer_t> {
-        INSTALL.call_once(|| {
-            // SAFETY: a zeroed sigaction with a valid handler; no SA_RESTART, so a blocked
-            // sem_wait returns EINTR.
-            unsafe {
-                let mut sa: libc::sigaction = core::mem::zeroed();
-                sa.sa_sigaction = on_alarm as *const () as libc::sighandler_t;
-                libc::sigemptyset(&mut sa.sa_mask);
-                libc::sigaction(signal(), &sa, core::ptr::null_mut());
-            }
-        });
-        TIMER.with(|t| {
-            if t.get().is_none() {
-                // SAFETY: a sigevent aimed at this thread; timer_create writes the id.
-                unsafe {
-                    let mut ev: libc::sigevent = core::mem::zeroed();
-                    ev.sigev_notify = libc::SIGEV_THREAD_ID;
-                    ev.sigev_signo = signal();
-                    ev.sigev_notify_thread_id = libc::gettid();
-                    let mut id: libc::timer_t = core::ptr::null_mut();
-                    if libc::timer_create(libc::CLOCK_MONOTONIC, &mut ev, &mut id) == 0 {
-                        t.set(Some(id));
-                    }
-                }
-            }
-            t.get()
-        })
-    }
-
-    fn set(id: libc::timer_t, value_ns: u64, interval_ns: u64, flags: libc::c_int) {
-        let ts = |ns: u64| libc::timespec {
-            tv_sec: (ns / 1_000_000_000) as libc::time_t,
-            tv_nsec: (ns % 1_000_000_000) as libc::c_long,
-        };
-        let spec = libc::itimerspec {
-            it_interval: ts(interval_ns),
-            it_value: ts(value_ns),
-        };
-        // SAFETY: a timer of this thread and a valid itimerspec.
-        unsafe { libc::timer_settime(id, flags, &spec, core::ptr::null_mut()) };
-    }
-
-    /// Arms the timer for the absolute CLOCK_MONOTONIC `deadline_ns`; returns the expiration
-    /// count before. It repeats every 200 µs after the deadline, so that a signal that lands just
-    /// before the blocking call starts only delays the timeout, never loses it.
-    pub fn arm(deadline_ns: u64) -> Option<u64> {
-        let id = timer()?;
-        let before = fired();
-        set(id, deadline_ns.max(1), 200_000, libc::TIMER_ABSTIME);
-        Some(before)
-    }
-
-    /// Stops the timer.
-    pub fn disarm() {
-        if let Some(id) = TIMER.with(|t| t.get()) {
-            set(id, 0, 0, 0);
-        }
     }
 }

@@ -5,6 +5,7 @@
 //! Only the process drivers use this; the model and the controllers know nothing of it.
 
 pub mod clock;
+pub mod futex_event;
 pub mod kind;
 pub mod payload;
 pub mod port;

@@ -97,8 +97,6 @@ impl<T: Plain, S: Kind> Outbox<T, S> {
 pub enum WaitError {
     /// SIGINT or SIGTERM arrived.
     Stopped(i32),
-    /// Nothing arrived within the lockstep timeout: the peer is gone.
-    Silent,
     /// The transport failed.
     Transport(ChannelError),
 }
@@ -197,15 +195,14 @@ impl<T: Payload, S: Kind> Inbox<T, S> {
         }
     }
 
-    /// Waits up to `silence_ns` for the next sample of this run, of whatever tick, and hands it
-    /// to `read` where it lies in shared memory (no copy), with its latency. Not to be mixed
-    /// with `wait_for` on one inbox (it ignores a sample `wait_for` holds back).
+    /// Waits until CLOCK_MONOTONIC `until_ns` for the next sample of this run, of whatever
+    /// tick, and hands it to `read` where it lies in shared memory (no copy), with its latency.
+    /// Not to be mixed with `wait_for` on one inbox (it ignores a sample `wait_for` holds back).
     pub fn wait_in_place<R>(
         &mut self,
-        silence_ns: u64,
+        until_ns: u64,
         read: impl FnOnce(&T, u64) -> R,
     ) -> Result<Option<R>, WaitError> {
-        let until = monotonic_ns() + silence_ns;
         loop {
             while let Some(sample) = self
                 .subscriber
@@ -223,24 +220,21 @@ impl<T: Payload, S: Kind> Inbox<T, S> {
             if let Some(signal) = shutdown::requested() {
                 return Err(WaitError::Stopped(signal));
             }
-            let Some(left) = until.checked_sub(monotonic_ns()).filter(|&l| l > 0) else {
+            if monotonic_ns() >= until_ns {
                 return Ok(None);
-            };
-            match &self.listener {
-                Some(listener) => S::wait(listener, Some(left)),
-                None => wait_readable(&[], Some(left)),
-            };
+            }
+            self.sleep_until(Some(until_ns));
         }
     }
 
-    /// Waits for the sample of tick `tick`. Returns `Ok(None)` when CLOCK_MONOTONIC passes
-    /// `deadline_ns` first (realtime: the caller holds the last value); without a deadline it
-    /// waits up to `silence_ns` for anything to arrive and then reports the peer silent.
+    /// Waits for the sample of tick `tick` until CLOCK_MONOTONIC `deadline_ns` (`None`: for as
+    /// long as it takes; a peer that is gone is the supervisor's to notice, and it stops the
+    /// run). `Ok(None)`: the deadline passed, or a later tick arrived first (realtime: the
+    /// caller holds the last value).
     pub fn wait_for(
         &mut self,
         tick: u64,
         deadline_ns: Option<u64>,
-        silence_ns: u64,
     ) -> Result<Option<Received<T>>, WaitError> {
         let mut spin_until = (self.spin_ns > 0).then(|| monotonic_ns() + self.spin_ns);
         loop {
@@ -257,13 +251,9 @@ impl<T: Payload, S: Kind> Inbox<T, S> {
             if let Some(signal) = shutdown::requested() {
                 return Err(WaitError::Stopped(signal));
             }
-            let timeout = match deadline_ns {
-                Some(deadline) => match deadline.checked_sub(monotonic_ns()) {
-                    Some(left) if left > 0 => left,
-                    _ => return Ok(None),
-                },
-                None => silence_ns,
-            };
+            if deadline_ns.is_some_and(|d| monotonic_ns() >= d) {
+                return Ok(None);
+            }
             if let Some(until) = spin_until {
                 if monotonic_ns() < until {
                     std::thread::yield_now();
@@ -271,15 +261,26 @@ impl<T: Payload, S: Kind> Inbox<T, S> {
                 }
                 spin_until = None;
             }
-            let woken = match &self.listener {
-                Some(listener) => S::wait(listener, Some(timeout)),
-                // Nothing will wake a quiet subscriber: it sleeps out the timeout and looks again.
-                None => wait_readable(&[], Some(timeout)),
-            };
-            match woken {
-                Readiness::Timeout if deadline_ns.is_none() => return Err(WaitError::Silent),
-                Readiness::Ready(_) | Readiness::Timeout | Readiness::Interrupted => {}
+            self.sleep_until(deadline_ns);
+        }
+    }
+
+    /// One sleep of a wait: on the listener until it is woken or `deadline_ns` passes; a
+    /// quiet subscriber (nothing wakes it) looks again after at most a millisecond.
+    fn sleep_until(&self, deadline_ns: Option<u64>) {
+        match &self.listener {
+            Some(listener) => {
+                S::wait_until(listener, deadline_ns);
+            }
+            None => {
+                let left = deadline_ns.map_or(QUIET_LOOK_NS, |d| {
+                    d.saturating_sub(monotonic_ns()).min(QUIET_LOOK_NS)
+                });
+                wait_readable(&[], Some(left));
             }
         }
     }
 }
+
+/// How often a subscriber without a listener looks for samples while it waits.
+const QUIET_LOOK_NS: u64 = 1_000_000;

@@ -319,7 +319,7 @@ impl Session {
     /// the supervisor calls it, never a 1 kHz loop. Returns how many nodes were cleaned.
     pub fn clean_dead_nodes(&self) -> usize {
         let mut cleaned = 0;
-        let _ = Node::<Ipc>::list(self.node.config(), |state| {
+        let _ = Node::<Runtime>::list(self.node.config(), |state| {
             if let NodeState::Dead(view) = state
                 && view.try_remove_stale_resources().is_ok()
             {
