@@ -4,11 +4,11 @@
 
 use libfuzzer_sys::fuzz_target;
 use nalgebra::Vector2;
-use teleop_transport::payload::{BilateralSample, TelemetrySample};
-use teleop_model::controller::Side;
+use teleop_master::Master;
 use teleop_model::link::Link;
-use teleop_model::robot::Robot;
+use teleop_model::signals::Bilateral;
 use teleop_scenario::{Channel, Scenario};
+use teleop_transport::payload::{BilateralSample, TelemetrySample};
 
 fn floats(data: &[u8]) -> impl Iterator<Item = f64> + '_ {
     data.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap()))
@@ -16,9 +16,8 @@ fn floats(data: &[u8]) -> impl Iterator<Item = f64> + '_ {
 
 fuzz_target!(|data: &[u8]| {
     let scenario = Scenario::paper();
-    let mut robot = Robot::new(&scenario, Side::Master);
-    let mut link: Link<teleop_model::signals::Bilateral> =
-        Link::new(Channel::SlaveToMaster, &scenario.faults, 0.001, 1);
+    let mut master = Master::new(&scenario);
+    let mut link: Link<Bilateral> = scenario.link(Channel::SlaveToMaster);
     let mut values = floats(data);
     for k in 0..8u64 {
         let mut sample = BilateralSample::default();
@@ -29,8 +28,8 @@ fuzz_target!(|data: &[u8]| {
         }
         sample.header.flags = data.get(k as usize).copied().unwrap_or(0) as u32;
         let force = values.next().map(|f| Vector2::new(f, -f));
-        robot.measure_force(force);
-        let telemetry = robot.step(link.deliver(k, sample.bilateral()));
+        master.to_slave(force);
+        let telemetry = master.step(link.deliver(k, sample.bilateral()));
         assert!(telemetry.command.iter().all(|f| f.is_finite()), "{telemetry:?}");
         // Telemetry read back from arbitrary bytes never panics either.
         let mut t = TelemetrySample::default();
