@@ -198,8 +198,14 @@ pub const CHANNELS: [ChannelSpec; 8] = [
     },
 ];
 
-/// The supervisor's start signal to the roles (kept for a subscriber that connects late).
+/// The supervisor's start signal: `t0` and the first tick, to every role at the start of the
+/// run and to a restarted role once it is ready. A role subscribes before it says it is ready,
+/// so the service keeps no history for latecomers (which would start a restart at tick 0).
 pub const START: &str = "supervisor/start";
+
+/// A (re)started role says here that it has opened all its ports and waits for `START`; the
+/// supervisor answers only then. Wakes `SUPERVISOR_INBOX`.
+pub const READY: &str = "supervisor/ready";
 
 /// The one event both telemetry channels wake the supervisor with: it waits on a single
 /// listener (a semaphore event has no descriptor to wait on two at once).

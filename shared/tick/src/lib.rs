@@ -12,11 +12,11 @@ pub use reactive::run_reactive;
 pub use robot::{RobotChannels, run_robot};
 
 pub use teleop_model::step::{ReactiveTick, RobotTick};
-use teleop_scenario::topology::START;
+use teleop_scenario::topology::{READY, START};
 use teleop_scenario::{FaultKind, Mode, Process, Scenario};
 use teleop_transport::ChannelError;
 use teleop_transport::clock::{monotonic_ns, sleep_until};
-use teleop_transport::payload::StartSample;
+use teleop_transport::payload::{ReadySample, StartSample};
 use teleop_transport::port::WaitError;
 use teleop_transport::service::Session;
 
@@ -144,12 +144,50 @@ pub(crate) fn crash_tick(scenario: &Scenario, process: Process) -> Option<u64> {
         .min()
 }
 
-/// Waits for the supervisor's start signal; returns `t0`.
-pub(crate) fn wait_start(session: &Session) -> Result<Result<u64, RoleExit>, RoleError> {
+/// How long a role waits for its start after saying it is ready.
+const START_TIMEOUT_NS: u64 = 60 * 1_000_000_000;
+
+/// When a role starts: its start sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct Start {
+    /// CLOCK_MONOTONIC of tick 0's deadline, ns.
+    pub t0_ns: u64,
+    /// The first tick to run.
+    pub first_tick: u64,
+}
+
+/// Says `process` is ready (call it once every port is open) and waits for the supervisor's
+/// start signal addressed to this process.
+pub(crate) fn wait_start(
+    session: &Session,
+    process: Process,
+) -> Result<Result<Start, RoleExit>, RoleError> {
+    // Subscribed before saying ready: the answer cannot pass us by.
     let mut inbox = session.open::<StartSample>(START)?.subscriber(4)?;
-    match inbox.wait_for(0, None, 60 * 1_000_000_000) {
-        Ok(Some((start, _))) => Ok(Ok(start.t0_ns)),
-        Ok(None) => Err(RoleError::Silent(START)),
-        Err(e) => on_wait_error(e, START).map(Err),
+    // Kept until the answer: a sample whose publisher has gone may never be delivered.
+    let mut ready = session.open::<ReadySample>(READY)?.publisher()?;
+    let pid = std::process::id();
+    let index = Process::ALL.iter().position(|&p| p == process).unwrap_or(0);
+    let word = ReadySample {
+        pid,
+        process: index as u32,
+        ..ReadySample::default()
+    };
+    ready.publish(0, word, 0)?;
+    let until = monotonic_ns() + START_TIMEOUT_NS;
+    loop {
+        let left = until.saturating_sub(monotonic_ns()).max(1);
+        match inbox.wait_for(0, None, left) {
+            Ok(Some((start, _))) if start.to_pid == 0 || start.to_pid == pid => {
+                return Ok(Ok(Start {
+                    t0_ns: start.t0_ns,
+                    first_tick: start.first_tick,
+                }));
+            }
+            // Another restarted role's answer.
+            Ok(Some(_)) => {}
+            Ok(None) => return Err(RoleError::Silent(START)),
+            Err(e) => return on_wait_error(e, START).map(Err),
+        }
     }
 }

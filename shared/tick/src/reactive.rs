@@ -8,8 +8,9 @@ use teleop_transport::service::{ROLE_BUFFER, Session};
 use teleop_scenario::topology::Carries;
 use teleop_scenario::{Process, Scenario};
 
-/// Runs `role`, the operator or environment `process`, through the ticks `first_tick..`: its
-/// tip channel in, its force channel out, as the topology declares them.
+/// Runs `role`, the operator or environment `process`, from the tick its start sample names
+/// (never before `first_tick`): its tip channel in, its force channel out, as the topology
+/// declares them.
 pub fn run_reactive(
     role: &mut impl ReactiveTick,
     process: Process,
@@ -29,11 +30,12 @@ pub fn run_reactive(
     let mut force_out = session.open_channel::<ForceSample>(output)?.publisher()?;
     let run = &scenario.run;
     let mut link = scenario.link(input);
-    if let Err(exit) = wait_start(session)? {
-        return Ok(exit);
-    }
+    let start = match wait_start(session, process)? {
+        Ok(start) => start,
+        Err(exit) => return Ok(exit),
+    };
     let crash = crash_tick(scenario, process);
-    for k in first_tick..run.ticks() {
+    for k in start.first_tick.max(first_tick)..run.ticks() {
         if crash == Some(k) {
             std::process::abort(); // an injected crash
         }

@@ -47,8 +47,8 @@ impl RobotChannels {
     }
 }
 
-/// Runs `robot` through the ticks `first_tick..` of `scenario` on its channels (`first_tick`
-/// is 0 but for a restarted process).
+/// Runs `robot` through the ticks of `scenario` on its channels, from the tick its start
+/// sample names (never before `first_tick`, which is 0 but for a restarted process).
 pub fn run_robot(
     robot: &mut impl RobotTick,
     session: &Session,
@@ -74,16 +74,16 @@ pub fn run_robot(
     let run = &scenario.run;
     let mut local_link = scenario.link(channels.local_in);
     let mut remote_link = scenario.link(channels.remote_in);
-    let t0 = match wait_start(session)? {
-        Ok(t0) => t0,
+    let start = match wait_start(session, channels.process)? {
+        Ok(start) => start,
         Err(exit) => return Ok(exit),
     };
-    let pacing = Pacing::new(run.mode, t0, run.period_us);
+    let pacing = Pacing::new(run.mode, start.t0_ns, run.period_us);
     let (mut late_inputs, mut deadline_misses) = (0u64, 0u64);
     let (local_name, remote_name) = (channels.local_in.name(), channels.remote_in.name());
     let crash = crash_tick(scenario, channels.process);
 
-    for k in first_tick..run.ticks() {
+    for k in start.first_tick.max(first_tick)..run.ticks() {
         if crash == Some(k) {
             std::process::abort(); // an injected crash
         }

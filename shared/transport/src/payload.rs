@@ -151,7 +151,8 @@ pub struct TelemetrySample {
 }
 payload!(TelemetrySample);
 
-/// The supervisor's go signal on `supervisor/start`.
+/// The supervisor's go signal on `supervisor/start`: to every role at the start of the run, to
+/// one restarted role once it has said it is ready.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[type_name("teleop::StartSample")]
@@ -160,8 +161,28 @@ pub struct StartSample {
     pub header: Header,
     /// CLOCK_MONOTONIC of tick 0's deadline, ns.
     pub t0_ns: u64,
+    /// The first tick the addressee runs (0 at the start of the run).
+    pub first_tick: u64,
+    /// The pid of the role it is for; 0: every role waiting.
+    pub to_pid: u32,
+    /// Keeps the layout free of implicit padding.
+    pub reserved: u32,
 }
 payload!(StartSample);
+
+/// A (re)started role's word on `supervisor/ready`: its ports are open and it waits for its start.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("teleop::ReadySample")]
+pub struct ReadySample {
+    /// Header.
+    pub header: Header,
+    /// The role's pid: tells this start of it from an earlier one.
+    pub pid: u32,
+    /// The role, as its index in `Process::ALL`.
+    pub process: u32,
+}
+payload!(ReadySample);
 
 impl From<Kinematics> for KinematicsSample {
     fn from(k: Kinematics) -> Self {

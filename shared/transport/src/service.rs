@@ -14,7 +14,7 @@ pub use super::kind::Ipc;
 use super::kind::{Kind, Runtime};
 use super::payload::Payload;
 use super::port::{Inbox, Outbox};
-use teleop_scenario::topology::{Channel, START, SUPERVISOR_INBOX, Wakes};
+use teleop_scenario::topology::{Channel, READY, START, SUPERVISOR_INBOX, Wakes};
 
 /// Samples a subscriber may hold unread. The recorder needs slack to ride out being descheduled
 /// while a lockstep run goes at tens of kHz; the roles never fall more than a tick or two behind.
@@ -76,6 +76,12 @@ pub fn remove_run_files(run_id: u64) {
         };
     }
 }
+
+/// Notifiers of a shared event (`SUPERVISOR_INBOX`): both telemetry channels and every role
+/// saying it is ready.
+const INBOX_NOTIFIERS: usize = 16;
+/// Listeners of a shared event.
+const INBOX_LISTENERS: usize = 6;
 
 /// The settings of a service that every opener must repeat.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -187,12 +193,30 @@ impl<S: Kind> Session<S> {
     }
 
     fn settings(channel: &str) -> Settings {
-        let wakes = Channel::from_name(channel).map_or(Wakes::Own, |c| c.spec().wakes);
-        Settings {
-            // The start signal is kept for a subscriber that connects after it was sent.
-            history: usize::from(channel == START),
-            event: (wakes == Wakes::SupervisorInbox).then_some(SUPERVISOR_INBOX),
-            ..Settings::RUN
+        match channel {
+            // The supervisor answers each waiting role; a role that was killed while waiting
+            // keeps its subscriber until the supervisor cleans its node up.
+            START => Settings {
+                max_buffer: 4,
+                max_publishers: 1,
+                max_subscribers: 8,
+                ..Settings::RUN
+            },
+            // Four roles at the start, one at a time after; the dead ones until cleaned up.
+            READY => Settings {
+                max_buffer: 16,
+                max_publishers: 8,
+                max_subscribers: 1,
+                event: Some(SUPERVISOR_INBOX),
+                ..Settings::RUN
+            },
+            _ => {
+                let wakes = Channel::from_name(channel).map_or(Wakes::Own, |c| c.spec().wakes);
+                Settings {
+                    event: (wakes == Wakes::SupervisorInbox).then_some(SUPERVISOR_INBOX),
+                    ..Settings::RUN
+                }
+            }
         }
     }
 
@@ -230,14 +254,20 @@ impl<S: Kind> Session<S> {
         };
         let event_name =
             ServiceName::new(&event_name).map_err(|e| ChannelError::new(&what("naming"), e))?;
+        // A shared event has the same limits whichever of its channels creates it: every opener
+        // must repeat them.
+        let (notifiers, listeners) = match settings.event {
+            Some(_) => (INBOX_NOTIFIERS, INBOX_LISTENERS),
+            None => (settings.max_publishers, settings.max_subscribers),
+        };
         let event = self
             .node
             .service_builder(&event_name)
             .event()
-            .max_notifiers(settings.max_publishers)
-            .max_listeners(settings.max_subscribers)
+            .max_notifiers(notifiers)
+            .max_listeners(listeners)
             .event_id_max_value(settings.event_id_max)
-            .max_nodes(nodes);
+            .max_nodes(notifiers + listeners);
         let event = if create && settings.event.is_some() {
             // Shared: the first of its channels creates it.
             event
