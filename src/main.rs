@@ -238,16 +238,20 @@ fn run(args: ScenarioArgs, mode: Option<ModeArg>, pin: String) -> Result<ExitCod
     }
     println!("{}", table::metrics_table(&result.summary.metrics));
     println!("{}", table::latency_table(&result.channels));
-    let happened: Vec<&serde_json::Value> = result
+    let happened: Vec<&record::FaultEntry> = result
         .summary
         .faults
         .iter()
-        .filter(|f| f["source"] != "scenario")
+        .filter(|f| !f.is_scenario())
         .collect();
     if !happened.is_empty() {
         println!("{}", table::faults_table(&happened));
     }
-    let reference = &result.summary.extra["reference"];
+    let equal = result
+        .summary
+        .run
+        .as_ref()
+        .is_some_and(|r| r.reference.equal);
     println!(
         "{} ticks, outcome: {}{}; trace equals the reference: {}",
         result.summary.ticks,
@@ -258,7 +262,7 @@ fn run(args: ScenarioArgs, mode: Option<ModeArg>, pin: String) -> Result<ExitCod
             .as_deref()
             .map(|r| format!(" ({r})"))
             .unwrap_or_default(),
-        reference["equal"]
+        equal
     );
     println!("run folder: {}", dir.display());
     Ok(exit_code(&result.outcome))

@@ -1,5 +1,8 @@
 //! The run folder of RUNTIME.md §6: `scenario.toml`, `trace.csv`, `summary.json`, `plots/`.
+//! `summary.json` is typed here, every field of it, so that what the tests and the README read
+//! is written in one place.
 
+use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -7,14 +10,15 @@ use std::time::{SystemTime, UNIX_EPOCH};
 
 use anyhow::{Context, Result};
 use serde::Serialize;
-use teleop_scenario::Scenario;
+use teleop_scenario::{Fault, Process, Scenario};
 
 use crate::metrics::Metrics;
 use crate::plots;
 use crate::sim::Outcome;
+use crate::supervisor::latency::Percentiles;
 use crate::trace::{self, TraceRow};
 
-/// `summary.json`.
+/// `summary.json` (RUNTIME.md §6). Its field names are read by the tests and the README.
 #[derive(Debug, Serialize)]
 pub struct Summary {
     /// The scenario's name.
@@ -29,15 +33,215 @@ pub struct Summary {
     pub reason: Option<String>,
     /// Tracking figures.
     pub metrics: Metrics,
-    /// Per channel latency figures (filled by the process runtime).
-    pub channels: serde_json::Map<String, serde_json::Value>,
+    /// Per channel latency figures, by channel name (filled by the process runtime).
+    pub channels: BTreeMap<&'static str, ChannelFigures>,
     /// Per process figures (filled by the process runtime).
-    pub processes: serde_json::Map<String, serde_json::Value>,
-    /// Injected and detected faults.
-    pub faults: Vec<serde_json::Value>,
-    /// Driver-specific fields (`run_id`, `mode`, `reference`).
+    pub processes: Processes,
+    /// The scenario's faults, then what was injected and detected, in order.
+    pub faults: Vec<FaultEntry>,
+    /// What only a run through processes has (`run_id`, `mode`, `reference`, pace).
     #[serde(flatten)]
-    pub extra: serde_json::Map<String, serde_json::Value>,
+    pub run: Option<RunFacts>,
+}
+
+/// A channel's figures in `summary.json`.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct ChannelFigures {
+    /// Latency at the subscriber.
+    #[serde(flatten)]
+    pub latency: Percentiles,
+    /// Samples the recorder received.
+    pub received: u64,
+    /// Samples missing from the recorder's sequence.
+    pub lost: u64,
+    /// Inputs its consumer held as late (realtime).
+    pub late: u64,
+    /// Samples its consumer rejected by validation.
+    pub rejected: u64,
+}
+
+/// `processes`: one entry per role by name, and the supervisor's own usage.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Processes {
+    /// The role processes, by name.
+    #[serde(flatten)]
+    pub roles: BTreeMap<&'static str, RoleFigures>,
+    /// The supervisor.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub supervisor: Option<Usage>,
+}
+
+/// A role process's figures (`cpu_s`, `max_rss_kib` and `exit` are null if it never ended).
+#[derive(Debug, Clone, Serialize)]
+pub struct RoleFigures {
+    /// User + system CPU time, s.
+    pub cpu_s: Option<f64>,
+    /// Peak resident set, KiB.
+    pub max_rss_kib: Option<u64>,
+    /// "exit status 0", "killed by signal 9".
+    pub exit: Option<String>,
+    /// Ticks that ended after the next deadline.
+    pub deadline_misses: u64,
+    /// Inputs held because they were late.
+    pub late_inputs: u64,
+    /// Wake-up lateness against the tick deadline.
+    pub wake_late: Percentiles,
+    /// Compute time per tick.
+    pub compute: Percentiles,
+    /// Whole-tick time.
+    pub tick: Percentiles,
+}
+
+/// A process's resource usage.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Usage {
+    /// User + system CPU time, s.
+    pub cpu_s: f64,
+    /// Peak resident set, KiB.
+    pub max_rss_kib: i64,
+}
+
+/// The top-level fields of a run through processes.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunFacts {
+    /// The run id, 16 hex digits (names its iceoryx2 files).
+    pub run_id: String,
+    /// `lockstep` or `realtime`.
+    pub mode: &'static str,
+    /// The comparison with the in-process reference.
+    pub reference: Reference,
+    /// From tick 0's start to the last row recorded, s.
+    pub elapsed_s: f64,
+    /// Rows per second of `elapsed_s`, rounded.
+    pub ticks_per_s: f64,
+}
+
+/// The trace of a run against the reference's.
+#[derive(Debug, Clone, Serialize)]
+pub struct Reference {
+    /// Whether the rows are bit-for-bit the reference's.
+    pub equal: bool,
+    /// Rows compared (the run's).
+    pub compared_ticks: usize,
+    /// How the reference ended.
+    pub reference_outcome: &'static str,
+    /// Inputs the robots held as late (a realtime run differs from the reference where any were).
+    pub late_inputs: u64,
+}
+
+/// One entry of `faults`, tagged by `source`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "source", rename_all = "kebab-case")]
+pub enum FaultEntry {
+    /// A `[[fault]]` of the scenario.
+    Scenario(ScenarioFault),
+    /// What the supervisor did to a process.
+    Injected(Injected),
+    /// What the supervisor saw.
+    Detected(Detected),
+}
+
+impl FaultEntry {
+    /// Whether the entry is the scenario's plan rather than something that happened.
+    pub fn is_scenario(&self) -> bool {
+        matches!(self, FaultEntry::Scenario(_))
+    }
+}
+
+/// A scenario fault as written, with its tick window.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ScenarioFault {
+    /// The `[[fault]]` entry.
+    #[serde(flatten)]
+    pub fault: Fault,
+    /// Its first tick.
+    pub start_tick: u64,
+    /// The tick it ends at, if it ends.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub end_tick: Option<u64>,
+}
+
+/// A signal the supervisor sent (or, for `crash`, the tick it saw the role abort itself at).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Injected {
+    /// What was done.
+    pub kind: InjectedKind,
+    /// To which process.
+    pub process: Process,
+    /// The fault's tick (none for `continue`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tick: Option<u64>,
+    /// Complete rows when it was done.
+    pub recorded_tick: u64,
+}
+
+/// `kind` of an injected entry.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum InjectedKind {
+    /// SIGKILL.
+    Kill,
+    /// SIGSTOP.
+    Stop,
+    /// The role aborts itself.
+    Crash,
+    /// SIGCONT after a stop.
+    Continue,
+}
+
+/// Something the supervisor detected, tagged by `what`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "what")]
+pub enum Detected {
+    /// A role process ended other than cleanly.
+    #[serde(rename = "process ended")]
+    ProcessEnded(ProcessEnded),
+    /// A live process published nothing for `silent_ms`.
+    #[serde(rename = "process silent")]
+    Silent {
+        /// Which.
+        process: Process,
+        /// The first tick it has not completed.
+        tick: u64,
+        /// The silence that counts, ms.
+        silent_ms: u64,
+    },
+    /// A silent process published again.
+    #[serde(rename = "process heard again")]
+    HeardAgain {
+        /// Which.
+        process: Process,
+        /// The last tick it completed, if any.
+        tick: Option<u64>,
+    },
+    /// The first tick a robot reported its safe state.
+    #[serde(rename = "first safe-state tick")]
+    FirstSafe {
+        /// `master` or `slave`.
+        process: Process,
+        /// The tick.
+        tick: u64,
+    },
+}
+
+/// A role process that ended other than cleanly, and what the supervisor did about it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ProcessEnded {
+    /// Which.
+    pub process: Process,
+    /// "killed by signal 9", "exit status 1".
+    pub how: String,
+    /// The first tick it had not completed.
+    pub tick: u64,
+    /// From the injected kill or crash to the supervisor reaping the process, ms.
+    pub detection_latency_ms: Option<f64>,
+    /// iceoryx2 nodes of dead processes removed then.
+    pub dead_nodes_cleaned: usize,
+    /// "restarted; resumes at tick N" or "stop the run".
+    pub reaction: String,
+    /// Restarts of this process within the window, this one included.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub restart: Option<usize>,
 }
 
 impl Summary {
@@ -55,13 +259,11 @@ impl Summary {
             .iter()
             .map(|f| {
                 let (start, end) = f.tick_window(period_s);
-                let mut v = serde_json::to_value(f).unwrap_or_default();
-                v["source"] = "scenario".into();
-                v["start_tick"] = start.into();
-                if end != u64::MAX {
-                    v["end_tick"] = end.into();
-                }
-                v
+                FaultEntry::Scenario(ScenarioFault {
+                    fault: f.clone(),
+                    start_tick: start,
+                    end_tick: (end != u64::MAX).then_some(end),
+                })
             })
             .collect();
         Summary {
@@ -71,10 +273,10 @@ impl Summary {
             outcome: outcome.word(),
             reason: outcome.reason(),
             metrics: Metrics::of(rows),
-            channels: Default::default(),
-            processes: Default::default(),
+            channels: BTreeMap::new(),
+            processes: Processes::default(),
             faults,
-            extra: Default::default(),
+            run: None,
         }
     }
 }

@@ -3,6 +3,7 @@
 use comfy_table::{Table, presets};
 
 use crate::metrics::Metrics;
+use crate::record::{Detected, FaultEntry};
 
 /// The metric table: one row a metric, one column an axis.
 pub fn metrics_table(m: &Metrics) -> Table {
@@ -51,38 +52,71 @@ pub fn latency_table(rows: &[(&str, crate::supervisor::latency::Percentiles)]) -
 }
 
 /// What was injected and detected during a run, in order: one row a fault.
-pub fn faults_table(faults: &[&serde_json::Value]) -> Table {
+pub fn faults_table(faults: &[&FaultEntry]) -> Table {
     let mut t = Table::new();
     t.load_style(presets::UTF8_FULL);
     t.set_header(vec!["", "what", "process", "tick", "detail"]);
-    let text = |v: &serde_json::Value| match v {
-        serde_json::Value::Null => String::new(),
-        serde_json::Value::String(s) => s.clone(),
-        other => other.to_string(),
-    };
+    let tick = |k: Option<u64>| k.map(|k| k.to_string()).unwrap_or_default();
     for f in faults {
-        let what = if f["what"].is_null() {
-            &f["kind"]
-        } else {
-            &f["what"]
+        let row: [String; 5] = match f {
+            FaultEntry::Scenario(s) => [
+                "scenario".into(),
+                kebab(&s.fault.kind),
+                s.fault
+                    .process
+                    .map(|p| p.name().to_string())
+                    .unwrap_or_default(),
+                s.start_tick.to_string(),
+                String::new(),
+            ],
+            FaultEntry::Injected(i) => [
+                "injected".into(),
+                kebab(&i.kind),
+                i.process.name().into(),
+                tick(i.tick),
+                String::new(),
+            ],
+            FaultEntry::Detected(d) => {
+                let (what, process, k, detail) = match d {
+                    Detected::ProcessEnded(e) => {
+                        let mut detail = vec![e.how.clone()];
+                        if let Some(ms) = e.detection_latency_ms {
+                            detail.push(format!("detected after {ms:.1} ms"));
+                        }
+                        detail.push(e.reaction.clone());
+                        ("process ended", e.process, Some(e.tick), detail.join("; "))
+                    }
+                    Detected::Silent { process, tick, .. } => {
+                        ("process silent", *process, Some(*tick), String::new())
+                    }
+                    Detected::HeardAgain { process, tick } => {
+                        ("process heard again", *process, *tick, String::new())
+                    }
+                    Detected::FirstSafe { process, tick } => (
+                        "first safe-state tick",
+                        *process,
+                        Some(*tick),
+                        String::new(),
+                    ),
+                };
+                [
+                    "detected".into(),
+                    what.into(),
+                    process.name().into(),
+                    tick(k),
+                    detail,
+                ]
+            }
         };
-        let mut detail: Vec<String> = Vec::new();
-        if !f["how"].is_null() {
-            detail.push(text(&f["how"]));
-        }
-        if let Some(ms) = f["detection_latency_ms"].as_f64() {
-            detail.push(format!("detected after {ms:.1} ms"));
-        }
-        if !f["reaction"].is_null() {
-            detail.push(text(&f["reaction"]));
-        }
-        t.add_row(vec![
-            text(&f["source"]),
-            text(what),
-            text(&f["process"]),
-            text(&f["tick"]),
-            detail.join("; "),
-        ]);
+        t.add_row(row.to_vec());
     }
     t
+}
+
+/// A unit enum's `summary.json` word (`kill`, `continue`).
+fn kebab(v: &impl serde::Serialize) -> String {
+    match serde_json::to_value(v) {
+        Ok(serde_json::Value::String(s)) => s,
+        _ => String::new(),
+    }
 }

@@ -522,8 +522,9 @@ pub fn pipeline(
         .iter()
         .map(|(name, p)| (name.to_string(), *p))
         .collect();
+    let processes = serde_json::to_value(&result.summary.processes)?;
     for process in ["master", "slave"] {
-        let p = &result.summary.processes[process];
+        let p = &processes[process];
         rows.push((
             format!("{process} whole tick"),
             report::percentiles_from_json(&p["tick"]),

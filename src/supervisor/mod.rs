@@ -2,28 +2,29 @@
 //! hands out the start time, records every channel while the run goes, and stops everything
 //! cleanly at the end, on a safe stop, on a failed child or on Ctrl-C.
 //!
-//! It talks to the roles only through channels and process control.
+//! It talks to the roles only through channels and process control. What it decides is in
+//! `decide` (pure); `watch` carries it out.
 
+mod decide;
 pub mod latency;
 mod launch;
 mod recorder;
 mod watch;
 
 use std::path::Path;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use anyhow::{Context, Result};
-use serde_json::json;
-use teleop_scenario::topology::START;
+use teleop_scenario::topology::{READY, START};
 use teleop_scenario::{Channel, Mode, Process, Scenario};
 use teleop_transport::clock::monotonic_ns;
 use teleop_transport::payload::{
-    BilateralSample, ForceSample, KinematicsSample, StartSample, TelemetrySample,
+    BilateralSample, ForceSample, KinematicsSample, ReadySample, StartSample, TelemetrySample,
 };
 use teleop_transport::service::{Service, Session, remove_run_files};
 use teleop_transport::shutdown;
 
-use crate::record::{self, Summary};
+use crate::record::{self, ChannelFigures, Reference, RoleFigures, RunFacts, Summary, Usage};
 use crate::sim::{Outcome, simulate};
 use crate::trace::TraceRow;
 use latency::Percentiles;
@@ -54,12 +55,14 @@ pub struct RunOptions {
 
 /// The services of a run, created by the supervisor (with the settings every opener repeats)
 /// and kept alive by it for the whole run.
+#[allow(dead_code)] // held, not read: dropping them would remove the services
 struct Services {
     kinematics: [Service<KinematicsSample>; 2],
     forces: [Service<ForceSample>; 2],
     bilateral: [Service<BilateralSample>; 2],
     telemetry: [Service<TelemetrySample>; 2],
     start: Service<StartSample>,
+    ready: Service<ReadySample>,
 }
 
 impl Services {
@@ -82,21 +85,8 @@ impl Services {
                 session.create(Channel::SlaveTelemetry.name())?,
             ],
             start: session.create(START)?,
+            ready: session.create(READY)?,
         })
-    }
-
-    /// Whether every role has connected: one publisher per channel, its consumers and the
-    /// recorder subscribed, the four roles waiting for the start.
-    fn all_connected(&self) -> bool {
-        let ready = |(publishers, subscribers, _): (usize, usize, usize), wanted| {
-            publishers >= 1 && subscribers >= wanted
-        };
-        // Telemetry has only the recorder as subscriber; every other channel a role too.
-        self.kinematics.iter().all(|s| ready(s.connections(), 2))
-            && self.forces.iter().all(|s| ready(s.connections(), 2))
-            && self.bilateral.iter().all(|s| ready(s.connections(), 2))
-            && self.telemetry.iter().all(|s| ready(s.connections(), 1))
-            && self.start.connections().1 >= 4
     }
 }
 
@@ -132,11 +122,13 @@ fn supervise(
     let session = Session::new(run_id, "supervisor")?;
     let services = Services::create(&session)?;
     let mut recorder = Recorder::new(&session, scenario, dir)?;
-    let mut start = services.start.publisher()?;
+    let mut control = watch::Control {
+        start: services.start.publisher()?,
+        // Its samples wake the recorder's inbox event, on which the watch sleeps.
+        ready: services.ready.quiet_subscriber(16)?,
+    };
     let scenario_path = dir.join("scenario.toml");
     let mut children = Vec::new();
-    let mut elapsed_s = 0.0;
-    let mut fault_log = Vec::new();
     for process in Process::ALL {
         match spawn(process, run_id, &scenario_path, options.role_cpu, &[]) {
             Ok(child) => children.push(child),
@@ -146,44 +138,31 @@ fn supervise(
             }
         }
     }
-    let outcome = match wait_until_connected(&services, &mut children) {
-        Ok(()) => {
-            // Realtime: tick 0 a little ahead, so that every role is asleep before it.
-            let t0 = monotonic_ns() + 20_000_000;
-            start.publish(
-                0,
-                StartSample {
-                    t0_ns: t0,
-                    ..StartSample::default()
-                },
-                0,
-            )?;
-            let respawn = watch::Respawn {
-                run_id,
-                scenario: scenario_path.clone(),
-                cpu: options.role_cpu,
-                t0_ns: t0,
-            };
-            let (outcome, log) = watch::watch(
-                scenario,
-                &session,
-                &mut recorder,
-                &mut children,
-                &respawn,
-                &mut start,
-                options.progress,
-            )?;
-            fault_log = log;
-            elapsed_s = monotonic_ns().saturating_sub(t0) as f64 / 1e9;
-            outcome
-        }
-        Err(reason) => Outcome::Failed { reason },
+    let respawn = watch::Respawn {
+        run_id,
+        scenario: scenario_path.clone(),
+        cpu: options.role_cpu,
     };
+    let watched = watch::watch(
+        scenario,
+        &session,
+        &mut recorder,
+        &mut children,
+        &respawn,
+        &mut control,
+        options.progress,
+    );
+    let ended = monotonic_ns();
     stop_all(&mut children, Duration::from_secs(2));
+    let watched = watched?;
+    let elapsed_s = watched
+        .t0_ns
+        .map_or(0.0, |t0| ended.saturating_sub(t0) as f64 / 1e9);
     recorder.drain()?;
     recorder.flush()?;
     let rows = recorder.rows();
-    let outcome = match (outcome, recorder.safe_stop) {
+    // The final drain may complete the row of a safe stop the watch did not see.
+    let outcome = match (watched.outcome, recorder.safe_stop) {
         (Outcome::Completed, Some(s)) | (Outcome::Interrupted { .. }, Some(s)) => {
             Outcome::SafeStop {
                 tick: s.tick,
@@ -196,16 +175,20 @@ fn supervise(
     recorder
         .latency
         .close_interval(recorder.latency.elapsed())?;
-    let mut summary = summarise(
-        scenario, name, &rows, &outcome, &recorder, &children, run_id,
-    );
-    summary.faults.extend(fault_log);
+    let mut summary = summarise(scenario, name, &rows, &outcome, &recorder, &children);
+    summary.faults.extend(watched.log);
     // From tick 0's start to the last row recorded: the run's own pace.
-    summary.extra.insert("elapsed_s".into(), elapsed_s.into());
     let rate = rows.len() as f64 / elapsed_s.max(1e-9);
-    summary
-        .extra
-        .insert("ticks_per_s".into(), rate.round().into());
+    summary.run = Some(RunFacts {
+        run_id: format!("{run_id:016x}"),
+        mode: match scenario.run.mode {
+            Mode::Lockstep => "lockstep",
+            Mode::Realtime => "realtime",
+        },
+        reference: reference(scenario, &rows, &recorder),
+        elapsed_s,
+        ticks_per_s: rate.round(),
+    });
     let channels = Channel::ALL
         .iter()
         .enumerate()
@@ -221,34 +204,6 @@ fn supervise(
     })
 }
 
-/// Waits until every role has opened its ports (bounded: a role that cannot start is a failure).
-fn wait_until_connected(services: &Services, children: &mut [RoleProcess]) -> Result<(), String> {
-    let until = Instant::now() + Duration::from_secs(20);
-    loop {
-        for c in children.iter_mut() {
-            c.poll();
-        }
-        if let Some(c) = children.iter().find(|c| c.exit.is_some()) {
-            let end = c.exit.map(|e| e.describe()).unwrap_or_default();
-            return Err(format!(
-                "the {} process ended before the start ({end})",
-                c.process.name()
-            ));
-        }
-        if services.all_connected() {
-            return Ok(());
-        }
-        if Instant::now() > until {
-            return Err("the roles did not connect within 20 s".into());
-        }
-        if shutdown::requested().is_some() {
-            return Err("interrupted before the start".into());
-        }
-        // Start-up only: a coarse poll is fine here.
-        std::thread::sleep(Duration::from_millis(1));
-    }
-}
-
 fn summarise(
     scenario: &Scenario,
     name: &str,
@@ -256,17 +211,17 @@ fn summarise(
     outcome: &Outcome,
     recorder: &Recorder,
     children: &[RoleProcess],
-    run_id: u64,
 ) -> Summary {
     let mut summary = Summary::new(scenario, name, "run", rows, outcome);
     for (i, channel) in Channel::ALL.iter().enumerate() {
-        let p = Percentiles::of(&recorder.latency.total(i));
-        let mut v = serde_json::to_value(p).unwrap_or_default();
-        v["received"] = recorder.counts[i].received.into();
-        v["lost"] = recorder.counts[i].lost.into();
-        v["late"] = recorder.late[i].into();
-        v["rejected"] = recorder.rejected[i].into();
-        summary.channels.insert(channel.name().into(), v);
+        let figures = ChannelFigures {
+            latency: Percentiles::of(&recorder.latency.total(i)),
+            received: recorder.counts[i].received,
+            lost: recorder.counts[i].lost,
+            late: recorder.late[i],
+            rejected: recorder.rejected[i],
+        };
+        summary.channels.insert(channel.name(), figures);
     }
     for (i, process) in Process::ALL.iter().enumerate() {
         let f = &recorder.processes[i];
@@ -274,66 +229,47 @@ fn summarise(
             .iter()
             .find(|c| c.process == *process)
             .and_then(|c| c.exit);
-        let timing = |h: &hdrhistogram::Histogram<u64>| {
-            serde_json::to_value(Percentiles::of(h)).unwrap_or_default()
+        let figures = RoleFigures {
+            cpu_s: end.map(|e| e.cpu_s),
+            max_rss_kib: end.map(|e| e.max_rss_kib),
+            exit: end.map(|e| e.describe()),
+            deadline_misses: f.deadline_misses,
+            late_inputs: f.late_inputs,
+            wake_late: Percentiles::of(&f.wake_late),
+            compute: Percentiles::of(&f.compute),
+            tick: Percentiles::of(&f.tick),
         };
-        summary.processes.insert(
-            process.name().into(),
-            json!({
-                "cpu_s": end.map(|e| e.cpu_s),
-                "max_rss_kib": end.map(|e| e.max_rss_kib),
-                "exit": end.map(|e| e.describe()),
-                "deadline_misses": f.deadline_misses,
-                "late_inputs": f.late_inputs,
-                "wake_late": timing(&f.wake_late),
-                "compute": timing(&f.compute),
-                "tick": timing(&f.tick),
-            }),
-        );
+        summary.processes.roles.insert(process.name(), figures);
     }
+    summary.processes.supervisor = Some(self_usage());
     summary
-        .processes
-        .insert("supervisor".into(), json!(self_usage()));
-    let late_total: u64 = recorder.processes.iter().map(|p| p.late_inputs).sum();
+}
+
+/// The run's rows against the in-process reference's first as many.
+fn reference(scenario: &Scenario, rows: &[TraceRow], recorder: &Recorder) -> Reference {
     let mut reference = Vec::with_capacity(rows.len());
     let reference_outcome = simulate(scenario, |r| {
         if reference.len() < rows.len() {
             reference.push(*r)
         }
     });
-    let equal = reference.as_slice() == rows;
-    summary
-        .extra
-        .insert("run_id".into(), format!("{run_id:016x}").into());
-    summary.extra.insert(
-        "mode".into(),
-        match scenario.run.mode {
-            Mode::Lockstep => "lockstep",
-            Mode::Realtime => "realtime",
-        }
-        .into(),
-    );
-    summary.extra.insert(
-        "reference".into(),
-        json!({
-            "equal": equal,
-            "compared_ticks": rows.len(),
-            "reference_outcome": reference_outcome.word(),
-            "late_inputs": late_total,
-        }),
-    );
-    summary
+    Reference {
+        equal: reference.as_slice() == rows,
+        compared_ticks: rows.len(),
+        reference_outcome: reference_outcome.word(),
+        late_inputs: recorder.processes.iter().map(|p| p.late_inputs).sum(),
+    }
 }
 
-fn self_usage() -> serde_json::Value {
+fn self_usage() -> Usage {
     // SAFETY: getrusage fills the struct it is given.
     let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
     unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut usage) };
     let seconds = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
-    json!({
-        "cpu_s": seconds(usage.ru_utime) + seconds(usage.ru_stime),
-        "max_rss_kib": usage.ru_maxrss,
-    })
+    Usage {
+        cpu_s: seconds(usage.ru_utime) + seconds(usage.ru_stime),
+        max_rss_kib: usage.ru_maxrss,
+    }
 }
 
 fn latency_plot(dir: &Path, recorder: &Recorder) -> Result<()> {

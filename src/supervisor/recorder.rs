@@ -10,7 +10,7 @@ use anyhow::{Context, Result};
 use hdrhistogram::Histogram;
 use teleop_model::signals::{Health, Trip};
 use teleop_scenario::{Channel, Process, Scenario};
-use teleop_transport::clock::Readiness;
+use teleop_transport::clock::{Readiness, monotonic_ns};
 use teleop_transport::payload::{
     BilateralSample, ForceSample, KinematicsSample, Payload, TelemetrySample,
 };
@@ -119,8 +119,8 @@ pub struct Recorder {
     pub late: [u64; 8],
     /// The first row whose robot tripped, once it is complete.
     pub safe_stop: Option<SafeStop>,
-    /// Per process: when the recorder last heard from it.
-    pub last_heard: [std::time::Instant; 4],
+    /// Per process: when the recorder last heard from it (CLOCK_MONOTONIC ns, 0: never).
+    pub last_heard: [u64; 4],
     /// Per robot (master, slave): the first tick it reported its safe state.
     pub first_safe: [Option<u64>; 2],
     /// Samples rejected by validation at their consumer, per channel in `Channel::ALL` order.
@@ -187,7 +187,7 @@ impl Recorder {
             processes: [(); 4].map(|_| ProcessFigures::new()),
             late: [0; 8],
             safe_stop: None,
-            last_heard: [std::time::Instant::now(); 4],
+            last_heard: [0; 4],
             first_safe: [None; 2],
             rejected: [0; 8],
             recover,
@@ -227,7 +227,7 @@ impl Recorder {
         self.master_telemetry.clear_wakeups();
         let ticks = self.rows.len() as u64;
         let period_s = self.period_s;
-        let now = std::time::Instant::now();
+        let now = monotonic_ns();
         macro_rules! each {
             ($inbox:expr, $channel:expr, $process:expr, |$s:ident, $lat:ident, $p:ident| $body:block) => {
                 while let Some(($s, $lat)) = $inbox.try_receive()? {

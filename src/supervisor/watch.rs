@@ -1,39 +1,28 @@
-//! The supervisor's watch over a running set: it records, injects the scenario's process faults
-//! at their ticks, detects dead, crashed and silent processes off the 1 kHz path, and decides
-//! when and how the run ends (RUNTIME.md §5).
+//! The supervisor's watch over a run, from the roles' ready words to the end: a thin loop that
+//! gathers what happened (reaped children, the recorder's samples, ready words, the clock,
+//! signals), feeds it to the state machine of `decide` and carries out what it decides.
 
+use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
 use anyhow::Result;
 use indicatif::{ProgressBar, ProgressStyle};
-use serde_json::{Value, json};
-use teleop_scenario::{FaultKind, Mode, Process, RestartPolicy, Scenario};
+use teleop_scenario::{Process, Scenario};
 use teleop_transport::clock::monotonic_ns;
-use teleop_transport::payload::StartSample;
-use teleop_transport::port::Outbox;
+use teleop_transport::payload::{ReadySample, StartSample};
+use teleop_transport::port::{Inbox, Outbox};
 use teleop_transport::service::Session;
 use teleop_transport::shutdown;
 
+use super::decide::{Action, Event, Progress, Rules, Signal, Supervision};
 use super::launch::{RoleProcess, spawn};
 use super::recorder::Recorder;
+use crate::record::FaultEntry;
 use crate::sim::Outcome;
 
-/// A process silent this long (while alive) is reported hung.
-const SILENT_AFTER: Duration = Duration::from_millis(100);
-
-fn process_index(p: Process) -> usize {
-    Process::ALL.iter().position(|&q| q == p).unwrap_or(0)
-}
-
-/// An injected process fault and where it stands.
-struct Planned {
-    kind: FaultKind,
-    process: Process,
-    at_tick: u64,
-    duration: Option<Duration>,
-    injected: Option<Instant>,
-    resumed: bool,
-}
+/// The longest the loop sleeps without news: the clock's events (silence, a stop's end, the
+/// reaction time) are this coarse.
+const WAKE_AT_LEAST_NS: u64 = 20_000_000;
 
 /// What a restart needs to start a role again.
 pub struct Respawn {
@@ -43,258 +32,211 @@ pub struct Respawn {
     pub scenario: std::path::PathBuf,
     /// Where the roles are pinned.
     pub cpu: Option<usize>,
-    /// CLOCK_MONOTONIC of tick 0.
-    pub t0_ns: u64,
 }
 
-/// What the watch decided, and how long the record may still run to show the reaction.
-struct Ending {
-    outcome: Outcome,
-    stop_at: Instant,
+/// The supervisor's ends of the control services.
+pub struct Control {
+    /// `START`: the supervisor's answer.
+    pub start: Outbox<StartSample>,
+    /// `READY`: the roles' word (wakes the recorder's inbox event).
+    pub ready: Inbox<ReadySample>,
 }
 
-/// Watches the run until it ends; returns how, and the fault log of `summary.json`.
+/// How the run went.
+pub struct Watched {
+    /// How it ended.
+    pub outcome: Outcome,
+    /// The fault report: injected and detected, in order.
+    pub log: Vec<FaultEntry>,
+    /// CLOCK_MONOTONIC of tick 0, if the run started.
+    pub t0_ns: Option<u64>,
+}
+
+/// Watches the run from the four freshly spawned `children` until it ends.
 pub fn watch(
     scenario: &Scenario,
     session: &Session,
     recorder: &mut Recorder,
     children: &mut [RoleProcess],
     respawn: &Respawn,
-    start: &mut Outbox<StartSample>,
+    control: &mut Control,
     progress: bool,
-) -> Result<(Outcome, Vec<Value>)> {
-    // iceoryx2 hands its history to a new subscriber only when the publisher sends again: after
-    // a restart the start signal is repeated until the new process has had time to read it.
-    let mut repeat_start_until: Option<Instant> = None;
-    let policy = &scenario.supervisor;
-    let can_restart =
-        policy.restart == RestartPolicy::OnFailure && scenario.run.mode == Mode::Realtime;
-    let window = Duration::from_secs_f64(policy.restart_window_s);
-    let mut restarts: [Vec<Instant>; 4] = Default::default();
-    let ticks = scenario.run.ticks();
-    let period = Duration::from_micros(scenario.run.period_us);
-    let mut planned: Vec<Planned> = scenario
-        .faults
-        .iter()
-        .filter(|f| !f.kind.is_channel_fault())
-        .filter_map(|f| {
-            Some(Planned {
-                kind: f.kind,
-                process: f.process?,
-                at_tick: f.tick_window(scenario.run.period_s()).0,
-                duration: f.duration_s.map(Duration::from_secs_f64),
-                injected: None,
-                resumed: false,
-            })
-        })
-        .collect();
-    let mut log: Vec<Value> = Vec::new();
-    let mut reported_dead = [false; 4];
-    let mut reported_silent = [false; 4];
-    let mut ending: Option<Ending> = None;
-    // Time enough for the survivors' watchdogs to fire and be recorded.
-    let reaction = period * (scenario.safety.watchdog_ticks + 30) + Duration::from_millis(100);
-
-    let bar = progress_bar(progress, ticks);
+) -> Result<Watched> {
+    let pids = [0, 1, 2, 3].map(|i| children[i].pid() as u32);
+    let mut machine = Supervision::new(Rules::of(scenario), pids, monotonic_ns());
+    let mut events: VecDeque<Event> = VecDeque::new();
+    let mut actions: Vec<Action> = Vec::new();
+    let mut watched = Watched {
+        outcome: Outcome::Completed,
+        log: Vec::new(),
+        t0_ns: None,
+    };
+    let mut told_safe = [None; 2];
+    let mut told_safe_stop = false;
+    let bar = progress_bar(progress, scenario.run.ticks());
     let started = Instant::now();
     let mut next_interval = Duration::from_secs(1);
-    let outcome = loop {
-        // Woken by telemetry (the last sample of a tick), a signal, or every 20 ms.
-        recorder.wait(20_000_000);
+    while !machine.is_done() {
+        // Woken by telemetry or a ready word (both notify the inbox event), a signal (SIGCHLD
+        // included), or the timeout.
+        recorder.wait(WAKE_AT_LEAST_NS);
+        let now = monotonic_ns();
+        // Reaped before the drain: whatever a dead child published is read below.
+        let mut exited = Vec::new();
+        for c in children.iter_mut() {
+            if c.exit.is_none() && c.poll() {
+                exited.push((c.process, c.pid() as u32, c.exit));
+            }
+        }
         recorder.drain()?;
+        while let Some((word, _)) = control.ready.try_receive()? {
+            if let Some(&process) = Process::ALL.get(word.process as usize) {
+                events.push_back(Event::Ready {
+                    process,
+                    pid: word.pid,
+                    at: now,
+                });
+            }
+        }
         let done = recorder.complete_rows() as u64;
-        let now = Instant::now();
         bar.set_position(done);
         if started.elapsed() >= next_interval {
             recorder.latency.close_interval(next_interval)?;
             recorder.flush()?;
             next_interval += Duration::from_secs(1);
         }
-
-        inject(&mut planned, children, done, now, &mut log);
-        if repeat_start_until.is_some_and(|t| now < t) {
-            let sample = StartSample {
-                t0_ns: respawn.t0_ns,
-                ..StartSample::default()
-            };
-            start.publish(0, sample, 0)?;
-        }
-
-        if let Some(e) = &ending {
-            let survivors_safe =
-                [(Process::Master, 0), (Process::Slave, 1)]
-                    .iter()
-                    .all(|&(p, r)| {
-                        children[process_index(p)].exit.is_some()
-                            || recorder.first_safe[r].is_some()
-                    });
-            if survivors_safe || now >= e.stop_at {
-                break ending
-                    .take()
-                    .map(|e| e.outcome)
-                    .unwrap_or(Outcome::Completed);
+        events.push_back(Event::Progress(Progress {
+            at: now,
+            recorded: done,
+            last_heard: recorder.last_heard,
+            next_tick: Process::ALL.map(|p| recorder.first_missing_tick(p)),
+        }));
+        for (r, robot) in [Process::Master, Process::Slave].into_iter().enumerate() {
+            if let Some(tick) = recorder.first_safe[r]
+                && told_safe[r] != Some(tick)
+            {
+                told_safe[r] = Some(tick);
+                events.push_back(Event::RobotSafe { robot, tick });
             }
         }
-        if recorder.safe_stop.is_some() || done == ticks {
-            break Outcome::Completed;
+        if let Some(s) = recorder.safe_stop
+            && !told_safe_stop
+        {
+            told_safe_stop = true;
+            events.push_back(Event::SafeStop {
+                robot: s.robot,
+                tick: s.tick,
+                trip: s.trip,
+            });
+        }
+        for (process, pid, end) in exited {
+            let Some(status) = end else { continue };
+            // What a killed process left stays until someone removes it (milliseconds).
+            let cleaned = if status.clean() {
+                0
+            } else {
+                session.clean_dead_nodes()
+            };
+            events.push_back(Event::ChildExited {
+                process,
+                pid,
+                at: now,
+                status,
+                cleaned,
+            });
         }
         if shutdown::requested().is_some() {
-            break Outcome::Interrupted { ticks: done };
+            events.push_back(Event::Interrupted);
         }
-
-        for c in children.iter_mut() {
-            c.poll();
-        }
-        let mut replacements: Vec<(usize, RoleProcess)> = Vec::new();
-        for (i, c) in children.iter().enumerate() {
-            let Some(end) = c.exit else { continue };
-            if reported_dead[i] || end.clean() {
-                continue;
-            }
-            reported_dead[i] = true;
-            let injected = planned
-                .iter()
-                .filter(|p| {
-                    p.process == c.process && matches!(p.kind, FaultKind::Kill | FaultKind::Crash)
-                })
-                .find_map(|p| p.injected);
-            let fault_tick = recorder.first_missing_tick(c.process);
-            let cleaned = session.clean_dead_nodes();
-            let mut entry = json!({
-                "source": "detected",
-                "what": "process ended",
-                "process": c.process.name(),
-                "how": end.describe(),
-                "tick": fault_tick,
-                "detection_latency_ms": injected.map(|t| t.elapsed().as_secs_f64() * 1e3),
-                "dead_nodes_cleaned": cleaned,
-            });
-            restarts[i].retain(|t| now.duration_since(*t) < window);
-            if can_restart && restarts[i].len() < policy.max_restarts as usize && ending.is_none() {
-                restarts[i].push(now);
-                let resume_tick = restart(respawn, scenario, recorder, fault_tick);
-                entry["reaction"] = format!("restarted; resumes at tick {resume_tick}").into();
-                entry["restart"] = restarts[i].len().into();
-                log.push(entry);
-                let args = resume_args(c.process, resume_tick, recorder);
-                match spawn(
-                    c.process,
-                    respawn.run_id,
-                    &respawn.scenario,
-                    respawn.cpu,
-                    &args,
-                ) {
-                    Ok(child) => {
-                        replacements.push((i, child));
-                        repeat_start_until = Some(now + Duration::from_secs(2));
-                    }
-                    Err(e) => {
-                        ending = Some(Ending {
-                            outcome: Outcome::Failed {
-                                reason: format!("restarting the {}: {e:#}", c.process.name()),
-                            },
-                            stop_at: now,
-                        })
-                    }
+        while let Some(event) = events.pop_front() {
+            machine.on(event, &mut actions);
+            for action in actions.drain(..) {
+                if let Some(next) =
+                    carry_out(action, children, recorder, respawn, control, &mut watched)?
+                {
+                    events.push_back(next);
                 }
-                continue;
             }
-            let reason = if can_restart && restarts[i].len() >= policy.max_restarts as usize {
-                format!(
-                    "the {} process ended ({}) at tick {fault_tick}, more than supervisor.max_restarts = {} times within {} s",
-                    c.process.name(),
-                    end.describe(),
-                    policy.max_restarts,
-                    policy.restart_window_s
-                )
-            } else {
-                format!(
-                    "the {} process ended ({}) at tick {fault_tick}",
-                    c.process.name(),
-                    end.describe()
-                )
-            };
-            entry["reaction"] = "stop the run".into();
-            log.push(entry);
-            if ending.is_none() {
-                ending = Some(Ending {
-                    outcome: Outcome::Failed { reason },
-                    stop_at: now + reaction,
-                });
-            }
-        }
-        for (i, child) in replacements.drain(..) {
-            children[i] = child;
-            reported_dead[i] = false;
-            recorder.last_heard[i] = now;
-        }
-        for (i, c) in children.iter().enumerate() {
-            let silent =
-                c.exit.is_none() && now.duration_since(recorder.last_heard[i]) > SILENT_AFTER;
-            if silent && !reported_silent[i] {
-                log.push(json!({
-                    "source": "detected",
-                    "what": "process silent",
-                    "process": c.process.name(),
-                    "tick": recorder.first_missing_tick(c.process),
-                    "silent_ms": SILENT_AFTER.as_millis() as u64,
-                }));
-            }
-            if !silent && reported_silent[i] {
-                log.push(json!({
-                    "source": "detected",
-                    "what": "process heard again",
-                    "process": c.process.name(),
-                    "tick": recorder.first_missing_tick(c.process).checked_sub(1),
-                }));
-            }
-            reported_silent[i] = silent;
-        }
-
-        if children.iter().all(|c| c.exit.is_some()) {
-            recorder.drain()?;
-            let done = recorder.complete_rows() as u64;
-            if done == ticks || recorder.safe_stop.is_some() {
-                break Outcome::Completed;
-            }
-            break ending.take().map(|e| e.outcome).unwrap_or(Outcome::Failed {
-                reason: format!(
-                    "every process ended, but only {done} of {ticks} ticks were recorded"
-                ),
-            });
-        }
-    };
-    bar.finish_and_clear();
-    for (robot, first) in [
-        ("master", recorder.first_safe[0]),
-        ("slave", recorder.first_safe[1]),
-    ] {
-        if let Some(tick) = first {
-            log.push(json!({ "source": "detected", "what": "first safe-state tick", "process": robot, "tick": tick }));
         }
     }
-    Ok((outcome, log))
+    bar.finish_and_clear();
+    Ok(watched)
 }
 
-/// Prepares a restart of `process`, dead since `fault_tick`: the tick it resumes at (a few
-/// ticks ahead of the clock, for the process to start), with the ticks in between left out.
-fn restart(
-    respawn: &Respawn,
-    scenario: &Scenario,
+/// Does what the machine decided; returns what came of a restart.
+fn carry_out(
+    action: Action,
+    children: &mut [RoleProcess],
     recorder: &mut Recorder,
-    fault_tick: u64,
-) -> u64 {
-    let period_ns = scenario.run.period_us * 1000;
-    let now_tick = monotonic_ns().saturating_sub(respawn.t0_ns) / period_ns;
-    // Starting a process takes some tens of ms here: resume 50 ticks ahead.
-    let resume = (now_tick + 50).max(fault_tick).min(scenario.run.ticks());
-    recorder.skip(fault_tick, resume);
-    resume
+    respawn: &Respawn,
+    control: &mut Control,
+    watched: &mut Watched,
+) -> Result<Option<Event>> {
+    let child = |p: Process| Process::ALL.iter().position(|&q| q == p).unwrap_or(0);
+    match action {
+        Action::Start { t0_ns } => {
+            watched.t0_ns = Some(t0_ns);
+            let sample = StartSample {
+                t0_ns,
+                ..StartSample::default()
+            };
+            control.start.publish(0, sample, 0)?;
+        }
+        Action::Signal { process, signal } => children[child(process)].signal(match signal {
+            Signal::Kill => libc::SIGKILL,
+            Signal::Stop => libc::SIGSTOP,
+            Signal::Continue => libc::SIGCONT,
+        }),
+        Action::Restart { process, from_tick } => {
+            let args = resume_args(process, from_tick, recorder);
+            let event = match spawn(
+                process,
+                respawn.run_id,
+                &respawn.scenario,
+                respawn.cpu,
+                &args,
+            ) {
+                Ok(new) => {
+                    let pid = new.pid() as u32;
+                    children[child(process)] = new;
+                    Event::Spawned {
+                        process,
+                        pid,
+                        at: monotonic_ns(),
+                    }
+                }
+                Err(e) => Event::SpawnFailed {
+                    process,
+                    error: format!("{e:#}"),
+                },
+            };
+            return Ok(Some(event));
+        }
+        Action::Resume {
+            pid,
+            from_tick,
+            tick,
+            ..
+        } => {
+            recorder.skip(from_tick, tick);
+            let sample = StartSample {
+                t0_ns: watched.t0_ns.unwrap_or_default(),
+                first_tick: tick,
+                to_pid: pid,
+                ..StartSample::default()
+            };
+            control.start.publish(0, sample, 0)?;
+        }
+        Action::Log(entry) => watched.log.push(entry),
+        Action::Stop(outcome) => watched.outcome = outcome,
+    }
+    Ok(None)
 }
 
-/// The `teleop role` arguments of a restarted process.
-fn resume_args(process: Process, tick: u64, recorder: &Recorder) -> Vec<String> {
-    let mut args = vec!["--resume-tick".to_string(), tick.to_string()];
+/// The `teleop role` arguments of a restarted process: the earliest tick it may run (its start
+/// sample names the one it does) and, for a robot, its state as last recorded.
+fn resume_args(process: Process, from_tick: u64, recorder: &Recorder) -> Vec<String> {
+    let mut args = vec!["--resume-tick".to_string(), from_tick.to_string()];
     let robot = match process {
         Process::Master => Some(0),
         Process::Slave => Some(1),
@@ -312,49 +254,6 @@ fn resume_args(process: Process, tick: u64, recorder: &Recorder) -> Vec<String> 
         args.push(format!("--resume-state={}", values.join(",")));
     }
     args
-}
-
-/// Fires the process faults that are due, and resumes stopped processes whose time is up.
-fn inject(
-    planned: &mut [Planned],
-    children: &[RoleProcess],
-    done: u64,
-    now: Instant,
-    log: &mut Vec<Value>,
-) {
-    for p in planned.iter_mut() {
-        let child = &children[process_index(p.process)];
-        if p.injected.is_none() && done >= p.at_tick {
-            p.injected = Some(now);
-            match p.kind {
-                FaultKind::Kill => child.signal(libc::SIGKILL),
-                FaultKind::Stop => child.signal(libc::SIGSTOP),
-                // The role aborts itself at its tick; nothing to send.
-                _ => {}
-            }
-            log.push(json!({
-                "source": "injected",
-                "kind": format!("{:?}", p.kind).to_lowercase(),
-                "process": p.process.name(),
-                "tick": p.at_tick,
-                "recorded_tick": done,
-            }));
-        }
-        if p.kind == FaultKind::Stop
-            && !p.resumed
-            && let (Some(at), Some(d)) = (p.injected, p.duration)
-            && now >= at + d
-        {
-            child.signal(libc::SIGCONT);
-            p.resumed = true;
-            log.push(json!({
-                "source": "injected",
-                "kind": "continue",
-                "process": p.process.name(),
-                "recorded_tick": done,
-            }));
-        }
-    }
 }
 
 fn progress_bar(progress: bool, ticks: u64) -> ProgressBar {
