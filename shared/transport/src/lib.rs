@@ -1,6 +1,6 @@
 //! The transport of RUNTIME.md section 1: one iceoryx2 publish-subscribe service per channel
 //! of the topology, fixed-size payloads, an event per channel so that subscribers sleep until
-//! data arrives; and the clocks and signals of the 1 kHz path.
+//! data arrives; and, in `sys`, every system call of the workspace (clocks, signals, processes).
 //!
 //! Only the process drivers use this; the model and the controllers know nothing of it.
 
@@ -11,6 +11,7 @@ pub mod port;
 pub mod service;
 pub mod shutdown;
 pub mod stale;
+pub mod sys;
 
 use std::fmt;
 
