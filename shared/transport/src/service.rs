@@ -111,10 +111,26 @@ impl Settings {
 }
 
 /// One process's membership in a run: its node, created with the run's configuration. `S` is
-/// the iceoryx2 service type, i.e. how subscribers are woken (default: socket events).
+/// the iceoryx2 service type, i.e. how subscribers are woken (default: `Runtime`, semaphore
+/// events; `Ipc`, socket events, for the benchmark's comparison).
 pub struct Session<S: Kind = Runtime> {
     run_id: u64,
     node: Node<S>,
+}
+
+/// A notifier on the supervisor's inbox, for wake-ups without a sample (`Session::inbox_waker`).
+pub struct Waker<S: Kind = Runtime> {
+    notifier: iceoryx2::port::notifier::Notifier<S>,
+}
+
+impl<S: Kind> Waker<S> {
+    /// Wakes the supervisor's wait.
+    pub fn wake(&self) -> Result<(), ChannelError> {
+        self.notifier
+            .notify()
+            .map(|_| ())
+            .map_err(|e| ChannelError::new("notifying the supervisor inbox", e))
+    }
 }
 
 /// A publish-subscribe service and its paired wake-up event.
@@ -230,11 +246,17 @@ impl<S: Kind> Session<S> {
         };
         let event_name =
             ServiceName::new(&event_name).map_err(|e| ChannelError::new(&what("naming"), e))?;
+        // A shared event has a notifier per publisher of each channel that wakes it, and one
+        // more: the supervisor's own wake-up (`inbox_waker`).
+        let notifiers = match settings.event {
+            Some(_) => 2 * settings.max_publishers + 1,
+            None => settings.max_publishers,
+        };
         let event = self
             .node
             .service_builder(&event_name)
             .event()
-            .max_notifiers(settings.max_publishers)
+            .max_notifiers(notifiers)
             .max_listeners(settings.max_subscribers)
             .event_id_max_value(settings.event_id_max)
             .max_nodes(nodes);
@@ -314,12 +336,37 @@ impl<T: Payload, S: Kind> Service<T, S> {
     }
 }
 
-impl Session {
-    /// Removes what the run's dead nodes left (a killed process cannot). Costs milliseconds:
-    /// the supervisor calls it, never a 1 kHz loop. Returns how many nodes were cleaned.
+impl<S: Kind> Session<S> {
+    /// A notifier on the supervisor's inbox event (the one both telemetry channels wake): wakes
+    /// the supervisor for something that is not a sample, from a thread of its own.
+    pub fn inbox_waker(&self) -> Result<Waker<S>, ChannelError> {
+        let name = ServiceName::new(&service_name(self.run_id, SUPERVISOR_INBOX))
+            .map_err(|e| ChannelError::new("naming the supervisor inbox", e))?;
+        let settings = Self::settings(Channel::MasterTelemetry.name());
+        let nodes = settings.max_publishers + settings.max_subscribers;
+        let notifier = self
+            .node
+            .service_builder(&name)
+            .event()
+            .max_notifiers(2 * settings.max_publishers + 1)
+            .max_listeners(settings.max_subscribers)
+            .event_id_max_value(settings.event_id_max)
+            .max_nodes(nodes)
+            .open()
+            .map_err(|e| ChannelError::new("opening the supervisor inbox", e))?
+            .notifier_builder()
+            .create()
+            .map_err(|e| ChannelError::new("creating the inbox notifier", e))?;
+        Ok(Waker { notifier })
+    }
+
+    /// Removes what the run's dead nodes left (a killed process cannot). The nodes must be
+    /// listed as the service type they were created with: the cleanup removes that type's
+    /// resources (a semaphore event's are not a socket event's). Costs milliseconds: the
+    /// supervisor calls it, never a 1 kHz loop. Returns how many nodes were cleaned.
     pub fn clean_dead_nodes(&self) -> usize {
         let mut cleaned = 0;
-        let _ = Node::<Ipc>::list(self.node.config(), |state| {
+        let _ = Node::<S>::list(self.node.config(), |state| {
             if let NodeState::Dead(view) = state
                 && view.try_remove_stale_resources().is_ok()
             {

@@ -3,7 +3,8 @@
 
 use iceoryx2::prelude::*;
 
-use super::service::{Ipc, remove_run_files, run_config};
+use super::kind::Runtime;
+use super::service::{remove_run_files, run_config};
 
 /// The run ids that have a root folder under `/tmp/iceoryx2`.
 fn runs_on_disk() -> Vec<u64> {
@@ -24,7 +25,7 @@ fn has_live_node(run_id: u64) -> bool {
         return true;
     };
     let mut alive = false;
-    let listed = Node::<Ipc>::list(&config, |state| {
+    let listed = Node::<Runtime>::list(&config, |state| {
         if let NodeState::Alive(_) = state {
             alive = true;
         }
