@@ -204,7 +204,7 @@ pub fn pin_thread(cpu: Option<usize>) -> io::Result<Pinned> {
     };
     let old = sched_getaffinity(Pid::from_raw(0))?;
     sched_setaffinity(Pid::from_raw(0), &one_cpu(cpu)?)
-        .map_err(|e| io::Error::new(io::ErrorKind::Other, format!("pinning to CPU {cpu}: {e}")))?;
+        .map_err(|e| io::Error::other(format!("pinning to CPU {cpu}: {e}")))?;
     Ok(Pinned(Some(old)))
 }
 
@@ -400,7 +400,11 @@ mod tests {
         assert!(e.contains("CPU 4096") && e.contains("allowed"), "{e}");
         let beyond = allowed.iter().max().unwrap() + 1;
         assert!(parse_pin(&beyond.to_string()).is_err());
-        assert!(parse_pin("x").unwrap_err().contains("expected a CPU number"));
+        assert!(
+            parse_pin("x")
+                .unwrap_err()
+                .contains("expected a CPU number")
+        );
     }
 
     #[test]
@@ -427,8 +431,9 @@ mod tests {
     fn a_reaped_child_reports_its_signal_and_usage() {
         let mut c = Command::new("sleep");
         c.arg("5");
-        let child = spawn(&mut c, &ChildSetup::default()).unwrap();
-        let pid = child.id() as i32;
+        // Reaped below through `reap`, which clippy cannot see.
+        #[allow(clippy::zombie_processes)]
+        let pid = spawn(&mut c, &ChildSetup::default()).unwrap().id() as i32;
         assert_eq!(reap(pid, false), None);
         send_signal(pid, libc::SIGKILL).unwrap();
         let exit = reap(pid, true).unwrap();

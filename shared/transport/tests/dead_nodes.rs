@@ -66,7 +66,12 @@ fn a_killed_nodes_resources_are_removed_by_the_cleanup() {
     let _subscriber = service.subscriber(2).unwrap();
     let before = files(run_id);
     let mut child = Command::new(std::env::current_exe().unwrap())
-        .args(["--exact", "child_process", "--nocapture", "--test-threads=1"])
+        .args([
+            "--exact",
+            "child_process",
+            "--nocapture",
+            "--test-threads=1",
+        ])
         .env(CHILD, format!("{run_id:016x}"))
         .stdout(Stdio::piped())
         .spawn()
