@@ -24,7 +24,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use teleop_scenario::{PAPER_FIG4, Scenario, ScenarioError};
 use teleop_transport::clock::{monotonic_ns, sleep_until, tighten_timer_slack};
 use teleop_transport::service::remove_run_files;
-use teleop_transport::shutdown;
+use teleop_transport::{shutdown, sys};
 
 use crate::supervisor::{self, latency::IntervalLog};
 use payload::Size;
@@ -168,16 +168,7 @@ pub struct Measured {
     pub loadavg: [[f64; 3]; 2],
 }
 
-/// CPU time of the calling thread, ns.
-pub fn thread_cpu_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: clock_gettime writes into the timespec it is given.
-    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
-    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
-}
+pub use teleop_transport::sys::thread_cpu_ns;
 
 /// The 1, 5 and 15 minute load averages.
 pub fn loadavg() -> [f64; 3] {
@@ -194,32 +185,6 @@ fn new_run_id() -> u64 {
     h.write_u64(monotonic_ns());
     h.write_u32(std::process::id());
     h.finish()
-}
-
-/// The calling thread's CPU set, to put back after the run.
-struct Affinity(libc::cpu_set_t);
-
-impl Affinity {
-    fn pin(cpu: Option<usize>) -> Affinity {
-        // SAFETY: sched_{get,set}affinity read and write the set they are given.
-        unsafe {
-            let mut old: libc::cpu_set_t = std::mem::zeroed();
-            libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut old);
-            if let Some(cpu) = cpu {
-                let mut set: libc::cpu_set_t = std::mem::zeroed();
-                libc::CPU_SET(cpu, &mut set);
-                libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set);
-            }
-            Affinity(old)
-        }
-    }
-}
-
-impl Drop for Affinity {
-    fn drop(&mut self) {
-        // SAFETY: as above.
-        unsafe { libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &self.0) };
-    }
 }
 
 /// The pongers of a run; stopped however the run ends.
@@ -266,7 +231,7 @@ pub fn measure(plan: &Plan, dir: &Path) -> Result<Measured> {
     tighten_timer_slack();
     let run_id = new_run_id();
     let result = {
-        let _affinity = Affinity::pin(plan.cpu);
+        let _pinned = sys::pin_thread(plan.cpu)?;
         measure_run(plan, dir, run_id)
     };
     remove_run_files(run_id);
@@ -564,15 +529,7 @@ fn plan_of(args: &BenchArgs) -> Result<Plan, ScenarioError> {
     if args.round_ms == 0 {
         return Err(bad("--round-ms", "expected at least 1 ms".into()));
     }
-    let cpu = match args.pin.as_str() {
-        "off" => None,
-        cpu => Some(cpu.parse().map_err(|_| {
-            bad(
-                "--pin",
-                format!("expected a CPU number or `off`, got `{cpu}`"),
-            )
-        })?),
-    };
+    let cpu = sys::parse_pin(&args.pin).map_err(|reason| bad("--pin", reason))?;
     let mut sizes = args.payload.clone();
     sizes.sort();
     sizes.dedup();

@@ -8,13 +8,12 @@
 use std::collections::HashMap;
 use std::io::{BufRead, BufReader, Write};
 use std::os::fd::RawFd;
-use std::os::unix::process::CommandExt;
 use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
 use std::sync::mpsc;
 
 use anyhow::{Context, Result, anyhow, bail};
 use teleop_transport::clock::tighten_timer_slack;
-use teleop_transport::shutdown;
+use teleop_transport::{shutdown, sys};
 
 use super::payload::Size;
 use super::thread_cpu_ns;
@@ -107,13 +106,20 @@ pub fn main(args: &PeerArgs) -> Result<()> {
         .clone()
         .try_into()
         .map_err(|_| anyhow!("--fds takes four descriptors"))?;
+    // Adopted once, here: the pinger handed them to this process alone.
+    let fds = fds
+        .map(sys::adopt_inherited)
+        .into_iter()
+        .collect::<std::io::Result<Vec<_>>>()
+        .context("the inherited descriptors")?;
+    let fds: [std::os::fd::OwnedFd; 4] = fds.try_into().expect("four descriptors");
     let sessions = IoxSessions::join(args.run_id, "bench-ponger")?;
     let mut ends: HashMap<(Which, Size), Box<dyn Transport>> = HashMap::new();
     for &which in args.transport.iter().filter(|w| w.is_ipc()) {
         for &size in &args.payload {
             let end: Box<dyn Transport> = match which {
                 Which::Udp | Which::Unix | Which::Pipe => {
-                    Box::new(ponger_fd_end(which, fds, size.bytes())?)
+                    Box::new(ponger_fd_end(which, &fds, size.bytes())?)
                 }
                 _ => iox_end(&sessions, which, size, false, args.spin_ns)?,
             };
@@ -171,7 +177,6 @@ impl PeerProcess {
     ) -> Result<PeerProcess> {
         let exe = std::env::current_exe().context("locating the teleop executable")?;
         let list = |v: Vec<String>| v.join(",");
-        let pinger = std::process::id() as libc::pid_t;
         let mut command = Command::new(exe);
         command
             .arg("bench-peer")
@@ -191,25 +196,14 @@ impl PeerProcess {
             .arg(spin_ns.to_string())
             .stdin(Stdio::piped())
             .stdout(Stdio::piped());
-        // SAFETY: only async-signal-safe calls between fork and exec.
-        unsafe {
-            command.pre_exec(move || {
-                libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
-                if libc::getppid() != pinger {
-                    libc::_exit(1);
-                }
-                for fd in fds {
-                    libc::fcntl(fd, libc::F_SETFD, 0);
-                }
-                if let Some(cpu) = cpu {
-                    let mut set: libc::cpu_set_t = std::mem::zeroed();
-                    libc::CPU_SET(cpu, &mut set);
-                    libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set);
-                }
-                Ok(())
-            });
-        }
-        let mut child = command.spawn().context("starting the bench peer")?;
+        let setup = sys::ChildSetup {
+            cpu,
+            inherit: fds.to_vec(),
+        };
+        let mut child = sys::spawn(&mut command, &setup).with_context(|| match cpu {
+            Some(cpu) => format!("starting the bench peer on CPU {cpu}"),
+            None => "starting the bench peer".to_string(),
+        })?;
         let stdin = child.stdin.take().expect("piped stdin");
         let stdout = BufReader::new(child.stdout.take().expect("piped stdout"));
         let mut peer = PeerProcess {
@@ -242,25 +236,19 @@ impl PeerProcess {
     pub fn stop(&mut self) {
         let _ = writeln!(self.stdin, "quit");
         let _ = self.stdin.flush();
-        let pid = self.child.id() as libc::pid_t;
+        let pid = self.child.id() as i32;
         let until = std::time::Instant::now() + std::time::Duration::from_secs(2);
-        let mut status = 0;
-        // SAFETY: rusage and status are plain out-parameters; the pid is our unreaped child.
-        let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
-        loop {
-            let r = unsafe { libc::wait4(pid, &mut status, libc::WNOHANG, &mut usage) };
-            if r == pid || r < 0 {
-                break;
+        let exit = loop {
+            if let Some(e) = sys::reap(pid, false) {
+                break Some(e);
             }
             if std::time::Instant::now() > until {
-                unsafe { libc::kill(pid, libc::SIGKILL) };
-                unsafe { libc::wait4(pid, &mut status, 0, &mut usage) };
-                break;
+                let _ = sys::send_signal(pid, libc::SIGKILL);
+                break sys::reap(pid, true);
             }
             std::thread::sleep(std::time::Duration::from_millis(2));
-        }
-        let seconds = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
-        self.cpu_s = Some(seconds(usage.ru_utime) + seconds(usage.ru_stime));
+        };
+        self.cpu_s = exit.map(|e| e.cpu_s);
     }
 }
 

@@ -16,7 +16,7 @@ use teleop_transport::kind::{Ipc, Kind, Runtime};
 use teleop_transport::payload::BilateralSample;
 use teleop_transport::port::{Inbox, Outbox, WaitError};
 use teleop_transport::service::{Service, Session, Settings};
-use teleop_transport::shutdown;
+use teleop_transport::{shutdown, sys};
 
 use super::payload::{
     BenchPayload, Blob1K, Blob4K, Blob16K, Blob64K, HEADER_BYTES, Size, read_echo, write_echo,
@@ -150,66 +150,47 @@ fn decode(buf: &[u8]) -> Stamp {
 
 /// An end that moves bytes through descriptors: a socket (datagrams) or a pair of pipes.
 pub struct FdEnd {
-    rx: RawFd,
-    tx: RawFd,
+    rx: OwnedFd,
+    tx: OwnedFd,
     buf: Vec<u8>,
     /// Datagram sockets: the most bytes one datagram may carry. Pipes: `None` (a byte stream).
     datagram: Option<usize>,
-    _fds: Vec<OwnedFd>,
 }
 
 /// The most a UDP datagram carries over IPv4.
 pub const UDP_MAX: usize = 65_507;
 
 impl FdEnd {
-    /// An end over `fds` (kept open as long as the end lives) reading `rx`, writing `tx`.
-    pub fn new(
-        fds: Vec<OwnedFd>,
-        rx: RawFd,
-        tx: RawFd,
-        bytes: usize,
-        datagram: Option<usize>,
-    ) -> Self {
+    /// An end reading `rx`, writing `tx` (for a socket, two handles of the one socket).
+    pub fn new(rx: OwnedFd, tx: OwnedFd, bytes: usize, datagram: Option<usize>) -> Self {
         FdEnd {
             rx,
             tx,
             buf: vec![0; bytes],
             datagram,
-            _fds: fds,
         }
     }
 
-    fn write_all(&self, mut bytes: &[u8]) -> Result<()> {
-        while !bytes.is_empty() {
-            // SAFETY: a valid buffer of the given length and a descriptor we own.
-            let n = unsafe { libc::write(self.tx, bytes.as_ptr().cast(), bytes.len()) };
-            if n < 0 {
-                let e = io::Error::last_os_error();
-                if e.kind() == io::ErrorKind::Interrupted {
-                    continue;
-                }
-                return Err(anyhow!("writing: {e}"));
-            }
-            bytes = &bytes[n as usize..];
-        }
-        Ok(())
+    /// An end over one socket, which it both reads and writes.
+    fn socket(fd: &OwnedFd, bytes: usize, datagram: usize) -> io::Result<Self> {
+        Ok(FdEnd::new(
+            fd.try_clone()?,
+            fd.try_clone()?,
+            bytes,
+            Some(datagram),
+        ))
+    }
+
+    fn write_all(&self, bytes: &[u8]) -> Result<()> {
+        sys::write_all(&self.tx, bytes).map_err(|e| anyhow!("writing: {e}"))
     }
 
     fn read_into(&mut self, from: usize) -> Result<usize> {
-        let rest = &mut self.buf[from..];
-        // SAFETY: as in `write_all`.
-        let n = unsafe { libc::read(self.rx, rest.as_mut_ptr().cast(), rest.len()) };
-        if n < 0 {
-            let e = io::Error::last_os_error();
-            if e.kind() == io::ErrorKind::Interrupted {
-                return Ok(0);
-            }
-            return Err(anyhow!("reading: {e}"));
-        }
+        let n = sys::read(&self.rx, &mut self.buf[from..]).map_err(|e| anyhow!("reading: {e}"))?;
         if n == 0 && self.datagram.is_none() {
             bail!("the pipe was closed");
         }
-        Ok(n as usize)
+        Ok(n)
     }
 }
 
@@ -239,7 +220,7 @@ impl Transport for FdEnd {
             let Some(left) = until.checked_sub(monotonic_ns()).filter(|&l| l > 0) else {
                 return Ok(None);
             };
-            match wait_readable(&[self.rx], Some(left)) {
+            match wait_readable(&[self.rx.as_raw_fd()], Some(left)) {
                 Readiness::Ready(_) => break,
                 Readiness::Timeout => return Ok(None),
                 Readiness::Interrupted => {}
@@ -488,19 +469,6 @@ pub struct FdPairs {
     pub pong: (OwnedFd, OwnedFd),
 }
 
-fn pipe() -> Result<(OwnedFd, OwnedFd)> {
-    let mut fds = [0; 2];
-    // SAFETY: pipe2 writes two descriptors into the array.
-    if unsafe { libc::pipe2(fds.as_mut_ptr(), libc::O_CLOEXEC) } != 0 {
-        bail!("pipe2: {}", io::Error::last_os_error());
-    }
-    // SAFETY: fresh descriptors, owned from here on.
-    Ok(unsafe {
-        use std::os::fd::FromRawFd;
-        (OwnedFd::from_raw_fd(fds[0]), OwnedFd::from_raw_fd(fds[1]))
-    })
-}
-
 impl FdPairs {
     /// Creates every pair (close-on-exec; the launcher clears it on the ponger's half).
     pub fn create() -> Result<Self> {
@@ -512,12 +480,12 @@ impl FdPairs {
         Ok(FdPairs {
             udp: (a.into(), b.into()),
             unix: (ua.into(), ub.into()),
-            ping: pipe()?,
-            pong: pipe()?,
+            ping: sys::pipe()?,
+            pong: sys::pipe()?,
         })
     }
 
-    /// The ponger's descriptors, in the order `ponger_ends` takes them: udp, unix, ping read,
+    /// The ponger's descriptors, in the order `ponger_fd_end` takes them: udp, unix, ping read,
     /// pong write.
     pub fn ponger_fds(&self) -> [RawFd; 4] {
         [
@@ -528,38 +496,40 @@ impl FdPairs {
         ]
     }
 
+    /// The ponger's descriptors duplicated, in `ponger_fds` order: for a ponger in this process.
+    pub fn ponger_owned(&self) -> io::Result<[OwnedFd; 4]> {
+        Ok([
+            self.udp.1.try_clone()?,
+            self.unix.1.try_clone()?,
+            self.ping.0.try_clone()?,
+            self.pong.1.try_clone()?,
+        ])
+    }
+
     /// The pinger's end of `which` for messages of `bytes` (descriptors duplicated, so that
     /// every size has an end of its own).
     pub fn pinger_end(&self, which: Which, bytes: usize) -> Result<FdEnd> {
-        let dup = |fd: &OwnedFd| fd.try_clone();
         Ok(match which {
-            Which::Udp => {
-                let s = dup(&self.udp.0)?;
-                let fd = s.as_raw_fd();
-                FdEnd::new(vec![s], fd, fd, bytes, Some(UDP_MAX))
-            }
-            Which::Unix => {
-                let s = dup(&self.unix.0)?;
-                let fd = s.as_raw_fd();
-                FdEnd::new(vec![s], fd, fd, bytes, Some(usize::MAX))
-            }
-            Which::Pipe => {
-                let (r, w) = (dup(&self.pong.0)?, dup(&self.ping.1)?);
-                let (rx, tx) = (r.as_raw_fd(), w.as_raw_fd());
-                FdEnd::new(vec![r, w], rx, tx, bytes, None)
-            }
+            Which::Udp => FdEnd::socket(&self.udp.0, bytes, UDP_MAX)?,
+            Which::Unix => FdEnd::socket(&self.unix.0, bytes, usize::MAX)?,
+            Which::Pipe => FdEnd::new(
+                self.pong.0.try_clone()?,
+                self.ping.1.try_clone()?,
+                bytes,
+                None,
+            ),
             _ => bail!("{} is not a descriptor transport", which.name()),
         })
     }
 }
 
-/// The ponger's end of `which` over the inherited descriptors `fds` (see `FdPairs::ponger_fds`).
-/// The descriptors stay open for the life of the process.
-pub fn ponger_fd_end(which: Which, fds: [RawFd; 4], bytes: usize) -> Result<FdEnd> {
+/// The ponger's end of `which` over its descriptors `fds`, in `FdPairs::ponger_fds` order
+/// (duplicated, so that every size has an end of its own).
+pub fn ponger_fd_end(which: Which, fds: &[OwnedFd; 4], bytes: usize) -> Result<FdEnd> {
     Ok(match which {
-        Which::Udp => FdEnd::new(Vec::new(), fds[0], fds[0], bytes, Some(UDP_MAX)),
-        Which::Unix => FdEnd::new(Vec::new(), fds[1], fds[1], bytes, Some(usize::MAX)),
-        Which::Pipe => FdEnd::new(Vec::new(), fds[2], fds[3], bytes, None),
+        Which::Udp => FdEnd::socket(&fds[0], bytes, UDP_MAX)?,
+        Which::Unix => FdEnd::socket(&fds[1], bytes, usize::MAX)?,
+        Which::Pipe => FdEnd::new(fds[2].try_clone()?, fds[3].try_clone()?, bytes, None),
         _ => bail!("{} is not a descriptor transport", which.name()),
     })
 }
@@ -634,7 +604,8 @@ mod tests {
     fn a_udp_message_larger_than_a_datagram_arrives_whole() {
         let pairs = FdPairs::create().unwrap();
         let mut a = pairs.pinger_end(Which::Udp, 65536).unwrap();
-        let mut b = ponger_fd_end(Which::Udp, pairs.ponger_fds(), 65536).unwrap();
+        let ponger = pairs.ponger_owned().unwrap();
+        let mut b = ponger_fd_end(Which::Udp, &ponger, 65536).unwrap();
         a.send(&Stamp {
             seq: 3,
             echo: [5, 6],
@@ -644,7 +615,7 @@ mod tests {
         let (s, _) = b.recv(3, 1_000_000_000).unwrap().unwrap();
         assert_eq!((s.seq, s.echo), (3, [5, 6]));
         let mut p = pairs.pinger_end(Which::Pipe, 65536).unwrap();
-        let mut q = ponger_fd_end(Which::Pipe, pairs.ponger_fds(), 65536).unwrap();
+        let mut q = ponger_fd_end(Which::Pipe, &ponger, 65536).unwrap();
         let writer = std::thread::spawn(move || {
             p.send(&Stamp {
                 seq: 9,
