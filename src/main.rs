@@ -223,14 +223,11 @@ fn run(args: ScenarioArgs, mode: Option<ModeArg>, pin: String) -> Result<ExitCod
     let (name, dir) = args.run_dir(&scenario)?;
     let options = supervisor::RunOptions {
         progress: std::io::stderr().is_terminal(),
-        role_cpu: match pin.as_str() {
-            "off" => None,
-            cpu => Some(cpu.parse().map_err(|_| ScenarioError {
-                origin: "--pin".into(),
-                key: None,
-                reason: format!("expected a CPU number or `off`, got `{cpu}`"),
-            })?),
-        },
+        role_cpu: teleop_transport::sys::parse_pin(&pin).map_err(|reason| ScenarioError {
+            origin: "--pin".into(),
+            key: None,
+            reason,
+        })?,
     };
     let result = supervisor::run(&scenario, &name, &dir, &options)?;
     if !args.no_plots {

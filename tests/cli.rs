@@ -245,3 +245,23 @@ fn syntax_errors_show_the_line() {
         .code(2)
         .stderr(predicate::str::contains("broken.toml").and(predicate::str::contains("line 2")));
 }
+
+#[test]
+fn a_cpu_this_process_may_not_use_is_refused_by_run_and_bench() {
+    // The highest CPU number the kernel's affinity mask can hold is never one a VM has online.
+    for args in [&["run"][..], &["bench", "--seconds", "0.1"][..]] {
+        let dir = tempfile::tempdir().unwrap();
+        teleop()
+            .args(args)
+            .args(["--pin", "1023", "--out"])
+            .arg(dir.path().join("run"))
+            .assert()
+            .code(2)
+            .stderr(
+                predicate::str::contains("--pin").and(predicate::str::contains(
+                    "CPU 1023 is not one this process may run on",
+                )),
+            );
+        assert!(!dir.path().join("run").join("summary.json").exists());
+    }
+}
