@@ -1,9 +1,10 @@
 //! Starting and reaping the role processes. Each child asks the kernel for SIGKILL when the
 //! supervisor dies, so no child outlives it, whatever kills the supervisor.
 
-use std::os::unix::process::CommandExt;
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
+
+use teleop_transport::sys;
 
 use anyhow::{Context, Result};
 use teleop_scenario::Process;
@@ -17,7 +18,7 @@ pub struct RoleProcess {
     pub exit: Option<RoleEnd>,
 }
 
-/// How a child ended, with what `wait4` measured of it.
+/// How a child ended, with what the kernel measured of it (`wait4`'s rusage).
 #[derive(Debug, Clone, Copy)]
 pub struct RoleEnd {
     /// Exit code, if it exited.
@@ -56,7 +57,6 @@ pub fn spawn(
     extra: &[String],
 ) -> Result<RoleProcess> {
     let exe = std::env::current_exe().context("locating the teleop executable")?;
-    let supervisor = std::process::id() as libc::pid_t;
     let mut command = Command::new(exe);
     command
         .args([
@@ -69,25 +69,15 @@ pub fn spawn(
         .arg(scenario)
         .args(extra)
         .stdin(Stdio::null());
-    // SAFETY: only async-signal-safe calls between fork and exec.
-    unsafe {
-        command.pre_exec(move || {
-            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
-            // The supervisor may have died before prctl took effect.
-            if libc::getppid() != supervisor {
-                libc::_exit(1);
-            }
-            if let Some(cpu) = cpu {
-                let mut set: libc::cpu_set_t = std::mem::zeroed();
-                libc::CPU_SET(cpu, &mut set);
-                libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set);
-            }
-            Ok(())
-        });
-    }
-    let child = command
-        .spawn()
-        .with_context(|| format!("starting the {} process", process.name()))?;
+    let setup = sys::ChildSetup {
+        cpu,
+        ..sys::ChildSetup::default()
+    };
+    let child = sys::spawn(&mut command, &setup).with_context(|| match cpu {
+        Some(cpu) => format!("starting the {} process on CPU {cpu}", process.name()),
+        None => format!("starting the {} process", process.name()),
+    })?;
+    super::reaper::children_changed();
     Ok(RoleProcess {
         process,
         child,
@@ -106,28 +96,23 @@ impl RoleProcess {
         if self.exit.is_some() {
             return true;
         }
-        let mut status = 0;
-        // SAFETY: rusage and status are plain out-parameters.
-        let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
-        let pid = unsafe { libc::wait4(self.pid(), &mut status, libc::WNOHANG, &mut usage) };
-        if pid != self.pid() {
+        let Some(e) = sys::reap(self.pid(), false) else {
             return false;
-        }
-        let seconds = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+        };
         self.exit = Some(RoleEnd {
-            code: libc::WIFEXITED(status).then(|| libc::WEXITSTATUS(status)),
-            signal: libc::WIFSIGNALED(status).then(|| libc::WTERMSIG(status)),
-            cpu_s: seconds(usage.ru_utime) + seconds(usage.ru_stime),
-            max_rss_kib: usage.ru_maxrss as u64,
+            code: e.code,
+            signal: e.signal,
+            cpu_s: e.cpu_s,
+            max_rss_kib: e.max_rss_kib,
         });
+        super::reaper::children_changed();
         true
     }
 
     /// Sends `signal` unless the child has been reaped.
     pub fn signal(&self, signal: i32) {
         if self.exit.is_none() {
-            // SAFETY: kill with a pid we own and have not reaped.
-            unsafe { libc::kill(self.pid(), signal) };
+            let _ = sys::send_signal(self.pid(), signal);
         }
     }
 }

@@ -6,6 +6,7 @@
 
 pub mod latency;
 mod launch;
+mod reaper;
 mod recorder;
 mod watch;
 
@@ -112,7 +113,6 @@ fn new_run_id() -> u64 {
 /// Runs `scenario` on four processes, recording into `dir` (which holds `scenario.toml`).
 pub fn run(scenario: &Scenario, name: &str, dir: &Path, options: &RunOptions) -> Result<RunResult> {
     shutdown::install();
-    shutdown::wake_on_child_exit();
     // What earlier runs left when their supervisor was killed (no node of theirs alive).
     teleop_transport::stale::remove_stale_runs();
     let run_id = new_run_id();
@@ -146,6 +146,14 @@ fn supervise(
             }
         }
     }
+    // Dropped after `stop_all`, once every child is reaped.
+    let _reaper = match reaper::start(run_id) {
+        Ok(r) => r,
+        Err(e) => {
+            stop_all(&mut children, Duration::from_secs(2));
+            return Err(e);
+        }
+    };
     let outcome = match wait_until_connected(&services, &mut children) {
         Ok(()) => {
             // Realtime: tick 0 a little ahead, so that every role is asleep before it.
@@ -326,13 +334,10 @@ fn summarise(
 }
 
 fn self_usage() -> serde_json::Value {
-    // SAFETY: getrusage fills the struct it is given.
-    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
-    unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut usage) };
-    let seconds = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    let (cpu_s, max_rss_kib) = teleop_transport::sys::self_usage();
     json!({
-        "cpu_s": seconds(usage.ru_utime) + seconds(usage.ru_stime),
-        "max_rss_kib": usage.ru_maxrss,
+        "cpu_s": cpu_s,
+        "max_rss_kib": max_rss_kib,
     })
 }
 
