@@ -159,6 +159,8 @@ pub fn watch(
                 })
                 .find_map(|p| p.injected);
             let fault_tick = recorder.first_missing_tick(c.process);
+            // Taken before the cleanup, which costs tens of milliseconds and is not detection.
+            let detection_ms = injected.map(|t| t.elapsed().as_secs_f64() * 1e3);
             let cleaned = session.clean_dead_nodes();
             let mut entry = json!({
                 "source": "detected",
@@ -166,7 +168,7 @@ pub fn watch(
                 "process": c.process.name(),
                 "how": end.describe(),
                 "tick": fault_tick,
-                "detection_latency_ms": injected.map(|t| t.elapsed().as_secs_f64() * 1e3),
+                "detection_latency_ms": detection_ms,
                 "dead_nodes_cleaned": cleaned,
             });
             restarts[i].retain(|t| now.duration_since(*t) < window);
