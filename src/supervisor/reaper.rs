@@ -101,3 +101,58 @@ impl Drop for Reaper {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use std::process::Command;
+    use std::time::Instant;
+
+    use teleop_scenario::Channel;
+    use teleop_transport::clock::Readiness;
+    use teleop_transport::payload::TelemetrySample;
+    use teleop_transport::service::remove_run_files;
+
+    use super::*;
+
+    /// Removes the run's files however the test ends.
+    struct Files(u64);
+
+    impl Drop for Files {
+        fn drop(&mut self) {
+            remove_run_files(self.0);
+        }
+    }
+
+    #[test]
+    fn a_childs_death_wakes_the_supervisor_inbox() {
+        let run_id = sys::monotonic_ns() ^ (u64::from(std::process::id()) << 32) ^ 0x5eed;
+        let _files = Files(run_id);
+        let session = Session::new(run_id, "supervisor").unwrap();
+        let service = session
+            .create::<TelemetrySample>(Channel::MasterTelemetry.name())
+            .unwrap();
+        let inbox = service.subscriber(8).unwrap();
+        let reaper = start(run_id).unwrap();
+        let mut sleeper = Command::new("sleep");
+        sleeper.arg("10");
+        // Reaped below through `sys::reap`, which clippy cannot see.
+        #[allow(clippy::zombie_processes)]
+        let pid = sys::spawn(&mut sleeper, &sys::ChildSetup::default())
+            .unwrap()
+            .id() as i32;
+        children_changed();
+        assert_eq!(inbox.wait_wakeup(Some(20_000_000)), Readiness::Timeout);
+        sys::send_signal(pid, libc::SIGKILL).unwrap();
+        let killed = Instant::now();
+        let woke = inbox.wait_wakeup(Some(2_000_000_000));
+        let after = killed.elapsed();
+        sys::reap(pid, true);
+        children_changed();
+        drop(reaper);
+        assert!(
+            matches!(woke, Readiness::Ready(_)),
+            "{woke:?} after {after:?}"
+        );
+        assert!(after.as_millis() < 500, "woken only after {after:?}");
+    }
+}
