@@ -98,7 +98,7 @@ pub struct Usage {
     /// User + system CPU time, s.
     pub cpu_s: f64,
     /// Peak resident set, KiB.
-    pub max_rss_kib: i64,
+    pub max_rss_kib: u64,
 }
 
 /// The top-level fields of a run through processes.

@@ -8,6 +8,7 @@
 mod decide;
 pub mod latency;
 mod launch;
+mod reaper;
 mod recorder;
 mod watch;
 
@@ -102,7 +103,6 @@ fn new_run_id() -> u64 {
 /// Runs `scenario` on four processes, recording into `dir` (which holds `scenario.toml`).
 pub fn run(scenario: &Scenario, name: &str, dir: &Path, options: &RunOptions) -> Result<RunResult> {
     shutdown::install();
-    shutdown::wake_on_child_exit();
     // What earlier runs left when their supervisor was killed (no node of theirs alive).
     teleop_transport::stale::remove_stale_runs();
     let run_id = new_run_id();
@@ -138,6 +138,14 @@ fn supervise(
             }
         }
     }
+    // Dropped after `stop_all`, once every child is reaped.
+    let _reaper = match reaper::start(run_id) {
+        Ok(r) => r,
+        Err(e) => {
+            stop_all(&mut children, Duration::from_secs(2));
+            return Err(e);
+        }
+    };
     let respawn = watch::Respawn {
         run_id,
         scenario: scenario_path.clone(),
@@ -262,14 +270,8 @@ fn reference(scenario: &Scenario, rows: &[TraceRow], recorder: &Recorder) -> Ref
 }
 
 fn self_usage() -> Usage {
-    // SAFETY: getrusage fills the struct it is given.
-    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
-    unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut usage) };
-    let seconds = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
-    Usage {
-        cpu_s: seconds(usage.ru_utime) + seconds(usage.ru_stime),
-        max_rss_kib: usage.ru_maxrss,
-    }
+    let (cpu_s, max_rss_kib) = teleop_transport::sys::self_usage();
+    Usage { cpu_s, max_rss_kib }
 }
 
 fn latency_plot(dir: &Path, recorder: &Recorder) -> Result<()> {
