@@ -144,8 +144,7 @@ fn ctrl_c_leaves_a_complete_readable_run_folder() {
         assert!(Instant::now() < deadline, "the run never got going");
         std::thread::sleep(Duration::from_millis(20));
     }
-    // SAFETY: signalling our own child.
-    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    teleop_transport::sys::send_signal(child.id() as i32, libc::SIGINT).unwrap();
     let status = child.wait().unwrap();
     assert_eq!(status.code(), Some(1));
     let s = summary(&out);

@@ -19,10 +19,8 @@ use anyhow::{Context, Result};
 use teleop_scenario::topology::{READY, START};
 use teleop_scenario::{Channel, Mode, Process, Scenario};
 use teleop_transport::clock::monotonic_ns;
-use teleop_transport::payload::{
-    BilateralSample, ForceSample, KinematicsSample, ReadySample, StartSample, TelemetrySample,
-};
-use teleop_transport::service::{Service, Session, remove_run_files};
+use teleop_transport::payload::{ReadySample, StartSample};
+use teleop_transport::service::{ChannelService, Service, Session, remove_run_files};
 use teleop_transport::shutdown;
 
 use crate::record::{self, ChannelFigures, Reference, RoleFigures, RunFacts, Summary, Usage};
@@ -55,13 +53,11 @@ pub struct RunOptions {
 }
 
 /// The services of a run, created by the supervisor (with the settings every opener repeats)
-/// and kept alive by it for the whole run.
+/// and kept alive by it for the whole run: one per channel of the topology, and the control
+/// services of the start.
 #[allow(dead_code)] // held, not read: dropping them would remove the services
 struct Services {
-    kinematics: [Service<KinematicsSample>; 2],
-    forces: [Service<ForceSample>; 2],
-    bilateral: [Service<BilateralSample>; 2],
-    telemetry: [Service<TelemetrySample>; 2],
+    channels: Vec<ChannelService>,
     start: Service<StartSample>,
     ready: Service<ReadySample>,
 }
@@ -69,22 +65,10 @@ struct Services {
 impl Services {
     fn create(session: &Session) -> Result<Self> {
         Ok(Services {
-            kinematics: [
-                session.create(Channel::MasterHandle.name())?,
-                session.create(Channel::SlaveTool.name())?,
-            ],
-            forces: [
-                session.create(Channel::OperatorForce.name())?,
-                session.create(Channel::EnvironmentForce.name())?,
-            ],
-            bilateral: [
-                session.create(Channel::MasterToSlave.name())?,
-                session.create(Channel::SlaveToMaster.name())?,
-            ],
-            telemetry: [
-                session.create(Channel::MasterTelemetry.name())?,
-                session.create(Channel::SlaveTelemetry.name())?,
-            ],
+            channels: Channel::ALL
+                .into_iter()
+                .map(|c| session.create_channel(c))
+                .collect::<Result<_, _>>()?,
             start: session.create(START)?,
             ready: session.create(READY)?,
         })
@@ -124,8 +108,8 @@ fn supervise(
     let mut recorder = Recorder::new(&session, scenario, dir)?;
     let mut control = watch::Control {
         start: services.start.publisher()?,
-        // Its samples wake the recorder's inbox event, on which the watch sleeps.
-        ready: services.ready.quiet_subscriber(16)?,
+        // Its listener is the supervisor inbox's: ready words and the reaper wake the watch.
+        ready: services.ready.subscriber(16)?,
     };
     let scenario_path = dir.join("scenario.toml");
     let mut children = Vec::new();

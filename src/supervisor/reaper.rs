@@ -107,9 +107,9 @@ mod tests {
     use std::process::Command;
     use std::time::Instant;
 
-    use teleop_scenario::Channel;
+    use teleop_scenario::topology::READY;
     use teleop_transport::clock::Readiness;
-    use teleop_transport::payload::TelemetrySample;
+    use teleop_transport::payload::ReadySample;
     use teleop_transport::service::remove_run_files;
 
     use super::*;
@@ -128,9 +128,8 @@ mod tests {
         let run_id = sys::monotonic_ns() ^ (u64::from(std::process::id()) << 32) ^ 0x5eed;
         let _files = Files(run_id);
         let session = Session::new(run_id, "supervisor").unwrap();
-        let service = session
-            .create::<TelemetrySample>(Channel::MasterTelemetry.name())
-            .unwrap();
+        // The supervisor's inbox listener is the ready service's.
+        let service = session.create::<ReadySample>(READY).unwrap();
         let inbox = service.subscriber(8).unwrap();
         let reaper = start(run_id).unwrap();
         let mut sleeper = Command::new("sleep");

@@ -10,7 +10,7 @@ use anyhow::{Context, Result};
 use hdrhistogram::Histogram;
 use teleop_model::signals::{Health, Trip};
 use teleop_scenario::{Channel, Process, Scenario};
-use teleop_transport::clock::{Readiness, monotonic_ns};
+use teleop_transport::clock::monotonic_ns;
 use teleop_transport::payload::{
     BilateralSample, ForceSample, KinematicsSample, Payload, TelemetrySample,
 };
@@ -171,10 +171,9 @@ impl Recorder {
             to_master: session
                 .open_channel(Channel::SlaveToMaster)?
                 .quiet_subscriber(RECORDER_BUFFER)?,
-            // The telemetry is published last in a tick: waking on it finds the rest there too.
             master_telemetry: session
                 .open_channel(Channel::MasterTelemetry)?
-                .subscriber(RECORDER_BUFFER)?,
+                .quiet_subscriber(RECORDER_BUFFER)?,
             slave_telemetry: session
                 .open_channel(Channel::SlaveTelemetry)?
                 .quiet_subscriber(RECORDER_BUFFER)?,
@@ -198,13 +197,6 @@ impl Recorder {
         })
     }
 
-    /// Sleeps until a robot publishes telemetry, `timeout_ns` passes or a signal arrives.
-    pub fn wait(&self, timeout_ns: u64) -> Readiness {
-        // Both telemetry channels wake the one supervisor inbox event, whose listener is the
-        // master telemetry subscriber's.
-        self.master_telemetry.wait_wakeup(Some(timeout_ns))
-    }
-
     /// The first tick `process` has not completed: the one after the last it published on the
     /// channel it publishes last in a tick (once that has tick `k`, so has the rest).
     pub fn first_missing_tick(&self, process: Process) -> u64 {
@@ -224,7 +216,6 @@ impl Recorder {
 
     /// Takes in everything that has arrived and writes the rows it completes.
     pub fn drain(&mut self) -> Result<()> {
-        self.master_telemetry.clear_wakeups();
         let ticks = self.rows.len() as u64;
         let period_s = self.period_s;
         let now = monotonic_ns();

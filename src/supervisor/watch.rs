@@ -20,9 +20,11 @@ use super::recorder::Recorder;
 use crate::record::FaultEntry;
 use crate::sim::Outcome;
 
-/// The longest the loop sleeps without news: the clock's events (silence, a stop's end, the
-/// reaction time) are this coarse.
-const WAKE_AT_LEAST_NS: u64 = 20_000_000;
+/// How often the loop drains the recorder when nothing wakes it sooner: no channel wakes the
+/// supervisor per sample (a robot's publish would wake another CPU for the record), so this is
+/// the recorder's pace, and the grain of the clock's events (silence, a stop's end, the
+/// reaction time). 2 ms holds far less than a subscriber's buffer even in lockstep.
+const DRAIN_EVERY_NS: u64 = 2_000_000;
 
 /// What a restart needs to start a role again.
 pub struct Respawn {
@@ -38,7 +40,7 @@ pub struct Respawn {
 pub struct Control {
     /// `START`: the supervisor's answer.
     pub start: Outbox<StartSample>,
-    /// `READY`: the roles' word (wakes the recorder's inbox event).
+    /// `READY`: the roles' word; its listener is the supervisor inbox's.
     pub ready: Inbox<ReadySample>,
 }
 
@@ -77,9 +79,9 @@ pub fn watch(
     let started = Instant::now();
     let mut next_interval = Duration::from_secs(1);
     while !machine.is_done() {
-        // Woken by telemetry or a ready word (both notify the inbox event), a signal (SIGCHLD
-        // included), or the timeout.
-        recorder.wait(WAKE_AT_LEAST_NS);
+        // Woken by a ready word or the reaper (both notify the inbox event), a signal, or the
+        // recorder's pace.
+        control.ready.wait_wakeup(Some(DRAIN_EVERY_NS));
         let now = monotonic_ns();
         // Reaped before the drain: whatever a dead child published is read below.
         let mut exited = Vec::new();

@@ -76,7 +76,7 @@ pub enum Carries {
 pub enum Wakes {
     /// The channel's own: its consumer sleeps on it.
     Own,
-    /// `SUPERVISOR_INBOX`, shared with other channels: only the supervisor listens.
+    /// `SUPERVISOR_INBOX`, shared with the control services: only the supervisor listens.
     SupervisorInbox,
 }
 
@@ -184,7 +184,7 @@ pub const CHANNELS: [ChannelSpec; 8] = [
         carries: Carries::Telemetry,
         producer: Master,
         consumers: &[],
-        wakes: Wakes::SupervisorInbox,
+        wakes: Wakes::Own,
         stream: 6,
     },
     ChannelSpec {
@@ -193,7 +193,7 @@ pub const CHANNELS: [ChannelSpec; 8] = [
         carries: Carries::Telemetry,
         producer: Slave,
         consumers: &[],
-        wakes: Wakes::SupervisorInbox,
+        wakes: Wakes::Own,
         stream: 7,
     },
 ];
@@ -207,8 +207,10 @@ pub const START: &str = "supervisor/start";
 /// supervisor answers only then. Wakes `SUPERVISOR_INBOX`.
 pub const READY: &str = "supervisor/ready";
 
-/// The one event both telemetry channels wake the supervisor with: it waits on a single
-/// listener (the runtime's futex event has no descriptor to wait on two at once).
+/// The supervisor's one wake-up event: ready words and its reaper notify it (the runtime's
+/// futex event has no descriptor to wait on two at once). No channel wakes it per sample: the
+/// recorder drains every channel on the supervisor's own clock, so a robot's publish never
+/// wakes another CPU for the record.
 pub const SUPERVISOR_INBOX: &str = "supervisor/inbox";
 
 impl Channel {

@@ -12,9 +12,9 @@ use iceoryx2::port::subscriber::Subscriber;
 use super::ChannelError;
 pub use super::kind::Ipc;
 use super::kind::{Kind, Runtime};
-use super::payload::Payload;
+use super::payload::{BilateralSample, ForceSample, KinematicsSample, Payload, TelemetrySample};
 use super::port::{Inbox, Outbox};
-use teleop_scenario::topology::{Channel, READY, START, SUPERVISOR_INBOX, Wakes};
+use teleop_scenario::topology::{Carries, Channel, READY, START, SUPERVISOR_INBOX, Wakes};
 
 /// Samples a subscriber may hold unread. The recorder needs slack to ride out being descheduled
 /// while a lockstep run goes at tens of kHz; the roles never fall more than a tick or two behind.
@@ -77,8 +77,8 @@ pub fn remove_run_files(run_id: u64) {
     }
 }
 
-/// Notifiers of a shared event (`SUPERVISOR_INBOX`): both telemetry channels and every role
-/// saying it is ready.
+/// Notifiers of a shared event (`SUPERVISOR_INBOX`): every role saying it is ready and the
+/// supervisor's reaper.
 const INBOX_NOTIFIERS: usize = 16;
 /// Listeners of a shared event.
 const INBOX_LISTENERS: usize = 6;
@@ -306,6 +306,32 @@ impl<S: Kind> Session<S> {
     }
 }
 
+/// The service of one topology channel, of the payload type its entry names.
+pub enum ChannelService<S: Kind = Runtime> {
+    /// A tip's x, v, a.
+    Kinematics(Service<KinematicsSample, S>),
+    /// A force.
+    Force(Service<ForceSample, S>),
+    /// One direction of the four channels.
+    Bilateral(Service<BilateralSample, S>),
+    /// A robot's telemetry.
+    Telemetry(Service<TelemetrySample, S>),
+}
+
+impl<S: Kind> Session<S> {
+    /// Creates the service of `channel` with the payload type the topology gives it (the
+    /// supervisor does this for every channel before starting the roles).
+    pub fn create_channel(&self, channel: Channel) -> Result<ChannelService<S>, ChannelError> {
+        let name = channel.name();
+        Ok(match channel.spec().carries {
+            Carries::Kinematics => ChannelService::Kinematics(self.create(name)?),
+            Carries::Force => ChannelService::Force(self.create(name)?),
+            Carries::Bilateral => ChannelService::Bilateral(self.create(name)?),
+            Carries::Telemetry => ChannelService::Telemetry(self.create(name)?),
+        })
+    }
+}
+
 impl<T: Payload, S: Kind> Service<T, S> {
     /// A publisher with its notifier.
     pub fn publisher(&self) -> Result<Outbox<T, S>, ChannelError> {
@@ -366,16 +392,14 @@ impl<S: Kind> Session<S> {
     pub fn inbox_waker(&self) -> Result<Waker<S>, ChannelError> {
         let name = ServiceName::new(&service_name(self.run_id, SUPERVISOR_INBOX))
             .map_err(|e| ChannelError::new("naming the supervisor inbox", e))?;
-        let settings = Self::settings(Channel::MasterTelemetry.name());
-        let nodes = settings.max_publishers + settings.max_subscribers;
         let notifier = self
             .node
             .service_builder(&name)
             .event()
-            .max_notifiers(2 * settings.max_publishers + 1)
-            .max_listeners(settings.max_subscribers)
-            .event_id_max_value(settings.event_id_max)
-            .max_nodes(nodes)
+            .max_notifiers(INBOX_NOTIFIERS)
+            .max_listeners(INBOX_LISTENERS)
+            .event_id_max_value(Settings::RUN.event_id_max)
+            .max_nodes(INBOX_NOTIFIERS + INBOX_LISTENERS)
             .open()
             .map_err(|e| ChannelError::new("opening the supervisor inbox", e))?
             .notifier_builder()
