@@ -6,17 +6,45 @@
 //! its arrival at the ponger.
 
 use std::fmt;
+use std::mem::{offset_of, size_of};
 
+use bytemuck::{Pod, Zeroable};
 use iceoryx2::prelude::ZeroCopySend;
-use teleop_transport::payload::{BilateralSample, Header, Payload, Plain};
+use teleop_transport::payload::{BilateralSample, Header, Payload};
 
 /// Bytes of the header.
-pub const HEADER_BYTES: usize = std::mem::size_of::<Header>();
+pub const HEADER_BYTES: usize = size_of::<Header>();
 /// Bytes of header and echo stamps: the smallest message.
-pub const STAMP_BYTES: usize = HEADER_BYTES + 16;
+pub const STAMP_BYTES: usize = size_of::<Prefix>();
+
+/// The start of every message, as the transports that move bytes read and write it.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable)]
+pub struct Prefix {
+    /// The channel header.
+    pub header: Header,
+    /// The echo stamps.
+    pub echo: [u64; 2],
+}
+
+// The echo of every payload lies where `Prefix::echo` does, so one codec reads them all.
+const _: () = assert!(offset_of!(Prefix, echo) == HEADER_BYTES && STAMP_BYTES == 56);
+const _: () = assert!(offset_of!(BilateralSample, x) == HEADER_BYTES);
+
+impl Prefix {
+    /// The prefix of a message's bytes (at any alignment).
+    pub fn read(bytes: &[u8]) -> Prefix {
+        bytemuck::pod_read_unaligned(&bytes[..STAMP_BYTES])
+    }
+
+    /// Writes the prefix over the start of a message's bytes.
+    pub fn write(&self, bytes: &mut [u8]) {
+        bytes[..STAMP_BYTES].copy_from_slice(bytemuck::bytes_of(self));
+    }
+}
 
 /// A payload the benchmark can send: a channel payload with room for the echo stamps.
-pub trait BenchPayload: Plain {
+pub trait BenchPayload: Payload {
     /// The echo stamps.
     fn echo(&self) -> [u64; 2];
     /// Sets the echo stamps.
@@ -26,10 +54,10 @@ pub trait BenchPayload: Plain {
 impl BenchPayload for BilateralSample {
     // The echo rides in `x` (bit patterns of u64 stamps; every bit pattern is a valid f64).
     fn echo(&self) -> [u64; 2] {
-        [self.x[0].to_bits(), self.x[1].to_bits()]
+        bytemuck::cast(self.x)
     }
     fn set_echo(&mut self, echo: [u64; 2]) {
-        self.x = [f64::from_bits(echo[0]), f64::from_bits(echo[1])];
+        self.x = bytemuck::cast(echo);
     }
 }
 
@@ -37,21 +65,21 @@ macro_rules! blob {
     ($name:ident, $bytes:expr, $type_name:literal, $doc:literal) => {
         #[doc = $doc]
         #[repr(C)]
-        #[derive(Debug, Clone, Copy, ZeroCopySend)]
+        #[derive(Debug, Clone, Copy, Pod, Zeroable, ZeroCopySend)]
         #[type_name($type_name)]
         pub struct $name {
             /// Header.
             pub header: Header,
-            /// Echo stamps, then filler.
-            pub body: [u8; $bytes - HEADER_BYTES],
+            /// Echo stamps.
+            pub echo: [u64; 2],
+            /// Filler up to the size.
+            pub filler: [u8; $bytes - STAMP_BYTES],
         }
 
+        // Not derived: `Default` stops at arrays of 32.
         impl Default for $name {
             fn default() -> Self {
-                $name {
-                    header: Header::default(),
-                    body: [0; $bytes - HEADER_BYTES],
-                }
+                Zeroable::zeroed()
             }
         }
 
@@ -64,19 +92,20 @@ macro_rules! blob {
             }
         }
 
-        // SAFETY: repr(C), a header of integers and a byte array.
-        unsafe impl Plain for $name {}
-
         impl BenchPayload for $name {
             fn echo(&self) -> [u64; 2] {
-                read_echo(&self.body)
+                self.echo
             }
             fn set_echo(&mut self, echo: [u64; 2]) {
-                write_echo(&mut self.body, echo)
+                self.echo = echo;
             }
         }
 
-        const _: () = assert!(std::mem::size_of::<$name>() == $bytes);
+        const _: () = assert!(
+            size_of::<$name>() == $bytes
+                && std::mem::align_of::<$name>() == 8
+                && offset_of!($name, echo) == HEADER_BYTES
+        );
     };
 }
 
@@ -84,18 +113,6 @@ blob!(Blob1K, 1024, "teleop::bench::Blob1K", "1 KiB in all.");
 blob!(Blob4K, 4096, "teleop::bench::Blob4K", "4 KiB in all.");
 blob!(Blob16K, 16384, "teleop::bench::Blob16K", "16 KiB in all.");
 blob!(Blob64K, 65536, "teleop::bench::Blob64K", "64 KiB in all.");
-
-/// The echo stamps at the start of a body.
-pub fn read_echo(body: &[u8]) -> [u64; 2] {
-    let word = |i: usize| u64::from_ne_bytes(body[i..i + 8].try_into().expect("8 bytes"));
-    [word(0), word(8)]
-}
-
-/// Writes the echo stamps at the start of a body.
-pub fn write_echo(body: &mut [u8], echo: [u64; 2]) {
-    body[0..8].copy_from_slice(&echo[0].to_ne_bytes());
-    body[8..16].copy_from_slice(&echo[1].to_ne_bytes());
-}
 
 /// The message sizes the benchmark knows (iceoryx2 needs a type per size).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -121,7 +138,7 @@ impl Size {
     /// Bytes of the whole message.
     pub fn bytes(self) -> usize {
         match self {
-            Size::Bilateral => std::mem::size_of::<BilateralSample>(),
+            Size::Bilateral => size_of::<BilateralSample>(),
             Size::K1 => 1024,
             Size::K4 => 4096,
             Size::K16 => 16384,
@@ -177,8 +194,8 @@ mod tests {
     #[test]
     fn sizes_are_what_they_say() {
         assert_eq!(Size::Bilateral.bytes(), 120);
-        assert_eq!(std::mem::size_of::<Blob4K>(), Size::K4.bytes());
-        assert_eq!(std::mem::size_of::<Blob64K>(), Size::K64.bytes());
+        assert_eq!(size_of::<Blob4K>(), Size::K4.bytes());
+        assert_eq!(size_of::<Blob64K>(), Size::K64.bytes());
         for s in Size::ALL {
             assert_eq!(Size::parse(&s.bytes().to_string()), Ok(s));
             assert_eq!(Size::parse(s.name()), Ok(s));
@@ -197,5 +214,8 @@ mod tests {
         let mut k = Blob64K::default();
         k.set_echo(echo);
         assert_eq!(k.echo(), echo);
+        // Read back from the bytes, as the byte transports do.
+        assert_eq!(Prefix::read(bytemuck::bytes_of(&b)).echo, echo);
+        assert_eq!(Prefix::read(bytemuck::bytes_of(&k)).echo, echo);
     }
 }

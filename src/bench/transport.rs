@@ -13,14 +13,12 @@ use std::time::Duration;
 use anyhow::{Result, anyhow, bail};
 use teleop_transport::clock::{Readiness, monotonic_ns, wait_readable};
 use teleop_transport::kind::{Ipc, Kind, Runtime};
-use teleop_transport::payload::BilateralSample;
+use teleop_transport::payload::{BilateralSample, Header};
 use teleop_transport::port::{Inbox, Outbox, WaitError};
 use teleop_transport::service::{Service, Session, Settings};
 use teleop_transport::{shutdown, sys};
 
-use super::payload::{
-    BenchPayload, Blob1K, Blob4K, Blob16K, Blob64K, HEADER_BYTES, Size, read_echo, write_echo,
-};
+use super::payload::{BenchPayload, Blob1K, Blob4K, Blob16K, Blob64K, Prefix, Size};
 
 /// A warm-up sample, first in a round: sent and answered, not recorded (it follows another
 /// transport's round, with cold caches).
@@ -129,22 +127,27 @@ impl Which {
 // Bytes: the layout of the `#[repr(C)]` payloads, for the transports that move bytes.
 
 fn encode(buf: &mut [u8], stamp: &Stamp) {
-    buf[8..16].copy_from_slice(&stamp.seq.to_ne_bytes());
-    buf[32..36].copy_from_slice(&stamp.flags.to_ne_bytes());
-    write_echo(&mut buf[HEADER_BYTES..], stamp.echo);
+    let header = Header {
+        tick: stamp.seq,
+        flags: stamp.flags,
+        ..Header::default()
+    };
+    let echo = stamp.echo;
+    Prefix { header, echo }.write(buf);
 }
 
 fn stamp_send_time(buf: &mut [u8]) {
-    buf[24..32].copy_from_slice(&monotonic_ns().to_ne_bytes());
+    let at = std::mem::offset_of!(Header, publish_ns);
+    buf[at..at + 8].copy_from_slice(bytemuck::bytes_of(&monotonic_ns()));
 }
 
 fn decode(buf: &[u8]) -> Stamp {
-    let word = |i: usize| u64::from_ne_bytes(buf[i..i + 8].try_into().expect("8 bytes"));
+    let Prefix { header, echo } = Prefix::read(buf);
     Stamp {
-        seq: word(8),
-        sent_ns: word(24),
-        flags: u32::from_ne_bytes(buf[32..36].try_into().expect("4 bytes")),
-        echo: read_echo(&buf[HEADER_BYTES..]),
+        seq: header.tick,
+        sent_ns: header.publish_ns,
+        flags: header.flags,
+        echo,
     }
 }
 
@@ -558,11 +561,7 @@ mod tests {
             echo: [11, 13],
         };
         encode(&mut buf, &stamp);
-        let mut sample = BilateralSample::default();
-        // SAFETY: BilateralSample is repr(C) plain data of exactly `size` bytes.
-        unsafe {
-            std::ptr::copy_nonoverlapping(buf.as_ptr(), (&raw mut sample).cast::<u8>(), size)
-        };
+        let sample: BilateralSample = bytemuck::pod_read_unaligned(&buf);
         assert_eq!(sample.header().tick, 7);
         assert_eq!(sample.header().flags, FLAG_LAST);
         assert_eq!(sample.echo(), [11, 13]);

@@ -1,14 +1,27 @@
 //! The fixed-size `#[repr(C)]` payloads of the channels (RUNTIME.md §1): a header, then plain
-//! `f64` arrays, converted to and from the model's types at this edge only.
+//! `f64` arrays, converted to and from the model's types at this edge only. Each is `Pod`, so the
+//! compiler checks that it has no padding and every bit pattern is a valid value.
 
+use bytemuck::{Pod, Zeroable};
 use iceoryx2::prelude::ZeroCopySend;
 use nalgebra::{Vector2, Vector3};
 
 use teleop_model::signals::{Bilateral, Health, Kinematics, Telemetry, Trip};
 
+/// Pins a payload's size and alignment at compile time: outside readers (Python `ctypes`, the
+/// benchmark's byte transports) lay the same bytes out by hand. `Pod` already rules out padding.
+macro_rules! layout {
+    ($ty:ty, $bytes:literal) => {
+        const _: () = assert!(
+            core::mem::size_of::<$ty>() == $bytes && core::mem::align_of::<$ty>() == 8,
+            concat!(stringify!($ty), " is not ", $bytes, " bytes aligned to 8")
+        );
+    };
+}
+
 /// Every sample starts with this.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable, ZeroCopySend)]
 #[type_name("teleop::Header")]
 pub struct Header {
     /// The run this sample belongs to.
@@ -24,30 +37,24 @@ pub struct Header {
     /// Keeps the layout free of implicit padding.
     pub reserved: u32,
 }
+layout!(Header, 40);
 
 /// An input of this tick was late (realtime) and the last value was held.
 pub const FLAG_LATE_INPUT: u32 = 1;
 /// The sender of a bilateral sample is in its safe state.
 pub const FLAG_SAFE: u32 = 2;
 
-/// A payload: a header and a body.
-pub trait Payload: Copy + Default + core::fmt::Debug + ZeroCopySend + 'static {
+/// A payload: a header and a body, plain bytes (`Pod`), so that it may be written where it lies
+/// in shared memory over whatever an earlier sample left there (`Outbox::publish_in_place`).
+pub trait Payload: Pod + Default + core::fmt::Debug + ZeroCopySend {
     /// The header.
     fn header(&self) -> &Header;
     /// The header, to fill in.
     fn header_mut(&mut self) -> &mut Header;
 }
 
-/// A payload of which every bit pattern is a valid value: it may be written where it lies in
-/// shared memory, over whatever an earlier sample left there (`Outbox::publish_in_place`).
-///
-/// # Safety
-///
-/// Only for `#[repr(C)]` types made of integers, floats and arrays of them.
-pub unsafe trait Plain: Payload {}
-
 macro_rules! payload {
-    ($ty:ty) => {
+    ($ty:ty, $bytes:literal) => {
         impl Payload for $ty {
             fn header(&self) -> &Header {
                 &self.header
@@ -56,14 +63,13 @@ macro_rules! payload {
                 &mut self.header
             }
         }
-        // SAFETY: every payload here is repr(C) integers, floats and arrays of them.
-        unsafe impl Plain for $ty {}
+        layout!($ty, $bytes);
     };
 }
 
 /// `master/handle`, `slave/tool`: a tip's x, v, a.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable, ZeroCopySend)]
 #[type_name("teleop::KinematicsSample")]
 pub struct KinematicsSample {
     /// Header.
@@ -75,11 +81,11 @@ pub struct KinematicsSample {
     /// Measured acceleration, m/s².
     pub a: [f64; 2],
 }
-payload!(KinematicsSample);
+payload!(KinematicsSample, 88);
 
 /// `operator/force`, `environment/force`.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable, ZeroCopySend)]
 #[type_name("teleop::ForceSample")]
 pub struct ForceSample {
     /// Header.
@@ -93,11 +99,11 @@ pub struct ForceSample {
     /// Input samples rejected by validation so far.
     pub input_rejected: u64,
 }
-payload!(ForceSample);
+payload!(ForceSample, 80);
 
 /// `master/to-slave`, `slave/to-master`: one direction of the four channels.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable, ZeroCopySend)]
 #[type_name("teleop::BilateralSample")]
 pub struct BilateralSample {
     /// Header.
@@ -113,11 +119,11 @@ pub struct BilateralSample {
     /// The master's re-indexing offset, m.
     pub index: [f64; 2],
 }
-payload!(BilateralSample);
+payload!(BilateralSample, 120);
 
 /// `master/telemetry`, `slave/telemetry`: a robot's internal state and timing for one tick.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable, ZeroCopySend)]
 #[type_name("teleop::TelemetrySample")]
 pub struct TelemetrySample {
     /// Header.
@@ -149,12 +155,12 @@ pub struct TelemetrySample {
     /// Remote samples rejected by validation so far.
     pub remote_rejected: u64,
 }
-payload!(TelemetrySample);
+payload!(TelemetrySample, 160);
 
 /// The supervisor's go signal on `supervisor/start`: to every role at the start of the run, to
 /// one restarted role once it has said it is ready.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable, ZeroCopySend)]
 #[type_name("teleop::StartSample")]
 pub struct StartSample {
     /// Header.
@@ -168,11 +174,11 @@ pub struct StartSample {
     /// Keeps the layout free of implicit padding.
     pub reserved: u32,
 }
-payload!(StartSample);
+payload!(StartSample, 64);
 
 /// A (re)started role's word on `supervisor/ready`: its ports are open and it waits for its start.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable, ZeroCopySend)]
 #[type_name("teleop::ReadySample")]
 pub struct ReadySample {
     /// Header.
@@ -182,7 +188,7 @@ pub struct ReadySample {
     /// The role, as its index in `Process::ALL`.
     pub process: u32,
 }
-payload!(ReadySample);
+payload!(ReadySample, 48);
 
 impl From<Kinematics> for KinematicsSample {
     fn from(k: Kinematics) -> Self {

@@ -10,7 +10,7 @@ use iceoryx2::port::subscriber::Subscriber;
 use super::ChannelError;
 use super::clock::{Readiness, monotonic_ns, wait_readable};
 use super::kind::{Kind, Runtime};
-use super::payload::{Header, Payload, Plain};
+use super::payload::{Header, Payload};
 use super::shutdown;
 
 /// The publishing end.
@@ -65,7 +65,7 @@ impl<T: Payload, S: Kind> Outbox<T, S> {
     }
 }
 
-impl<T: Plain, S: Kind> Outbox<T, S> {
+impl<T: Payload, S: Kind> Outbox<T, S> {
     /// Publishes the sample of tick `tick` without copying it: `fill` writes it where it lies
     /// in shared memory. That memory holds whatever an earlier sample left there, so `fill` must
     /// set every field the subscribers read (the header is stamped here).
@@ -75,17 +75,21 @@ impl<T: Plain, S: Kind> Outbox<T, S> {
         flags: u32,
         fill: impl FnOnce(&mut T),
     ) -> Result<(), ChannelError> {
-        let mut sample = self
+        let sample = self
             .publisher
             .loan_uninit()
             .map_err(|e| ChannelError::new("loaning a sample", e))?;
-        // SAFETY: the loaned chunk is mapped shared memory that the kernel zero-filled or an
-        // earlier sample wrote, and every bit pattern is a valid `T` (`Plain`).
-        let payload = unsafe { sample.payload_mut().assume_init_mut() };
+        // Not the safe `Publisher::loan`: it writes a default value over the chunk first, a
+        // copy of the whole payload (64 KiB in the benchmark) that this path exists to avoid.
+        // SAFETY: the chunk's bytes are initialized: it lies in a POSIX shared-memory object
+        // that iceoryx2 created anew and sized with `ftruncate`, which reads as zeros, and
+        // after that holds the bytes an earlier sample wrote. Any bytes are a valid `T`
+        // (`Payload: Pod`).
+        let mut sample = unsafe { sample.assume_init() };
+        let payload = sample.payload_mut();
         fill(payload);
         self.stamp(payload.header_mut(), tick, flags);
-        // SAFETY: as above.
-        unsafe { sample.assume_init() }
+        sample
             .send()
             .map_err(|e| ChannelError::new("sending a sample", e))?;
         self.sent()
