@@ -134,7 +134,8 @@ pub struct TelemetrySample {
     pub theta: [f64; 3],
     /// 0 nominal, 1 safe state, 2 tripped.
     pub health: u32,
-    /// The `Trip` when tripped (1 singularity, 2 divergence, 3 workspace, 4 non-finite).
+    /// The `Trip` when tripped (1 singularity, 2 divergence, 3 workspace, 4 non-finite,
+    /// 5 watchdog: `trip_code`).
     pub trip: u32,
     /// Latency of the local force input (`operator/force` or `environment/force`), ns.
     pub local_latency_ns: u64,
@@ -248,12 +249,33 @@ impl BilateralSample {
     }
 }
 
-const TRIPS: [Trip; 4] = [
-    Trip::Singularity,
-    Trip::Divergence,
-    Trip::Workspace,
-    Trip::NonFinite,
-];
+/// The wire codes of one enum, both directions from one list: the encoding match is exhaustive,
+/// so a new variant does not compile until it has a code here, and then it decodes too (a code
+/// listed twice is an unreachable pattern, which `-D warnings` rejects).
+macro_rules! wire_codes {
+    ($ty:ident, $encode:ident, $decode:ident { $($variant:ident = $code:literal),+ $(,)? }) => {
+        const fn $encode(v: $ty) -> u32 {
+            match v {
+                $($ty::$variant => $code,)+
+            }
+        }
+        const fn $decode(code: u32) -> Option<$ty> {
+            match code {
+                $($code => Some($ty::$variant),)+
+                _ => None,
+            }
+        }
+    };
+}
+
+// `TelemetrySample::trip`; 0 is "not tripped".
+wire_codes!(Trip, trip_code, trip_of_code {
+    Singularity = 1,
+    Divergence = 2,
+    Workspace = 3,
+    NonFinite = 4,
+    Watchdog = 5,
+});
 
 impl TelemetrySample {
     /// The model's telemetry in a sample (timing fields zero).
@@ -261,13 +283,7 @@ impl TelemetrySample {
         let (health, trip) = match t.health {
             Health::Nominal => (0, 0),
             Health::SafeState => (1, 0),
-            Health::Tripped(trip) => (
-                2,
-                TRIPS
-                    .iter()
-                    .position(|&x| x == trip)
-                    .map_or(0, |i| i as u32 + 1),
-            ),
+            Health::Tripped(trip) => (2, trip_code(trip)),
         };
         TelemetrySample {
             command: t.command.into(),
@@ -281,13 +297,9 @@ impl TelemetrySample {
     /// The model's telemetry.
     pub fn telemetry(&self) -> Telemetry {
         let health = match (self.health, self.trip) {
-            (2, i) => Health::Tripped(
-                (i as usize)
-                    .checked_sub(1)
-                    .and_then(|i| TRIPS.get(i))
-                    .copied()
-                    .unwrap_or(Trip::NonFinite),
-            ),
+            // A tripped robot stops the run whatever the reason: an unknown code (a newer
+            // peer) still reads as a trip.
+            (2, code) => Health::Tripped(trip_of_code(code).unwrap_or(Trip::NonFinite)),
             (1, _) => Health::SafeState,
             _ => Health::Nominal,
         };
@@ -295,6 +307,50 @@ impl TelemetrySample {
             command: Vector2::from(self.command),
             theta: Vector3::from(self.theta),
             health,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every `Health`, each `Trip` among them.
+    fn every_health() -> Vec<Health> {
+        // Stops compiling when `Trip` gains a variant, so that the list below gains it too.
+        let _listed = |t: Trip| match t {
+            Trip::Singularity
+            | Trip::Divergence
+            | Trip::Workspace
+            | Trip::NonFinite
+            | Trip::Watchdog => {}
+        };
+        let trips = [
+            Trip::Singularity,
+            Trip::Divergence,
+            Trip::Workspace,
+            Trip::NonFinite,
+            Trip::Watchdog,
+        ];
+        [Health::Nominal, Health::SafeState]
+            .into_iter()
+            .chain(trips.map(Health::Tripped))
+            .collect()
+    }
+
+    #[test]
+    fn every_health_and_trip_round_trips_through_a_telemetry_sample() {
+        for health in every_health() {
+            let t = Telemetry {
+                command: Vector2::new(1.5, -2.0),
+                theta: Vector3::new(3.22, 1.61, 3.22),
+                health,
+            };
+            assert_eq!(
+                TelemetrySample::from_telemetry(&t).telemetry(),
+                t,
+                "{health:?}"
+            );
         }
     }
 }
