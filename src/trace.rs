@@ -1,6 +1,7 @@
 //! The trace of a run: one row a tick (RUNTIME.md §6), written as CSV with floats that
 //! round-trip exactly, so two drivers' traces can be compared byte for byte.
 
+use std::fmt::Write as _;
 use std::io::{self, Write};
 
 /// The tick-`k` values: states before integrating, forces held during the tick, `θ̂(k)`.
@@ -51,44 +52,80 @@ impl TraceRow {
             .chain(self.theta_m)
             .chain(self.theta_s)
     }
+}
 
-    /// Writes the row; Rust's `Display` for `f64` is the shortest text that parses back to the
-    /// same bits.
-    pub fn write_csv(&self, w: &mut impl Write) -> io::Result<()> {
-        write!(w, "{}", self.tick)?;
-        for v in self.values() {
-            write!(w, ",{v}")?;
+/// Writes trace rows as they come, the header first.
+pub struct TraceWriter<W: Write> {
+    csv: csv::Writer<W>,
+    /// One field's text, reused.
+    field: String,
+}
+
+impl<W: Write> TraceWriter<W> {
+    /// A writer into `w` (which it buffers), having written the header.
+    pub fn new(w: W) -> io::Result<Self> {
+        let mut csv = csv::WriterBuilder::new()
+            .terminator(csv::Terminator::Any(b'\n'))
+            .from_writer(w);
+        csv.write_record(HEADER.split(','))?;
+        Ok(TraceWriter {
+            csv,
+            field: String::new(),
+        })
+    }
+
+    /// Writes one row. The fields are Rust's `Display` text, the shortest that parses back to the
+    /// same bits (`0`, `-0`, `0.0000001`); csv's serde path prints through `ryu` (`0.0`, `1e-7`),
+    /// which round-trips too but would change every trace's bytes.
+    pub fn write(&mut self, row: &TraceRow) -> io::Result<()> {
+        self.put(row.tick)?;
+        for v in row.values() {
+            self.put(v)?;
         }
-        writeln!(w)
+        // An empty record ends the one the fields began.
+        Ok(self.csv.write_record(None::<&[u8]>)?)
+    }
+
+    fn put(&mut self, v: impl std::fmt::Display) -> io::Result<()> {
+        self.field.clear();
+        write!(self.field, "{v}").expect("writing to a String");
+        Ok(self.csv.write_field(&self.field)?)
+    }
+
+    /// Hands what is buffered to the underlying writer and flushes it.
+    pub fn flush(&mut self) -> io::Result<()> {
+        self.csv.flush()
     }
 }
 
 /// Writes a whole trace to `w`.
 pub fn write_csv(rows: &[TraceRow], w: &mut impl Write) -> io::Result<()> {
-    writeln!(w, "{HEADER}")?;
-    rows.iter().try_for_each(|r| r.write_csv(w))
+    let mut trace = TraceWriter::new(w)?;
+    rows.iter().try_for_each(|r| trace.write(r))?;
+    trace.flush()
 }
 
 /// Parses a trace written by `write_csv` (for tests and tools).
 pub fn read_csv(text: &str) -> Result<Vec<TraceRow>, String> {
-    let mut lines = text.lines();
-    if lines.next() != Some(HEADER) {
+    let mut reader = csv::Reader::from_reader(text.as_bytes());
+    let header = reader.headers().map_err(|e| e.to_string())?;
+    if !header.iter().eq(HEADER.split(',')) {
         return Err("not a teleop trace: header differs".into());
     }
-    lines
+    reader
+        .records()
         .enumerate()
-        .map(|(i, line)| {
-            let mut fields = line.split(',');
-            let tick = fields
-                .next()
-                .and_then(|f| f.parse().ok())
-                .ok_or_else(|| format!("row {}: bad tick", i + 1))?;
-            let v: Vec<f64> = fields
+        .map(|(i, record)| {
+            // csv rejects a row whose length differs from the header's.
+            let record = record.map_err(|e| format!("row {}: {e}", i + 1))?;
+            let tick = record[0]
+                .parse()
+                .map_err(|_| format!("row {}: bad tick", i + 1))?;
+            let v: Vec<f64> = record
+                .iter()
+                .skip(1)
                 .map(|f| f.parse::<f64>().map_err(|e| format!("row {}: {e}", i + 1)))
                 .collect::<Result<_, _>>()?;
-            if v.len() != 23 {
-                return Err(format!("row {}: expected 24 columns", i + 1));
-            }
             Ok(TraceRow {
                 tick,
                 t: v[0],
@@ -105,4 +142,39 @@ pub fn read_csv(text: &str) -> Result<Vec<TraceRow>, String> {
             })
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn floats_print_as_display_and_read_back_to_the_same_bits() {
+        let row = TraceRow {
+            tick: 7,
+            t: 0.007,
+            x_m: [-0.0, 1e-7],
+            x_s: [0.1 + 0.2, f64::MIN_POSITIVE],
+            theta_s: [1e300, -2.5, 3.0],
+            ..TraceRow::default()
+        };
+        let mut bytes = Vec::new();
+        write_csv(&[row], &mut bytes).unwrap();
+        let text = String::from_utf8(bytes).unwrap();
+        let line = text.lines().nth(1).unwrap();
+        assert!(
+            line.starts_with("7,0.007,-0,0.0000001,0.30000000000000004,"),
+            "{line}"
+        );
+        assert!(
+            text.starts_with(HEADER) && text.ends_with(",-2.5,3\n"),
+            "{text}"
+        );
+        let back = read_csv(&text).unwrap();
+        let bits = |r: &TraceRow| r.values().map(f64::to_bits).collect::<Vec<_>>();
+        assert_eq!((back.len(), back[0].tick), (1, 7));
+        assert_eq!(bits(&back[0]), bits(&row));
+        let short = format!("{HEADER}\n1,2,3\n");
+        assert!(read_csv(&short).unwrap_err().starts_with("row 1:"));
+    }
 }

@@ -3,7 +3,6 @@
 //! latency histograms. A role that dies loses nothing it had already published.
 
 use std::fs::File;
-use std::io::{BufWriter, Write};
 use std::path::Path;
 
 use anyhow::{Context, Result};
@@ -19,7 +18,7 @@ use teleop_transport::service::{RECORDER_BUFFER, Session};
 
 use super::latency::{self, IntervalLog};
 use crate::sim::stop_reason;
-use crate::trace::{self, TraceRow};
+use crate::trace::{TraceRow, TraceWriter};
 
 /// Parts of a row, one bit each.
 const HANDLE: u8 = 1;
@@ -107,7 +106,7 @@ pub struct Recorder {
     rows: Vec<Partial>,
     /// Rows `..written` are in `trace.csv`.
     written: usize,
-    trace: BufWriter<File>,
+    trace: TraceWriter<File>,
     period_s: f64,
     /// Latency per channel, tagged in `Channel::ALL` order.
     pub latency: IntervalLog,
@@ -150,11 +149,10 @@ impl Recorder {
             Ok(session.open_channel(c)?.quiet_subscriber(RECORDER_BUFFER)?)
         };
         let trace_path = dir.join("trace.csv");
-        let mut trace = BufWriter::new(
+        let trace = TraceWriter::new(
             File::create(&trace_path)
                 .with_context(|| format!("creating {}", trace_path.display()))?,
-        );
-        writeln!(trace, "{}", trace::HEADER)?;
+        )?;
         let tags: Vec<&str> = Channel::ALL.iter().map(|c| c.name()).collect();
         Ok(Recorder {
             handle: quiet(Channel::MasterHandle)?,
@@ -414,7 +412,7 @@ impl Recorder {
                 break;
             }
             let p = self.rows[self.written];
-            p.row.write_csv(&mut self.trace)?;
+            self.trace.write(&p.row)?;
             self.written += 1;
             // The same rule as the reference: this row is the last.
             if let Some((robot, trip)) = stop_reason(p.master, p.slave, self.recover) {
