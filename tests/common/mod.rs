@@ -7,6 +7,8 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::Command;
 
+use base64::Engine;
+use base64::engine::general_purpose::STANDARD;
 use hdrhistogram::serialization::Deserializer;
 use hdrhistogram::serialization::interval_log::{IntervalLogIterator, LogEntry};
 use teleop_transport::service::run_files;
@@ -54,25 +56,6 @@ pub fn assert_cleaned_up(summary: &serde_json::Value) {
     );
 }
 
-/// Standard base64 (the interval log's encoding of each histogram).
-pub fn base64_decode(text: &str) -> Vec<u8> {
-    let value = |c: u8| match c {
-        b'A'..=b'Z' => c - b'A',
-        b'a'..=b'z' => c - b'a' + 26,
-        b'0'..=b'9' => c - b'0' + 52,
-        b'+' => 62,
-        _ => 63,
-    };
-    let bytes: Vec<u8> = text.bytes().filter(|&c| c != b'=').collect();
-    let mut out = Vec::with_capacity(bytes.len() * 3 / 4);
-    for chunk in bytes.chunks(4) {
-        let v: Vec<u32> = chunk.iter().map(|&c| u32::from(value(c))).collect();
-        let n = v.iter().fold(0u32, |acc, &x| acc << 6 | x) << (6 * (4 - v.len()));
-        out.extend_from_slice(&n.to_be_bytes()[1..v.len()]);
-    }
-    out
-}
-
 /// Per tag, the samples in the interval log.
 pub fn hlog_counts(dir: &Path) -> BTreeMap<String, u64> {
     let log = std::fs::read(dir.join("latency.hlog")).unwrap();
@@ -85,7 +68,9 @@ pub fn hlog_counts(dir: &Path) -> BTreeMap<String, u64> {
                 .expect("every interval is tagged")
                 .as_str()
                 .to_string();
-            let bytes = base64_decode(h.encoded_histogram());
+            let bytes = STANDARD
+                .decode(h.encoded_histogram())
+                .expect("the interval log encodes histograms in standard base64");
             let hist: hdrhistogram::Histogram<u64> =
                 deserializer.deserialize(&mut bytes.as_slice()).unwrap();
             *counts.entry(tag).or_default() += hist.len();
