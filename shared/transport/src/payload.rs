@@ -1,14 +1,27 @@
 //! The fixed-size `#[repr(C)]` payloads of the channels (RUNTIME.md §1): a header, then plain
-//! `f64` arrays, converted to and from the model's types at this edge only.
+//! `f64` arrays, converted to and from the model's types at this edge only. Each is `Pod`, so the
+//! compiler checks that it has no padding and every bit pattern is a valid value.
 
+use bytemuck::{Pod, Zeroable};
 use iceoryx2::prelude::ZeroCopySend;
 use nalgebra::{Vector2, Vector3};
 
 use teleop_model::signals::{Bilateral, Health, Kinematics, Telemetry, Trip};
 
+/// Pins a payload's size and alignment at compile time: outside readers (Python `ctypes`, the
+/// benchmark's byte transports) lay the same bytes out by hand. `Pod` already rules out padding.
+macro_rules! layout {
+    ($ty:ty, $bytes:literal) => {
+        const _: () = assert!(
+            core::mem::size_of::<$ty>() == $bytes && core::mem::align_of::<$ty>() == 8,
+            concat!(stringify!($ty), " is not ", $bytes, " bytes aligned to 8")
+        );
+    };
+}
+
 /// Every sample starts with this.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable, ZeroCopySend)]
 #[type_name("teleop::Header")]
 pub struct Header {
     /// The run this sample belongs to.
@@ -24,30 +37,24 @@ pub struct Header {
     /// Keeps the layout free of implicit padding.
     pub reserved: u32,
 }
+layout!(Header, 40);
 
 /// An input of this tick was late (realtime) and the last value was held.
 pub const FLAG_LATE_INPUT: u32 = 1;
 /// The sender of a bilateral sample is in its safe state.
 pub const FLAG_SAFE: u32 = 2;
 
-/// A payload: a header and a body.
-pub trait Payload: Copy + Default + core::fmt::Debug + ZeroCopySend + 'static {
+/// A payload: a header and a body, plain bytes (`Pod`), so that it may be written where it lies
+/// in shared memory over whatever an earlier sample left there (`Outbox::publish_in_place`).
+pub trait Payload: Pod + Default + core::fmt::Debug + ZeroCopySend {
     /// The header.
     fn header(&self) -> &Header;
     /// The header, to fill in.
     fn header_mut(&mut self) -> &mut Header;
 }
 
-/// A payload of which every bit pattern is a valid value: it may be written where it lies in
-/// shared memory, over whatever an earlier sample left there (`Outbox::publish_in_place`).
-///
-/// # Safety
-///
-/// Only for `#[repr(C)]` types made of integers, floats and arrays of them.
-pub unsafe trait Plain: Payload {}
-
 macro_rules! payload {
-    ($ty:ty) => {
+    ($ty:ty, $bytes:literal) => {
         impl Payload for $ty {
             fn header(&self) -> &Header {
                 &self.header
@@ -56,14 +63,13 @@ macro_rules! payload {
                 &mut self.header
             }
         }
-        // SAFETY: every payload here is repr(C) integers, floats and arrays of them.
-        unsafe impl Plain for $ty {}
+        layout!($ty, $bytes);
     };
 }
 
 /// `master/handle`, `slave/tool`: a tip's x, v, a.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable, ZeroCopySend)]
 #[type_name("teleop::KinematicsSample")]
 pub struct KinematicsSample {
     /// Header.
@@ -75,11 +81,11 @@ pub struct KinematicsSample {
     /// Measured acceleration, m/s².
     pub a: [f64; 2],
 }
-payload!(KinematicsSample);
+payload!(KinematicsSample, 88);
 
 /// `operator/force`, `environment/force`.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable, ZeroCopySend)]
 #[type_name("teleop::ForceSample")]
 pub struct ForceSample {
     /// Header.
@@ -93,11 +99,11 @@ pub struct ForceSample {
     /// Input samples rejected by validation so far.
     pub input_rejected: u64,
 }
-payload!(ForceSample);
+payload!(ForceSample, 80);
 
 /// `master/to-slave`, `slave/to-master`: one direction of the four channels.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable, ZeroCopySend)]
 #[type_name("teleop::BilateralSample")]
 pub struct BilateralSample {
     /// Header.
@@ -113,11 +119,11 @@ pub struct BilateralSample {
     /// The master's re-indexing offset, m.
     pub index: [f64; 2],
 }
-payload!(BilateralSample);
+payload!(BilateralSample, 120);
 
 /// `master/telemetry`, `slave/telemetry`: a robot's internal state and timing for one tick.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable, ZeroCopySend)]
 #[type_name("teleop::TelemetrySample")]
 pub struct TelemetrySample {
     /// Header.
@@ -128,7 +134,8 @@ pub struct TelemetrySample {
     pub theta: [f64; 3],
     /// 0 nominal, 1 safe state, 2 tripped.
     pub health: u32,
-    /// The `Trip` when tripped (1 singularity, 2 divergence, 3 workspace, 4 non-finite).
+    /// The `Trip` when tripped (1 singularity, 2 divergence, 3 workspace, 4 non-finite,
+    /// 5 watchdog: `trip_code`).
     pub trip: u32,
     /// Latency of the local force input (`operator/force` or `environment/force`), ns.
     pub local_latency_ns: u64,
@@ -149,12 +156,12 @@ pub struct TelemetrySample {
     /// Remote samples rejected by validation so far.
     pub remote_rejected: u64,
 }
-payload!(TelemetrySample);
+payload!(TelemetrySample, 160);
 
 /// The supervisor's go signal on `supervisor/start`: to every role at the start of the run, to
 /// one restarted role once it has said it is ready.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable, ZeroCopySend)]
 #[type_name("teleop::StartSample")]
 pub struct StartSample {
     /// Header.
@@ -168,11 +175,11 @@ pub struct StartSample {
     /// Keeps the layout free of implicit padding.
     pub reserved: u32,
 }
-payload!(StartSample);
+payload!(StartSample, 64);
 
 /// A (re)started role's word on `supervisor/ready`: its ports are open and it waits for its start.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable, ZeroCopySend)]
 #[type_name("teleop::ReadySample")]
 pub struct ReadySample {
     /// Header.
@@ -182,7 +189,7 @@ pub struct ReadySample {
     /// The role, as its index in `Process::ALL`.
     pub process: u32,
 }
-payload!(ReadySample);
+payload!(ReadySample, 48);
 
 impl From<Kinematics> for KinematicsSample {
     fn from(k: Kinematics) -> Self {
@@ -242,12 +249,33 @@ impl BilateralSample {
     }
 }
 
-const TRIPS: [Trip; 4] = [
-    Trip::Singularity,
-    Trip::Divergence,
-    Trip::Workspace,
-    Trip::NonFinite,
-];
+/// The wire codes of one enum, both directions from one list: the encoding match is exhaustive,
+/// so a new variant does not compile until it has a code here, and then it decodes too (a code
+/// listed twice is an unreachable pattern, which `-D warnings` rejects).
+macro_rules! wire_codes {
+    ($ty:ident, $encode:ident, $decode:ident { $($variant:ident = $code:literal),+ $(,)? }) => {
+        const fn $encode(v: $ty) -> u32 {
+            match v {
+                $($ty::$variant => $code,)+
+            }
+        }
+        const fn $decode(code: u32) -> Option<$ty> {
+            match code {
+                $($code => Some($ty::$variant),)+
+                _ => None,
+            }
+        }
+    };
+}
+
+// `TelemetrySample::trip`; 0 is "not tripped".
+wire_codes!(Trip, trip_code, trip_of_code {
+    Singularity = 1,
+    Divergence = 2,
+    Workspace = 3,
+    NonFinite = 4,
+    Watchdog = 5,
+});
 
 impl TelemetrySample {
     /// The model's telemetry in a sample (timing fields zero).
@@ -255,13 +283,7 @@ impl TelemetrySample {
         let (health, trip) = match t.health {
             Health::Nominal => (0, 0),
             Health::SafeState => (1, 0),
-            Health::Tripped(trip) => (
-                2,
-                TRIPS
-                    .iter()
-                    .position(|&x| x == trip)
-                    .map_or(0, |i| i as u32 + 1),
-            ),
+            Health::Tripped(trip) => (2, trip_code(trip)),
         };
         TelemetrySample {
             command: t.command.into(),
@@ -275,13 +297,9 @@ impl TelemetrySample {
     /// The model's telemetry.
     pub fn telemetry(&self) -> Telemetry {
         let health = match (self.health, self.trip) {
-            (2, i) => Health::Tripped(
-                (i as usize)
-                    .checked_sub(1)
-                    .and_then(|i| TRIPS.get(i))
-                    .copied()
-                    .unwrap_or(Trip::NonFinite),
-            ),
+            // A tripped robot stops the run whatever the reason: an unknown code (a newer
+            // peer) still reads as a trip.
+            (2, code) => Health::Tripped(trip_of_code(code).unwrap_or(Trip::NonFinite)),
             (1, _) => Health::SafeState,
             _ => Health::Nominal,
         };
@@ -289,6 +307,50 @@ impl TelemetrySample {
             command: Vector2::from(self.command),
             theta: Vector3::from(self.theta),
             health,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every `Health`, each `Trip` among them.
+    fn every_health() -> Vec<Health> {
+        // Stops compiling when `Trip` gains a variant, so that the list below gains it too.
+        let _listed = |t: Trip| match t {
+            Trip::Singularity
+            | Trip::Divergence
+            | Trip::Workspace
+            | Trip::NonFinite
+            | Trip::Watchdog => {}
+        };
+        let trips = [
+            Trip::Singularity,
+            Trip::Divergence,
+            Trip::Workspace,
+            Trip::NonFinite,
+            Trip::Watchdog,
+        ];
+        [Health::Nominal, Health::SafeState]
+            .into_iter()
+            .chain(trips.map(Health::Tripped))
+            .collect()
+    }
+
+    #[test]
+    fn every_health_and_trip_round_trips_through_a_telemetry_sample() {
+        for health in every_health() {
+            let t = Telemetry {
+                command: Vector2::new(1.5, -2.0),
+                theta: Vector3::new(3.22, 1.61, 3.22),
+                health,
+            };
+            assert_eq!(
+                TelemetrySample::from_telemetry(&t).telemetry(),
+                t,
+                "{health:?}"
+            );
         }
     }
 }
