@@ -1,6 +1,6 @@
-//! The supervisor's recorder: subscribes to every channel, assembles one trace row a tick from
-//! the samples as they were published, writes rows in order while the run goes, and feeds the
-//! latency histograms. A role that dies loses nothing it had already published.
+//! The supervisor's recorder: subscribes to every channel of the topology, assembles one trace
+//! row a tick from the samples as they were published, writes rows in order while the run goes,
+//! and feeds the latency histograms. A role that dies loses nothing it had already published.
 
 use std::fs::File;
 use std::path::Path;
@@ -8,10 +8,11 @@ use std::path::Path;
 use anyhow::{Context, Result};
 use hdrhistogram::Histogram;
 use teleop_model::signals::{Health, Trip};
+use teleop_scenario::topology::{CHANNELS, Carries, ChannelSpec};
 use teleop_scenario::{Channel, Process, Scenario};
 use teleop_transport::clock::monotonic_ns;
 use teleop_transport::payload::{
-    BilateralSample, ForceSample, KinematicsSample, Payload, TelemetrySample,
+    BilateralSample, ForceSample, Header, KinematicsSample, Payload, TelemetrySample,
 };
 use teleop_transport::port::Inbox;
 use teleop_transport::service::{RECORDER_BUFFER, Session};
@@ -20,14 +21,71 @@ use super::latency::{self, IntervalLog};
 use crate::sim::stop_reason;
 use crate::trace::{TraceRow, TraceWriter};
 
-/// Parts of a row, one bit each.
-const HANDLE: u8 = 1;
-const TOOL: u8 = 2;
-const OPERATOR_FORCE: u8 = 4;
-const ENVIRONMENT_FORCE: u8 = 8;
-const MASTER_TELEMETRY: u8 = 16;
-const SLAVE_TELEMETRY: u8 = 32;
-const COMPLETE: u8 = 63;
+/// The part of a row that `channel`'s sample fills: one bit per channel that feeds the trace.
+const fn part(channel: Channel) -> u8 {
+    1 << channel as u8
+}
+
+/// Every part: a row is complete once each channel that feeds the trace has given its sample
+/// (the bilateral channels' contents are in the robots' own rows already).
+const COMPLETE: u8 = {
+    let mut all = 0;
+    let mut i = 0;
+    while i < CHANNELS.len() {
+        if !matches!(CHANNELS[i].carries, Carries::Bilateral) {
+            all |= part(CHANNELS[i].channel);
+        }
+        i += 1;
+    }
+    all
+};
+
+/// The recorder's subscriber on every channel of the topology, by payload type.
+#[derive(Default)]
+struct Subscriptions {
+    kinematics: Vec<(&'static ChannelSpec, Inbox<KinematicsSample>)>,
+    forces: Vec<(&'static ChannelSpec, Inbox<ForceSample>)>,
+    bilateral: Vec<(&'static ChannelSpec, Inbox<BilateralSample>)>,
+    telemetry: Vec<(&'static ChannelSpec, Inbox<TelemetrySample>)>,
+}
+
+impl Subscriptions {
+    fn open(session: &Session) -> Result<Self> {
+        let mut subs = Subscriptions::default();
+        for spec in &CHANNELS {
+            let c = spec.channel;
+            match spec.carries {
+                Carries::Kinematics => subs.kinematics.push((spec, quiet(session, c)?)),
+                Carries::Force => subs.forces.push((spec, quiet(session, c)?)),
+                Carries::Bilateral => subs.bilateral.push((spec, quiet(session, c)?)),
+                Carries::Telemetry => subs.telemetry.push((spec, quiet(session, c)?)),
+            }
+        }
+        Ok(subs)
+    }
+}
+
+/// A quiet subscriber on `channel`: nothing wakes the recorder per sample, it drains on the
+/// supervisor's clock.
+fn quiet<T: Payload>(session: &Session, channel: Channel) -> Result<Inbox<T>> {
+    Ok(session
+        .open_channel(channel)?
+        .quiet_subscriber(RECORDER_BUFFER)?)
+}
+
+/// The position of `process` in `Process::ALL` (the order of the per-process figures).
+fn process_index(process: Process) -> usize {
+    Process::ALL.iter().position(|&p| p == process).unwrap_or(0)
+}
+
+/// Master 0, slave 1 (the order of the per-robot figures); `None` for the reactive roles.
+fn robot_index(process: Process) -> Option<usize> {
+    match process {
+        Process::Master => Some(0),
+        Process::Slave => Some(1),
+        Process::Operator | Process::Environment => None,
+    }
+}
 
 /// A row being assembled.
 #[derive(Debug, Clone, Copy, Default)]
@@ -95,14 +153,7 @@ pub struct SafeStop {
 
 /// The recorder.
 pub struct Recorder {
-    handle: Inbox<KinematicsSample>,
-    tool: Inbox<KinematicsSample>,
-    operator_force: Inbox<ForceSample>,
-    environment_force: Inbox<ForceSample>,
-    to_slave: Inbox<BilateralSample>,
-    to_master: Inbox<BilateralSample>,
-    master_telemetry: Inbox<TelemetrySample>,
-    slave_telemetry: Inbox<TelemetrySample>,
+    subs: Subscriptions,
     rows: Vec<Partial>,
     /// Rows `..written` are in `trace.csv`.
     written: usize,
@@ -145,9 +196,6 @@ impl Recorder {
     pub fn new(session: &Session, scenario: &Scenario, dir: &Path) -> Result<Self> {
         let (ticks, period_s) = (scenario.run.ticks(), scenario.run.period_s());
         let recover = scenario.safety.recover;
-        let quiet = |c: Channel| -> Result<Inbox<KinematicsSample>> {
-            Ok(session.open_channel(c)?.quiet_subscriber(RECORDER_BUFFER)?)
-        };
         let trace_path = dir.join("trace.csv");
         let trace = TraceWriter::new(
             File::create(&trace_path)
@@ -155,26 +203,7 @@ impl Recorder {
         )?;
         let tags: Vec<&str> = Channel::ALL.iter().map(|c| c.name()).collect();
         Ok(Recorder {
-            handle: quiet(Channel::MasterHandle)?,
-            tool: quiet(Channel::SlaveTool)?,
-            operator_force: session
-                .open_channel(Channel::OperatorForce)?
-                .quiet_subscriber(RECORDER_BUFFER)?,
-            environment_force: session
-                .open_channel(Channel::EnvironmentForce)?
-                .quiet_subscriber(RECORDER_BUFFER)?,
-            to_slave: session
-                .open_channel(Channel::MasterToSlave)?
-                .quiet_subscriber(RECORDER_BUFFER)?,
-            to_master: session
-                .open_channel(Channel::SlaveToMaster)?
-                .quiet_subscriber(RECORDER_BUFFER)?,
-            master_telemetry: session
-                .open_channel(Channel::MasterTelemetry)?
-                .quiet_subscriber(RECORDER_BUFFER)?,
-            slave_telemetry: session
-                .open_channel(Channel::SlaveTelemetry)?
-                .quiet_subscriber(RECORDER_BUFFER)?,
+            subs: Subscriptions::open(session)?,
             rows: vec![Partial::default(); ticks as usize],
             written: 0,
             trace,
@@ -198,13 +227,12 @@ impl Recorder {
     /// The first tick `process` has not completed: the one after the last it published on the
     /// channel it publishes last in a tick (once that has tick `k`, so has the rest).
     pub fn first_missing_tick(&self, process: Process) -> u64 {
-        let last = match process {
-            Process::Operator => Channel::OperatorForce,
-            Process::Master => Channel::MasterTelemetry,
-            Process::Slave => Channel::SlaveTelemetry,
-            Process::Environment => Channel::EnvironmentForce,
-        };
-        self.channel_tick[index(last)].map_or(0, |t| t + 1)
+        // A robot publishes its telemetry last, a reactive role its force (its only output).
+        let last = process
+            .output(Carries::Telemetry)
+            .or(process.output(Carries::Force));
+        last.and_then(|c| self.channel_tick[index(c)])
+            .map_or(0, |t| t + 1)
     }
 
     /// Complete rows, in order, so far.
@@ -214,132 +242,113 @@ impl Recorder {
 
     /// Takes in everything that has arrived and writes the rows it completes.
     pub fn drain(&mut self) -> Result<()> {
-        let ticks = self.rows.len() as u64;
-        let period_s = self.period_s;
-        let now = monotonic_ns();
-        macro_rules! each {
-            ($inbox:expr, $channel:expr, $process:expr, |$s:ident, $lat:ident, $p:ident| $body:block) => {
-                while let Some(($s, $lat)) = $inbox.try_receive()? {
-                    let h = *$s.header();
-                    self.counts[index($channel)].saw(h.seq);
-                    self.channel_tick[index($channel)] = Some(h.tick);
-                    self.last_heard[$process] = now;
-                    if h.tick >= ticks {
-                        continue;
-                    }
-                    let $p = &mut self.rows[h.tick as usize];
-                    $p.row.tick = h.tick;
-                    $p.row.t = h.tick as f64 * period_s;
-                    let _ = $lat;
-                    $body
-                }
-            };
-        }
-        each!(self.handle, Channel::MasterHandle, 1, |s, lat, p| {
-            p.row.x_m = s.x;
-            p.row.v_m = s.v;
-            (self.last_robot[0].x, self.last_robot[0].v) = (s.x, s.v);
-            p.parts |= HANDLE;
-        });
-        each!(self.tool, Channel::SlaveTool, 2, |s, lat, p| {
-            p.row.x_s = s.x;
-            p.row.v_s = s.v;
-            (self.last_robot[1].x, self.last_robot[1].v) = (s.x, s.v);
-            p.parts |= TOOL;
-        });
-        each!(
-            self.operator_force,
-            Channel::OperatorForce,
-            0,
-            |s, lat, p| {
-                p.row.f_h = s.f;
-                p.parts |= OPERATOR_FORCE;
-                self.rejected[index(Channel::MasterHandle)] = s.input_rejected;
-                self.latency
-                    .record(index(Channel::MasterHandle), s.input_latency_ns);
-                latency::record(&mut self.processes[0].compute, s.compute_ns);
-            }
-        );
-        each!(
-            self.environment_force,
-            Channel::EnvironmentForce,
-            3,
-            |s, lat, p| {
-                p.row.f_e = s.f;
-                p.parts |= ENVIRONMENT_FORCE;
-                self.rejected[index(Channel::SlaveTool)] = s.input_rejected;
-                self.latency
-                    .record(index(Channel::SlaveTool), s.input_latency_ns);
-                latency::record(&mut self.processes[3].compute, s.compute_ns);
-            }
-        );
-        each!(self.to_slave, Channel::MasterToSlave, 1, |s, lat, p| {
-            let _ = (s, p);
-        });
-        each!(self.to_master, Channel::SlaveToMaster, 2, |s, lat, p| {
-            let _ = (s, p);
-        });
-        each!(
-            self.master_telemetry,
-            Channel::MasterTelemetry,
-            1,
-            |s, lat, p| {
-                p.row.f_m = s.command;
-                p.row.theta_m = s.theta;
-                self.last_robot[0].theta = s.theta;
-                p.master = s.telemetry().health;
-                p.parts |= MASTER_TELEMETRY;
-                Self::consumer_counts(
-                    &mut self.rejected,
-                    &mut self.first_safe[0],
-                    &s,
-                    [Channel::OperatorForce, Channel::SlaveToMaster],
-                );
-                Self::robot_figures(
-                    &mut self.latency,
-                    &mut self.processes[1],
-                    &mut self.late,
-                    &s,
-                    lat,
-                    [
-                        Channel::OperatorForce,
-                        Channel::SlaveToMaster,
-                        Channel::MasterTelemetry,
-                    ],
-                );
-            }
-        );
-        each!(
-            self.slave_telemetry,
-            Channel::SlaveTelemetry,
-            2,
-            |s, lat, p| {
-                p.row.f_s = s.command;
-                p.row.theta_s = s.theta;
-                self.last_robot[1].theta = s.theta;
-                p.slave = s.telemetry().health;
-                p.parts |= SLAVE_TELEMETRY;
-                Self::consumer_counts(
-                    &mut self.rejected,
-                    &mut self.first_safe[1],
-                    &s,
-                    [Channel::EnvironmentForce, Channel::MasterToSlave],
-                );
-                Self::robot_figures(
-                    &mut self.latency,
-                    &mut self.processes[2],
-                    &mut self.late,
-                    &s,
-                    lat,
-                    [
-                        Channel::EnvironmentForce,
-                        Channel::MasterToSlave,
-                        Channel::SlaveTelemetry,
-                    ],
-                );
-            }
-        );
+        // Taken out while it is read, so that the rest of the recorder can be written to.
+        let mut subs = std::mem::take(&mut self.subs);
+        let read = self.take_in(&mut subs);
+        self.subs = subs;
+        read?;
         self.write_complete_rows()
+    }
+
+    fn take_in(&mut self, subs: &mut Subscriptions) -> Result<()> {
+        let now = monotonic_ns();
+        for (spec, inbox) in &mut subs.kinematics {
+            while let Some((s, _)) = inbox.try_receive()? {
+                let Some(i) = self.book(spec, s.header(), now) else {
+                    continue;
+                };
+                let row = &mut self.rows[i].row;
+                let Some(r) = robot_index(spec.producer) else {
+                    continue;
+                };
+                if r == 0 {
+                    (row.x_m, row.v_m) = (s.x, s.v);
+                } else {
+                    (row.x_s, row.v_s) = (s.x, s.v);
+                }
+                (self.last_robot[r].x, self.last_robot[r].v) = (s.x, s.v);
+            }
+        }
+        for (spec, inbox) in &mut subs.forces {
+            while let Some((s, _)) = inbox.try_receive()? {
+                let Some(i) = self.book(spec, s.header(), now) else {
+                    continue;
+                };
+                let row = &mut self.rows[i].row;
+                match spec.producer {
+                    Process::Operator => row.f_h = s.f,
+                    _ => row.f_e = s.f,
+                }
+                // What the role reacted to: its tip input's latency and rejections.
+                if let Some(input) = spec.producer.input(Carries::Kinematics) {
+                    self.rejected[index(input)] = s.input_rejected;
+                    self.latency.record(index(input), s.input_latency_ns);
+                }
+                let figures = &mut self.processes[process_index(spec.producer)];
+                latency::record(&mut figures.compute, s.compute_ns);
+            }
+        }
+        for (spec, inbox) in &mut subs.bilateral {
+            while let Some((s, _)) = inbox.try_receive()? {
+                self.book(spec, s.header(), now);
+            }
+        }
+        for (spec, inbox) in &mut subs.telemetry {
+            while let Some((s, latency)) = inbox.try_receive()? {
+                let Some(i) = self.book(spec, s.header(), now) else {
+                    continue;
+                };
+                let Some(r) = robot_index(spec.producer) else {
+                    continue;
+                };
+                let partial = &mut self.rows[i];
+                if r == 0 {
+                    (partial.row.f_m, partial.row.theta_m) = (s.command, s.theta);
+                    partial.master = s.telemetry().health;
+                } else {
+                    (partial.row.f_s, partial.row.theta_s) = (s.command, s.theta);
+                    partial.slave = s.telemetry().health;
+                }
+                self.last_robot[r].theta = s.theta;
+                let (Some(local), Some(remote)) = (
+                    spec.producer.input(Carries::Force),
+                    spec.producer.input(Carries::Bilateral),
+                ) else {
+                    continue;
+                };
+                Self::consumer_counts(
+                    &mut self.rejected,
+                    &mut self.first_safe[r],
+                    &s,
+                    [local, remote],
+                );
+                Self::robot_figures(
+                    &mut self.latency,
+                    &mut self.processes[process_index(spec.producer)],
+                    &mut self.late,
+                    &s,
+                    latency,
+                    [local, remote, spec.channel],
+                );
+            }
+        }
+        Ok(())
+    }
+
+    /// Books a sample of `spec`'s channel (counts, last tick, when its producer was heard) and
+    /// returns the row it belongs to, with its part marked; `None` past the run's last tick.
+    fn book(&mut self, spec: &ChannelSpec, h: &Header, now: u64) -> Option<usize> {
+        let c = index(spec.channel);
+        self.counts[c].saw(h.seq);
+        self.channel_tick[c] = Some(h.tick);
+        self.last_heard[process_index(spec.producer)] = now;
+        let p = self.rows.get_mut(usize::try_from(h.tick).ok()?)?;
+        p.row.tick = h.tick;
+        p.row.t = h.tick as f64 * self.period_s;
+        if spec.carries != Carries::Bilateral {
+            p.parts |= part(spec.channel);
+        }
+        Some(h.tick as usize)
     }
 
     fn robot_figures(
