@@ -1,7 +1,7 @@
 //! How a subscriber sleeps until its publisher wakes it: the iceoryx2 service type of a session.
 //!
-//! `Ipc` is iceoryx2's default: the event is a Unix datagram socket, so a wait is `ppoll` on its
-//! descriptor with a nanosecond timeout (iceoryx2's own timeouts are millisecond-coarse here).
+//! `Ipc` is iceoryx2's default: the event is a Unix datagram socket and a wait is iceoryx2's own
+//! (millisecond-coarse timeouts here); only `teleop bench` uses it, for comparison.
 //! `FutexIpc` is the same service with a futex word in the event's shared management segment
 //! (futex_event.rs): no descriptor; a bounded wait is one `FUTEX_WAIT_BITSET` system call with an
 //! absolute CLOCK_MONOTONIC deadline (no timer to arm), an unbounded one the same call without a
@@ -17,7 +17,7 @@ use iceoryx2_cal::shm_allocator::bump_allocator::BumpAllocator;
 use iceoryx2_cal::shm_allocator::pool_allocator::PoolAllocator;
 use iceoryx2_cal::*;
 
-use super::clock::{Readiness, monotonic_ns, wait_readable};
+use super::clock::{Readiness, monotonic_ns};
 use super::futex_event::FutexShmCountingBitSet;
 
 /// An iceoryx2 service type and the way its listeners wait.
@@ -37,9 +37,6 @@ pub trait Kind: iceoryx2::service::Service + 'static {
             timeout_ns.map(|t| monotonic_ns().saturating_add(t)),
         )
     }
-
-    /// The listener's descriptor, if its event is descriptor-based (to wait on several at once).
-    fn fd(listener: &Listener<Self>) -> Option<i32>;
 }
 
 /// iceoryx2's default inter-process service: socket events.
@@ -51,19 +48,11 @@ pub type Runtime = FutexIpc;
 impl Kind for Ipc {
     const NAME: &'static str = "socket-event";
 
+    /// iceoryx2's own waits: a socket receive, whose timeout is millisecond-coarse here. Only
+    /// `teleop bench` uses this kind, to compare, and it never waits to a deadline shorter than
+    /// its silence bound.
     fn wait_until(listener: &Listener<Self>, deadline_ns: Option<u64>) -> Readiness {
-        let fd = Self::fd(listener).unwrap_or(-1);
-        let timeout = deadline_ns.map(|d| d.saturating_sub(monotonic_ns()));
-        let r = wait_readable(&[fd], timeout);
-        if let Readiness::Ready(_) = r {
-            let _ = listener.try_wait(|_| {});
-        }
-        r
-    }
-
-    fn fd(listener: &Listener<Self>) -> Option<i32> {
-        // SAFETY: the descriptor stays valid while the listener lives; it is never closed here.
-        Some(unsafe { listener.file_descriptor().native_handle() })
+        wait_on(listener, deadline_ns)
     }
 }
 
@@ -101,26 +90,31 @@ impl Kind for FutexIpc {
     const NAME: &'static str = "futex-event";
 
     fn wait_until(listener: &Listener<Self>, deadline_ns: Option<u64>) -> Readiness {
-        let r = match deadline_ns {
-            None => listener.blocking_wait(|_| {}),
-            Some(deadline) => match deadline.checked_sub(monotonic_ns()) {
-                Some(left) if left > 0 => listener.timed_wait(|_| {}, Duration::from_nanos(left)),
-                _ => listener.try_wait(|_| {}),
-            },
-        };
-        match r {
-            Ok(n) if n > 0 => Readiness::Ready(1),
-            // Nothing drained: the deadline passed, or a wake-up whose events an earlier wait
-            // already took (the caller looks at its subscriber and waits again).
-            Ok(_) => match deadline_ns {
-                Some(deadline) if monotonic_ns() >= deadline => Readiness::Timeout,
-                _ => Readiness::Ready(1),
-            },
-            Err(_) => Readiness::Interrupted,
-        }
+        wait_on(listener, deadline_ns)
     }
+}
 
-    fn fd(_: &Listener<Self>) -> Option<i32> {
-        None
+/// iceoryx2's listener waits, to a deadline: unbounded without one, the time left with one
+/// (which the futex event turns back into the absolute deadline).
+fn wait_on<S: iceoryx2::service::Service>(
+    listener: &Listener<S>,
+    deadline_ns: Option<u64>,
+) -> Readiness {
+    let drained = match deadline_ns {
+        None => listener.blocking_wait(|_| {}),
+        Some(deadline) => match deadline.checked_sub(monotonic_ns()) {
+            Some(left) if left > 0 => listener.timed_wait(|_| {}, Duration::from_nanos(left)),
+            _ => listener.try_wait(|_| {}),
+        },
+    };
+    match drained {
+        Ok(n) if n > 0 => Readiness::Ready(1),
+        // Nothing drained: the deadline passed, or a wake-up whose events an earlier wait
+        // already took (the caller looks at its subscriber and waits again).
+        Ok(_) => match deadline_ns {
+            Some(deadline) if monotonic_ns() >= deadline => Readiness::Timeout,
+            _ => Readiness::Ready(1),
+        },
+        Err(_) => Readiness::Interrupted,
     }
 }

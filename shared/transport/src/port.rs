@@ -149,11 +149,6 @@ impl<T: Payload, S: Kind> Inbox<T, S> {
         }
     }
 
-    /// The listener's descriptor, for waiting on several inboxes at once (socket events only).
-    pub fn fd(&self) -> Option<i32> {
-        self.listener.as_ref().and_then(S::fd)
-    }
-
     /// Makes `wait_for` poll for up to `spin_ns` (yielding the CPU between polls) before it
     /// blocks. 0, the default, blocks at once.
     pub fn set_spin(&mut self, spin_ns: u64) {
