@@ -61,6 +61,11 @@ fn lockstep_run_equals_the_reference_byte_for_byte() {
         assert!(p["cpu_s"].as_f64().unwrap() > 0.0);
         assert!(p["max_rss_kib"].as_u64().unwrap() > 0);
     }
+    // Each role's own peak since exec, not the supervisor's image at fork (once the same
+    // figure for all four): a robot maps five channels, the operator two.
+    let rss = |p: &str| s["processes"][p]["max_rss_kib"].as_u64().unwrap();
+    assert!(rss("operator") < rss("master"), "{}", s["processes"]);
+    assert!(rss("environment") < rss("slave"), "{}", s["processes"]);
     assert!(run.join("plots/latency.png").exists());
     assert!(run.join("plots/position-x1.png").exists());
     assert_cleaned_up(&s);

@@ -819,7 +819,6 @@ mod tests {
             code: None,
             signal: Some(9),
             cpu_s: 0.0,
-            max_rss_kib: 0,
         }
     }
 
@@ -828,7 +827,6 @@ mod tests {
             code: Some(code),
             signal: None,
             cpu_s: 0.0,
-            max_rss_kib: 0,
         }
     }
 

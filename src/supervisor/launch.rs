@@ -16,9 +16,12 @@ pub struct RoleProcess {
     child: Child,
     /// How it ended, once reaped.
     pub exit: Option<RoleEnd>,
+    /// Its own peak resident set since `exec`, KiB (`VmHWM`, sampled while it runs).
+    pub peak_rss_kib: Option<u64>,
 }
 
-/// How a child ended, with what the kernel measured of it (`wait4`'s rusage).
+/// How a child ended, with what the kernel measured of it (`wait4`'s rusage; not its peak
+/// memory: that figure includes the supervisor's image at fork, so `peak_rss_kib` is sampled).
 #[derive(Debug, Clone, Copy)]
 pub struct RoleEnd {
     /// Exit code, if it exited.
@@ -27,8 +30,6 @@ pub struct RoleEnd {
     pub signal: Option<i32>,
     /// User + system CPU time, s.
     pub cpu_s: f64,
-    /// Peak resident set, KiB.
-    pub max_rss_kib: u64,
 }
 
 impl RoleEnd {
@@ -82,6 +83,7 @@ pub fn spawn(
         process,
         child,
         exit: None,
+        peak_rss_kib: None,
     })
 }
 
@@ -103,10 +105,20 @@ impl RoleProcess {
             code: e.code,
             signal: e.signal,
             cpu_s: e.cpu_s,
-            max_rss_kib: e.max_rss_kib,
         });
         super::reaper::children_changed();
         true
+    }
+
+    /// Reads the child's own peak memory while it runs (a zombie has none to read).
+    pub fn sample_memory(&mut self) {
+        if self.exit.is_some() {
+            return;
+        }
+        let status = std::fs::read_to_string(format!("/proc/{}/status", self.pid()));
+        if let Some(kib) = status.ok().as_deref().and_then(peak_rss_kib) {
+            self.peak_rss_kib = Some(self.peak_rss_kib.map_or(kib, |p| p.max(kib)));
+        }
     }
 
     /// Sends `signal` unless the child has been reaped.
@@ -133,5 +145,30 @@ pub fn stop_all(children: &mut [RoleProcess], grace: std::time::Duration) {
                 std::thread::sleep(std::time::Duration::from_millis(1));
             }
         }
+    }
+}
+
+/// `VmHWM` of a `/proc/<pid>/status` text, KiB: the peak resident set of the process image
+/// since its `exec`.
+fn peak_rss_kib(status: &str) -> Option<u64> {
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_peak_is_read_from_vm_hwm() {
+        let status = "Name:\tteleop\nVmPeak:\t  99999 kB\nVmHWM:\t   23644 kB\nVmRSS:\t 20000 kB\n";
+        assert_eq!(peak_rss_kib(status), Some(23644));
+        assert_eq!(peak_rss_kib("Name:\tzombie\nState:\tZ (zombie)\n"), None);
+    }
+
+    #[test]
+    fn our_own_peak_is_readable() {
+        let status = std::fs::read_to_string("/proc/self/status").unwrap();
+        assert!(peak_rss_kib(&status).is_some_and(|k| k > 0));
     }
 }

@@ -217,13 +217,11 @@ fn summarise(
     }
     for (i, process) in Process::ALL.iter().enumerate() {
         let f = &recorder.processes[i];
-        let end = children
-            .iter()
-            .find(|c| c.process == *process)
-            .and_then(|c| c.exit);
+        let child = children.iter().find(|c| c.process == *process);
+        let end = child.and_then(|c| c.exit);
         let figures = RoleFigures {
             cpu_s: end.map(|e| e.cpu_s),
-            max_rss_kib: end.map(|e| e.max_rss_kib),
+            max_rss_kib: child.and_then(|c| c.peak_rss_kib),
             exit: end.map(|e| e.describe()),
             deadline_misses: f.deadline_misses,
             late_inputs: f.late_inputs,

@@ -102,7 +102,14 @@ pub fn watch(
         }
         let done = recorder.complete_rows() as u64;
         bar.set_position(done);
-        if started.elapsed() >= next_interval {
+        let second = started.elapsed() >= next_interval;
+        for c in children.iter_mut() {
+            // Once the roles tick (their set-up done), then once a second.
+            if second || (c.peak_rss_kib.is_none() && done > 0) {
+                c.sample_memory();
+            }
+        }
+        if second {
             recorder.latency.close_interval(next_interval)?;
             recorder.flush()?;
             next_interval += Duration::from_secs(1);
