@@ -55,7 +55,7 @@ pub enum Which {
     /// (futex events: one `FUTEX_WAIT_BITSET` to an absolute deadline).
     Iceoryx2,
     /// The same channel code on iceoryx2's default service type, whose event is a Unix datagram
-    /// socket (`ppoll` on its descriptor): the runtime's path before this benchmark.
+    /// socket (iceoryx2's own waits): the runtime's path before the semaphore and futex events.
     Iceoryx2Socket,
     /// The runtime's path, polling (with `sched_yield`) for a bounded time before blocking.
     Iceoryx2Spin,

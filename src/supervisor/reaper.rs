@@ -1,6 +1,6 @@
-//! Sees a role's death at once. iceoryx2's semaphore wait retries on EINTR, so SIGCHLD does not
-//! end the watch loop's wait on the inbox: a thread blocks in `waitid` (WNOWAIT: the watch loop
-//! still reaps, with the child's rusage) and wakes the supervisor's inbox event instead.
+//! Sees a role's death at once, whatever the watch loop is waiting in: a thread blocks in
+//! `waitid` (WNOWAIT: the watch loop still reaps, with the child's rusage) and notifies the
+//! supervisor's inbox event, a notification that no signal arriving just before the wait loses.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;

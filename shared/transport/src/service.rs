@@ -117,7 +117,7 @@ impl Settings {
 }
 
 /// One process's membership in a run: its node, created with the run's configuration. `S` is
-/// the iceoryx2 service type, i.e. how subscribers are woken (default: `Runtime`, semaphore
+/// the iceoryx2 service type, i.e. how subscribers are woken (default: `Runtime`, futex
 /// events; `Ipc`, socket events, for the benchmark's comparison).
 pub struct Session<S: Kind = Runtime> {
     run_id: u64,
@@ -410,7 +410,7 @@ impl<S: Kind> Session<S> {
 
     /// Removes what the run's dead nodes left (a killed process cannot). The nodes must be
     /// listed as the service type they were created with: the cleanup removes that type's
-    /// resources (a semaphore event's are not a socket event's). Costs milliseconds: the
+    /// resources (a futex event's are not a socket event's). Costs milliseconds: the
     /// supervisor calls it, never a 1 kHz loop. Returns how many nodes were cleaned.
     pub fn clean_dead_nodes(&self) -> usize {
         let mut cleaned = 0;

@@ -1,7 +1,7 @@
 //! Termination requests. iceoryx2's signal handling is disabled on every node (its handler would
 //! swallow SIGINT/SIGTERM for the rest of the process); ours only records the signal, and the
 //! loops check `requested()` each time their wait returns (the handler is installed without
-//! SA_RESTART, so `clock_nanosleep` and `ppoll` return on it; a semaphore wait may not).
+//! SA_RESTART, so `clock_nanosleep`, `ppoll` and the futex wait return on it).
 
 /// Installs the handler for SIGINT and SIGTERM.
 pub fn install() {

@@ -1,5 +1,5 @@
 //! A killed process cannot remove its iceoryx2 resources; the supervisor's `clean_dead_nodes`
-//! must, for the service type the run uses (semaphore events), leaving no file of the dead
+//! must, for the service type the run uses (futex events), leaving no file of the dead
 //! node in `/dev/shm` or under the run's root.
 
 use std::collections::BTreeSet;
