@@ -578,7 +578,7 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
     );
     let measured = measure(&plan, &dir)?;
     let figures = report::Figures::of(&measured);
-    let mut summary = figures.summary_json(&measured);
+    let mut summary = figures.summary(&measured);
     println!("{}", figures.table());
     println!("{}", figures.floor_line());
     if args.pipeline {
@@ -590,7 +590,7 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
         let refs: Vec<(&str, supervisor::latency::Percentiles)> =
             rows.iter().map(|(n, p)| (n.as_str(), *p)).collect();
         println!("{}", crate::table::latency_table(&refs));
-        summary["pipeline"] = pipeline;
+        summary.pipeline = Some(pipeline);
     }
     report::write_summary(&dir, &summary)?;
     if !args.no_plots {

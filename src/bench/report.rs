@@ -1,11 +1,13 @@
 //! What `teleop bench` shows and writes: the terminal table, `summary.json` and the percentile
 //! plots (`latency.hlog` is written while the rounds run).
 
+use std::collections::BTreeMap;
 use std::path::Path;
 
 use anyhow::{Context, Result};
 use comfy_table::{Table, presets};
-use serde_json::{Value, json};
+use serde::Serialize;
+use serde_json::Value;
 
 use super::Measured;
 use super::payload::Size;
@@ -165,69 +167,172 @@ impl Figures {
 
     /// `summary.json`: `transports` → name → payload → `one_way` / `round_trip` → `p50_ns` …;
     /// `cpu_s`; the ratios; and the run's settings, machine load and floor.
-    pub fn summary_json(&self, m: &Measured) -> Value {
-        let mut transports = serde_json::Map::new();
+    pub fn summary(&self, m: &Measured) -> Summary {
+        let mut transports: BTreeMap<&'static str, BTreeMap<&'static str, TransportEntry>> =
+            BTreeMap::new();
         for r in &self.rows {
-            let mut ratios = serde_json::Map::new();
-            for (name, figure) in RATIOS {
-                ratios.insert(name.into(), json!(self.ratio(r, figure)));
-            }
-            let best = self.best_socket(r.size, RATIOS[0].1).map(|(_, w)| w.name());
-            let entry = json!({
-                "one_way": r.one_way,
-                "round_trip": r.round_trip,
-                "cpu_s": { "pinger": r.cpu_pinger_s, "ponger": r.cpu_ponger_s },
-                "cpu_us_per_ping": {
-                    "pinger": r.cpu_us_per_sample(r.cpu_pinger_s),
-                    "ponger": r.cpu_us_per_sample(r.cpu_ponger_s),
+            let vs_best_socket = RATIOS
+                .iter()
+                .map(|&(name, figure)| (name, self.ratio(r, figure)))
+                .collect();
+            let entry = TransportEntry {
+                one_way: r.one_way,
+                round_trip: r.round_trip,
+                cpu_s: PingerPonger {
+                    pinger: r.cpu_pinger_s,
+                    ponger: r.cpu_ponger_s,
                 },
-                "sent": r.sent,
-                "answered": r.answered,
-                "clock_disorder": r.disorder,
-                "best_socket": best,
-                "vs_best_socket": ratios,
-                "bytes": r.size.bytes(),
-            });
+                cpu_us_per_ping: PingerPonger {
+                    pinger: r.cpu_us_per_sample(r.cpu_pinger_s),
+                    ponger: r.cpu_us_per_sample(r.cpu_ponger_s),
+                },
+                sent: r.sent,
+                answered: r.answered,
+                clock_disorder: r.disorder,
+                best_socket: self.best_socket(r.size, RATIOS[0].1).map(|(_, w)| w.name()),
+                vs_best_socket,
+                bytes: r.size.bytes(),
+            };
             transports
                 .entry(r.which.name())
-                .or_insert_with(|| json!({}))
-                .as_object_mut()
-                .expect("an object")
-                .insert(r.size.name().into(), entry);
+                .or_default()
+                .insert(r.size.name(), entry);
         }
         let plan = &m.plan;
-        json!({
-            "run_id": format!("{:016x}", m.run_id),
-            "settings": {
-                "seconds_per_cell": plan.per_cell_ns as f64 / 1e9,
-                "round_ms": plan.round_ns as f64 / 1e6,
-                "rounds_per_cell": plan.passes(),
-                "round_order": "shuffled every pass",
-                "warmup_pings_per_round": super::WARMUP_PINGS,
-                "rate_hz": match plan.pace {
+        Summary {
+            run_id: format!("{:016x}", m.run_id),
+            settings: Settings {
+                seconds_per_cell: plan.per_cell_ns as f64 / 1e9,
+                round_ms: plan.round_ns as f64 / 1e6,
+                rounds_per_cell: plan.passes(),
+                round_order: "shuffled every pass",
+                warmup_pings_per_round: super::WARMUP_PINGS,
+                rate_hz: match plan.pace {
                     super::Pace::Period(p) => Some(1e9 / p as f64),
                     super::Pace::Unpaced => None,
                 },
-                "pin": plan.cpu,
-                "spin_us": plan.spin_ns as f64 / 1e3,
-                "payloads": plan.sizes.iter().map(|s| s.name()).collect::<Vec<_>>(),
-                "transports": plan.transports.iter().map(|w| w.name()).collect::<Vec<_>>(),
+                pin: plan.cpu,
+                spin_us: plan.spin_ns as f64 / 1e3,
+                payloads: plan.sizes.iter().map(|s| s.name()).collect(),
+                transports: plan.transports.iter().map(|w| w.name()).collect(),
             },
-            "machine": {
-                "cpus": std::thread::available_parallelism().map_or(0, |n| n.get()),
-                "loadavg_before": m.loadavg[0],
-                "loadavg_after": m.loadavg[1],
+            machine: Machine {
+                cpus: std::thread::available_parallelism().map_or(0, |n| n.get()),
+                loadavg_before: m.loadavg[0],
+                loadavg_after: m.loadavg[1],
             },
-            "elapsed_s": m.elapsed_s,
-            "peer_process_cpu_s": m.peer_cpu_s,
-            "floor": { "wake_late": self.floor },
-            "transports": transports,
-        })
+            elapsed_s: m.elapsed_s,
+            peer_process_cpu_s: m.peer_cpu_s,
+            floor: Floor {
+                wake_late: self.floor,
+            },
+            transports,
+            pipeline: None,
+        }
     }
 }
 
+/// `summary.json` of `teleop bench`.
+#[derive(Debug, Serialize)]
+pub struct Summary {
+    /// The run id of the iceoryx2 services, 16 hex digits.
+    pub run_id: String,
+    /// How the run was planned.
+    pub settings: Settings,
+    /// The machine and its load around the run.
+    pub machine: Machine,
+    /// Wall time of the whole run, s.
+    pub elapsed_s: f64,
+    /// CPU of the whole peer process, set-up included, s (null without a peer process).
+    pub peer_process_cpu_s: Option<f64>,
+    /// The machine's own floor.
+    pub floor: Floor,
+    /// Figures by transport name, then by payload name.
+    pub transports: BTreeMap<&'static str, BTreeMap<&'static str, TransportEntry>>,
+    /// The four-process set's figures (`--pipeline` only; absent otherwise).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pipeline: Option<Value>,
+}
+
+/// `settings`: what the run was asked to do.
+#[derive(Debug, Serialize)]
+pub struct Settings {
+    /// Measuring time per transport and payload, s.
+    pub seconds_per_cell: f64,
+    /// Length of a round, ms.
+    pub round_ms: f64,
+    /// Rounds every transport and payload gets, count.
+    pub rounds_per_cell: u64,
+    /// How the rounds are ordered within a pass (text).
+    pub round_order: &'static str,
+    /// Unrecorded pings at the start of every round, count.
+    pub warmup_pings_per_round: u64,
+    /// Ping rate, Hz (null when unpaced).
+    pub rate_hz: Option<f64>,
+    /// CPU both sides are pinned to, index (null when not pinned).
+    pub pin: Option<usize>,
+    /// How long `iceoryx2-spin` polls before it blocks, µs.
+    pub spin_us: f64,
+    /// Payload names, smallest first.
+    pub payloads: Vec<&'static str>,
+    /// Transport names, in report order.
+    pub transports: Vec<&'static str>,
+}
+
+/// `machine`: where the run ran.
+#[derive(Debug, Serialize)]
+pub struct Machine {
+    /// CPUs available to this process, count (0 if unknown).
+    pub cpus: usize,
+    /// 1, 5 and 15 minute load averages before the run (null if unreadable).
+    pub loadavg_before: [f64; 3],
+    /// 1, 5 and 15 minute load averages after the run (null if unreadable).
+    pub loadavg_after: [f64; 3],
+}
+
+/// `floor`: the bare 1 kHz absolute-deadline loop.
+#[derive(Debug, Serialize)]
+pub struct Floor {
+    /// How late it woke, ns.
+    pub wake_late: Percentiles,
+}
+
+/// One transport at one payload in `summary.json`.
+#[derive(Debug, Serialize)]
+pub struct TransportEntry {
+    /// Ping sent → ping arrived, ns.
+    pub one_way: Percentiles,
+    /// Ping sent → pong arrived, ns.
+    pub round_trip: Percentiles,
+    /// CPU of the pinger's and the ponger's thread, s.
+    pub cpu_s: PingerPonger,
+    /// CPU of the pinger's and the ponger's thread per ping sent, µs.
+    pub cpu_us_per_ping: PingerPonger,
+    /// Pings sent (recorded ones), count.
+    pub sent: u64,
+    /// Pings the ponger answered (recorded ones), count.
+    pub answered: u64,
+    /// Pongs with stamps out of order, count.
+    pub clock_disorder: u64,
+    /// The socket transport with the lowest one-way p50 at this payload (null if none ran).
+    pub best_socket: Option<&'static str>,
+    /// Figure over the best socket baseline's, by figure name, ratio (null without a baseline).
+    pub vs_best_socket: BTreeMap<&'static str, Option<f64>>,
+    /// Message size, bytes.
+    pub bytes: usize,
+}
+
+/// A figure for each side of a transport, in the unit of the field holding it.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct PingerPonger {
+    /// The pinger's (this process's) thread.
+    pub pinger: f64,
+    /// The ponger's thread.
+    pub ponger: f64,
+}
+
 /// Writes `summary.json`.
-pub fn write_summary(dir: &Path, summary: &Value) -> Result<()> {
+pub fn write_summary(dir: &Path, summary: &Summary) -> Result<()> {
     let path = dir.join("summary.json");
     std::fs::write(&path, serde_json::to_string_pretty(summary)?)
         .with_context(|| format!("writing {}", path.display()))
