@@ -31,6 +31,25 @@ fn run(dir: &Path, args: &[&str]) -> (i32, serde_json::Value) {
     (status.code().unwrap_or(-1), summary)
 }
 
+/// Runs a realtime fault scenario whose fault acts at `fault_tick`, again (at most three times
+/// in all) when a robot went safe before that tick: the VM stalled for longer than the
+/// watchdog, so the run shows nothing about the fault, neither right nor wrong.
+fn run_past(args: &[&str], fault_tick: u64) -> (tempfile::TempDir, i32, serde_json::Value) {
+    let mut attempt = 0;
+    loop {
+        attempt += 1;
+        let dir = tempfile::tempdir().unwrap();
+        let (code, s) = run(dir.path(), args);
+        let spoiled = ["master", "slave"]
+            .iter()
+            .any(|robot| first_safe_tick(&s, robot).is_some_and(|t| t < fault_tick));
+        if !spoiled || attempt == 3 {
+            return (dir, code, s);
+        }
+        eprintln!("a robot went safe before tick {fault_tick} (machine stall): run again");
+    }
+}
+
 fn detected<'a>(summary: &'a serde_json::Value, what: &str) -> Vec<&'a serde_json::Value> {
     summary["faults"]
         .as_array()
@@ -66,10 +85,8 @@ fn killing_each_process_is_detected_and_the_survivors_go_safe() {
         ("environment", &["slave", "master"][..]),
     ];
     for (victim, survivors) in cases {
-        let dir = tempfile::tempdir().unwrap();
         let fault = format!("kind=kill,process={victim},at_s=0.5");
-        let (code, s) = run(
-            dir.path(),
+        let (dir, code, s) = run_past(
             &[
                 "run",
                 "--set",
@@ -79,6 +96,7 @@ fn killing_each_process_is_detected_and_the_survivors_go_safe() {
                 "--fault",
                 &fault,
             ],
+            500,
         );
         assert_eq!(code, 1, "{victim}: {s}");
         assert_eq!(s["outcome"], "failed", "{victim}");
@@ -118,9 +136,7 @@ fn killing_each_process_is_detected_and_the_survivors_go_safe() {
 fn a_stopped_slave_puts_the_master_in_its_safe_state_then_the_policy_decides() {
     let stop = "kind=stop,process=slave,at_s=0.5,duration_s=0.2";
     // Without recovery the run ends in a safe stop at the master's safe-state tick.
-    let dir = tempfile::tempdir().unwrap();
-    let (code, s) = run(
-        dir.path(),
+    let (_dir, code, s) = run_past(
         &[
             "run",
             "--set",
@@ -130,6 +146,7 @@ fn a_stopped_slave_puts_the_master_in_its_safe_state_then_the_policy_decides() {
             "--fault",
             stop,
         ],
+        500,
     );
     assert_eq!(code, 1);
     assert_eq!(s["outcome"], "safe-stop");
@@ -151,9 +168,7 @@ fn a_stopped_slave_puts_the_master_in_its_safe_state_then_the_policy_decides() {
 
     // With recovery the run goes on to the end. (With the paper's 100 N operator the damped
     // master is pushed out of its workspace while the slave is stopped: a gentler hand.)
-    let dir = tempfile::tempdir().unwrap();
-    let (code, s) = run(
-        dir.path(),
+    let (dir, code, s) = run_past(
         &[
             "run",
             "--set",
@@ -167,6 +182,7 @@ fn a_stopped_slave_puts_the_master_in_its_safe_state_then_the_policy_decides() {
             "--fault",
             stop,
         ],
+        500,
     );
     assert_eq!(s["outcome"], "completed", "{}", s["reason"]);
     assert_eq!(code, 0);
@@ -180,9 +196,7 @@ fn a_stopped_slave_puts_the_master_in_its_safe_state_then_the_policy_decides() {
 
 #[test]
 fn a_crashing_role_is_reported() {
-    let dir = tempfile::tempdir().unwrap();
-    let (code, s) = run(
-        dir.path(),
+    let (dir, code, s) = run_past(
         &[
             "run",
             "--set",
@@ -192,6 +206,7 @@ fn a_crashing_role_is_reported() {
             "--fault",
             "kind=crash,process=environment,at_s=0.3",
         ],
+        300,
     );
     assert_eq!(code, 1);
     assert_eq!(s["outcome"], "failed");

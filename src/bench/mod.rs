@@ -457,6 +457,21 @@ fn floor_round(log: &mut IntervalLog, cell: &mut Cell, plan: &Plan) {
     }
 }
 
+/// What `summary.json` says of the four-process run beside the benchmark (`--pipeline`).
+#[derive(serde::Serialize)]
+struct PipelineSummary<'a> {
+    /// The run's folder.
+    folder: &'a std::path::Path,
+    /// How it ended.
+    outcome: &'static str,
+    /// Ticks recorded.
+    ticks: u64,
+    /// Per channel latency and counts, as in the run's own summary.
+    channels: &'a std::collections::BTreeMap<&'static str, crate::record::ChannelFigures>,
+    /// Per process figures, as in the run's own summary.
+    processes: &'a crate::record::Processes,
+}
+
 /// The four-process set in realtime, `seconds` long, in `dir`: its per-channel and whole-tick
 /// latency rows and its summary.
 pub fn pipeline(
@@ -499,13 +514,13 @@ pub fn pipeline(
             report::percentiles_from_json(&p["wake_late"]),
         ));
     }
-    let summary = serde_json::json!({
-        "folder": dir,
-        "outcome": result.summary.outcome,
-        "ticks": result.summary.ticks,
-        "channels": result.summary.channels,
-        "processes": result.summary.processes,
-    });
+    let summary = serde_json::to_value(PipelineSummary {
+        folder: dir,
+        outcome: result.summary.outcome,
+        ticks: result.summary.ticks,
+        channels: &result.summary.channels,
+        processes: &result.summary.processes,
+    })?;
     Ok((rows, summary))
 }
 
