@@ -288,18 +288,6 @@ pub struct Supervision {
     first_safe: [Option<u64>; 2],
 }
 
-fn index(p: Process) -> usize {
-    Process::ALL.iter().position(|&q| q == p).unwrap_or(0)
-}
-
-fn robot_index(p: Process) -> Option<usize> {
-    match p {
-        Process::Master => Some(0),
-        Process::Slave => Some(1),
-        _ => None,
-    }
-}
-
 impl Supervision {
     /// The machine of a run whose four roles (pids in `Process::ALL` order) were started at `at`.
     pub fn new(rules: Rules, pids: [u32; 4], at: Nanos) -> Self {
@@ -348,7 +336,7 @@ impl Supervision {
         match event {
             Event::Ready { process, pid, at } => self.ready(process, pid, at, out),
             Event::Spawned { process, pid, at } => {
-                let child = &mut self.children[index(process)];
+                let child = &mut self.children[process.index()];
                 if let State::Waiting { pid: None, .. } = child.state {
                     child.state = State::Waiting {
                         pid: Some(pid),
@@ -357,7 +345,7 @@ impl Supervision {
                 }
             }
             Event::SpawnFailed { process, error } => {
-                let child = &mut self.children[index(process)];
+                let child = &mut self.children[process.index()];
                 child.state = State::Down;
                 if let Some(p) = child.pending.take() {
                     let entry = ProcessEnded {
@@ -371,7 +359,7 @@ impl Supervision {
             }
             Event::Progress(p) => self.progress(p, out),
             Event::RobotSafe { robot, tick } => {
-                if let Some(r) = robot_index(robot) {
+                if let Some(r) = robot.robot_index() {
                     self.first_safe[r] = Some(self.first_safe[r].map_or(tick, |t| t.min(tick)));
                 }
                 self.check_ending(out);
@@ -406,7 +394,7 @@ impl Supervision {
     }
 
     fn ready(&mut self, process: Process, pid: u32, at: Nanos, out: &mut Vec<Action>) {
-        let i = index(process);
+        let i = process.index();
         let child = &mut self.children[i];
         if !matches!(child.state, State::Waiting { pid: Some(p), .. } if p == pid) {
             return; // an earlier incarnation's word, or a repeat
@@ -566,7 +554,7 @@ impl Supervision {
         cleaned: usize,
         out: &mut Vec<Action>,
     ) {
-        let i = index(process);
+        let i = process.index();
         let current = match self.children[i].state {
             State::Waiting { pid: p, .. } => p,
             State::Up { pid: p } => Some(p),
@@ -706,8 +694,9 @@ impl Supervision {
             return;
         };
         let survivors_safe = [Process::Master, Process::Slave].iter().all(|&p| {
-            self.children[index(p)].state == State::Down
-                || robot_index(p).is_some_and(|r| self.first_safe[r].is_some())
+            self.children[p.index()].state == State::Down
+                || p.robot_index()
+                    .is_some_and(|r| self.first_safe[r].is_some())
         });
         if survivors_safe || self.seen.at >= *until {
             let outcome = outcome.clone();

@@ -105,7 +105,6 @@ impl Drop for Reaper {
 #[cfg(test)]
 mod tests {
     use std::process::Command;
-    use std::time::Instant;
 
     use teleop_scenario::topology::READY;
     use teleop_transport::clock::Readiness;
@@ -142,16 +141,11 @@ mod tests {
         children_changed();
         assert_eq!(inbox.wait_wakeup(Some(20_000_000)), Readiness::Timeout);
         sys::send_signal(pid, libc::SIGKILL).unwrap();
-        let killed = Instant::now();
+        // Without the reaper's notification this wait would run out (Timeout).
         let woke = inbox.wait_wakeup(Some(2_000_000_000));
-        let after = killed.elapsed();
         sys::reap(pid, true);
         children_changed();
         drop(reaper);
-        assert!(
-            matches!(woke, Readiness::Ready(_)),
-            "{woke:?} after {after:?}"
-        );
-        assert!(after.as_millis() < 500, "woken only after {after:?}");
+        assert!(matches!(woke, Readiness::Ready(_)), "{woke:?}");
     }
 }

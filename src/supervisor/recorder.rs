@@ -73,20 +73,6 @@ fn quiet<T: Payload>(session: &Session, channel: Channel) -> Result<Inbox<T>> {
         .quiet_subscriber(RECORDER_BUFFER)?)
 }
 
-/// The position of `process` in `Process::ALL` (the order of the per-process figures).
-fn process_index(process: Process) -> usize {
-    Process::ALL.iter().position(|&p| p == process).unwrap_or(0)
-}
-
-/// Master 0, slave 1 (the order of the per-robot figures); `None` for the reactive roles.
-fn robot_index(process: Process) -> Option<usize> {
-    match process {
-        Process::Master => Some(0),
-        Process::Slave => Some(1),
-        Process::Operator | Process::Environment => None,
-    }
-}
-
 /// A row being assembled.
 #[derive(Debug, Clone, Copy, Default)]
 struct Partial {
@@ -187,10 +173,6 @@ pub struct Recorder {
     pub skipped: u64,
 }
 
-fn index(channel: Channel) -> usize {
-    Channel::ALL.iter().position(|&c| c == channel).unwrap_or(0)
-}
-
 impl Recorder {
     /// Subscribes to every channel of `session` for `scenario`'s run, writing into `dir`.
     pub fn new(session: &Session, scenario: &Scenario, dir: &Path) -> Result<Self> {
@@ -231,7 +213,7 @@ impl Recorder {
         let last = process
             .output(Carries::Telemetry)
             .or(process.output(Carries::Force));
-        last.and_then(|c| self.channel_tick[index(c)])
+        last.and_then(|c| self.channel_tick[c.index()])
             .map_or(0, |t| t + 1)
     }
 
@@ -258,7 +240,7 @@ impl Recorder {
                     continue;
                 };
                 let row = &mut self.rows[i].row;
-                let Some(r) = robot_index(spec.producer) else {
+                let Some(r) = spec.producer.robot_index() else {
                     continue;
                 };
                 if r == 0 {
@@ -281,10 +263,10 @@ impl Recorder {
                 }
                 // What the role reacted to: its tip input's latency and rejections.
                 if let Some(input) = spec.producer.input(Carries::Kinematics) {
-                    self.rejected[index(input)] = s.input_rejected;
-                    self.latency.record(index(input), s.input_latency_ns);
+                    self.rejected[input.index()] = s.input_rejected;
+                    self.latency.record(input.index(), s.input_latency_ns);
                 }
-                let figures = &mut self.processes[process_index(spec.producer)];
+                let figures = &mut self.processes[spec.producer.index()];
                 latency::record(&mut figures.compute, s.compute_ns);
             }
         }
@@ -298,7 +280,7 @@ impl Recorder {
                 let Some(i) = self.book(spec, s.header(), now) else {
                     continue;
                 };
-                let Some(r) = robot_index(spec.producer) else {
+                let Some(r) = spec.producer.robot_index() else {
                     continue;
                 };
                 let partial = &mut self.rows[i];
@@ -324,7 +306,7 @@ impl Recorder {
                 );
                 Self::robot_figures(
                     &mut self.latency,
-                    &mut self.processes[process_index(spec.producer)],
+                    &mut self.processes[spec.producer.index()],
                     &mut self.late,
                     &s,
                     latency,
@@ -338,10 +320,10 @@ impl Recorder {
     /// Books a sample of `spec`'s channel (counts, last tick, when its producer was heard) and
     /// returns the row it belongs to, with its part marked; `None` past the run's last tick.
     fn book(&mut self, spec: &ChannelSpec, h: &Header, now: u64) -> Option<usize> {
-        let c = index(spec.channel);
+        let c = spec.channel.index();
         self.counts[c].saw(h.seq);
         self.channel_tick[c] = Some(h.tick);
-        self.last_heard[process_index(spec.producer)] = now;
+        self.last_heard[spec.producer.index()] = now;
         let p = self.rows.get_mut(usize::try_from(h.tick).ok()?)?;
         p.row.tick = h.tick;
         p.row.t = h.tick as f64 * self.period_s;
@@ -362,12 +344,12 @@ impl Recorder {
         // A held input has no latency: it is counted late instead.
         for (channel, ns) in [(local, s.local_latency_ns), (remote, s.remote_latency_ns)] {
             if ns > 0 {
-                log.record(index(channel), ns);
+                log.record(channel.index(), ns);
             } else {
-                late[index(channel)] += 1;
+                late[channel.index()] += 1;
             }
         }
-        log.record(index(telemetry), own_latency);
+        log.record(telemetry.index(), own_latency);
         latency::record(&mut figures.wake_late, s.wake_late_ns);
         latency::record(&mut figures.compute, s.compute_ns);
         latency::record(&mut figures.tick, s.tick_ns);
@@ -381,8 +363,8 @@ impl Recorder {
         s: &TelemetrySample,
         [local, remote]: [Channel; 2],
     ) {
-        rejected[index(local)] = rejected[index(local)].max(s.local_rejected);
-        rejected[index(remote)] = rejected[index(remote)].max(s.remote_rejected);
+        rejected[local.index()] = rejected[local.index()].max(s.local_rejected);
+        rejected[remote.index()] = rejected[remote.index()].max(s.remote_rejected);
         if s.health != 0 && first_safe.is_none_or(|t| s.header.tick < t) {
             *first_safe = Some(s.header.tick);
         }

@@ -181,7 +181,6 @@ fn carry_out(
     control: &mut Control,
     watched: &mut Watched,
 ) -> Result<Option<Event>> {
-    let child = |p: Process| Process::ALL.iter().position(|&q| q == p).unwrap_or(0);
     match action {
         Action::Start { t0_ns } => {
             watched.t0_ns = Some(t0_ns);
@@ -191,7 +190,7 @@ fn carry_out(
             };
             control.start.publish(0, sample, 0)?;
         }
-        Action::Signal { process, signal } => children[child(process)].signal(match signal {
+        Action::Signal { process, signal } => children[process.index()].signal(match signal {
             Signal::Kill => libc::SIGKILL,
             Signal::Stop => libc::SIGSTOP,
             Signal::Continue => libc::SIGCONT,
@@ -207,7 +206,7 @@ fn carry_out(
             ) {
                 Ok(new) => {
                     let pid = new.pid() as u32;
-                    children[child(process)] = new;
+                    children[process.index()] = new;
                     Event::Spawned {
                         process,
                         pid,

@@ -38,6 +38,20 @@ impl Process {
         }
     }
 
+    /// Its position in `ALL`: the order of every per-process table.
+    pub fn index(self) -> usize {
+        self as usize
+    }
+
+    /// Master 0, slave 1: the order of every per-robot table; `None` for the reactive roles.
+    pub fn robot_index(self) -> Option<usize> {
+        match self {
+            Process::Master => Some(0),
+            Process::Slave => Some(1),
+            Process::Operator | Process::Environment => None,
+        }
+    }
+
     /// The process called `name`.
     pub fn from_name(name: &str) -> Option<Process> {
         Process::ALL.into_iter().find(|p| p.name() == name)
@@ -227,7 +241,12 @@ impl Channel {
 
     /// Its entry in the topology.
     pub fn spec(self) -> &'static ChannelSpec {
-        &CHANNELS[self as usize]
+        &CHANNELS[self.index()]
+    }
+
+    /// Its position in `ALL` and `CHANNELS`: the order of every per-channel table.
+    pub fn index(self) -> usize {
+        self as usize
     }
 
     /// The channel's name in RUNTIME.md.
@@ -274,6 +293,13 @@ mod tests {
         streams.sort();
         streams.dedup();
         assert_eq!(streams.len(), CHANNELS.len());
+    }
+
+    #[test]
+    fn a_process_index_is_its_position_in_all() {
+        for (i, p) in Process::ALL.into_iter().enumerate() {
+            assert_eq!(p.index(), i, "{p:?}");
+        }
     }
 
     #[test]

@@ -163,10 +163,9 @@ pub(crate) fn wait_start(
     // Kept until the answer: a sample whose publisher has gone may never be delivered.
     let mut ready = session.open::<ReadySample>(READY)?.publisher()?;
     let pid = std::process::id();
-    let index = Process::ALL.iter().position(|&p| p == process).unwrap_or(0);
     let word = ReadySample {
         pid,
-        process: index as u32,
+        process: process.index() as u32,
         ..ReadySample::default()
     };
     ready.publish(0, word, 0)?;

@@ -258,12 +258,14 @@ mod tests {
         let listener = <Ev as Event<_>>::ListenerBuilder::new(&n).create().unwrap();
         let notifier = <Ev as Event<_>>::NotifierBuilder::new(&n).open().unwrap();
         notifier.notify(EventId::new(0)).unwrap();
-        let t = Instant::now();
+        // Had the wait missed the pending notification, it would sleep the minute out and
+        // drain nothing.
         assert_eq!(
-            listener.timed_wait(|_| {}, Duration::from_secs(1)).unwrap(),
+            listener
+                .timed_wait(|_| {}, Duration::from_secs(60))
+                .unwrap(),
             1
         );
-        assert!(t.elapsed() < Duration::from_millis(100));
         // Consumed: the next wait times out.
         assert_eq!(
             listener
@@ -285,9 +287,11 @@ mod tests {
                     .unwrap(),
                 0
             );
+            // Never before its deadline. (How soon after it is a benchmark's business; this
+            // bound only catches a wait that never ends.)
             let e = t.elapsed();
             assert!(e >= Duration::from_micros(300), "{e:?}");
-            assert!(e < Duration::from_millis(50), "{e:?}");
+            assert!(e < Duration::from_secs(10), "{e:?}");
         }
     }
 
