@@ -8,6 +8,7 @@ use serde::Serialize;
 use crate::trace::TraceRow;
 pub use delay::{DelayAccumulator, DelayMetrics};
 
+
 /// `summary.json`'s `metrics`: the tracking figures of RUNTIME.md §6 and, beside them (new keys,
 /// the old ones unchanged), the delay figures of DISTANCE.md §2.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
@@ -38,20 +39,57 @@ pub struct Metrics {
 impl Metrics {
     /// The metrics of `rows` (zero for an empty trace).
     pub fn of(rows: &[TraceRow]) -> Metrics {
-        let mut m = Metrics::default();
-        if rows.is_empty() {
-            return m;
-        }
-        let n = rows.len() as f64;
+        let mut acc = TrackingAccumulator::default();
+        rows.iter().for_each(|r| acc.push(r));
+        acc.finish()
+    }
+}
+
+/// `Metrics` as running sums, one row at a time: a run of any length is summarised without
+/// keeping its trace. The sums are taken in tick order, so the figures are bit for bit those of
+/// summing the whole trace at the end.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct TrackingAccumulator {
+    rows: u64,
+    position_sq: [f64; 2],
+    position_max: [f64; 2],
+    force_sq: [f64; 2],
+    force_max: [f64; 2],
+    f_h_sq: [f64; 2],
+}
+
+impl TrackingAccumulator {
+    /// Takes in the next row.
+    pub fn push(&mut self, r: &TraceRow) {
+        self.rows += 1;
         for i in 0..2 {
-            let pos = rows.iter().map(|r| r.x_m[i] - r.x_s[i]);
-            let force = rows.iter().map(|r| r.f_h[i] - r.f_e[i]);
-            m.position_error_rms[i] = (pos.clone().map(|e| e * e).sum::<f64>() / n).sqrt();
-            m.position_error_max[i] = pos.map(f64::abs).fold(0.0, f64::max);
-            m.force_error_rms[i] = (force.clone().map(|e| e * e).sum::<f64>() / n).sqrt();
-            m.force_error_max[i] = force.map(f64::abs).fold(0.0, f64::max);
-            m.f_h_rms[i] = (rows.iter().map(|r| r.f_h[i] * r.f_h[i]).sum::<f64>() / n).sqrt();
+            let (pos, force) = (r.x_m[i] - r.x_s[i], r.f_h[i] - r.f_e[i]);
+            self.position_sq[i] += pos * pos;
+            self.position_max[i] = self.position_max[i].max(pos.abs());
+            self.force_sq[i] += force * force;
+            self.force_max[i] = self.force_max[i].max(force.abs());
+            self.f_h_sq[i] += r.f_h[i] * r.f_h[i];
         }
-        m
+    }
+
+    /// Rows taken in.
+    pub fn rows(&self) -> u64 {
+        self.rows
+    }
+
+    /// The metrics of the rows taken in (zero for none).
+    pub fn finish(&self) -> Metrics {
+        if self.rows == 0 {
+            return Metrics::default();
+        }
+        let n = self.rows as f64;
+        let rms = |sq: [f64; 2]| sq.map(|s| (s / n).sqrt());
+        Metrics {
+            position_error_rms: rms(self.position_sq),
+            position_error_max: self.position_max,
+            force_error_rms: rms(self.force_sq),
+            force_error_max: self.force_max,
+            f_h_rms: rms(self.f_h_sq),
+        }
     }
 }
