@@ -2,8 +2,11 @@
 //! order of RUNTIME.md §2, with the channel semantics of MODEL.md §3 (delay, drop) applied by
 //! the same `Link` the processes use.
 
+use nalgebra::Vector2;
 use teleop_environment::Environment;
 use teleop_master::Master;
+use teleop_model::link::Link;
+use teleop_model::signals::{Bilateral, Kinematics};
 use teleop_model::signals::{Health, Telemetry, Trip};
 use teleop_operator::Operator;
 use teleop_scenario::{Channel, Scenario};
@@ -78,37 +81,106 @@ pub fn simulate_ticks(
     scenario: &Scenario,
     mut record: impl FnMut(&TraceRow, &Telemetry, &Telemetry),
 ) -> Outcome {
-    let run = &scenario.run;
-    let period_s = run.period_s();
-    let mut handle_link = scenario.link(Channel::MasterHandle);
-    let mut tool_link = scenario.link(Channel::SlaveTool);
-    let mut operator_force_link = scenario.link(Channel::OperatorForce);
-    let mut environment_force_link = scenario.link(Channel::EnvironmentForce);
-    let mut to_slave_link = scenario.link(Channel::MasterToSlave);
-    let mut to_master_link = scenario.link(Channel::SlaveToMaster);
+    let mut simulation = Simulation::new(scenario);
+    while let Some(tick) = simulation.step() {
+        record(&tick.row, &tick.master, &tick.slave);
+    }
+    simulation
+        .outcome()
+        .expect("a finished simulation has an outcome")
+}
 
-    let mut master = Master::new(scenario);
-    let mut slave = Slave::new(scenario);
-    let mut operator = Operator::new(scenario);
-    let mut environment = Environment::new(scenario);
+/// One tick of the reference: its trace row and the two robots' telemetry.
+#[derive(Debug, Clone, Copy)]
+pub struct Tick {
+    /// The row.
+    pub row: TraceRow,
+    /// The master's telemetry.
+    pub master: Telemetry,
+    /// The slave's telemetry.
+    pub slave: Telemetry,
+}
 
-    for k in 0..run.ticks() {
+/// The reference run as a stepper: one tick per `step`, so that a caller can advance it beside
+/// something else (the supervisor compares a run with it row by row) without keeping a trace.
+pub struct Simulation {
+    links: Links,
+    master: Master,
+    slave: Slave,
+    operator: Operator,
+    environment: Environment,
+    period_s: f64,
+    ticks: u64,
+    recover: bool,
+    k: u64,
+    outcome: Option<Outcome>,
+}
+
+/// The six links of the tick order, one per channel that carries a sample between two roles.
+struct Links {
+    handle: Link<Kinematics>,
+    tool: Link<Kinematics>,
+    operator_force: Link<Vector2<f64>>,
+    environment_force: Link<Vector2<f64>>,
+    to_slave: Link<Bilateral>,
+    to_master: Link<Bilateral>,
+}
+
+impl Simulation {
+    /// The reference of `scenario`, before tick 0.
+    pub fn new(scenario: &Scenario) -> Self {
+        Simulation {
+            links: Links {
+                handle: scenario.link(Channel::MasterHandle),
+                tool: scenario.link(Channel::SlaveTool),
+                operator_force: scenario.link(Channel::OperatorForce),
+                environment_force: scenario.link(Channel::EnvironmentForce),
+                to_slave: scenario.link(Channel::MasterToSlave),
+                to_master: scenario.link(Channel::SlaveToMaster),
+            },
+            master: Master::new(scenario),
+            slave: Slave::new(scenario),
+            operator: Operator::new(scenario),
+            environment: Environment::new(scenario),
+            period_s: scenario.run.period_s(),
+            ticks: scenario.run.ticks(),
+            recover: scenario.safety.recover,
+            k: 0,
+            outcome: None,
+        }
+    }
+
+    /// Runs the next tick; `None` once the run has ended (see `outcome`).
+    pub fn step(&mut self) -> Option<Tick> {
+        if self.outcome.is_some() {
+            return None;
+        }
+        let k = self.k;
+        if k >= self.ticks {
+            self.outcome = Some(Outcome::Completed);
+            return None;
+        }
+        let links = &mut self.links;
         // 1. robots publish their tips
-        let handle = master.handle();
-        let tool = slave.tool();
+        let handle = self.master.handle();
+        let tool = self.slave.tool();
         // 2. operator and environment answer
-        let f_h = operator.step(k, handle_link.deliver(k, handle).sample);
-        let f_e = environment.step(tool_link.deliver(k, tool).sample);
+        let f_h = self
+            .operator
+            .step(k, links.handle.deliver(k, handle).sample);
+        let f_e = self.environment.step(links.tool.deliver(k, tool).sample);
         // 3. the four bilateral channels
-        let to_slave = master.to_slave(operator_force_link.deliver(k, f_h));
-        let to_master = slave.to_master(environment_force_link.deliver(k, f_e));
+        let to_slave = self.master.to_slave(links.operator_force.deliver(k, f_h));
+        let to_master = self
+            .slave
+            .to_master(links.environment_force.deliver(k, f_e));
         // 4. control and integration
-        let tm = master.step(to_master_link.deliver(k, to_master));
-        let ts = slave.step(to_slave_link.deliver(k, to_slave));
+        let tm = self.master.step(links.to_master.deliver(k, to_master));
+        let ts = self.slave.step(links.to_slave.deliver(k, to_slave));
 
         let row = TraceRow {
             tick: k,
-            t: k as f64 * period_s,
+            t: k as f64 * self.period_s,
             x_m: handle.x.into(),
             x_s: tool.x.into(),
             v_m: handle.v.into(),
@@ -120,16 +192,32 @@ pub fn simulate_ticks(
             theta_m: tm.theta.into(),
             theta_s: ts.theta.into(),
         };
-        record(&row, &tm, &ts);
-        if let Some((robot, trip)) = stop_reason(tm.health, ts.health, scenario.safety.recover) {
-            return Outcome::SafeStop {
+        self.k += 1;
+        if let Some((robot, trip)) = stop_reason(tm.health, ts.health, self.recover) {
+            self.outcome = Some(Outcome::SafeStop {
                 tick: k,
                 robot,
                 trip,
-            };
+            });
         }
+        Some(Tick {
+            row,
+            master: tm,
+            slave: ts,
+        })
     }
-    Outcome::Completed
+
+    /// How the run ended, once `step` has returned `None` (or the last row was a safe stop).
+    pub fn outcome(&self) -> Option<Outcome> {
+        self.outcome.clone()
+    }
+
+    /// Runs the rest of the reference, discarding its rows, and returns how it ends.
+    pub fn finish(&mut self) -> Outcome {
+        while self.step().is_some() {}
+        self.outcome()
+            .expect("a finished simulation has an outcome")
+    }
 }
 
 /// Why a run stops at a tick, from the two robots' health: a tripped guard, or a safe state
