@@ -1,8 +1,10 @@
 //! The trace of a run: one row a tick (RUNTIME.md §6), written as CSV with floats that
 //! round-trip exactly, so two drivers' traces can be compared byte for byte.
 
+use std::cell::Cell;
 use std::fmt::Write as _;
 use std::io::{self, Write};
+use std::rc::Rc;
 
 /// The tick-`k` values: states before integrating, forces held during the tick, `θ̂(k)`.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -54,22 +56,65 @@ impl TraceRow {
     }
 }
 
-/// Writes trace rows as they come, the header first.
+/// Writes trace rows as they come, the header first. `w` is only ever handed whole rows, so a
+/// reader, or a process killed in the middle of a run, never sees half of one.
 pub struct TraceWriter<W: Write> {
-    csv: csv::Writer<W>,
+    /// Flushed after every row, so that what it hands `WholeRows` always ends a row.
+    csv: csv::Writer<WholeRows<W>>,
+    /// Set by `flush`: hand everything over now, not only once enough is kept.
+    now: Rc<Cell<bool>>,
     /// One field's text, reused.
     field: String,
+}
+
+/// Bytes of whole rows kept before they are handed to the writer (a few hundred rows).
+const PENDING_BYTES: usize = 64 * 1024;
+
+/// The sink under the csv writer: it receives whole rows (the csv writer is flushed after each,
+/// and a row is far shorter than its buffer) and hands them on a batch at a time.
+struct WholeRows<W: Write> {
+    out: W,
+    pending: Vec<u8>,
+    now: Rc<Cell<bool>>,
+}
+
+impl<W: Write> Write for WholeRows<W> {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        self.pending.extend_from_slice(buf);
+        Ok(buf.len())
+    }
+
+    /// Called after every row: hands the kept rows on in one write once there are enough (or
+    /// when `TraceWriter::flush` asks), and only then flushes `out`.
+    fn flush(&mut self) -> io::Result<()> {
+        let now = self.now.replace(false);
+        if now || self.pending.len() >= PENDING_BYTES {
+            self.out.write_all(&self.pending)?;
+            self.pending.clear();
+        }
+        if now {
+            self.out.flush()?;
+        }
+        Ok(())
+    }
 }
 
 impl<W: Write> TraceWriter<W> {
     /// A writer into `w` (which it buffers), having written the header.
     pub fn new(w: W) -> io::Result<Self> {
+        let now = Rc::new(Cell::new(false));
         let mut csv = csv::WriterBuilder::new()
             .terminator(csv::Terminator::Any(b'\n'))
-            .from_writer(w);
+            .from_writer(WholeRows {
+                out: w,
+                pending: Vec::with_capacity(2 * PENDING_BYTES),
+                now: now.clone(),
+            });
         csv.write_record(HEADER.split(','))?;
+        csv.flush()?;
         Ok(TraceWriter {
             csv,
+            now,
             field: String::new(),
         })
     }
@@ -83,7 +128,8 @@ impl<W: Write> TraceWriter<W> {
             self.put(v)?;
         }
         // An empty record ends the one the fields began.
-        Ok(self.csv.write_record(None::<&[u8]>)?)
+        self.csv.write_record(None::<&[u8]>)?;
+        self.csv.flush()
     }
 
     fn put(&mut self, v: impl std::fmt::Display) -> io::Result<()> {
@@ -92,8 +138,9 @@ impl<W: Write> TraceWriter<W> {
         Ok(self.csv.write_field(&self.field)?)
     }
 
-    /// Hands what is buffered to the underlying writer and flushes it.
+    /// Hands every row written so far to the underlying writer and flushes it.
     pub fn flush(&mut self) -> io::Result<()> {
+        self.now.set(true);
         self.csv.flush()
     }
 }
@@ -176,5 +223,43 @@ mod tests {
         assert_eq!(bits(&back[0]), bits(&row));
         let short = format!("{HEADER}\n1,2,3\n");
         assert!(read_csv(&short).unwrap_err().starts_with("row 1:"));
+    }
+
+    /// A sink that keeps each write apart, to see what the trace writer hands over.
+    #[derive(Default)]
+    struct Writes(Vec<Vec<u8>>);
+
+    impl Write for Writes {
+        fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+            self.0.push(buf.to_vec());
+            Ok(buf.len())
+        }
+        fn flush(&mut self) -> io::Result<()> {
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn the_file_is_handed_whole_rows_only() {
+        let mut trace = TraceWriter::new(Writes::default()).unwrap();
+        let row = |tick| TraceRow {
+            tick,
+            t: tick as f64 * 1e-3,
+            x_m: [0.1 + 0.2, -1e-300],
+            ..TraceRow::default()
+        };
+        // Enough rows for several hand-overs, then a flush mid-batch.
+        let n = 3 * PENDING_BYTES / HEADER.len() + 7;
+        for k in 0..n as u64 {
+            trace.write(&row(k)).unwrap();
+        }
+        trace.flush().unwrap();
+        let writes = &trace.csv.get_ref().out.0;
+        assert!(writes.len() > 2, "{} writes", writes.len());
+        assert!(writes.iter().all(|w| w.ends_with(b"\n")));
+        let text = String::from_utf8(writes.concat()).unwrap();
+        let back = read_csv(&text).unwrap();
+        assert_eq!(back.len(), n);
+        assert_eq!(back[n - 1], row(n as u64 - 1));
     }
 }

@@ -78,6 +78,8 @@ pub struct IntervalLog {
     interval: Vec<Histogram<u64>>,
     total: Vec<Histogram<u64>>,
     serializer: V2DeflateSerializer,
+    /// One interval's lines, reused.
+    lines: Vec<u8>,
     interval_start: Duration,
     created: std::time::Instant,
 }
@@ -99,6 +101,7 @@ impl IntervalLog {
             interval: tags.iter().map(|_| histogram()).collect(),
             total: tags.iter().map(|_| histogram()).collect(),
             serializer,
+            lines: Vec::new(),
             interval_start: Duration::ZERO,
             created: std::time::Instant::now(),
         })
@@ -122,12 +125,14 @@ impl IntervalLog {
     }
 
     /// Writes the interval that ends at `now` (time since the run started) and opens the next.
-    /// The file is unbuffered, so what was written survives a crash of the supervisor.
+    /// The interval's lines go to the file in one write, straight from memory, so what was
+    /// written survives a crash of the supervisor and ends on a whole line.
     pub fn close_interval(&mut self, now: Duration) -> Result<()> {
         let duration = now.saturating_sub(self.interval_start);
+        self.lines.clear();
         // A fresh writer per interval: the header was written once by `create`.
         let mut writer = IntervalLogWriterBuilder::new()
-            .begin_log_with(&mut self.file, &mut self.serializer)
+            .begin_log_with(&mut self.lines, &mut self.serializer)
             .context("writing latency.hlog")?;
         for (i, tag) in self.tags.iter().enumerate() {
             let h = &self.interval[i];
@@ -138,6 +143,9 @@ impl IntervalLog {
                 .write_histogram(h, self.interval_start, duration, Tag::new(tag))
                 .map_err(|e| anyhow!("writing latency.hlog: {e:?}"))?;
         }
+        self.file
+            .write_all(&self.lines)
+            .context("writing latency.hlog")?;
         for (total, h) in self.total.iter_mut().zip(self.interval.iter_mut()) {
             let _ = total.add(&*h);
             h.reset();
