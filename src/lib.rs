@@ -13,4 +13,5 @@ pub mod sim;
 pub mod supervisor;
 pub mod sweep;
 pub mod table;
+pub mod thinned;
 pub mod trace;

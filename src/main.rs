@@ -6,9 +6,10 @@ use std::process::ExitCode;
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
 use std::io::IsTerminal;
-use teleop::metrics::DelayAccumulator;
+use teleop::metrics::{DelayAccumulator, RunMetrics, TrackingAccumulator};
 use teleop::record::{self, Summary};
 use teleop::sim::{Outcome, simulate_ticks};
+use teleop::thinned::ThinnedRows;
 use teleop::{supervisor, table};
 use teleop_scenario::{Mode, Process, Scenario, ScenarioError};
 
@@ -194,18 +195,30 @@ fn main() -> ExitCode {
 fn sim(args: ScenarioArgs) -> Result<ExitCode> {
     let scenario = args.load()?;
     let (name, dir) = args.run_dir(&scenario)?;
-    // Grown as the run goes: a run that stops early, or a long one, never reserves it all.
-    let mut rows = Vec::new();
+    // Written and summarised as it goes: a run of any length keeps no trace in memory.
+    let mut trace = record::TraceFile::create(&dir)?;
+    let mut figure_rows = ThinnedRows::for_ticks(scenario.run.ticks());
+    let mut tracking = TrackingAccumulator::default();
     let mut delay = DelayAccumulator::for_scenario(&scenario);
+    let mut written = Ok(());
     let outcome = simulate_ticks(&scenario, |row, master, slave| {
-        rows.push(*row);
+        if written.is_ok() {
+            written = trace.write(row);
+        }
+        figure_rows.push(row);
+        tracking.push(row);
         delay.push(row, &master.passivity, &slave.passivity);
     });
-    record::write_trace(&dir, &rows)?;
-    let summary = Summary::new(&scenario, &name, "sim", &rows, &outcome, delay.finish());
+    written?;
+    trace.finish()?;
+    let metrics = RunMetrics {
+        tracking: tracking.finish(),
+        delay: delay.finish(),
+    };
+    let summary = Summary::new(&scenario, &name, "sim", tracking.rows(), &outcome, metrics);
     record::write_summary(&dir, &summary)?;
     if !args.no_plots {
-        record::write_plots(&dir, &scenario, &rows)?;
+        record::write_plots(&dir, &scenario, figure_rows.rows())?;
     }
     println!("{}", table::metrics_table(&summary.metrics));
     println!(
@@ -241,7 +254,7 @@ fn run(args: ScenarioArgs, mode: Option<ModeArg>, pin: String) -> Result<ExitCod
     };
     let result = supervisor::run(&scenario, &name, &dir, &options)?;
     if !args.no_plots {
-        record::write_plots(&dir, &scenario, &result.rows)?;
+        record::write_plots(&dir, &scenario, result.figure_rows.rows())?;
     }
     println!("{}", table::metrics_table(&result.summary.metrics));
     println!("{}", table::latency_table(&result.channels));

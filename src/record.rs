@@ -4,7 +4,6 @@
 
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::time::SystemTime;
 
@@ -12,7 +11,7 @@ use anyhow::{Context, Result};
 use serde::Serialize;
 use teleop_scenario::{Fault, Process, Scenario};
 
-use crate::metrics::{DelayMetrics, Metrics, RunMetrics};
+use crate::metrics::RunMetrics;
 use crate::plots;
 use crate::sim::Outcome;
 use crate::supervisor::latency::Percentiles;
@@ -214,6 +213,13 @@ pub enum Detected {
         /// The last tick it completed, if any.
         tick: Option<u64>,
     },
+    /// Rows the recorder gave up because samples `WINDOW` ticks newer came first (a process
+    /// stopped that long in realtime): they are missing from the trace.
+    #[serde(rename = "rows given up")]
+    RowsGivenUp {
+        /// How many.
+        ticks: u64,
+    },
     /// The first tick a robot reported its safe state.
     #[serde(rename = "first safe-state tick")]
     FirstSafe {
@@ -245,14 +251,14 @@ pub struct ProcessEnded {
 }
 
 impl Summary {
-    /// The summary of a finished trace, with the delay figures gathered while it ran.
+    /// The summary of a finished run of `ticks` rows, with the figures gathered while it ran.
     pub fn new(
         scenario: &Scenario,
         name: &str,
         driver: &'static str,
-        rows: &[TraceRow],
+        ticks: u64,
         outcome: &Outcome,
-        delay: DelayMetrics,
+        metrics: RunMetrics,
     ) -> Self {
         let period_s = scenario.run.period_s();
         let faults = scenario
@@ -270,13 +276,10 @@ impl Summary {
         Summary {
             scenario: name.to_string(),
             driver,
-            ticks: rows.len() as u64,
+            ticks,
             outcome: outcome.word(),
             reason: outcome.reason(),
-            metrics: RunMetrics {
-                tracking: Metrics::of(rows),
-                delay,
-            },
+            metrics,
             channels: BTreeMap::new(),
             processes: Processes::default(),
             faults,
@@ -303,15 +306,40 @@ pub fn create_run_dir(dir: &Path, scenario: &Scenario) -> Result<()> {
     write_file(&dir.join("scenario.toml"), scenario.to_toml().as_bytes())
 }
 
-/// Writes `trace.csv`.
-pub fn write_trace(dir: &Path, rows: &[TraceRow]) -> Result<()> {
-    let path = dir.join("trace.csv");
-    let mut w = BufWriter::new(
-        File::create(&path).with_context(|| format!("creating {}", path.display()))?,
-    );
-    trace::write_csv(rows, &mut w)
-        .and_then(|_| w.flush())
-        .with_context(|| format!("writing {}", path.display()))
+/// `trace.csv`, written a row at a time.
+pub struct TraceFile {
+    path: PathBuf,
+    writer: trace::TraceWriter<File>,
+}
+
+impl TraceFile {
+    /// Creates `dir/trace.csv` and writes its header.
+    pub fn create(dir: &Path) -> Result<Self> {
+        let path = dir.join("trace.csv");
+        let file = File::create(&path).with_context(|| format!("creating {}", path.display()))?;
+        let writer =
+            trace::TraceWriter::new(file).with_context(|| format!("writing {}", path.display()))?;
+        Ok(TraceFile { path, writer })
+    }
+
+    /// Writes the next row.
+    pub fn write(&mut self, row: &TraceRow) -> Result<()> {
+        self.writer
+            .write(row)
+            .with_context(|| format!("writing {}", self.path.display()))
+    }
+
+    /// Hands everything written to the file.
+    pub fn flush(&mut self) -> Result<()> {
+        self.writer
+            .flush()
+            .with_context(|| format!("writing {}", self.path.display()))
+    }
+
+    /// Flushes and closes the file.
+    pub fn finish(mut self) -> Result<()> {
+        self.flush()
+    }
 }
 
 /// Writes `summary.json`.

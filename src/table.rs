@@ -133,35 +133,43 @@ pub fn faults_table(faults: &[&FaultEntry]) -> Table {
                 String::new(),
             ],
             FaultEntry::Detected(d) => {
-                let (what, process, k, detail) = match d {
+                // `who`: the process, or what else the entry is about.
+                let (what, who, k, detail) = match d {
                     Detected::ProcessEnded(e) => {
                         let mut detail = vec![e.how.clone()];
                         if let Some(ms) = e.detection_latency_ms {
                             detail.push(format!("detected after {ms:.1} ms"));
                         }
                         detail.push(e.reaction.clone());
-                        ("process ended", e.process, Some(e.tick), detail.join("; "))
+                        let who = e.process.name().to_string();
+                        ("process ended", who, Some(e.tick), detail.join("; "))
                     }
-                    Detected::Silent { process, tick, .. } => {
-                        ("process silent", *process, Some(*tick), String::new())
-                    }
-                    Detected::HeardAgain { process, tick } => {
-                        ("process heard again", *process, *tick, String::new())
-                    }
-                    Detected::FirstSafe { process, tick } => (
-                        "first safe-state tick",
-                        *process,
+                    Detected::Silent { process, tick, .. } => (
+                        "process silent",
+                        process.name().into(),
                         Some(*tick),
                         String::new(),
                     ),
+                    Detected::HeardAgain { process, tick } => (
+                        "process heard again",
+                        process.name().into(),
+                        *tick,
+                        String::new(),
+                    ),
+                    Detected::FirstSafe { process, tick } => (
+                        "first safe-state tick",
+                        process.name().into(),
+                        Some(*tick),
+                        String::new(),
+                    ),
+                    Detected::RowsGivenUp { ticks } => (
+                        "rows given up",
+                        "recorder".into(),
+                        None,
+                        format!("{ticks} ticks missing from the trace"),
+                    ),
                 };
-                [
-                    "detected".into(),
-                    what.into(),
-                    process.name().into(),
-                    tick(k),
-                    detail,
-                ]
+                ["detected".into(), what.into(), who, tick(k), detail]
             }
         };
         t.add_row(row.to_vec());

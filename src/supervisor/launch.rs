@@ -131,7 +131,9 @@ impl RoleProcess {
 
 /// Asks every child to stop (SIGTERM), waits up to `grace` for them, then SIGKILLs the rest.
 pub fn stop_all(children: &mut [RoleProcess], grace: std::time::Duration) {
-    for c in children.iter() {
+    for c in children.iter_mut() {
+        // The last reading: the run is over, so this is the role's peak.
+        c.sample_memory();
         c.signal(libc::SIGTERM);
     }
     let until = std::time::Instant::now() + grace;

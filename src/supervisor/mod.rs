@@ -16,24 +16,27 @@ use std::path::Path;
 use std::time::Duration;
 
 use anyhow::{Context, Result};
-use teleop_scenario::topology::{READY, START};
+use teleop_scenario::topology::{READY, RECORDED, START};
 use teleop_scenario::{Channel, Mode, Process, Scenario};
 use teleop_transport::clock::monotonic_ns;
-use teleop_transport::payload::{ReadySample, StartSample};
+use teleop_transport::payload::{ReadySample, RecordedSample, StartSample};
 use teleop_transport::service::{ChannelService, Service, Session, remove_run_files};
 use teleop_transport::shutdown;
 
-use crate::record::{self, ChannelFigures, Reference, RoleFigures, RunFacts, Summary, Usage};
-use crate::sim::{Outcome, simulate};
-use crate::trace::TraceRow;
+use crate::metrics::RunMetrics;
+use crate::record::{
+    self, ChannelFigures, Detected, FaultEntry, Reference, RoleFigures, RunFacts, Summary, Usage,
+};
+use crate::sim::Outcome;
+use crate::thinned::ThinnedRows;
 use latency::Percentiles;
 use launch::{RoleProcess, spawn, stop_all};
 use recorder::Recorder;
 
 /// What a finished run hands back to the command line.
 pub struct RunResult {
-    /// The recorded trace.
-    pub rows: Vec<TraceRow>,
+    /// The rows the figures are drawn from (every row of a short run).
+    pub figure_rows: ThinnedRows,
     /// How it ended.
     pub outcome: Outcome,
     /// What was written to `summary.json`.
@@ -60,6 +63,7 @@ struct Services {
     channels: Vec<ChannelService>,
     start: Service<StartSample>,
     ready: Service<ReadySample>,
+    recorded: Service<RecordedSample>,
 }
 
 impl Services {
@@ -71,6 +75,7 @@ impl Services {
                 .collect::<Result<_, _>>()?,
             start: session.create(START)?,
             ready: session.create(READY)?,
+            recorded: session.create(RECORDED)?,
         })
     }
 }
@@ -110,6 +115,7 @@ fn supervise(
         start: services.start.publisher()?,
         // Its listener is the supervisor inbox's: ready words and the reaper wake the watch.
         ready: services.ready.subscriber(16)?,
+        recorded: services.recorded.publisher()?,
     };
     let scenario_path = dir.join("scenario.toml");
     let mut children = Vec::new();
@@ -152,7 +158,6 @@ fn supervise(
         .map_or(0.0, |t0| ended.saturating_sub(t0) as f64 / 1e9);
     recorder.drain()?;
     recorder.flush()?;
-    let rows = recorder.rows();
     // The final drain may complete the row of a safe stop the watch did not see.
     let outcome = match (watched.outcome, recorder.safe_stop) {
         (Outcome::Completed, Some(s)) | (Outcome::Interrupted { .. }, Some(s)) => {
@@ -167,17 +172,24 @@ fn supervise(
     recorder
         .latency
         .close_interval(recorder.latency.elapsed())?;
-    let mut summary = summarise(scenario, name, &rows, &outcome, &recorder, &children);
+    let reference = reference(&mut recorder);
+    let mut summary = summarise(scenario, name, &outcome, &recorder, &children);
     summary.faults.extend(watched.log);
+    if recorder.overrun > 0 {
+        let given_up = Detected::RowsGivenUp {
+            ticks: recorder.overrun,
+        };
+        summary.faults.push(FaultEntry::Detected(given_up));
+    }
     // From tick 0's start to the last row recorded: the run's own pace.
-    let rate = rows.len() as f64 / elapsed_s.max(1e-9);
+    let rate = recorder.rows_written() as f64 / elapsed_s.max(1e-9);
     summary.run = Some(RunFacts {
         run_id: format!("{run_id:016x}"),
         mode: match scenario.run.mode {
             Mode::Lockstep => "lockstep",
             Mode::Realtime => "realtime",
         },
-        reference: reference(scenario, &rows, &recorder),
+        reference,
         elapsed_s,
         ticks_per_s: rate.round(),
     });
@@ -189,7 +201,7 @@ fn supervise(
     record::write_summary(dir, &summary)?;
     latency_plot(dir, &recorder)?;
     Ok(RunResult {
-        rows,
+        figure_rows: recorder.figure_rows,
         outcome,
         summary,
         channels,
@@ -199,19 +211,16 @@ fn supervise(
 fn summarise(
     scenario: &Scenario,
     name: &str,
-    rows: &[TraceRow],
     outcome: &Outcome,
     recorder: &Recorder,
     children: &[RoleProcess],
 ) -> Summary {
-    let mut summary = Summary::new(
-        scenario,
-        name,
-        "run",
-        rows,
-        outcome,
-        recorder.delay.finish(),
-    );
+    let metrics = RunMetrics {
+        tracking: recorder.tracking.finish(),
+        delay: recorder.delay.finish(),
+    };
+    let ticks = recorder.rows_written();
+    let mut summary = Summary::new(scenario, name, "run", ticks, outcome, metrics);
     for (i, channel) in Channel::ALL.iter().enumerate() {
         let figures = ChannelFigures {
             latency: Percentiles::of(&recorder.latency.total(i)),
@@ -242,18 +251,12 @@ fn summarise(
     summary
 }
 
-/// The run's rows against the in-process reference's first as many.
-fn reference(scenario: &Scenario, rows: &[TraceRow], recorder: &Recorder) -> Reference {
-    let mut reference = Vec::with_capacity(rows.len());
-    let reference_outcome = simulate(scenario, |r| {
-        if reference.len() < rows.len() {
-            reference.push(*r)
-        }
-    });
+/// The run's rows against the in-process reference's first as many, compared as they came.
+fn reference(recorder: &mut Recorder) -> Reference {
     Reference {
-        equal: reference.as_slice() == rows,
-        compared_ticks: rows.len(),
-        reference_outcome: reference_outcome.word(),
+        equal: recorder.equal,
+        compared_ticks: recorder.rows_written() as usize,
+        reference_outcome: recorder.reference_outcome().word(),
         late_inputs: recorder.processes.iter().map(|p| p.late_inputs).sum(),
     }
 }

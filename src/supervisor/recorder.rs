@@ -2,10 +2,9 @@
 //! row a tick from the samples as they were published, writes rows in order while the run goes,
 //! and feeds the latency histograms. A role that dies loses nothing it had already published.
 
-use std::fs::File;
 use std::path::Path;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use hdrhistogram::Histogram;
 use teleop_model::signals::{Health, PassivityReport, Trip};
 use teleop_scenario::topology::{CHANNELS, Carries, ChannelSpec};
@@ -18,9 +17,11 @@ use teleop_transport::port::Inbox;
 use teleop_transport::service::{RECORDER_BUFFER, Session};
 
 use super::latency::{self, IntervalLog};
-use crate::metrics::DelayAccumulator;
-use crate::sim::stop_reason;
-use crate::trace::{TraceRow, TraceWriter};
+use crate::metrics::{DelayAccumulator, TrackingAccumulator};
+use crate::record::TraceFile;
+use crate::sim::{Outcome, Simulation, stop_reason};
+use crate::thinned::ThinnedRows;
+use crate::trace::TraceRow;
 
 /// The part of a row that `channel`'s sample fills: one bit per channel that feeds the trace.
 const fn part(channel: Channel) -> u8 {
@@ -143,10 +144,15 @@ pub struct SafeStop {
 /// The recorder.
 pub struct Recorder {
     subs: Subscriptions,
-    rows: Vec<Partial>,
-    /// Rows `..written` are in `trace.csv`.
-    written: usize,
-    trace: TraceWriter<File>,
+    /// The rows being assembled, tick `k` in slot `k % WINDOW`: ticks `written..written + WINDOW`.
+    window: Vec<Partial>,
+    /// The run's ticks.
+    ticks: u64,
+    /// Ticks `..written` are in `trace.csv` or skipped.
+    written: u64,
+    /// Rows in `trace.csv`.
+    rows_written: u64,
+    trace: TraceFile,
     period_s: f64,
     /// Latency per channel, tagged in `Channel::ALL` order.
     pub latency: IntervalLog,
@@ -176,23 +182,37 @@ pub struct Recorder {
     pub skipped: u64,
     /// The delay metrics of the rows written so far, in tick order.
     pub delay: DelayAccumulator,
+    /// The tracking metrics of the rows written so far.
+    pub tracking: TrackingAccumulator,
+    /// The rows the figures are drawn from.
+    pub figure_rows: ThinnedRows,
+    /// The in-process reference, advanced a row for each row written.
+    reference: Simulation,
+    /// Whether every row written so far equals the reference's.
+    pub equal: bool,
+    /// Ticks given up because a sample for a tick `WINDOW` ahead of them arrived first.
+    pub overrun: u64,
 }
+
+/// Ticks of rows the recorder assembles at once. In lockstep the robots stay within
+/// `LOCKSTEP_LEAD` of the recorder; in realtime a row completes within the watchdog unless a
+/// process is stopped, and a process that falls this far behind has its rows given up (counted
+/// in `overrun`) rather than the recorder's memory growing with the run.
+pub const WINDOW: u64 = 16_384;
 
 impl Recorder {
     /// Subscribes to every channel of `session` for `scenario`'s run, writing into `dir`.
     pub fn new(session: &Session, scenario: &Scenario, dir: &Path) -> Result<Self> {
         let (ticks, period_s) = (scenario.run.ticks(), scenario.run.period_s());
         let recover = scenario.safety.recover;
-        let trace_path = dir.join("trace.csv");
-        let trace = TraceWriter::new(
-            File::create(&trace_path)
-                .with_context(|| format!("creating {}", trace_path.display()))?,
-        )?;
+        let trace = TraceFile::create(dir)?;
         let tags: Vec<&str> = Channel::ALL.iter().map(|c| c.name()).collect();
         Ok(Recorder {
             subs: Subscriptions::open(session)?,
-            rows: vec![Partial::default(); ticks as usize],
+            window: vec![Partial::default(); WINDOW.min(ticks) as usize],
+            ticks,
             written: 0,
+            rows_written: 0,
             trace,
             period_s,
             latency: IntervalLog::create(&dir.join("latency.hlog"), &tags)?,
@@ -209,6 +229,11 @@ impl Recorder {
             skip: Vec::new(),
             skipped: 0,
             delay: DelayAccumulator::for_scenario(scenario),
+            tracking: TrackingAccumulator::default(),
+            figure_rows: ThinnedRows::for_ticks(ticks),
+            reference: Simulation::new(scenario),
+            equal: true,
+            overrun: 0,
         })
     }
 
@@ -223,9 +248,19 @@ impl Recorder {
             .map_or(0, |t| t + 1)
     }
 
-    /// Complete rows, in order, so far.
+    /// Ticks done with, in order, so far: written to the trace or skipped.
     pub fn complete_rows(&self) -> usize {
-        self.written
+        self.written as usize
+    }
+
+    /// Rows in `trace.csv`.
+    pub fn rows_written(&self) -> u64 {
+        self.rows_written
+    }
+
+    /// Runs the reference to its end (without keeping its rows) and says how it ended.
+    pub fn reference_outcome(&mut self) -> Outcome {
+        self.reference.finish()
     }
 
     /// Takes in everything that has arrived and writes the rows it completes.
@@ -245,7 +280,7 @@ impl Recorder {
                 let Some(i) = self.book(spec, s.header(), now) else {
                     continue;
                 };
-                let row = &mut self.rows[i].row;
+                let row = &mut self.window[i].row;
                 let Some(r) = spec.producer.robot_index() else {
                     continue;
                 };
@@ -262,7 +297,7 @@ impl Recorder {
                 let Some(i) = self.book(spec, s.header(), now) else {
                     continue;
                 };
-                let row = &mut self.rows[i].row;
+                let row = &mut self.window[i].row;
                 match spec.producer {
                     Process::Operator => row.f_h = s.f,
                     _ => row.f_e = s.f,
@@ -289,7 +324,7 @@ impl Recorder {
                 let Some(r) = spec.producer.robot_index() else {
                     continue;
                 };
-                let partial = &mut self.rows[i];
+                let partial = &mut self.window[i];
                 let telemetry = s.telemetry();
                 if r == 0 {
                     (partial.row.f_m, partial.row.theta_m) = (s.command, s.theta);
@@ -326,19 +361,36 @@ impl Recorder {
     }
 
     /// Books a sample of `spec`'s channel (counts, last tick, when its producer was heard) and
-    /// returns the row it belongs to, with its part marked; `None` past the run's last tick.
+    /// returns the window slot of its row, with its part marked; `None` past the run's last tick
+    /// or for a row already written or skipped.
     fn book(&mut self, spec: &ChannelSpec, h: &Header, now: u64) -> Option<usize> {
         let c = spec.channel.index();
         self.counts[c].saw(h.seq);
         self.channel_tick[c] = Some(h.tick);
         self.last_heard[spec.producer.index()] = now;
-        let p = self.rows.get_mut(usize::try_from(h.tick).ok()?)?;
+        if h.tick >= self.ticks || h.tick < self.written {
+            return None;
+        }
+        if h.tick >= self.written + WINDOW {
+            self.give_up_to(h.tick + 1 - WINDOW);
+        }
+        let i = (h.tick % WINDOW) as usize;
+        let p = &mut self.window[i];
         p.row.tick = h.tick;
         p.row.t = h.tick as f64 * self.period_s;
         if spec.carries != Carries::Bilateral {
             p.parts |= part(spec.channel);
         }
-        Some(h.tick as usize)
+        Some(i)
+    }
+
+    /// Gives up the rows of ticks `written..to`: a sample `WINDOW` ticks ahead of them came.
+    fn give_up_to(&mut self, to: u64) {
+        while self.written < to {
+            self.window[(self.written % WINDOW) as usize] = Partial::default();
+            self.written += 1;
+            self.overrun += 1;
+        }
     }
 
     fn robot_figures(
@@ -384,26 +436,24 @@ impl Recorder {
         self.skip.push((from, to));
     }
 
-    fn skipped(&self, tick: usize) -> bool {
-        self.skip
-            .iter()
-            .any(|&(a, b)| (a..b).contains(&(tick as u64)))
+    fn skipped(&self, tick: u64) -> bool {
+        self.skip.iter().any(|&(a, b)| (a..b).contains(&tick))
     }
 
     fn write_complete_rows(&mut self) -> Result<()> {
-        while self.safe_stop.is_none() && self.written < self.rows.len() {
+        while self.safe_stop.is_none() && self.written < self.ticks {
+            let slot = (self.written % WINDOW) as usize;
             if self.skipped(self.written) {
-                self.rows[self.written].parts = 0;
+                self.window[slot] = Partial::default();
                 self.written += 1;
                 self.skipped += 1;
                 continue;
             }
-            if self.rows[self.written].parts != COMPLETE {
+            if self.window[slot].parts != COMPLETE {
                 break;
             }
-            let p = self.rows[self.written];
-            self.trace.write(&p.row)?;
-            self.delay.push(&p.row, &p.passivity[0], &p.passivity[1]);
+            let p = std::mem::take(&mut self.window[slot]);
+            self.write_row(&p)?;
             self.written += 1;
             // The same rule as the reference: this row is the last.
             if let Some((robot, trip)) = stop_reason(p.master, p.slave, self.recover) {
@@ -417,17 +467,23 @@ impl Recorder {
         Ok(())
     }
 
-    /// Flushes the trace (once a second, and at the end).
-    pub fn flush(&mut self) -> Result<()> {
-        self.trace.flush().context("writing trace.csv")
+    /// Writes a complete row to the trace, the running figures and the comparison with the
+    /// reference's next row.
+    fn write_row(&mut self, p: &Partial) -> Result<()> {
+        self.trace.write(&p.row)?;
+        self.rows_written += 1;
+        self.delay.push(&p.row, &p.passivity[0], &p.passivity[1]);
+        self.tracking.push(&p.row);
+        self.figure_rows.push(&p.row);
+        // Compared as the rows come, so that no trace has to be kept for it. A skipped tick is
+        // not compared: the reference's rows are matched against the trace's, in order.
+        let reference = self.reference.step().map(|t| t.row);
+        self.equal &= reference == Some(p.row);
+        Ok(())
     }
 
-    /// The complete rows, in order (skipped ticks left out).
-    pub fn rows(&self) -> Vec<TraceRow> {
-        self.rows[..self.written]
-            .iter()
-            .filter(|p| p.parts == COMPLETE)
-            .map(|p| p.row)
-            .collect()
+    /// Flushes the trace (once a second, and at the end).
+    pub fn flush(&mut self) -> Result<()> {
+        self.trace.flush()
     }
 }

@@ -9,7 +9,7 @@ use anyhow::Result;
 use indicatif::{ProgressBar, ProgressStyle};
 use teleop_scenario::{Process, Scenario};
 use teleop_transport::clock::monotonic_ns;
-use teleop_transport::payload::{ReadySample, StartSample};
+use teleop_transport::payload::{ReadySample, RecordedSample, StartSample};
 use teleop_transport::port::{Inbox, Outbox};
 use teleop_transport::service::Session;
 use teleop_transport::shutdown;
@@ -42,6 +42,8 @@ pub struct Control {
     pub start: Outbox<StartSample>,
     /// `READY`: the roles' word; its listener is the supervisor inbox's.
     pub ready: Inbox<ReadySample>,
+    /// `RECORDED`: how far the recorder is, which holds lockstep's robots back.
+    pub recorded: Outbox<RecordedSample>,
 }
 
 /// How the run went.
@@ -75,6 +77,7 @@ pub fn watch(
     };
     let mut told_safe = [None; 2];
     let mut told_safe_stop = false;
+    let mut told_recorded = 0;
     let bar = progress_bar(progress, scenario.run.ticks());
     let started = Instant::now();
     let mut next_interval = Duration::from_secs(1);
@@ -101,6 +104,14 @@ pub fn watch(
             }
         }
         let done = recorder.complete_rows() as u64;
+        if done != told_recorded {
+            told_recorded = done;
+            let word = RecordedSample {
+                ticks: done,
+                ..RecordedSample::default()
+            };
+            control.recorded.publish(done, word, 0)?;
+        }
         bar.set_position(done);
         let second = started.elapsed() >= next_interval;
         for c in children.iter_mut() {

@@ -221,6 +221,11 @@ pub const START: &str = "supervisor/start";
 /// supervisor answers only then. Wakes `SUPERVISOR_INBOX`.
 pub const READY: &str = "supervisor/ready";
 
+/// The supervisor's recorder says here how many ticks it is done with (written or skipped). In
+/// lockstep a robot does not begin a tick that far ahead of it (`LOCKSTEP_LEAD` in the
+/// transport), so a recorder that is descheduled holds the run up instead of losing samples.
+pub const RECORDED: &str = "supervisor/recorded";
+
 /// The supervisor's one wake-up event: ready words and its reaper notify it (the runtime's
 /// futex event has no descriptor to wait on two at once). No channel wakes it per sample: the
 /// recorder drains every channel on the supervisor's own clock, so a robot's publish never

@@ -5,6 +5,7 @@
 //! functions the reference simulation calls; the loops here are the thin adapters around them,
 //! wired by the topology.
 
+mod backpressure;
 mod reactive;
 mod robot;
 

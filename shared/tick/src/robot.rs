@@ -3,6 +3,7 @@
 
 use nalgebra::Vector2;
 
+use super::backpressure::Backpressure;
 use super::{
     LOCAL_BUDGET, Pacing, REMOTE_BUDGET, RobotTick, RoleError, RoleExit, crash_tick, on_wait_error,
     wait_start,
@@ -72,6 +73,7 @@ pub fn run_robot(
         .open_channel::<BilateralSample>(channels.remote_in)?
         .subscriber(ROLE_BUFFER)?;
     let run = &scenario.run;
+    let mut backpressure = Backpressure::open(session, run.mode)?;
     let mut local_link = scenario.link(channels.local_in);
     let mut remote_link = scenario.link(channels.remote_in);
     let start = match wait_start(session, channels.process)? {
@@ -85,6 +87,9 @@ pub fn run_robot(
     for k in start.first_tick.max(first_tick)..run.ticks() {
         if crash == Some(k) {
             std::process::abort(); // an injected crash
+        }
+        if let Err(e) = backpressure.wait(k) {
+            return on_wait_error(e);
         }
         let (start, wake_late_ns) = pacing.begin(k);
         let mut flags = 0;

@@ -187,6 +187,18 @@ pub struct StartSample {
 }
 payload!(StartSample, 64);
 
+/// The recorder's progress on `supervisor/recorded`: ticks done with, `0..ticks`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable, ZeroCopySend)]
+#[type_name("teleop::RecordedSample")]
+pub struct RecordedSample {
+    /// Header.
+    pub header: Header,
+    /// Ticks the recorder has written to the trace or skipped.
+    pub ticks: u64,
+}
+payload!(RecordedSample, 48);
+
 /// A (re)started role's word on `supervisor/ready`: its ports are open and it waits for its start.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable, ZeroCopySend)]

@@ -14,11 +14,16 @@ pub use super::kind::Ipc;
 use super::kind::{Kind, Runtime};
 use super::payload::{BilateralSample, ForceSample, KinematicsSample, Payload, TelemetrySample};
 use super::port::{Inbox, Outbox};
-use teleop_scenario::topology::{Carries, Channel, READY, START, SUPERVISOR_INBOX, Wakes};
+use teleop_scenario::topology::{
+    Carries, Channel, READY, RECORDED, START, SUPERVISOR_INBOX, Wakes,
+};
 
 /// Samples a subscriber may hold unread. The recorder needs slack to ride out being descheduled
 /// while a lockstep run goes at tens of kHz; the roles never fall more than a tick or two behind.
 pub const RECORDER_BUFFER: usize = 8192;
+/// How far, in ticks, a robot in lockstep may run ahead of the recorder (`RECORDED`): well
+/// inside the recorder's buffer, so that it never overflows however the supervisor is scheduled.
+pub const LOCKSTEP_LEAD: u64 = RECORDER_BUFFER as u64 / 2;
 /// The roles' subscriber buffer.
 pub const ROLE_BUFFER: usize = 64;
 
@@ -224,6 +229,15 @@ impl<S: Kind> Session<S> {
                 max_publishers: 8,
                 max_subscribers: 1,
                 event: Some(SUPERVISOR_INBOX),
+                ..Settings::RUN
+            },
+            // The supervisor publishes; both robots (and restarted ones, until the dead are
+            // cleaned up) read the latest, which a new subscriber gets at once.
+            RECORDED => Settings {
+                history: 1,
+                max_buffer: 4,
+                max_publishers: 1,
+                max_subscribers: 8,
                 ..Settings::RUN
             },
             _ => {
