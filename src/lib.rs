@@ -5,6 +5,7 @@
 //! The roles' tick logic lives in the role crates; this package drives them and records runs.
 
 pub mod bench;
+pub mod interrupted;
 pub mod metrics;
 pub mod plots;
 pub mod record;

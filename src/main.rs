@@ -39,6 +39,12 @@ enum Command {
         #[arg(long, default_value = "0")]
         pin: String,
     },
+    /// Write the summary of a run whose supervisor was killed (`outcome = "interrupted"`), from
+    /// its trace.csv and latency.hlog. `teleop run` does this for every such run it finds.
+    Recover {
+        /// The run folder (holds scenario.toml and trace.csv, but no summary.json).
+        run_dir: PathBuf,
+    },
     /// Delay studies on the in-process reference: a grid of set-ups on all cores, or one
     /// series' stability boundary by bisection.
     Sweep(teleop::sweep::SweepArgs),
@@ -167,6 +173,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Sim(args) => sim(args),
         Command::Run { args, mode, pin } => run(args, mode, pin),
+        Command::Recover { run_dir } => recover(&run_dir),
         Command::Sweep(args) => teleop::sweep::main(args),
         Command::Bench(args) => teleop::bench::run(&args),
         Command::BenchPeer(args) => teleop::bench::peer::main(&args).map(|()| ExitCode::SUCCESS),
@@ -183,6 +190,10 @@ fn main() -> ExitCode {
         Err(e) => {
             if let Some(se) = e.downcast_ref::<ScenarioError>() {
                 eprintln!("error: {se}");
+                return ExitCode::from(2);
+            }
+            if let Some(refused) = e.downcast_ref::<teleop::interrupted::Refused>() {
+                eprintln!("error: {refused}");
                 return ExitCode::from(2);
             }
             eprintln!("error: {e:#}");
@@ -273,6 +284,12 @@ fn run(args: ScenarioArgs, mode: Option<ModeArg>, pin: String) -> Result<ExitCod
     );
     println!("run folder: {}", dir.display());
     Ok(exit_code(&result.outcome))
+}
+
+fn recover(dir: &std::path::Path) -> Result<ExitCode> {
+    let recovered = teleop::interrupted::recover(dir, None)?;
+    println!("{}", recovered.announcement());
+    Ok(ExitCode::SUCCESS)
 }
 
 fn role(

@@ -87,8 +87,9 @@ fn new_run_id() -> u64 {
 /// Runs `scenario` on four processes, recording into `dir` (which holds `scenario.toml`).
 pub fn run(scenario: &Scenario, name: &str, dir: &Path, options: &RunOptions) -> Result<RunResult> {
     shutdown::install();
-    // What earlier runs left when their supervisor was killed (no node of theirs alive).
-    teleop_transport::stale::remove_stale_runs();
+    // What earlier runs left when their supervisor was killed (no node of theirs alive): their
+    // folders get the summary they never wrote, their iceoryx2 files go.
+    crate::interrupted::recover_stale_runs();
     let run_id = new_run_id();
     let result = supervise(scenario, name, dir, options, run_id);
     // Whatever happened, the run's iceoryx2 files go (every child has been reaped by now).
@@ -104,6 +105,8 @@ fn supervise(
     run_id: u64,
 ) -> Result<RunResult> {
     let session = Session::new(run_id, "supervisor")?;
+    // Where a later run finds this run's folder if this supervisor is killed.
+    crate::interrupted::register(run_id, dir)?;
     let services = Services::create(&session)?;
     let mut recorder = Recorder::new(&session, scenario, dir)?;
     let mut control = watch::Control {
