@@ -92,6 +92,14 @@ pub fn recover_stale_runs() -> Vec<Recovered> {
     for id in stale::stale_runs() {
         // Claimed first: another supervisor starting now may have found the same run.
         if let Some(dir) = stale::claim_run_folder(id) {
+            if !dir.exists() {
+                eprintln!(
+                    "teleop: an earlier run was interrupted; its folder {} is gone",
+                    dir.display()
+                );
+                remove_run_files(id);
+                continue;
+            }
             match recover(&dir, Some(id)) {
                 Ok(r) => {
                     eprintln!("{}", r.announcement());
