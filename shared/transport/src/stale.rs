@@ -90,13 +90,83 @@ pub fn run_folder(run_id: u64) -> Option<PathBuf> {
 }
 
 /// The run folder of stale run `run_id`, to this process alone: several supervisors may find
-/// the same stale run at once, and only the one whose rename takes the file away gets it.
-/// `None`: no folder recorded, or another process has it.
+/// the same stale run at once, and only the one whose rename takes the file away gets it. A
+/// claim whose claimer died before removing the run's files (killed while it recovered the
+/// folder) is taken over the same way. `None`: no folder recorded, or a live process has it.
 pub fn claim_run_folder(run_id: u64) -> Option<PathBuf> {
-    let folder = run_folder(run_id)?;
     let root = root_dir(run_id);
-    let claimed = root.join(format!("{RUN_FOLDER}.claimed-{}", std::process::id()));
-    std::fs::rename(root.join(RUN_FOLDER), claimed)
-        .ok()
-        .map(|()| folder)
+    let mine = root.join(claim_name(std::process::id()));
+    let candidates = std::iter::once(root.join(RUN_FOLDER)).chain(abandoned_claims(&root));
+    for file in candidates {
+        let Ok(bytes) = std::fs::read(&file) else {
+            continue;
+        };
+        if std::fs::rename(&file, &mine).is_ok() {
+            return Some(PathBuf::from(std::ffi::OsStr::from_bytes(&bytes)));
+        }
+    }
+    None
+}
+
+fn claim_name(pid: u32) -> String {
+    format!("{RUN_FOLDER}.claimed-{pid}")
+}
+
+/// The claims in `root` whose claimer is gone.
+fn abandoned_claims(root: &Path) -> Vec<PathBuf> {
+    let prefix = claim_name(0);
+    let prefix = prefix.trim_end_matches('0');
+    std::fs::read_dir(root)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter(|e| {
+            let name = e.file_name();
+            let pid = name
+                .to_str()
+                .and_then(|n| n.strip_prefix(prefix)?.parse().ok());
+            // No process by that id any more (a recycled id only delays the takeover).
+            pid.is_some_and(|pid: u32| !Path::new(&format!("/proc/{pid}")).exists())
+        })
+        .map(|e| e.path())
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_folder_is_claimed_once_and_a_dead_claimer_s_claim_taken_over() {
+        // A root of no run (no nodes): no supervisor takes it for stale meanwhile.
+        let id = u64::from(std::process::id()) << 32 | 0x5eed;
+        let root = root_dir(id);
+        std::fs::create_dir_all(&root).unwrap();
+        // Removed however the test ends.
+        struct Remove(PathBuf);
+        impl Drop for Remove {
+            fn drop(&mut self) {
+                let _ = std::fs::remove_dir_all(&self.0);
+            }
+        }
+        let _remove = Remove(root.clone());
+        record_run_folder(id, Path::new("/some/run")).unwrap();
+        assert_eq!(run_folder(id).as_deref(), Some(Path::new("/some/run")));
+        assert_eq!(
+            claim_run_folder(id).as_deref(),
+            Some(Path::new("/some/run"))
+        );
+        // Held by this live process: nobody else gets it.
+        assert_eq!(claim_run_folder(id), None);
+        // Left by a process that is gone.
+        let mut dead = std::process::Command::new("true").spawn().unwrap();
+        dead.wait().unwrap();
+        let mine = root.join(claim_name(std::process::id()));
+        std::fs::rename(&mine, root.join(claim_name(dead.id()))).unwrap();
+        assert_eq!(
+            claim_run_folder(id).as_deref(),
+            Some(Path::new("/some/run"))
+        );
+        assert!(mine.exists());
+    }
 }
