@@ -25,9 +25,7 @@ use teleop_transport::service::remove_run_files;
 use teleop_transport::stale;
 
 use crate::metrics::{DelayAccumulator, RunMetrics, TrackingAccumulator};
-use crate::record::{
-    ChannelFigures, FaultEntry, Processes, Reference, RunFacts, ScenarioFault, Summary,
-};
+use crate::record::{ChannelFigures, Reference, RunFacts, Summary};
 use crate::sim::Outcome;
 use crate::supervisor::latency::{self, Percentiles};
 use crate::trace::{HEADER, TraceRow};
@@ -176,48 +174,44 @@ pub fn recover(dir: &Path, run_id: Option<u64>) -> Result<Recovered> {
             cut.torn_bytes
         ));
     }
-    let summary = Summary {
-        scenario: scenario_name(dir).unwrap_or_default(),
-        // Only `teleop run`'s recorder writes a latency log; `teleop sim` writes none.
-        driver: if hlog.exists() { "run" } else { "sim" },
-        ticks,
-        outcome: Outcome::Interrupted { ticks }.word(),
-        reason: Some(reason),
-        metrics: RunMetrics {
-            tracking: tracking.finish(),
-            delay: delay.finish(),
-        },
-        channels: channels
-            .iter()
-            .map(|(&name, h)| {
-                let figures = ChannelFigures {
-                    latency: Percentiles::of(h),
-                    received: 0,
-                    lost: 0,
-                    late: 0,
-                    rejected: 0,
-                };
-                (name, figures)
-            })
-            .collect(),
-        processes: Processes::default(),
-        faults: scenario_faults(&scenario),
-        run: hlog.exists().then(|| RunFacts {
-            run_id: run_id.map(|id| format!("{id:016x}")).unwrap_or_default(),
-            mode: match scenario.run.mode {
-                Mode::Lockstep => "lockstep",
-                Mode::Realtime => "realtime",
-            },
-            reference: Reference {
-                equal: false,
-                compared_ticks: 0,
-                reference_outcome: "",
-                late_inputs: 0,
-            },
-            elapsed_s: 0.0,
-            ticks_per_s: 0.0,
-        }),
+    // Only `teleop run`'s recorder writes a latency log; `teleop sim` writes none.
+    let driver = if hlog.exists() { "run" } else { "sim" };
+    let metrics = RunMetrics {
+        tracking: tracking.finish(),
+        delay: delay.finish(),
     };
+    let name = scenario_name(dir).unwrap_or_default();
+    let outcome = Outcome::Interrupted { ticks };
+    let mut summary = Summary::new(&scenario, &name, driver, ticks, &outcome, metrics);
+    summary.reason = Some(reason);
+    summary.channels = channels
+        .iter()
+        .map(|(&name, h)| {
+            let figures = ChannelFigures {
+                latency: Percentiles::of(h),
+                received: 0,
+                lost: 0,
+                late: 0,
+                rejected: 0,
+            };
+            (name, figures)
+        })
+        .collect();
+    summary.run = hlog.exists().then(|| RunFacts {
+        run_id: run_id.map(|id| format!("{id:016x}")).unwrap_or_default(),
+        mode: match scenario.run.mode {
+            Mode::Lockstep => "lockstep",
+            Mode::Realtime => "realtime",
+        },
+        reference: Reference {
+            equal: false,
+            compared_ticks: 0,
+            reference_outcome: "",
+            late_inputs: 0,
+        },
+        elapsed_s: 0.0,
+        ticks_per_s: 0.0,
+    });
     let mut value = serde_json::to_value(&summary)?;
     unknown_to_null(&mut value, run_id.is_none(), scenario_name(dir).is_none());
     write_new_summary(dir, &value)?;
@@ -299,24 +293,6 @@ fn scenario_name(dir: &Path) -> Option<String> {
     let is_stamp = is_stamp && &stamp[15..] == "Z";
     let name = rest.strip_prefix('-')?;
     (is_stamp && !name.is_empty()).then(|| name.to_string())
-}
-
-/// The scenario's `[[fault]]` entries with their tick windows, as a run's summary lists them
-/// first. What was injected and detected during the run was kept in memory only.
-fn scenario_faults(scenario: &Scenario) -> Vec<FaultEntry> {
-    let period_s = scenario.run.period_s();
-    scenario
-        .faults
-        .iter()
-        .map(|f| {
-            let (start, end) = f.tick_window(period_s);
-            FaultEntry::Scenario(ScenarioFault {
-                fault: f.clone(),
-                start_tick: start,
-                end_tick: (end != u64::MAX).then_some(end),
-            })
-        })
-        .collect()
 }
 
 /// What `cut_trace` did.

@@ -114,8 +114,11 @@ fn a_killed_supervisor_leaves_a_folder_the_next_run_completes() {
         || processes_of(&hex).is_empty(),
     );
 
-    // What the crash left. Any run starting now may be recovering the folder already, which
-    // only cuts a torn last row: the complete lines are the same either way.
+    // What the crash left: the recorder hands the file whole rows and whole intervals only, so
+    // both files end on a line (a recovery running meanwhile would not change that).
+    let whole = std::fs::read(out.join("trace.csv")).unwrap();
+    assert!(whole.ends_with(b"\n"), "trace.csv ends in a torn row");
+    assert!(std::fs::read(&hlog).unwrap().ends_with(b"\n"));
     let trace = complete_lines(&out.join("trace.csv"));
     let rows = read_csv(std::str::from_utf8(&trace).unwrap()).unwrap();
     assert!(!rows.is_empty(), "nothing flushed before the kill");
