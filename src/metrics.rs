@@ -8,7 +8,6 @@ use serde::Serialize;
 use crate::trace::TraceRow;
 pub use delay::{DelayAccumulator, DelayMetrics};
 
-
 /// `summary.json`'s `metrics`: the tracking figures of RUNTIME.md §6 and, beside them (new keys,
 /// the old ones unchanged), the delay figures of DISTANCE.md §2.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]

@@ -10,7 +10,7 @@ use std::time::SystemTime;
 
 use anyhow::{Context, Result};
 use serde::Serialize;
-use teleop_scenario::{Fault, Process, Scenario};
+use teleop_scenario::{Channel, Fault, Process, Scenario};
 
 use crate::metrics::{DelayMetrics, Metrics, RunMetrics};
 use crate::plots;
@@ -58,6 +58,9 @@ pub struct ChannelFigures {
     pub late: u64,
     /// Samples its consumer rejected by validation.
     pub rejected: u64,
+    /// Samples rejected because their publisher was not the one announced for the channel (the
+    /// most any subscriber of it rejected: its consumer's count, or the recorder's).
+    pub foreign: u64,
 }
 
 /// `processes`: one entry per role by name, and the supervisor's own usage.
@@ -222,6 +225,26 @@ pub enum Detected {
         /// The tick.
         tick: u64,
     },
+    /// A publisher other than the one announced for a channel: its first sample, or the
+    /// publisher itself found on the channel's service.
+    #[serde(rename = "intrusion")]
+    Intrusion(Intrusion),
+}
+
+/// A foreign publisher on a channel.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Intrusion {
+    /// The channel.
+    pub channel: Channel,
+    /// A sample's: the tick it claims; a publisher's: complete rows when it was found.
+    pub tick: u64,
+    /// The process that created the publisher (iceoryx2's publisher ids hold its pid).
+    pub pid: u32,
+    /// Its iceoryx2 publisher id, hex.
+    pub publisher: String,
+    /// `sample` (one reached the recorder and was rejected) or `publisher` (the supervisor
+    /// found it on the service).
+    pub seen: &'static str,
 }
 
 /// A role process that ended other than cleanly, and what the supervisor did about it.

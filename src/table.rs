@@ -140,28 +140,41 @@ pub fn faults_table(faults: &[&FaultEntry]) -> Table {
                             detail.push(format!("detected after {ms:.1} ms"));
                         }
                         detail.push(e.reaction.clone());
-                        ("process ended", e.process, Some(e.tick), detail.join("; "))
+                        let name = e.process.name().to_string();
+                        ("process ended", name, Some(e.tick), detail.join("; "))
                     }
-                    Detected::Silent { process, tick, .. } => {
-                        ("process silent", *process, Some(*tick), String::new())
-                    }
-                    Detected::HeardAgain { process, tick } => {
-                        ("process heard again", *process, *tick, String::new())
-                    }
-                    Detected::FirstSafe { process, tick } => (
-                        "first safe-state tick",
-                        *process,
+                    Detected::Silent { process, tick, .. } => (
+                        "process silent",
+                        process.name().to_string(),
                         Some(*tick),
                         String::new(),
                     ),
+                    Detected::HeardAgain { process, tick } => (
+                        "process heard again",
+                        process.name().to_string(),
+                        *tick,
+                        String::new(),
+                    ),
+                    Detected::FirstSafe { process, tick } => (
+                        "first safe-state tick",
+                        process.name().to_string(),
+                        Some(*tick),
+                        String::new(),
+                    ),
+                    // Not one of the run's processes: the pid its publisher id names.
+                    Detected::Intrusion(i) => (
+                        "intrusion",
+                        format!("pid {}", i.pid),
+                        Some(i.tick),
+                        format!(
+                            "{}: a {} of publisher {}",
+                            i.channel.name(),
+                            i.seen,
+                            i.publisher
+                        ),
+                    ),
                 };
-                [
-                    "detected".into(),
-                    what.into(),
-                    process.name().into(),
-                    tick(k),
-                    detail,
-                ]
+                ["detected".into(), what.into(), process, tick(k), detail]
             }
         };
         t.add_row(row.to_vec());

@@ -55,7 +55,7 @@ pub struct RunOptions {
 /// The services of a run, created by the supervisor (with the settings every opener repeats)
 /// and kept alive by it for the whole run: one per channel of the topology, and the control
 /// services of the start.
-#[allow(dead_code)] // held, not read: dropping them would remove the services
+#[allow(dead_code)] // held (the channels also looked at): dropping them would remove the services
 struct Services {
     channels: Vec<ChannelService>,
     start: Service<StartSample>,
@@ -110,6 +110,7 @@ fn supervise(
         start: services.start.publisher()?,
         // Its listener is the supervisor inbox's: ready words and the reaper wake the watch.
         ready: services.ready.subscriber(16)?,
+        pins: Default::default(),
     };
     let scenario_path = dir.join("scenario.toml");
     let mut children = Vec::new();
@@ -142,6 +143,7 @@ fn supervise(
         &mut children,
         &respawn,
         &mut control,
+        &services.channels,
         options.progress,
     );
     let ended = monotonic_ns();
@@ -219,6 +221,7 @@ fn summarise(
             lost: recorder.counts[i].lost,
             late: recorder.late[i],
             rejected: recorder.rejected[i],
+            foreign: recorder.foreign_samples()[i].0,
         };
         summary.channels.insert(channel.name(), figures);
     }

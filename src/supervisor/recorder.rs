@@ -11,10 +11,11 @@ use teleop_model::signals::{Health, PassivityReport, Trip};
 use teleop_scenario::topology::{CHANNELS, Carries, ChannelSpec};
 use teleop_scenario::{Channel, Process, Scenario};
 use teleop_transport::clock::monotonic_ns;
+use teleop_transport::payload::PublisherId;
 use teleop_transport::payload::{
     BilateralSample, ForceSample, Header, KinematicsSample, Payload, TelemetrySample,
 };
-use teleop_transport::port::Inbox;
+use teleop_transport::port::{Foreign, Inbox};
 use teleop_transport::service::{RECORDER_BUFFER, Session};
 
 use super::latency::{self, IntervalLog};
@@ -41,6 +42,24 @@ const COMPLETE: u8 = {
     all
 };
 
+/// Runs `$body` for every (spec, inbox) of the subscriptions, whatever their payload type.
+macro_rules! each_inbox {
+    ($subs:expr, $iter:ident, |$spec:ident, $inbox:ident| $body:expr) => {
+        for ($spec, $inbox) in $subs.kinematics.$iter() {
+            $body;
+        }
+        for ($spec, $inbox) in $subs.forces.$iter() {
+            $body;
+        }
+        for ($spec, $inbox) in $subs.bilateral.$iter() {
+            $body;
+        }
+        for ($spec, $inbox) in $subs.telemetry.$iter() {
+            $body;
+        }
+    };
+}
+
 /// The recorder's subscriber on every channel of the topology, by payload type.
 #[derive(Default)]
 struct Subscriptions {
@@ -64,14 +83,32 @@ impl Subscriptions {
         }
         Ok(subs)
     }
+
+    /// Pins `channel`'s subscriber to `publisher`.
+    fn pin(&mut self, channel: Channel, publisher: PublisherId) {
+        each_inbox!(self, iter_mut, |spec, inbox| if spec.channel == channel {
+            inbox.pin(publisher)
+        });
+    }
+
+    /// Per channel: samples rejected as foreign, and the latest of them.
+    fn foreign(&self) -> [(u64, Option<Foreign>); 8] {
+        let mut out = [(0, None); 8];
+        each_inbox!(self, iter, |spec, inbox| out[spec.channel.index()] =
+            (inbox.foreign, inbox.last_foreign));
+        out
+    }
 }
 
 /// A quiet subscriber on `channel`: nothing wakes the recorder per sample, it drains on the
-/// supervisor's clock.
+/// supervisor's clock. Pinned to nobody until the channel's producer announces its publisher
+/// (no role publishes before then).
 fn quiet<T: Payload>(session: &Session, channel: Channel) -> Result<Inbox<T>> {
-    Ok(session
+    let mut inbox = session
         .open_channel(channel)?
-        .quiet_subscriber(RECORDER_BUFFER)?)
+        .quiet_subscriber(RECORDER_BUFFER)?;
+    inbox.pin([0, 0]);
+    Ok(inbox)
 }
 
 /// A row being assembled.
@@ -164,6 +201,8 @@ pub struct Recorder {
     pub first_safe: [Option<u64>; 2],
     /// Samples rejected by validation at their consumer, per channel in `Channel::ALL` order.
     pub rejected: [u64; 8],
+    /// Samples rejected as foreign at their consumer, per channel in `Channel::ALL` order.
+    pub foreign: [u64; 8],
     /// `safety.recover`: whether a safe state ends the trace.
     recover: bool,
     /// Per channel in `Channel::ALL` order: the last tick received.
@@ -203,6 +242,7 @@ impl Recorder {
             last_heard: [0; 4],
             first_safe: [None; 2],
             rejected: [0; 8],
+            foreign: [0; 8],
             recover,
             channel_tick: [None; 8],
             last_robot: Default::default(),
@@ -270,6 +310,7 @@ impl Recorder {
                 // What the role reacted to: its tip input's latency and rejections.
                 if let Some(input) = spec.producer.input(Carries::Kinematics) {
                     self.rejected[input.index()] = s.input_rejected;
+                    self.foreign[input.index()] = self.foreign[input.index()].max(s.input_foreign);
                     self.latency.record(input.index(), s.input_latency_ns);
                 }
                 let figures = &mut self.processes[spec.producer.index()];
@@ -306,6 +347,9 @@ impl Recorder {
                 ) else {
                     continue;
                 };
+                for (c, n) in [(local, s.local_foreign), (remote, s.remote_foreign)] {
+                    self.foreign[c.index()] = self.foreign[c.index()].max(n);
+                }
                 Self::consumer_counts(
                     &mut self.rejected,
                     &mut self.first_safe[r],
@@ -376,6 +420,21 @@ impl Recorder {
         if s.health != 0 && first_safe.is_none_or(|t| s.header.tick < t) {
             *first_safe = Some(s.header.tick);
         }
+    }
+
+    /// Takes `channel`'s samples from `publisher` only (the one its producer announced).
+    pub fn pin(&mut self, channel: Channel, publisher: PublisherId) {
+        self.subs.pin(channel, publisher);
+    }
+
+    /// Per channel in `Channel::ALL` order: foreign samples rejected, the most any subscriber
+    /// did (the consumer's count, or the recorder's own), and the latest the recorder saw.
+    pub fn foreign_samples(&self) -> [(u64, Option<Foreign>); 8] {
+        let mut out = self.subs.foreign();
+        for (c, (n, _)) in out.iter_mut().enumerate() {
+            *n = (*n).max(self.foreign[c]);
+        }
+        out
     }
 
     /// Declares ticks `from..to` lost (a process was down and restarted): their rows are

@@ -7,17 +7,18 @@ use std::time::{Duration, Instant};
 
 use anyhow::Result;
 use indicatif::{ProgressBar, ProgressStyle};
-use teleop_scenario::{Process, Scenario};
+use teleop_scenario::{Channel, Process, Scenario};
 use teleop_transport::clock::monotonic_ns;
-use teleop_transport::payload::{ReadySample, StartSample};
+use teleop_transport::payload::{Pins, PublisherId, ReadySample, StartSample, publisher_id_value};
+use teleop_transport::pin::publisher_pid;
 use teleop_transport::port::{Inbox, Outbox};
-use teleop_transport::service::Session;
+use teleop_transport::service::{ChannelService, Session};
 use teleop_transport::shutdown;
 
 use super::decide::{Action, Event, Progress, Rules, Signal, Supervision};
 use super::launch::{RoleProcess, spawn};
 use super::recorder::Recorder;
-use crate::record::FaultEntry;
+use crate::record::{Detected, FaultEntry, Intrusion};
 use crate::sim::Outcome;
 
 /// How often the loop drains the recorder when nothing wakes it sooner: no channel wakes the
@@ -42,6 +43,8 @@ pub struct Control {
     pub start: Outbox<StartSample>,
     /// `READY`: the roles' word; its listener is the supervisor inbox's.
     pub ready: Inbox<ReadySample>,
+    /// Per channel, the publisher its producer announced: every start sample carries it.
+    pub pins: Pins,
 }
 
 /// How the run went.
@@ -54,7 +57,9 @@ pub struct Watched {
     pub t0_ns: Option<u64>,
 }
 
-/// Watches the run from the four freshly spawned `children` until it ends.
+/// Watches the run from the four freshly spawned `children` until it ends; `channels` are the
+/// run's channel services, in `Channel::ALL` order, looked at for foreign publishers.
+#[allow(clippy::too_many_arguments)] // one call, from `supervise`
 pub fn watch(
     scenario: &Scenario,
     session: &Session,
@@ -62,6 +67,7 @@ pub fn watch(
     children: &mut [RoleProcess],
     respawn: &Respawn,
     control: &mut Control,
+    channels: &[ChannelService],
     progress: bool,
 ) -> Result<Watched> {
     let pids = [0, 1, 2, 3].map(|i| children[i].pid() as u32);
@@ -75,6 +81,8 @@ pub fn watch(
     };
     let mut told_safe = [None; 2];
     let mut told_safe_stop = false;
+    // Foreign publishers already in the report, by channel.
+    let mut intruders: Vec<(Channel, PublisherId)> = Vec::new();
     let bar = progress_bar(progress, scenario.run.ticks());
     let started = Instant::now();
     let mut next_interval = Duration::from_secs(1);
@@ -92,7 +100,18 @@ pub fn watch(
         }
         recorder.drain()?;
         while let Some((word, _)) = control.ready.try_receive()? {
-            if let Some(&process) = Process::ALL.get(word.process as usize) {
+            if let Some(&process) = Process::ALL.get(word.process as usize)
+                && announce(
+                    process,
+                    &word,
+                    control.ready.last_origin,
+                    children,
+                    recorder,
+                )
+            {
+                for c in outputs(process) {
+                    control.pins[c.index()] = word.outputs[c.index()];
+                }
                 events.push_back(Event::Ready {
                     process,
                     pid: word.pid,
@@ -102,7 +121,20 @@ pub fn watch(
         }
         let done = recorder.complete_rows() as u64;
         bar.set_position(done);
+        foreign_samples(recorder, &mut intruders, &mut watched.log);
         let second = started.elapsed() >= next_interval;
+        if second || exited.iter().any(|(_, _, e)| e.is_some_and(|e| !e.clean())) {
+            // A process holding a channel's only publisher slot before its producer (which
+            // then fails to start) is found here, while the slot is still taken.
+            foreign_publishers(
+                channels,
+                &control.pins,
+                children,
+                done,
+                &mut intruders,
+                &mut watched.log,
+            );
+        }
         for c in children.iter_mut() {
             // Once the roles tick (their set-up done), then once a second.
             if second || (c.peak_rss_kib.is_none() && done > 0) {
@@ -186,6 +218,7 @@ fn carry_out(
             watched.t0_ns = Some(t0_ns);
             let sample = StartSample {
                 t0_ns,
+                pins: control.pins,
                 ..StartSample::default()
             };
             control.start.publish(0, sample, 0)?;
@@ -227,10 +260,12 @@ fn carry_out(
             ..
         } => {
             recorder.skip(from_tick, tick);
+            // The roles already running take the restarted one's new publishers from it too.
             let sample = StartSample {
                 t0_ns: watched.t0_ns.unwrap_or_default(),
                 first_tick: tick,
                 to_pid: pid,
+                pins: control.pins,
                 ..StartSample::default()
             };
             control.start.publish(0, sample, 0)?;
@@ -239,6 +274,94 @@ fn carry_out(
         Action::Stop(outcome) => watched.outcome = outcome,
     }
     Ok(None)
+}
+
+/// The channels `process` publishes.
+fn outputs(process: Process) -> impl Iterator<Item = Channel> {
+    Channel::ALL
+        .into_iter()
+        .filter(move |c| c.spec().producer == process)
+}
+
+/// Whether a ready word is the word of the process it names: of the role's current child (its
+/// pid), published by that child, every publisher it announces on the role's output channels
+/// that child's own. If so, the recorder's subscribers are pinned to those publishers (before any
+/// start sample lets the role publish). A word of an earlier incarnation, or one another process
+/// forged on the ready service (which has room for several publishers), is not taken.
+fn announce(
+    process: Process,
+    word: &ReadySample,
+    origin: PublisherId,
+    children: &[RoleProcess],
+    recorder: &mut Recorder,
+) -> bool {
+    let pid = children[process.index()].pid() as u32;
+    let own = |id: PublisherId| publisher_id_value(id) != 0 && publisher_pid(id) == pid;
+    if word.pid != pid || !own(origin) || !outputs(process).all(|c| own(word.outputs[c.index()])) {
+        return false;
+    }
+    for c in outputs(process) {
+        recorder.pin(c, word.outputs[c.index()]);
+    }
+    true
+}
+
+/// Reports, once per foreign publisher and channel, the first sample of it that reached the
+/// recorder (which rejected it, as the channel's consumer did).
+fn foreign_samples(
+    recorder: &Recorder,
+    intruders: &mut Vec<(Channel, PublisherId)>,
+    log: &mut Vec<FaultEntry>,
+) {
+    for (c, (_, last)) in Channel::ALL.into_iter().zip(recorder.foreign_samples()) {
+        let Some(f) = last else { continue };
+        if intruders.contains(&(c, f.publisher)) {
+            continue;
+        }
+        intruders.push((c, f.publisher));
+        log.push(intrusion(c, f.tick, f.publisher, "sample"));
+    }
+}
+
+/// Reports, once each, live publishers on a channel's service other than the one its producer
+/// announced or is about to (the producer's own process). Allocates and walks shared memory:
+/// once a second, outside any 1 kHz path.
+fn foreign_publishers(
+    channels: &[ChannelService],
+    pins: &Pins,
+    children: &[RoleProcess],
+    recorded: u64,
+    intruders: &mut Vec<(Channel, PublisherId)>,
+    log: &mut Vec<FaultEntry>,
+) {
+    for (c, service) in Channel::ALL.into_iter().zip(channels) {
+        let producer = children[c.spec().producer.index()].pid() as u32;
+        for id in service.publishers() {
+            let pid = publisher_pid(id);
+            // A dead process's publisher stays until its node is cleaned: no threat.
+            let alive = std::path::Path::new(&format!("/proc/{pid}")).exists();
+            if id == pins[c.index()] || pid == producer || !alive || intruders.contains(&(c, id)) {
+                continue;
+            }
+            intruders.push((c, id));
+            log.push(intrusion(c, recorded, id, "publisher"));
+        }
+    }
+}
+
+fn intrusion(
+    channel: Channel,
+    tick: u64,
+    publisher: PublisherId,
+    seen: &'static str,
+) -> FaultEntry {
+    FaultEntry::Detected(Detected::Intrusion(Intrusion {
+        channel,
+        tick,
+        pid: publisher_pid(publisher),
+        publisher: format!("{:032x}", publisher_id_value(publisher)),
+        seen,
+    }))
 }
 
 /// The `teleop role` arguments of a restarted process: the earliest tick it may run (its start

@@ -16,7 +16,8 @@ use teleop_scenario::topology::{READY, START};
 use teleop_scenario::{FaultKind, Mode, Process, Scenario};
 use teleop_transport::ChannelError;
 use teleop_transport::clock::{monotonic_ns, sleep_until};
-use teleop_transport::payload::{ReadySample, StartSample};
+use teleop_transport::payload::{Pins, ReadySample, StartSample};
+use teleop_transport::pin::{Announcements, Board};
 use teleop_transport::port::WaitError;
 use teleop_transport::service::Session;
 
@@ -144,19 +145,22 @@ pub(crate) fn crash_tick(scenario: &Scenario, process: Process) -> Option<u64> {
 }
 
 /// When a role starts: its start sample.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) struct Start {
     /// CLOCK_MONOTONIC of tick 0's deadline, ns.
     pub t0_ns: u64,
     /// The first tick to run.
     pub first_tick: u64,
+    /// The announced publishers, kept up to date: the role's inputs are pinned to it.
+    pub board: Board,
 }
 
-/// Says `process` is ready (call it once every port is open) and waits for the supervisor's
-/// start signal addressed to this process.
+/// Says `process` is ready (call it once every port is open), announcing the ids of its
+/// publishers (`outputs`, by channel), and waits for the supervisor's start signal addressed to
+/// this process.
 pub(crate) fn wait_start(
     session: &Session,
     process: Process,
+    outputs: Pins,
 ) -> Result<Result<Start, RoleExit>, RoleError> {
     // Subscribed before saying ready: the answer cannot pass us by.
     let mut inbox = session.open::<StartSample>(START)?.subscriber(4)?;
@@ -166,6 +170,7 @@ pub(crate) fn wait_start(
     let word = ReadySample {
         pid,
         process: process.index() as u32,
+        outputs,
         ..ReadySample::default()
     };
     ready.publish(0, word, 0)?;
@@ -176,9 +181,11 @@ pub(crate) fn wait_start(
                 return Ok(Ok(Start {
                     t0_ns: start.t0_ns,
                     first_tick: start.first_tick,
+                    // Kept: later start samples (a restarted peer's) bring its new publishers.
+                    board: Announcements::board(inbox, start.pins),
                 }));
             }
-            // Another restarted role's answer.
+            // Another restarted role's answer (the table of ours will be newer still).
             Ok(Some(_)) => {}
             Ok(None) => return Err(RoleError::Silent(START)),
             Err(e) => return on_wait_error(e).map(Err),

@@ -2,7 +2,7 @@
 
 use super::{ReactiveTick, RoleError, RoleExit, crash_tick, on_wait_error, wait_start};
 use teleop_transport::clock::monotonic_ns;
-use teleop_transport::payload::{ForceSample, KinematicsSample};
+use teleop_transport::payload::{ForceSample, KinematicsSample, Pins};
 use teleop_transport::service::{ROLE_BUFFER, Session};
 
 use teleop_scenario::topology::Carries;
@@ -30,10 +30,13 @@ pub fn run_reactive(
     let mut force_out = session.open_channel::<ForceSample>(output)?.publisher()?;
     let run = &scenario.run;
     let mut link = scenario.link(input);
-    let start = match wait_start(session, process)? {
+    let mut outputs = Pins::default();
+    outputs[output.index()] = force_out.id();
+    let start = match wait_start(session, process, outputs)? {
         Ok(start) => start,
         Err(exit) => return Ok(exit),
     };
+    tip_in.pin_to(start.board.clone(), input.index());
     let crash = crash_tick(scenario, process);
     for k in start.first_tick.max(first_tick)..run.ticks() {
         if crash == Some(k) {
@@ -51,7 +54,8 @@ pub fn run_reactive(
             f: f.into(),
             input_latency_ns,
             compute_ns: monotonic_ns() - start,
-            input_rejected: link.invalid + tip_in.foreign,
+            input_rejected: link.invalid + tip_in.other_run,
+            input_foreign: tip_in.foreign,
             ..ForceSample::default()
         };
         force_out.publish(k, sample, 0)?;

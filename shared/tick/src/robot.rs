@@ -9,7 +9,7 @@ use super::{
 };
 use teleop_transport::clock::monotonic_ns;
 use teleop_transport::payload::{
-    BilateralSample, FLAG_LATE_INPUT, ForceSample, KinematicsSample, TelemetrySample,
+    BilateralSample, FLAG_LATE_INPUT, ForceSample, KinematicsSample, Pins, TelemetrySample,
 };
 use teleop_transport::service::{ROLE_BUFFER, Session};
 
@@ -74,10 +74,16 @@ pub fn run_robot(
     let run = &scenario.run;
     let mut local_link = scenario.link(channels.local_in);
     let mut remote_link = scenario.link(channels.remote_in);
-    let start = match wait_start(session, channels.process)? {
+    let mut outputs = Pins::default();
+    outputs[channels.sense.index()] = sense_out.id();
+    outputs[channels.remote_out.index()] = remote_out.id();
+    outputs[channels.telemetry.index()] = telemetry_out.id();
+    let start = match wait_start(session, channels.process, outputs)? {
         Ok(start) => start,
         Err(exit) => return Ok(exit),
     };
+    local_in.pin_to(start.board.clone(), channels.local_in.index());
+    remote_in.pin_to(start.board.clone(), channels.remote_in.index());
     let pacing = Pacing::new(run.mode, start.t0_ns, run.period_us);
     let (mut late_inputs, mut deadline_misses) = (0u64, 0u64);
     let crash = crash_tick(scenario, channels.process);
@@ -133,8 +139,10 @@ pub fn run_robot(
             tick_ns: end - start,
             late_inputs,
             deadline_misses,
-            local_rejected: local_link.invalid + local_in.foreign,
-            remote_rejected: remote_link.invalid + remote_in.foreign,
+            local_rejected: local_link.invalid + local_in.other_run,
+            remote_rejected: remote_link.invalid + remote_in.other_run,
+            local_foreign: local_in.foreign,
+            remote_foreign: remote_in.foreign,
             ..TelemetrySample::from_telemetry(&telemetry)
         };
         telemetry_out.publish(k, sample, flags)?;

@@ -8,6 +8,7 @@ pub mod clock;
 pub mod futex_event;
 pub mod kind;
 pub mod payload;
+pub mod pin;
 pub mod port;
 pub mod service;
 pub mod shutdown;

@@ -9,6 +9,7 @@ use nalgebra::{Vector2, Vector3};
 use teleop_model::signals::{
     Bilateral, Health, Kinematics, PassivityReport, SentEnergy, Telemetry, Trip,
 };
+use teleop_scenario::topology::CHANNELS;
 
 /// Pins a payload's size and alignment at compile time: outside readers (Python `ctypes`, the
 /// benchmark's byte transports) lay the same bytes out by hand. `Pod` already rules out padding.
@@ -100,8 +101,10 @@ pub struct ForceSample {
     pub compute_ns: u64,
     /// Input samples rejected by validation so far.
     pub input_rejected: u64,
+    /// Input samples rejected so far because their publisher was not the announced one.
+    pub input_foreign: u64,
 }
-payload!(ForceSample, 80);
+payload!(ForceSample, 88);
 
 /// `master/to-slave`, `slave/to-master`: one direction of the four channels.
 #[repr(C)]
@@ -159,6 +162,10 @@ pub struct TelemetrySample {
     pub local_rejected: u64,
     /// Remote samples rejected by validation so far.
     pub remote_rejected: u64,
+    /// Local force samples rejected so far because their publisher was not the announced one.
+    pub local_foreign: u64,
+    /// Remote samples rejected so far because their publisher was not the announced one.
+    pub remote_foreign: u64,
     /// The passivity layer's observed energy at this port, J.
     pub energy_observed: f64,
     /// Energy the passivity layer has dissipated at this port so far, J.
@@ -166,10 +173,30 @@ pub struct TelemetrySample {
     /// Position drift against the partner sample held, m.
     pub drift: f64,
 }
-payload!(TelemetrySample, 184);
+payload!(TelemetrySample, 200);
+
+/// An iceoryx2 publisher id (`UniquePublisherId::value()`, a `u128`) as two words, low word
+/// first: a `u128` field would give the payloads 16-byte alignment and padding. `[0, 0]`: none
+/// (iceoryx2's ids hold a creation time and a pid, never both zero).
+pub type PublisherId = [u64; 2];
+
+/// The words of a publisher id.
+pub const fn publisher_id(value: u128) -> PublisherId {
+    [value as u64, (value >> 64) as u64]
+}
+
+/// The `u128` of a publisher id's words.
+pub const fn publisher_id_value(id: PublisherId) -> u128 {
+    (id[1] as u128) << 64 | id[0] as u128
+}
+
+/// Per channel in `Channel::ALL` order, the publisher announced for it (`[0, 0]`: none yet).
+pub type Pins = [PublisherId; CHANNELS.len()];
 
 /// The supervisor's go signal on `supervisor/start`: to every role at the start of the run, to
-/// one restarted role once it has said it is ready.
+/// one restarted role once it has said it is ready. Every one carries the whole table of
+/// announced publishers, so the roles already running take a restarted role's new ids from the
+/// same sample that starts it.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable, ZeroCopySend)]
 #[type_name("teleop::StartSample")]
@@ -184,8 +211,10 @@ pub struct StartSample {
     pub to_pid: u32,
     /// Keeps the layout free of implicit padding.
     pub reserved: u32,
+    /// The only publisher each channel's subscribers accept.
+    pub pins: Pins,
 }
-payload!(StartSample, 64);
+payload!(StartSample, 192);
 
 /// A (re)started role's word on `supervisor/ready`: its ports are open and it waits for its start.
 #[repr(C)]
@@ -198,8 +227,10 @@ pub struct ReadySample {
     pub pid: u32,
     /// The role, as its index in `Process::ALL`.
     pub process: u32,
+    /// The ids of the role's publishers, at its output channels (`[0, 0]` elsewhere).
+    pub outputs: Pins,
 }
-payload!(ReadySample, 48);
+payload!(ReadySample, 176);
 
 impl From<Kinematics> for KinematicsSample {
     fn from(k: Kinematics) -> Self {

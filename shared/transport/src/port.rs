@@ -1,6 +1,9 @@
 //! The two ends of a channel. `Outbox::publish` stamps the header, sends and wakes the
 //! subscribers; `Inbox::wait_for` sleeps until exactly tick `k` arrives or its deadline passes
 //! (optionally polling for a bounded time first). Neither allocates nor logs.
+//!
+//! An inbox may be pinned (`Inbox::pin`): it then takes samples from one publisher only, the one
+//! announced for its channel, and counts any other's as `foreign` without handing them on.
 
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
@@ -10,7 +13,8 @@ use iceoryx2::port::subscriber::Subscriber;
 use super::ChannelError;
 use super::clock::{Readiness, monotonic_ns, wait_readable};
 use super::kind::{Kind, Runtime};
-use super::payload::{Header, Payload};
+use super::payload::{Header, Payload, PublisherId, publisher_id, publisher_id_value};
+use super::pin::Board;
 use super::shutdown;
 
 /// The publishing end.
@@ -29,6 +33,11 @@ impl<T: Payload, S: Kind> Outbox<T, S> {
             run_id,
             seq: 0,
         }
+    }
+
+    /// The publisher's iceoryx2 id: what a role announces for its output channel.
+    pub fn id(&self) -> PublisherId {
+        publisher_id(self.publisher.id().value())
     }
 
     /// Publishes `body` as the sample of tick `tick` and wakes the subscribers.
@@ -108,6 +117,26 @@ pub enum WaitError {
 /// A received sample and its latency at this subscriber (receive minus publish time, ns).
 pub type Received<T> = (T, u64);
 
+/// Which publishers an inbox takes samples from.
+enum Pin {
+    /// Any (the control services, the benchmark).
+    Any,
+    /// This one only; `[0, 0]`: none yet (nothing is taken before the publisher is announced).
+    Only(PublisherId),
+    /// The one a role's board of announcements names for channel `.1`; on a mismatch the board
+    /// is looked at again before the sample counts as foreign (see `pin::Announcements`).
+    Board(Board, usize),
+}
+
+/// A sample rejected because its publisher was not the announced one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Foreign {
+    /// The tick its header claims.
+    pub tick: u64,
+    /// Its publisher (from iceoryx2's connection, not from the sample's bytes).
+    pub publisher: PublisherId,
+}
+
 /// The subscribing end.
 pub struct Inbox<T: Payload, S: Kind = Runtime> {
     subscriber: Subscriber<S, T, ()>,
@@ -117,9 +146,17 @@ pub struct Inbox<T: Payload, S: Kind = Runtime> {
     spin_ns: u64,
     /// A sample of a later tick than the one waited for, kept for its turn.
     pending: Option<Received<T>>,
+    pin: Pin,
     /// Samples rejected because their header did not belong to this run (reported with the
     /// channel's rejected samples).
+    pub other_run: u64,
+    /// Samples rejected because their publisher was not the one announced for the channel.
     pub foreign: u64,
+    /// The first sample of the latest burst of those (a burst: samples of one foreign
+    /// publisher, until another's).
+    pub last_foreign: Option<Foreign>,
+    /// The publisher of the last sample taken.
+    pub last_origin: PublisherId,
 }
 
 impl<T: Payload, S: Kind> Inbox<T, S> {
@@ -134,7 +171,11 @@ impl<T: Payload, S: Kind> Inbox<T, S> {
             run_id,
             spin_ns: 0,
             pending: None,
+            pin: Pin::Any,
+            other_run: 0,
             foreign: 0,
+            last_foreign: None,
+            last_origin: [0, 0],
         }
     }
 
@@ -145,8 +186,49 @@ impl<T: Payload, S: Kind> Inbox<T, S> {
             run_id,
             spin_ns: 0,
             pending: None,
+            pin: Pin::Any,
+            other_run: 0,
             foreign: 0,
+            last_foreign: None,
+            last_origin: [0, 0],
         }
+    }
+
+    /// From now on, takes samples from `publisher` only (`[0, 0]`: from nobody, until pinned
+    /// again); a sample held back for its tick stays.
+    pub fn pin(&mut self, publisher: PublisherId) {
+        self.pin = Pin::Only(publisher);
+    }
+
+    /// From now on, takes samples only from the publisher `board` announces for channel
+    /// `channel` (its index in `Channel::ALL`).
+    pub fn pin_to(&mut self, board: Board, channel: usize) {
+        self.pin = Pin::Board(board, channel);
+    }
+
+    /// Whether a sample published by `origin` is taken; counts and keeps it if not.
+    fn admits(&mut self, origin: u128, header: &Header) -> bool {
+        let admitted = match &self.pin {
+            Pin::Any => true,
+            Pin::Only(id) => publisher_id_value(*id) == origin,
+            Pin::Board(board, channel) => {
+                // Single-threaded, and nothing else holds the board across a receive: the
+                // borrow cannot fail.
+                let mut board = board.borrow_mut();
+                board.pin(*channel) == origin || (board.refresh() && board.pin(*channel) == origin)
+            }
+        };
+        if !admitted {
+            self.foreign += 1;
+            let publisher = publisher_id(origin);
+            if self.last_foreign.is_none_or(|f| f.publisher != publisher) {
+                self.last_foreign = Some(Foreign {
+                    tick: header.tick,
+                    publisher,
+                });
+            }
+        }
+        admitted
     }
 
     /// Makes `wait_for` poll for up to `spin_ns` (yielding the CPU between polls) before it
@@ -186,10 +268,15 @@ impl<T: Payload, S: Kind> Inbox<T, S> {
             };
             let payload = *sample.payload();
             let latency = monotonic_ns().saturating_sub(payload.header().publish_ns);
-            if payload.header().run_id != self.run_id {
-                self.foreign += 1;
+            let origin = sample.origin().value();
+            if !self.admits(origin, payload.header()) {
                 continue;
             }
+            if payload.header().run_id != self.run_id {
+                self.other_run += 1;
+                continue;
+            }
+            self.last_origin = publisher_id(origin);
             return Ok(Some((payload, latency)));
         }
     }
@@ -210,10 +297,15 @@ impl<T: Payload, S: Kind> Inbox<T, S> {
             {
                 let payload = sample.payload();
                 let latency = monotonic_ns().saturating_sub(payload.header().publish_ns);
-                if payload.header().run_id != self.run_id {
-                    self.foreign += 1;
+                let origin = sample.origin().value();
+                if !self.admits(origin, payload.header()) {
                     continue;
                 }
+                if payload.header().run_id != self.run_id {
+                    self.other_run += 1;
+                    continue;
+                }
+                self.last_origin = publisher_id(origin);
                 return Ok(Some(read(payload, latency)));
             }
             if let Some(signal) = shutdown::requested() {

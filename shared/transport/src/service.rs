@@ -12,7 +12,10 @@ use iceoryx2::port::subscriber::Subscriber;
 use super::ChannelError;
 pub use super::kind::Ipc;
 use super::kind::{Kind, Runtime};
-use super::payload::{BilateralSample, ForceSample, KinematicsSample, Payload, TelemetrySample};
+use super::payload::{
+    BilateralSample, ForceSample, KinematicsSample, Payload, PublisherId, TelemetrySample,
+    publisher_id,
+};
 use super::port::{Inbox, Outbox};
 use teleop_scenario::topology::{Carries, Channel, READY, START, SUPERVISOR_INBOX, Wakes};
 
@@ -91,7 +94,7 @@ pub struct Settings {
     /// The most samples a subscriber may hold unread. The publisher's shared memory holds this
     /// many samples per subscriber, so large payloads want a small buffer.
     pub max_buffer: usize,
-    /// Publishers, subscribers (and as many notifiers and listeners).
+    /// Publishers (and as many notifiers).
     pub max_publishers: usize,
     /// Subscribers and listeners.
     pub max_subscribers: usize,
@@ -105,11 +108,14 @@ pub struct Settings {
 }
 
 impl Settings {
-    /// The run's channels.
+    /// The run's channels. One publisher: the producer the topology names holds the only slot,
+    /// so no other process can join as a second publisher (iceoryx2 refuses it with
+    /// `ExceedsMaxSupportedPublishers`). A restarted producer gets the slot back because the
+    /// supervisor removes the dead one's node before it starts the new process.
     pub const RUN: Settings = Settings {
         history: 0,
         max_buffer: RECORDER_BUFFER,
-        max_publishers: 2,
+        max_publishers: 1,
         max_subscribers: 6,
         event: None,
         event_id_max: 1,
@@ -332,6 +338,18 @@ impl<S: Kind> Session<S> {
     }
 }
 
+impl<S: Kind> ChannelService<S> {
+    /// The ids of the publishers connected to the channel's service now (`Service::publishers`).
+    pub fn publishers(&self) -> Vec<PublisherId> {
+        match self {
+            ChannelService::Kinematics(s) => s.publishers(),
+            ChannelService::Force(s) => s.publishers(),
+            ChannelService::Bilateral(s) => s.publishers(),
+            ChannelService::Telemetry(s) => s.publishers(),
+        }
+    }
+}
+
 impl<T: Payload, S: Kind> Service<T, S> {
     /// A publisher with its notifier.
     pub fn publisher(&self) -> Result<Outbox<T, S>, ChannelError> {
@@ -373,6 +391,18 @@ impl<T: Payload, S: Kind> Service<T, S> {
             .buffer_size(buffer)
             .create()
             .map_err(|e| ChannelError::new("creating a subscriber", e))
+    }
+
+    /// The ids of the publishers connected to the service now (its dynamic configuration: a dead
+    /// process's stay until cleaned). Allocates: the supervisor's once-a-second look, not a
+    /// 1 kHz path.
+    pub fn publishers(&self) -> Vec<PublisherId> {
+        let mut ids = Vec::new();
+        self.data.dynamic_config().list_publishers(|p| {
+            ids.push(publisher_id(p.publisher_id.value()));
+            CallbackProgression::Continue
+        });
+        ids
     }
 
     /// Connected (publishers, subscribers, listeners): the supervisor starts the run when every
