@@ -7,7 +7,8 @@
 //! role's new publisher is announced in the very start sample that starts it, so by the time its
 //! first sample can arrive that start sample is in the board's inbox (the supervisor sent it
 //! before the restarted role could publish). Looking again is a non-blocking receive: no
-//! allocation, no lock, no logging on the 1 kHz path.
+//! allocation, no lock, no logging on the 1 kHz path. Until it looks again, the previously
+//! announced publisher's samples are still taken; in a restart that publisher is dead.
 
 use std::cell::RefCell;
 use std::rc::Rc;
