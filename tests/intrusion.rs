@@ -1,0 +1,279 @@
+//! A foreign publisher on a live run (the attack, in Rust): another process of the same
+//! user opens the run's `master/to-slave` service with iceoryx2 and tries to publish forged
+//! samples. The service has room for the master's publisher only, so it is refused, and the
+//! lockstep run's trace still equals the reference.
+//!
+//! No timing luck: the scenario stops the operator early in the run (SIGSTOP, for far longer than
+//! the test needs), which freezes a lockstep run's whole dataflow at a tick; the intruder attacks
+//! the frozen, live run, and the test continues the operator once it is done.
+
+use std::io::{BufRead, BufReader};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use teleop_scenario::Channel;
+use teleop_transport::payload::{BilateralSample, Header};
+use teleop_transport::pin::publisher_pid;
+use teleop_transport::service::{Session, Settings, remove_run_files};
+
+mod common;
+use common::{assert_cleaned_up, summary, teleop};
+
+/// The intruder's run id, hex, when this binary runs as the intruder.
+const INTRUDER: &str = "TELEOP_INTRUDER_RUN";
+/// How far the forged samples shift the master's position, m.
+const SHIFT: f64 = 0.05;
+
+/// The intruder's side: opens the run's `master/to-slave` and tries to publish forged samples
+/// (the master's own, 5 cm off, with the run id and tick they carry). Reports what happened on
+/// stdout, one `key value` line each. Does nothing unless started by the test below.
+#[test]
+fn intruder_process() {
+    let Ok(id) = std::env::var(INTRUDER) else {
+        return;
+    };
+    let run_id = u64::from_str_radix(&id, 16).unwrap();
+    let session = Session::new(run_id, "intruder").unwrap();
+    let channel = Channel::MasterToSlave.name();
+    let service = session.open::<BilateralSample>(channel).unwrap();
+    let holders: Vec<String> = service
+        .publishers()
+        .into_iter()
+        .map(|p| publisher_pid(p).to_string())
+        .collect();
+    println!("\nholders {}", holders.join(","));
+    // With more room asked for, the service does not open at all.
+    let wider = Settings {
+        max_publishers: 2,
+        ..Settings::RUN
+    };
+    println!(
+        "wider {}",
+        match session.open_with::<BilateralSample>(channel, &wider) {
+            Ok(_) => "opened".to_string(),
+            Err(e) => format!("refused {e}"),
+        }
+    );
+    match service.publisher() {
+        Err(e) => println!("publisher refused {e}"),
+        Ok(mut forger) => {
+            // Got in: copy the master's latest sample, shifted, for the ticks that follow.
+            let mut spy = service.quiet_subscriber(64).unwrap();
+            let mut latest: Option<BilateralSample> = None;
+            while let Some((s, _)) = spy.try_receive().unwrap() {
+                latest = Some(s);
+            }
+            let base = latest.unwrap_or_default();
+            let mut forged = 0;
+            for k in base.header.tick..base.header.tick + 1000 {
+                let mut s = base;
+                s.x[0] += SHIFT;
+                s.header = Header::default();
+                if forger.publish(k, s, 0).is_ok() {
+                    forged += 1;
+                }
+            }
+            println!("publisher created; forged {forged}");
+        }
+    }
+    println!("intruder-done");
+}
+
+/// Kills what the test started and removes the run's files however the test ends.
+struct Cleanup {
+    supervisor: Child,
+    intruder: Option<Child>,
+    run_id: Option<u64>,
+}
+
+impl Drop for Cleanup {
+    fn drop(&mut self) {
+        if let Some(c) = &mut self.intruder {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+        // The roles ask for SIGKILL when their supervisor dies (a stopped one too).
+        let _ = self.supervisor.kill();
+        let _ = self.supervisor.wait();
+        if let Some(id) = self.run_id {
+            let deadline = Instant::now() + Duration::from_secs(10);
+            while !common::processes_of(&format!("{id:016x}")).is_empty()
+                && Instant::now() < deadline
+            {
+                std::thread::sleep(Duration::from_millis(10));
+            }
+            remove_run_files(id);
+        }
+    }
+}
+
+/// A role child of `parent` by name: (pid, run id).
+fn role_of(parent: u32, role: &str) -> Option<(i32, u64)> {
+    std::fs::read_dir("/proc").ok()?.flatten().find_map(|e| {
+        let pid: u32 = e.file_name().to_str()?.parse().ok()?;
+        let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+        let ppid: u32 = stat
+            .rsplit(')')
+            .next()?
+            .split_whitespace()
+            .nth(1)?
+            .parse()
+            .ok()?;
+        let cmdline = std::fs::read(format!("/proc/{pid}/cmdline")).ok()?;
+        let args: Vec<String> = String::from_utf8_lossy(&cmdline)
+            .split('\0')
+            .map(str::to_string)
+            .collect();
+        if ppid != parent || args.get(1).map(String::as_str) != Some("role") {
+            return None;
+        }
+        if args.get(2).map(String::as_str) != Some(role) {
+            return None;
+        }
+        let id = args.iter().position(|a| a == "--run-id")?;
+        Some((pid as i32, u64::from_str_radix(args.get(id + 1)?, 16).ok()?))
+    })
+}
+
+/// Whether process `pid` is stopped (state `T`).
+fn stopped(pid: i32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .ok()
+        .and_then(|s| {
+            s.rsplit(')')
+                .next()?
+                .split_whitespace()
+                .next()
+                .map(|st| st == "T")
+        })
+        .unwrap_or(false)
+}
+
+fn wait_until(what: &str, timeout: Duration, mut done: impl FnMut() -> bool) {
+    let deadline = Instant::now() + timeout;
+    while !done() {
+        assert!(Instant::now() < deadline, "timed out waiting for {what}");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+#[test]
+fn a_foreign_publisher_on_a_live_run_is_refused_and_the_run_equals_the_reference() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let args = [
+        "--set",
+        "run.duration_s=3",
+        // Frozen from about tick 500 until the test continues it (long before 600 s).
+        "--fault",
+        "kind=stop,process=operator,at_s=0.5,duration_s=600",
+    ];
+    let supervisor = teleop()
+        .args(["run", "--mode", "lockstep", "--no-plots"])
+        .args(args)
+        .arg("--out")
+        .arg(&out)
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut cleanup = Cleanup {
+        supervisor,
+        intruder: None,
+        run_id: None,
+    };
+    let parent = cleanup.supervisor.id();
+    let mut operator = None;
+    wait_until("the operator process", Duration::from_secs(60), || {
+        operator = role_of(parent, "operator");
+        operator.is_some()
+    });
+    let (operator, run_id) = operator.unwrap();
+    cleanup.run_id = Some(run_id);
+    let master = role_of(parent, "master").expect("a master process").0;
+    wait_until("the operator's stop", Duration::from_secs(60), || {
+        stopped(operator)
+    });
+
+    // The run is live and frozen: the intruder attacks it.
+    let mut intruder = Command::new(std::env::current_exe().unwrap())
+        .args([
+            "--exact",
+            "intruder_process",
+            "--nocapture",
+            "--test-threads=1",
+        ])
+        .env(INTRUDER, format!("{run_id:016x}"))
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stdout = intruder.stdout.take().unwrap();
+    cleanup.intruder = Some(intruder);
+    let report: Vec<String> = BufReader::new(stdout)
+        .lines()
+        .map_while(Result::ok)
+        .collect();
+    let intruder_status = cleanup.intruder.as_mut().unwrap().wait().unwrap();
+    cleanup.intruder = None;
+    assert!(
+        intruder_status.success() && report.iter().any(|l| l == "intruder-done"),
+        "the intruder failed: {report:?}"
+    );
+    let line = |key: &str| {
+        report
+            .iter()
+            .find_map(|l| l.strip_prefix(key).map(str::trim))
+            .unwrap_or_else(|| panic!("no `{key}` in {report:?}"))
+            .to_string()
+    };
+    // It met the live run: the master's publisher holds the channel's one slot.
+    assert_eq!(line("holders"), master.to_string(), "{report:?}");
+    assert!(
+        line("publisher ").starts_with("refused")
+            && line("publisher ").contains("ExceedsMaxSupportedPublishers"),
+        "{report:?}"
+    );
+    assert!(line("wider").starts_with("refused"), "{report:?}");
+
+    teleop_transport::sys::send_signal(operator, libc::SIGCONT).unwrap();
+    let deadline = Instant::now() + Duration::from_secs(120);
+    let status = loop {
+        if let Some(status) = cleanup.supervisor.try_wait().unwrap() {
+            break status;
+        }
+        assert!(Instant::now() < deadline, "the run did not end");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert_eq!(status.code(), Some(0));
+    let s = summary(&out);
+    assert_eq!(s["outcome"], "completed");
+    assert_eq!(s["reference"]["equal"], true);
+    // And byte for byte `teleop sim`'s.
+    let sim = dir.path().join("sim");
+    let sim_status = teleop()
+        .arg("sim")
+        .args(args)
+        .args(["--no-plots", "--out"])
+        .arg(&sim)
+        .stdout(Stdio::null())
+        .status()
+        .unwrap();
+    assert!(sim_status.success());
+    assert!(
+        std::fs::read(sim.join("trace.csv")).unwrap()
+            == std::fs::read(out.join("trace.csv")).unwrap(),
+        "trace.csv of the attacked run differs from teleop sim's"
+    );
+    for channel in Channel::ALL {
+        let c = &s["channels"][channel.name()];
+        assert_eq!(c["foreign"], 0, "{}: {c}", channel.name());
+        assert_eq!(c["rejected"], 0, "{}: {c}", channel.name());
+    }
+    let intrusions = s["faults"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|f| f["what"] == "intrusion")
+        .count();
+    assert_eq!(intrusions, 0, "nothing got in, so nothing to report");
+    assert_cleaned_up(&s);
+}
