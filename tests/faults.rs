@@ -371,6 +371,11 @@ fn a_slave_killed_once_is_restarted_and_the_run_completes() {
     let jump =
         ((after.x_s[0] - before.x_s[0]).powi(2) + (after.x_s[1] - before.x_s[1]).powi(2)).sqrt();
     assert!(jump < 0.005, "the slave jumped {jump} m across its restart");
+    // Its new publishers were announced and taken: not one of its samples counted as foreign.
+    for (name, c) in s["channels"].as_object().unwrap() {
+        assert_eq!(c["foreign"], 0, "{name}: {c}");
+    }
+    assert!(detected(&s, "intrusion").is_empty(), "{}", s["faults"]);
     assert_cleaned_up(&s);
 }
 
