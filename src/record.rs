@@ -10,7 +10,7 @@ use std::time::SystemTime;
 
 use anyhow::{Context, Result};
 use serde::Serialize;
-use teleop_scenario::{Channel, Fault, Process, Scenario};
+use teleop_scenario::{Fault, Process, Scenario};
 
 use crate::metrics::{DelayMetrics, Metrics, RunMetrics};
 use crate::plots;
@@ -234,16 +234,16 @@ pub enum Detected {
 /// A foreign publisher on a channel.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Intrusion {
-    /// The channel.
-    pub channel: Channel,
+    /// The channel, or `supervisor/ready` for a forged ready word.
+    pub channel: &'static str,
     /// A sample's: the tick it claims; a publisher's: complete rows when it was found.
     pub tick: u64,
     /// The process that created the publisher (iceoryx2's publisher ids hold its pid).
     pub pid: u32,
     /// Its iceoryx2 publisher id, hex.
     pub publisher: String,
-    /// `sample` (one reached the recorder and was rejected) or `publisher` (the supervisor
-    /// found it on the service).
+    /// `sample` (one reached the recorder and was rejected), `publisher` (the supervisor found
+    /// it on the service) or `ready word` (it spoke for a role on `supervisor/ready`; not taken).
     pub seen: &'static str,
 }
 

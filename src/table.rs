@@ -166,12 +166,7 @@ pub fn faults_table(faults: &[&FaultEntry]) -> Table {
                         "intrusion",
                         format!("pid {}", i.pid),
                         Some(i.tick),
-                        format!(
-                            "{}: a {} of publisher {}",
-                            i.channel.name(),
-                            i.seen,
-                            i.publisher
-                        ),
+                        format!("{}: a {} of publisher {}", i.channel, i.seen, i.publisher),
                     ),
                 };
                 ["detected".into(), what.into(), process, tick(k), detail]

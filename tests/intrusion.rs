@@ -11,8 +11,9 @@ use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use teleop_scenario::Channel;
-use teleop_transport::payload::{BilateralSample, Header};
+use teleop_scenario::topology::READY;
+use teleop_scenario::{Channel, Process};
+use teleop_transport::payload::{BilateralSample, Header, Pins, ReadySample};
 use teleop_transport::pin::publisher_pid;
 use teleop_transport::service::{Session, Settings, remove_run_files};
 
@@ -21,12 +22,16 @@ use common::{assert_cleaned_up, summary, teleop};
 
 /// The intruder's run id, hex, when this binary runs as the intruder.
 const INTRUDER: &str = "TELEOP_INTRUDER_RUN";
+/// The master's pid, for the intruder's forged ready word.
+const MASTER_PID: &str = "TELEOP_INTRUDER_MASTER";
 /// How far the forged samples shift the master's position, m.
 const SHIFT: f64 = 0.05;
 
 /// The intruder's side: opens the run's `master/to-slave` and tries to publish forged samples
-/// (the master's own, 5 cm off, with the run id and tick they carry). Reports what happened on
-/// stdout, one `key value` line each. Does nothing unless started by the test below.
+/// (the master's own, 5 cm off, with the run id and tick they carry); then, on the ready service
+/// (which has room for several publishers), says it is the master, announcing its own publisher
+/// for the master's channels. Reports what happened on stdout, one `key value` line each. Does
+/// nothing unless started by the test below.
 #[test]
 fn intruder_process() {
     let Ok(id) = std::env::var(INTRUDER) else {
@@ -76,6 +81,29 @@ fn intruder_process() {
             println!("publisher created; forged {forged}");
         }
     }
+    let master_pid: u32 = std::env::var(MASTER_PID).unwrap().parse().unwrap();
+    let mut ready = session
+        .open::<ReadySample>(READY)
+        .unwrap()
+        .publisher()
+        .unwrap();
+    let mut outputs = Pins::default();
+    for c in Channel::ALL {
+        if c.spec().producer == Process::Master {
+            outputs[c.index()] = ready.id();
+        }
+    }
+    let word = ReadySample {
+        pid: master_pid,
+        process: Process::Master.index() as u32,
+        outputs,
+        ..ReadySample::default()
+    };
+    ready.publish(0, word, 0).unwrap();
+    println!("intruder-attacked");
+    // Kept until the test says the run is over: a sample whose publisher has gone may never be
+    // delivered.
+    let _ = std::io::Read::read_to_end(&mut std::io::stdin(), &mut Vec::new());
     println!("intruder-done");
 }
 
@@ -189,7 +217,12 @@ fn a_foreign_publisher_on_a_live_run_is_refused_and_the_run_equals_the_reference
     });
     let (operator, run_id) = operator.unwrap();
     cleanup.run_id = Some(run_id);
-    let master = role_of(parent, "master").expect("a master process").0;
+    let mut master = None;
+    wait_until("the master process", Duration::from_secs(60), || {
+        master = role_of(parent, "master");
+        master.is_some()
+    });
+    let master = master.unwrap().0;
     wait_until("the operator's stop", Duration::from_secs(60), || {
         stopped(operator)
     });
@@ -203,21 +236,22 @@ fn a_foreign_publisher_on_a_live_run_is_refused_and_the_run_equals_the_reference
             "--test-threads=1",
         ])
         .env(INTRUDER, format!("{run_id:016x}"))
+        .env(MASTER_PID, master.to_string())
+        .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .spawn()
         .unwrap();
-    let stdout = intruder.stdout.take().unwrap();
+    let mut lines = BufReader::new(intruder.stdout.take().unwrap()).lines();
+    let stdin = intruder.stdin.take();
+    let intruder_pid = intruder.id();
     cleanup.intruder = Some(intruder);
-    let report: Vec<String> = BufReader::new(stdout)
-        .lines()
-        .map_while(Result::ok)
-        .collect();
-    let intruder_status = cleanup.intruder.as_mut().unwrap().wait().unwrap();
-    cleanup.intruder = None;
-    assert!(
-        intruder_status.success() && report.iter().any(|l| l == "intruder-done"),
-        "the intruder failed: {report:?}"
-    );
+    let mut report = Vec::new();
+    for l in lines.by_ref().map_while(Result::ok) {
+        if l == "intruder-attacked" {
+            break;
+        }
+        report.push(l);
+    }
     let line = |key: &str| {
         report
             .iter()
@@ -244,6 +278,16 @@ fn a_foreign_publisher_on_a_live_run_is_refused_and_the_run_equals_the_reference
         std::thread::sleep(Duration::from_millis(20));
     };
     assert_eq!(status.code(), Some(0));
+    // The intruder kept its forged ready word's publisher until now (a sample whose publisher
+    // has gone may never be delivered): let it go.
+    drop(stdin);
+    report.extend(lines.map_while(Result::ok));
+    let intruder_status = cleanup.intruder.as_mut().unwrap().wait().unwrap();
+    cleanup.intruder = None;
+    assert!(
+        intruder_status.success() && report.iter().any(|l| l == "intruder-done"),
+        "the intruder failed: {report:?}"
+    );
     let s = summary(&out);
     assert_eq!(s["outcome"], "completed");
     assert_eq!(s["reference"]["equal"], true);
@@ -268,12 +312,17 @@ fn a_foreign_publisher_on_a_live_run_is_refused_and_the_run_equals_the_reference
         assert_eq!(c["foreign"], 0, "{}: {c}", channel.name());
         assert_eq!(c["rejected"], 0, "{}: {c}", channel.name());
     }
-    let intrusions = s["faults"]
+    // Nothing got into a channel; the forged ready word was not taken, and reported.
+    let intrusions: Vec<&serde_json::Value> = s["faults"]
         .as_array()
         .unwrap()
         .iter()
         .filter(|f| f["what"] == "intrusion")
-        .count();
-    assert_eq!(intrusions, 0, "nothing got in, so nothing to report");
+        .collect();
+    assert_eq!(intrusions.len(), 1, "{intrusions:?}");
+    let i = intrusions[0];
+    assert_eq!(i["channel"], READY, "{i}");
+    assert_eq!(i["seen"], "ready word", "{i}");
+    assert_eq!(i["pid"], intruder_pid, "{i}");
     assert_cleaned_up(&s);
 }

@@ -7,6 +7,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::Result;
 use indicatif::{ProgressBar, ProgressStyle};
+use teleop_scenario::topology::READY;
 use teleop_scenario::{Channel, Process, Scenario};
 use teleop_transport::clock::monotonic_ns;
 use teleop_transport::payload::{Pins, PublisherId, ReadySample, StartSample, publisher_id_value};
@@ -82,7 +83,7 @@ pub fn watch(
     let mut told_safe = [None; 2];
     let mut told_safe_stop = false;
     // Foreign publishers already in the report, by channel.
-    let mut intruders: Vec<(Channel, PublisherId)> = Vec::new();
+    let mut intruders: Vec<(&'static str, PublisherId)> = Vec::new();
     let bar = progress_bar(progress, scenario.run.ticks());
     let started = Instant::now();
     let mut next_interval = Duration::from_secs(1);
@@ -100,15 +101,19 @@ pub fn watch(
         }
         recorder.drain()?;
         while let Some((word, _)) = control.ready.try_receive()? {
-            if let Some(&process) = Process::ALL.get(word.process as usize)
-                && announce(
-                    process,
-                    &word,
-                    control.ready.last_origin,
-                    children,
-                    recorder,
-                )
-            {
+            let Some(&process) = Process::ALL.get(word.process as usize) else {
+                continue;
+            };
+            let origin = control.ready.last_origin;
+            let said = announce(process, &word, origin, children, recorder);
+            if said == Said::Forged && !intruders.contains(&(READY, origin)) {
+                intruders.push((READY, origin));
+                let recorded = recorder.complete_rows() as u64;
+                watched
+                    .log
+                    .push(intrusion(READY, recorded, origin, "ready word"));
+            }
+            if said == Said::Taken {
                 for c in outputs(process) {
                     control.pins[c.index()] = word.outputs[c.index()];
                 }
@@ -283,43 +288,56 @@ fn outputs(process: Process) -> impl Iterator<Item = Channel> {
         .filter(move |c| c.spec().producer == process)
 }
 
-/// Whether a ready word is the word of the process it names: of the role's current child (its
-/// pid), published by that child, every publisher it announces on the role's output channels
-/// that child's own. If so, the recorder's subscribers are pinned to those publishers (before any
-/// start sample lets the role publish). A word of an earlier incarnation, or one another process
-/// forged on the ready service (which has room for several publishers), is not taken.
+/// What a ready word turned out to be.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Said {
+    /// The word of the role's current child: its publishers are announced.
+    Taken,
+    /// An earlier incarnation's word: nothing to do.
+    Stale,
+    /// Published by a process other than the one it names, or announcing publishers that are
+    /// not that process's own (the ready service has room for several publishers).
+    Forged,
+}
+
+/// Whether a ready word is the word of the process it names: published by the pid it gives, every
+/// publisher it announces on the role's output channels that process's own, and that process the
+/// role's current child. If so, the recorder's subscribers are pinned to those publishers (before
+/// any start sample lets the role publish).
 fn announce(
     process: Process,
     word: &ReadySample,
     origin: PublisherId,
     children: &[RoleProcess],
     recorder: &mut Recorder,
-) -> bool {
-    let pid = children[process.index()].pid() as u32;
-    let own = |id: PublisherId| publisher_id_value(id) != 0 && publisher_pid(id) == pid;
-    if word.pid != pid || !own(origin) || !outputs(process).all(|c| own(word.outputs[c.index()])) {
-        return false;
+) -> Said {
+    let own = |id: PublisherId| publisher_id_value(id) != 0 && publisher_pid(id) == word.pid;
+    if !own(origin) || !outputs(process).all(|c| own(word.outputs[c.index()])) {
+        return Said::Forged;
+    }
+    if word.pid != children[process.index()].pid() as u32 {
+        return Said::Stale;
     }
     for c in outputs(process) {
         recorder.pin(c, word.outputs[c.index()]);
     }
-    true
+    Said::Taken
 }
 
 /// Reports, once per foreign publisher and channel, the first sample of it that reached the
 /// recorder (which rejected it, as the channel's consumer did).
 fn foreign_samples(
     recorder: &Recorder,
-    intruders: &mut Vec<(Channel, PublisherId)>,
+    intruders: &mut Vec<(&'static str, PublisherId)>,
     log: &mut Vec<FaultEntry>,
 ) {
     for (c, (_, last)) in Channel::ALL.into_iter().zip(recorder.foreign_samples()) {
         let Some(f) = last else { continue };
-        if intruders.contains(&(c, f.publisher)) {
+        if intruders.contains(&(c.name(), f.publisher)) {
             continue;
         }
-        intruders.push((c, f.publisher));
-        log.push(intrusion(c, f.tick, f.publisher, "sample"));
+        intruders.push((c.name(), f.publisher));
+        log.push(intrusion(c.name(), f.tick, f.publisher, "sample"));
     }
 }
 
@@ -331,7 +349,7 @@ fn foreign_publishers(
     pins: &Pins,
     children: &[RoleProcess],
     recorded: u64,
-    intruders: &mut Vec<(Channel, PublisherId)>,
+    intruders: &mut Vec<(&'static str, PublisherId)>,
     log: &mut Vec<FaultEntry>,
 ) {
     for (c, service) in Channel::ALL.into_iter().zip(channels) {
@@ -340,17 +358,19 @@ fn foreign_publishers(
             let pid = publisher_pid(id);
             // A dead process's publisher stays until its node is cleaned: no threat.
             let alive = std::path::Path::new(&format!("/proc/{pid}")).exists();
-            if id == pins[c.index()] || pid == producer || !alive || intruders.contains(&(c, id)) {
+            let known = intruders.contains(&(c.name(), id));
+            if id == pins[c.index()] || pid == producer || !alive || known {
                 continue;
             }
-            intruders.push((c, id));
-            log.push(intrusion(c, recorded, id, "publisher"));
+            intruders.push((c.name(), id));
+            log.push(intrusion(c.name(), recorded, id, "publisher"));
         }
     }
 }
 
+/// An intrusion entry: `publisher` on the service `channel` (a channel's name, or `READY`).
 fn intrusion(
-    channel: Channel,
+    channel: &'static str,
     tick: u64,
     publisher: PublisherId,
     seen: &'static str,
