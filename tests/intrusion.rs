@@ -6,6 +6,11 @@
 //! No timing luck: the scenario stops the operator early in the run (SIGSTOP, for far longer than
 //! the test needs), which freezes a lockstep run's whole dataflow at a tick; the intruder attacks
 //! the frozen, live run, and the test continues the operator once it is done.
+//!
+//! What pinning cannot stop, a process that takes a channel's slot while its producer is down
+//! (here: a killed slave, whose dead node the intruder's own node creation removes while the
+//! supervisor is stopped), is shown detected and reported: the publisher on the service, and its
+//! samples, rejected by the recorder.
 
 use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, Stdio};
@@ -105,6 +110,57 @@ fn intruder_process() {
     // delivered.
     let _ = std::io::Read::read_to_end(&mut std::io::stdin(), &mut Vec::new());
     println!("intruder-done");
+}
+
+/// The squatter's run id, hex, when this binary runs as the squatter.
+const SQUATTER: &str = "TELEOP_SQUATTER_RUN";
+
+/// The squatter's side: once the slave has been killed (and before the supervisor has noticed),
+/// takes the publisher slot of `slave/tool` and publishes forged tips for the ticks the master is
+/// at; keeps the slot until its stdin closes. Does nothing unless started by the test below.
+#[test]
+fn squatter_process() {
+    use teleop_transport::payload::KinematicsSample;
+    let Ok(id) = std::env::var(SQUATTER) else {
+        return;
+    };
+    // Creating a node removes the run's dead nodes (iceoryx2's default): the killed slave's, and
+    // with it the publisher that held the slot.
+    let session = Session::new(u64::from_str_radix(&id, 16).unwrap(), "squatter").unwrap();
+    let tool = session
+        .open::<KinematicsSample>(Channel::SlaveTool.name())
+        .unwrap();
+    let mut forger = None;
+    wait_until("the slave/tool slot", Duration::from_secs(30), || {
+        session.clean_dead_nodes();
+        forger = tool.publisher().ok();
+        forger.is_some()
+    });
+    let mut forger = forger.unwrap();
+    let mut handle = session
+        .open::<KinematicsSample>(Channel::MasterHandle.name())
+        .unwrap()
+        .quiet_subscriber(64)
+        .unwrap();
+    // The master runs on (its supervisor stopped, its partner gone): its tick is the run's.
+    let mut tick = None;
+    wait_until("a master sample", Duration::from_secs(30), || {
+        while let Ok(Some((s, _))) = handle.try_receive() {
+            tick = Some(s.header.tick);
+        }
+        tick.is_some()
+    });
+    let from = tick.unwrap();
+    for k in from..from + 100 {
+        let forged = KinematicsSample {
+            x: [0.5, 0.5],
+            ..KinematicsSample::default()
+        };
+        forger.publish(k, forged, 0).unwrap();
+    }
+    println!("\nsquatter-attacked {from}");
+    let _ = std::io::Read::read_to_end(&mut std::io::stdin(), &mut Vec::new());
+    println!("squatter-done");
 }
 
 /// Kills what the test started and removes the run's files however the test ends.
@@ -324,5 +380,119 @@ fn a_foreign_publisher_on_a_live_run_is_refused_and_the_run_equals_the_reference
     assert_eq!(i["channel"], READY, "{i}");
     assert_eq!(i["seen"], "ready word", "{i}");
     assert_eq!(i["pid"], intruder_pid, "{i}");
+    assert_cleaned_up(&s);
+}
+
+#[test]
+fn a_process_squatting_a_dead_producers_slot_is_detected_and_reported() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let supervisor = teleop()
+        .args(["run", "--no-plots"])
+        .args([
+            "--set",
+            "run.duration_s=20",
+            "--set",
+            "safety.watchdog_ticks=100",
+            "--set",
+            "supervisor.restart=on-failure",
+            "--set",
+            "safety.recover=true",
+            // A hand gentle enough for the damped master while its partner is gone (as in
+            // tests/faults.rs).
+            "--set",
+            "operator.force={kind=\"sine\",amplitude=[30.0,0.0],omega=2.0}",
+        ])
+        .arg("--out")
+        .arg(&out)
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut cleanup = Cleanup {
+        supervisor,
+        intruder: None,
+        run_id: None,
+    };
+    let parent = cleanup.supervisor.id();
+    // Running: the supervisor has flushed rows.
+    wait_until("the run's first rows", Duration::from_secs(60), || {
+        std::fs::metadata(out.join("trace.csv")).map_or(0, |m| m.len()) > 10_000
+    });
+    let (slave, run_id) = role_of(parent, "slave").expect("a slave process");
+    cleanup.run_id = Some(run_id);
+    // The supervisor stopped, the slave killed: nobody restarts it while the squatter moves in.
+    teleop_transport::sys::send_signal(parent as i32, libc::SIGSTOP).unwrap();
+    teleop_transport::sys::send_signal(slave, libc::SIGKILL).unwrap();
+    let mut squatter = Command::new(std::env::current_exe().unwrap())
+        .args([
+            "--exact",
+            "squatter_process",
+            "--nocapture",
+            "--test-threads=1",
+        ])
+        .env(SQUATTER, format!("{run_id:016x}"))
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let squatter_pid = squatter.id();
+    let mut lines = BufReader::new(squatter.stdout.take().unwrap()).lines();
+    let stdin = squatter.stdin.take();
+    cleanup.intruder = Some(squatter);
+    let mut report = Vec::new();
+    for l in lines.by_ref().map_while(Result::ok) {
+        let attacked = l.starts_with("squatter-attacked");
+        report.push(l);
+        if attacked {
+            break;
+        }
+    }
+    let continued = teleop_transport::sys::send_signal(parent as i32, libc::SIGCONT);
+    assert!(
+        report.iter().any(|l| l.starts_with("squatter-attacked")),
+        "the squatter failed: {report:?}"
+    );
+    continued.unwrap();
+    // The restarted slave finds its slot taken and fails, as often as the policy allows.
+    let deadline = Instant::now() + Duration::from_secs(120);
+    let status = loop {
+        if let Some(status) = cleanup.supervisor.try_wait().unwrap() {
+            break status;
+        }
+        assert!(Instant::now() < deadline, "the run did not end");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    drop(stdin);
+    report.extend(lines.map_while(Result::ok));
+    assert!(
+        cleanup.intruder.as_mut().unwrap().wait().unwrap().success(),
+        "{report:?}"
+    );
+    cleanup.intruder = None;
+    assert_eq!(status.code(), Some(1));
+    let s = summary(&out);
+    // Denied its slot, the slave cannot come back: the run does not complete.
+    assert_ne!(s["outcome"], "completed", "{}", s["reason"]);
+    let intrusions: Vec<&serde_json::Value> = s["faults"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|f| f["what"] == "intrusion")
+        .collect();
+    let tool = Channel::SlaveTool.name();
+    let seen = |how: &str| {
+        intrusions
+            .iter()
+            .any(|i| i["channel"] == tool && i["seen"] == how && i["pid"] == squatter_pid)
+    };
+    assert!(seen("publisher"), "{intrusions:?}");
+    assert!(seen("sample"), "{intrusions:?}");
+    // Every forged sample rejected, by the recorder at least (the environment's count travels
+    // in its force samples, and it publishes none without a valid tip).
+    assert_eq!(
+        s["channels"][tool]["foreign"], 100,
+        "{}",
+        s["channels"][tool]
+    );
     assert_cleaned_up(&s);
 }

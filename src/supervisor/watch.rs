@@ -82,8 +82,8 @@ pub fn watch(
     };
     let mut told_safe = [None; 2];
     let mut told_safe_stop = false;
-    // Foreign publishers already in the report, by channel.
-    let mut intruders: Vec<(&'static str, PublisherId)> = Vec::new();
+    // Foreign publishers already in the report: service, publisher, how seen.
+    let mut intruders: Vec<Intruder> = Vec::new();
     let bar = progress_bar(progress, scenario.run.ticks());
     let started = Instant::now();
     let mut next_interval = Duration::from_secs(1);
@@ -106,12 +106,12 @@ pub fn watch(
             };
             let origin = control.ready.last_origin;
             let said = announce(process, &word, origin, children, recorder);
-            if said == Said::Forged && !intruders.contains(&(READY, origin)) {
-                intruders.push((READY, origin));
+            if said == Said::Forged && !intruders.contains(&(READY, origin, READY_WORD)) {
+                intruders.push((READY, origin, READY_WORD));
                 let recorded = recorder.complete_rows() as u64;
                 watched
                     .log
-                    .push(intrusion(READY, recorded, origin, "ready word"));
+                    .push(intrusion(READY, recorded, origin, READY_WORD));
             }
             if said == Said::Taken {
                 for c in outputs(process) {
@@ -281,6 +281,16 @@ fn carry_out(
     Ok(None)
 }
 
+/// A foreign publisher in the report: the service, the publisher, how it was seen (each is
+/// reported once).
+type Intruder = (&'static str, PublisherId, &'static str);
+/// `seen` of an intrusion: a sample reached the recorder.
+const SAMPLE: &str = "sample";
+/// `seen`: found on the service.
+const PUBLISHER: &str = "publisher";
+/// `seen`: a ready word spoke for a role.
+const READY_WORD: &str = "ready word";
+
 /// The channels `process` publishes.
 fn outputs(process: Process) -> impl Iterator<Item = Channel> {
     Channel::ALL
@@ -326,18 +336,14 @@ fn announce(
 
 /// Reports, once per foreign publisher and channel, the first sample of it that reached the
 /// recorder (which rejected it, as the channel's consumer did).
-fn foreign_samples(
-    recorder: &Recorder,
-    intruders: &mut Vec<(&'static str, PublisherId)>,
-    log: &mut Vec<FaultEntry>,
-) {
+fn foreign_samples(recorder: &Recorder, intruders: &mut Vec<Intruder>, log: &mut Vec<FaultEntry>) {
     for (c, (_, last)) in Channel::ALL.into_iter().zip(recorder.foreign_samples()) {
         let Some(f) = last else { continue };
-        if intruders.contains(&(c.name(), f.publisher)) {
+        if intruders.contains(&(c.name(), f.publisher, SAMPLE)) {
             continue;
         }
-        intruders.push((c.name(), f.publisher));
-        log.push(intrusion(c.name(), f.tick, f.publisher, "sample"));
+        intruders.push((c.name(), f.publisher, SAMPLE));
+        log.push(intrusion(c.name(), f.tick, f.publisher, SAMPLE));
     }
 }
 
@@ -349,7 +355,7 @@ fn foreign_publishers(
     pins: &Pins,
     children: &[RoleProcess],
     recorded: u64,
-    intruders: &mut Vec<(&'static str, PublisherId)>,
+    intruders: &mut Vec<Intruder>,
     log: &mut Vec<FaultEntry>,
 ) {
     for (c, service) in Channel::ALL.into_iter().zip(channels) {
@@ -358,12 +364,12 @@ fn foreign_publishers(
             let pid = publisher_pid(id);
             // A dead process's publisher stays until its node is cleaned: no threat.
             let alive = std::path::Path::new(&format!("/proc/{pid}")).exists();
-            let known = intruders.contains(&(c.name(), id));
+            let known = intruders.contains(&(c.name(), id, PUBLISHER));
             if id == pins[c.index()] || pid == producer || !alive || known {
                 continue;
             }
-            intruders.push((c.name(), id));
-            log.push(intrusion(c.name(), recorded, id, "publisher"));
+            intruders.push((c.name(), id, PUBLISHER));
+            log.push(intrusion(c.name(), recorded, id, PUBLISHER));
         }
     }
 }
