@@ -193,6 +193,7 @@ pub fn recover(dir: &Path, run_id: Option<u64>) -> Result<Recovered> {
                 lost: 0,
                 late: 0,
                 rejected: 0,
+                foreign: 0,
             };
             (name, figures)
         })
@@ -234,7 +235,7 @@ fn unknown_to_null(value: &mut serde_json::Value, no_run_id: bool, no_name: bool
     // Counted by the recorder and the roles in memory only.
     if let Some(channels) = value["channels"].as_object_mut() {
         for figures in channels.values_mut() {
-            for key in ["received", "lost", "late", "rejected"] {
+            for key in ["received", "lost", "late", "rejected", "foreign"] {
                 figures[key] = Null;
             }
         }

@@ -168,6 +168,13 @@ pub fn faults_table(faults: &[&FaultEntry]) -> Table {
                         None,
                         format!("{ticks} ticks missing from the trace"),
                     ),
+                    // Not one of the run's processes: the pid its publisher id names.
+                    Detected::Intrusion(i) => (
+                        "intrusion",
+                        format!("pid {}", i.pid),
+                        Some(i.tick),
+                        format!("{}: a {} of publisher {}", i.channel, i.seen, i.publisher),
+                    ),
                 };
                 ["detected".into(), what.into(), who, tick(k), detail]
             }

@@ -58,7 +58,7 @@ pub struct RunOptions {
 /// The services of a run, created by the supervisor (with the settings every opener repeats)
 /// and kept alive by it for the whole run: one per channel of the topology, and the control
 /// services of the start.
-#[allow(dead_code)] // held, not read: dropping them would remove the services
+#[allow(dead_code)] // held (the channels also looked at): dropping them would remove the services
 struct Services {
     channels: Vec<ChannelService>,
     start: Service<StartSample>,
@@ -119,6 +119,7 @@ fn supervise(
         // Its listener is the supervisor inbox's: ready words and the reaper wake the watch.
         ready: services.ready.subscriber(16)?,
         recorded: services.recorded.publisher()?,
+        pins: Default::default(),
     };
     let scenario_path = dir.join("scenario.toml");
     let mut children = Vec::new();
@@ -151,6 +152,7 @@ fn supervise(
         &mut children,
         &respawn,
         &mut control,
+        &services.channels,
         options.progress,
     );
     let ended = monotonic_ns();
@@ -231,6 +233,7 @@ fn summarise(
             lost: recorder.counts[i].lost,
             late: recorder.late[i],
             rejected: recorder.rejected[i],
+            foreign: recorder.foreign_samples()[i].0,
         };
         summary.channels.insert(channel.name(), figures);
     }

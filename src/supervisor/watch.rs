@@ -7,17 +7,21 @@ use std::time::{Duration, Instant};
 
 use anyhow::Result;
 use indicatif::{ProgressBar, ProgressStyle};
-use teleop_scenario::{Process, Scenario};
+use teleop_scenario::topology::READY;
+use teleop_scenario::{Channel, Process, Scenario};
 use teleop_transport::clock::monotonic_ns;
-use teleop_transport::payload::{ReadySample, RecordedSample, StartSample};
+use teleop_transport::payload::{
+    Pins, PublisherId, ReadySample, RecordedSample, StartSample, publisher_id_value,
+};
+use teleop_transport::pin::publisher_pid;
 use teleop_transport::port::{Inbox, Outbox};
-use teleop_transport::service::Session;
+use teleop_transport::service::{ChannelService, Session};
 use teleop_transport::shutdown;
 
 use super::decide::{Action, Event, Progress, Rules, Signal, Supervision};
 use super::launch::{RoleProcess, spawn};
 use super::recorder::Recorder;
-use crate::record::FaultEntry;
+use crate::record::{Detected, FaultEntry, Intrusion};
 use crate::sim::Outcome;
 
 /// How often the loop drains the recorder when nothing wakes it sooner: no channel wakes the
@@ -44,6 +48,8 @@ pub struct Control {
     pub ready: Inbox<ReadySample>,
     /// `RECORDED`: how far the recorder is, which holds lockstep's robots back.
     pub recorded: Outbox<RecordedSample>,
+    /// Per channel, the publisher its producer announced: every start sample carries it.
+    pub pins: Pins,
 }
 
 /// How the run went.
@@ -56,7 +62,9 @@ pub struct Watched {
     pub t0_ns: Option<u64>,
 }
 
-/// Watches the run from the four freshly spawned `children` until it ends.
+/// Watches the run from the four freshly spawned `children` until it ends; `channels` are the
+/// run's channel services, in `Channel::ALL` order, looked at for foreign publishers.
+#[allow(clippy::too_many_arguments)] // one call, from `supervise`
 pub fn watch(
     scenario: &Scenario,
     session: &Session,
@@ -64,6 +72,7 @@ pub fn watch(
     children: &mut [RoleProcess],
     respawn: &Respawn,
     control: &mut Control,
+    channels: &[ChannelService],
     progress: bool,
 ) -> Result<Watched> {
     let pids = [0, 1, 2, 3].map(|i| children[i].pid() as u32);
@@ -78,6 +87,8 @@ pub fn watch(
     let mut told_safe = [None; 2];
     let mut told_safe_stop = false;
     let mut told_recorded = 0;
+    // Foreign publishers already in the report: service, publisher, how seen.
+    let mut intruders: Vec<Intruder> = Vec::new();
     let bar = progress_bar(progress, scenario.run.ticks());
     let started = Instant::now();
     let mut next_interval = Duration::from_secs(1);
@@ -95,7 +106,22 @@ pub fn watch(
         }
         recorder.drain()?;
         while let Some((word, _)) = control.ready.try_receive()? {
-            if let Some(&process) = Process::ALL.get(word.process as usize) {
+            let Some(&process) = Process::ALL.get(word.process as usize) else {
+                continue;
+            };
+            let origin = control.ready.last_origin;
+            let said = announce(process, &word, origin, children, recorder);
+            if said == Said::Forged && !intruders.contains(&(READY, origin, READY_WORD)) {
+                intruders.push((READY, origin, READY_WORD));
+                let recorded = recorder.complete_rows() as u64;
+                watched
+                    .log
+                    .push(intrusion(READY, recorded, origin, READY_WORD));
+            }
+            if said == Said::Taken {
+                for c in outputs(process) {
+                    control.pins[c.index()] = word.outputs[c.index()];
+                }
                 events.push_back(Event::Ready {
                     process,
                     pid: word.pid,
@@ -113,7 +139,20 @@ pub fn watch(
             control.recorded.publish(done, word, 0)?;
         }
         bar.set_position(done);
+        foreign_samples(recorder, &mut intruders, &mut watched.log);
         let second = started.elapsed() >= next_interval;
+        if second || exited.iter().any(|(_, _, e)| e.is_some_and(|e| !e.clean())) {
+            // A process holding a channel's only publisher slot before its producer (which
+            // then fails to start) is found here, while the slot is still taken.
+            foreign_publishers(
+                channels,
+                &control.pins,
+                children,
+                done,
+                &mut intruders,
+                &mut watched.log,
+            );
+        }
         for c in children.iter_mut() {
             // Once the roles tick (their set-up done), then once a second.
             if second || (c.peak_rss_kib.is_none() && done > 0) {
@@ -197,6 +236,7 @@ fn carry_out(
             watched.t0_ns = Some(t0_ns);
             let sample = StartSample {
                 t0_ns,
+                pins: control.pins,
                 ..StartSample::default()
             };
             control.start.publish(0, sample, 0)?;
@@ -238,10 +278,12 @@ fn carry_out(
             ..
         } => {
             recorder.skip(from_tick, tick);
+            // The roles already running take the restarted one's new publishers from it too.
             let sample = StartSample {
                 t0_ns: watched.t0_ns.unwrap_or_default(),
                 first_tick: tick,
                 to_pid: pid,
+                pins: control.pins,
                 ..StartSample::default()
             };
             control.start.publish(0, sample, 0)?;
@@ -250,6 +292,115 @@ fn carry_out(
         Action::Stop(outcome) => watched.outcome = outcome,
     }
     Ok(None)
+}
+
+/// A foreign publisher in the report: the service, the publisher, how it was seen (each is
+/// reported once).
+type Intruder = (&'static str, PublisherId, &'static str);
+/// `seen` of an intrusion: a sample reached the recorder.
+const SAMPLE: &str = "sample";
+/// `seen`: found on the service.
+const PUBLISHER: &str = "publisher";
+/// `seen`: a ready word spoke for a role.
+const READY_WORD: &str = "ready word";
+
+/// The channels `process` publishes.
+fn outputs(process: Process) -> impl Iterator<Item = Channel> {
+    Channel::ALL
+        .into_iter()
+        .filter(move |c| c.spec().producer == process)
+}
+
+/// What a ready word turned out to be.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Said {
+    /// The word of the role's current child: its publishers are announced.
+    Taken,
+    /// An earlier incarnation's word: nothing to do.
+    Stale,
+    /// Published by a process other than the one it names, or announcing publishers that are
+    /// not that process's own (the ready service has room for several publishers).
+    Forged,
+}
+
+/// Whether a ready word is the word of the process it names: published by the pid it gives, every
+/// publisher it announces on the role's output channels that process's own, and that process the
+/// role's current child. If so, the recorder's subscribers are pinned to those publishers (before
+/// any start sample lets the role publish).
+fn announce(
+    process: Process,
+    word: &ReadySample,
+    origin: PublisherId,
+    children: &[RoleProcess],
+    recorder: &mut Recorder,
+) -> Said {
+    let own = |id: PublisherId| publisher_id_value(id) != 0 && publisher_pid(id) == word.pid;
+    if !own(origin) || !outputs(process).all(|c| own(word.outputs[c.index()])) {
+        return Said::Forged;
+    }
+    if word.pid != children[process.index()].pid() as u32 {
+        return Said::Stale;
+    }
+    for c in outputs(process) {
+        recorder.pin(c, word.outputs[c.index()]);
+    }
+    Said::Taken
+}
+
+/// Reports, once per foreign publisher and channel, the first sample of it that reached the
+/// recorder (which rejected it, as the channel's consumer did).
+fn foreign_samples(recorder: &Recorder, intruders: &mut Vec<Intruder>, log: &mut Vec<FaultEntry>) {
+    for (c, (_, last)) in Channel::ALL.into_iter().zip(recorder.foreign_samples()) {
+        let Some(f) = last else { continue };
+        if intruders.contains(&(c.name(), f.publisher, SAMPLE)) {
+            continue;
+        }
+        intruders.push((c.name(), f.publisher, SAMPLE));
+        log.push(intrusion(c.name(), f.tick, f.publisher, SAMPLE));
+    }
+}
+
+/// Reports, once each, live publishers on a channel's service other than the one its producer
+/// announced or is about to (the producer's own process). Allocates and walks shared memory:
+/// once a second, outside any 1 kHz path.
+fn foreign_publishers(
+    channels: &[ChannelService],
+    pins: &Pins,
+    children: &[RoleProcess],
+    recorded: u64,
+    intruders: &mut Vec<Intruder>,
+    log: &mut Vec<FaultEntry>,
+) {
+    for (c, service) in Channel::ALL.into_iter().zip(channels) {
+        let producer = children[c.spec().producer.index()].pid() as u32;
+        for id in service.publishers() {
+            let pid = publisher_pid(id);
+            // A dead process's publisher stays until its node is cleaned: no threat.
+            let alive = std::path::Path::new(&format!("/proc/{pid}")).exists();
+            let known = intruders.contains(&(c.name(), id, PUBLISHER));
+            if id == pins[c.index()] || pid == producer || !alive || known {
+                continue;
+            }
+            intruders.push((c.name(), id, PUBLISHER));
+            log.push(intrusion(c.name(), recorded, id, PUBLISHER));
+        }
+    }
+}
+
+/// An intrusion entry: `publisher` on the service `channel` (a channel's name, or `READY`).
+fn intrusion(
+    channel: &'static str,
+    tick: u64,
+    publisher: PublisherId,
+    seen: &'static str,
+) -> FaultEntry {
+    FaultEntry::Detected(Detected::Intrusion(Intrusion {
+        channel,
+        tick,
+        pid: publisher_pid(publisher),
+        publisher: format!("{:032x}", publisher_id_value(publisher)),
+        seen,
+    }))
 }
 
 /// The `teleop role` arguments of a restarted process: the earliest tick it may run (its start
