@@ -39,6 +39,27 @@ pub struct Ping {
     pub t3_ns: u64,
 }
 
+impl Ping {
+    /// The client's request number `id`, sent at `t1_ns`.
+    pub fn request(id: u64, t1_ns: u64) -> Ping {
+        Ping {
+            id,
+            t1_ns,
+            ..Ping::default()
+        }
+    }
+
+    /// The server's reply to this request: received at `t2_ns`, sent at `t3_ns` (stamp `t3`
+    /// as late as possible, just before sending, so the server's own time is excluded).
+    pub fn answer(self, t2_ns: u64, t3_ns: u64) -> Ping {
+        Ping {
+            t2_ns,
+            t3_ns,
+            ..self
+        }
+    }
+}
+
 /// `Ping`'s layout hash, for its `Stream`.
 pub const PING_LAYOUT: u64 = crate::layout_hash!(Ping as "teleop::Ping" {
     id: u64,

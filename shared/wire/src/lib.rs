@@ -17,10 +17,12 @@ compile_error!(
 pub mod clock;
 pub mod frame;
 pub mod layout;
+pub mod receiver;
 pub mod sequence;
 
 pub use frame::{
     DecodeError, EncodeError, FORMAT_VERSION, Frame, HEADER_LEN, MAGIC, Rejections, Sender, Stream,
     WireHeader, decode, encode,
 };
+pub use receiver::{Received, Receiver};
 pub use sequence::{Arrival, Sequence};

@@ -32,11 +32,7 @@ fn loopback_pings_give_an_offset_near_zero() {
             if request.id == u64::MAX {
                 break;
             }
-            let reply = Ping {
-                t2_ns: t2,
-                t3_ns: now(),
-                ..request
-            };
+            let reply = request.answer(t2, now());
             let len = sender.encode(&reply, reply.t3_ns, &mut out).unwrap();
             server.send_to(&out[..len], from).unwrap();
         }
@@ -52,17 +48,7 @@ fn loopback_pings_give_an_offset_near_zero() {
     let mut buf = [0u8; 128];
     for id in 0..40 {
         let t1 = now();
-        let len = sender
-            .encode(
-                &Ping {
-                    id,
-                    t1_ns: t1,
-                    ..Ping::default()
-                },
-                t1,
-                &mut buf,
-            )
-            .unwrap();
+        let len = sender.encode(&Ping::request(id, t1), t1, &mut buf).unwrap();
         client.send(&buf[..len]).unwrap();
         let n = client.recv(&mut buf).unwrap();
         let t4 = now();
