@@ -69,7 +69,8 @@ impl Config {
     pub fn hold(&self, dir: Direction, conn: u64, index: u64) -> Duration {
         let u = self.uniform(DELAY_STREAM, dir, conn, index);
         let spread = (u * (2 * self.jitter_ns) as f64) as u64;
-        Duration::from_nanos(self.delay_ns - self.jitter_ns + spread)
+        // Saturating: a `Config` built in code may break the CLI's `jitter ≤ delay` rule.
+        Duration::from_nanos(self.delay_ns.saturating_sub(self.jitter_ns) + spread)
     }
 
     /// Whether UDP datagram `index` (counted from 0 per direction) going `dir` is dropped.

@@ -325,3 +325,72 @@ fn bad_arguments_are_refused_with_exit_2() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("jitter"), "{err}");
 }
+
+#[test]
+fn wire_frames_over_a_lossy_jittered_hop_are_all_accounted_for() {
+    use teleop_wire::{Received, Receiver, Sender, Stream};
+    const STREAM: Stream<[u64; 4]> = Stream::new(4, 0xfeed);
+    let sink = UdpSocket::bind("127.0.0.1:0").unwrap();
+    sink.set_read_timeout(Some(Duration::from_secs(10)))
+        .unwrap();
+    let sink_addr = sink.local_addr().unwrap();
+    // Sent every ms, held 10 ± 5 ms: frames overtake each other; 5 % dropped.
+    let config = Config {
+        delay_ns: 10_000_000,
+        jitter_ns: 5_000_000,
+        loss: 0.05,
+        seed: 11,
+    };
+    let r = relay(
+        "udp",
+        sink_addr,
+        &[
+            "--delay-ms",
+            "10",
+            "--jitter-ms",
+            "5",
+            "--loss",
+            "0.05",
+            "--seed",
+            "11",
+        ],
+    );
+    let reader = std::thread::spawn(move || {
+        let mut receiver = Receiver::new(STREAM);
+        let mut buf = [0u8; 128];
+        loop {
+            let n = sink.recv(&mut buf).expect("the end marker never came");
+            if &buf[..n] == b"end" {
+                return receiver;
+            }
+            if let Received::Rejected(e) = receiver.receive(&buf[..n]) {
+                panic!("{e}");
+            }
+        }
+    });
+    let client = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let mut sender = Sender::new(STREAM);
+    let n = 300u64;
+    let mut buf = [0u8; 128];
+    for i in 0..n {
+        let len = sender.encode(&[i; 4], i, &mut buf).unwrap();
+        client.send_to(&buf[..len], r.listen).unwrap();
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    std::thread::sleep(Duration::from_millis(400));
+    client.send_to(b"end", sink_addr).unwrap();
+    let receiver = reader.join().unwrap();
+
+    let dropped = (0..n)
+        .filter(|&i| config.dropped(Direction::ToTarget, i))
+        .count() as u64;
+    let s = receiver.sequence;
+    eprintln!("{s:?}, dropped by the relay {dropped}");
+    // Every frame that crossed was either delivered or found stale...
+    assert_eq!(s.delivered + s.stale, n - dropped);
+    // ...every number up to the newest delivered was delivered or lost...
+    assert_eq!(s.delivered + s.lost, s.newest().unwrap() + 1);
+    // ...and with 10 ms of jitter against 1 ms spacing, some overtook others.
+    assert!(s.stale > 0, "{s:?}");
+    assert_eq!(receiver.rejections.total(), 0);
+}
