@@ -4,6 +4,10 @@
 //!
 //! It ends with exit 0 on SIGTERM, SIGINT or SIGHUP, and when the thread that started it dies
 //! (PR_SET_PDEATHSIG): a test that fails or panics leaves no relay behind.
+//!
+//! Its own tests start it by `CARGO_BIN_EXE_teleop-relay`; another package's tests find it in
+//! the target directory beside their own binaries (`target/release/teleop-relay`), which
+//! `cargo test --workspace` builds.
 
 use std::io::Write;
 use std::net::{SocketAddr, TcpListener, UdpSocket};

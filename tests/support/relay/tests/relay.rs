@@ -394,3 +394,57 @@ fn wire_frames_over_a_lossy_jittered_hop_are_all_accounted_for() {
     assert!(s.stale > 0, "{s:?}");
     assert_eq!(receiver.rejections.total(), 0);
 }
+
+#[test]
+fn clock_pings_through_a_jittered_relay_bound_the_offset_of_one_clock() {
+    use teleop_wire::clock::{ClockEstimator, PING_LAYOUT, Ping, Timestamps};
+    use teleop_wire::{Sender, Stream, decode};
+    const PINGS: Stream<Ping> = Stream::new(1 << 32, PING_LAYOUT);
+    let base = Instant::now();
+    let now = move || base.elapsed().as_nanos() as u64;
+
+    let server = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let server_addr = server.local_addr().unwrap();
+    std::thread::spawn(move || {
+        let mut sender = Sender::new(PINGS);
+        let (mut buf, mut out) = ([0u8; 128], [0u8; 128]);
+        while let Ok((n, from)) = server.recv_from(&mut buf) {
+            let t2 = now();
+            let request = decode(&PINGS, &buf[..n]).unwrap().payload;
+            let t3 = now();
+            let len = sender
+                .encode(&request.answer(t2, t3), t3, &mut out)
+                .unwrap();
+            let _ = server.send_to(&out[..len], from);
+        }
+    });
+    // The set-up: 10 ± 2 ms each way.
+    let r = relay(
+        "udp",
+        server_addr,
+        &["--delay-ms", "10", "--jitter-ms", "2", "--seed", "9"],
+    );
+    let client = UdpSocket::bind("127.0.0.1:0").unwrap();
+    client.connect(r.listen).unwrap();
+    client
+        .set_read_timeout(Some(Duration::from_secs(2)))
+        .unwrap();
+    let mut sender = Sender::new(PINGS);
+    let mut estimator = ClockEstimator::new();
+    let mut buf = [0u8; 128];
+    for id in 0..24 {
+        let t1 = now();
+        let len = sender.encode(&Ping::request(id, t1), t1, &mut buf).unwrap();
+        client.send(&buf[..len]).unwrap();
+        let n = client.recv(&mut buf).unwrap();
+        let t4 = now();
+        let reply = decode(&PINGS, &buf[..n]).unwrap().payload;
+        estimator.add(Timestamps::of(&reply, t4)).unwrap();
+    }
+    let e = estimator.estimate().unwrap();
+    eprintln!("{e:?}");
+    // One clock: the truth is 0, and the method bounds the error by half the round trip...
+    assert!(e.offset_ns.unsigned_abs() <= e.uncertainty_ns + 1, "{e:?}");
+    // ...which the relay makes at least 8 ms (16 ms both ways at the least).
+    assert!(e.uncertainty_ns >= 8_000_000, "{e:?}");
+}
