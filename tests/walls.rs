@@ -94,6 +94,18 @@ fn roles_and_the_scenario_never_reach_the_transport() {
 }
 
 #[test]
+fn the_wire_format_stays_pure() {
+    // Frames, sequences and clocks are tested alone; the link process brings the I/O.
+    let reach = reachable("teleop-wire");
+    for forbidden in ["iceoryx2", "teleop-transport", "libc", "nix"] {
+        assert!(
+            !reach.contains(forbidden),
+            "teleop-wire reaches {forbidden}: {reach:?}"
+        );
+    }
+}
+
+#[test]
 fn role_crates_do_not_import_each_other() {
     for krate in ROLES {
         let reach = reachable(krate);
