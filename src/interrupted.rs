@@ -24,11 +24,11 @@ use teleop_scenario::{Channel, Mode, Scenario};
 use teleop_transport::service::remove_run_files;
 use teleop_transport::stale;
 
-use crate::metrics::{DelayAccumulator, RunMetrics, TrackingAccumulator};
+use crate::metrics::RunAccumulator;
 use crate::record::{ChannelFigures, Reference, RunFacts, Summary};
 use crate::sim::Outcome;
 use crate::supervisor::latency::{self, Percentiles};
-use crate::trace::{HEADER, TraceRow};
+use crate::trace::{HEADER, TraceReader};
 
 /// A folder `recover` will not touch, and why (`teleop recover` exits 2 on it).
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -154,7 +154,7 @@ pub fn recover(dir: &Path, run_id: Option<u64>) -> Result<Recovered> {
         CutError::NotATrace => refuse("not a run folder: trace.csv is not a teleop trace".into()),
         CutError::Io(e) => anyhow!(e).context(format!("reading {}", trace_path.display())),
     })?;
-    let (tracking, delay) = stream_trace(&trace_path, &scenario)
+    let metrics = stream_trace(&trace_path, &scenario)
         .with_context(|| format!("reading {}", trace_path.display()))?;
     let hlog = dir.join("latency.hlog");
     let channels = if hlog.exists() {
@@ -162,7 +162,7 @@ pub fn recover(dir: &Path, run_id: Option<u64>) -> Result<Recovered> {
     } else {
         BTreeMap::new()
     };
-    let ticks = tracking.rows();
+    let ticks = metrics.rows();
     let mut reason = format!(
         "the supervisor was killed before it wrote its summary (no summary.json); this one was \
          written afterwards from trace.csv ({ticks} complete rows) and latency.hlog, so only \
@@ -176,10 +176,7 @@ pub fn recover(dir: &Path, run_id: Option<u64>) -> Result<Recovered> {
     }
     // Only `teleop run`'s recorder writes a latency log; `teleop sim` writes none.
     let driver = if hlog.exists() { "run" } else { "sim" };
-    let metrics = RunMetrics {
-        tracking: tracking.finish(),
-        delay: delay.finish(),
-    };
+    let metrics = metrics.finish();
     let name = scenario_name(dir).unwrap_or_default();
     let outcome = Outcome::Interrupted { ticks };
     let mut summary = Summary::new(&scenario, &name, driver, ticks, &outcome, metrics);
@@ -367,46 +364,14 @@ fn end_of_last_line(file: &mut File, len: u64) -> std::io::Result<u64> {
 /// The tracking and delay figures of the trace's rows, one row at a time (an hour's trace is
 /// 3.6 M rows: it is never held). The passivity reports are not in the trace: the delay figures
 /// that come from them are nulled by `unknown_to_null`.
-fn stream_trace(
-    path: &Path,
-    scenario: &Scenario,
-) -> Result<(TrackingAccumulator, DelayAccumulator)> {
-    let mut reader = csv::ReaderBuilder::new().from_reader(BufReader::new(File::open(path)?));
-    if !reader.headers()?.iter().eq(HEADER.split(',')) {
-        return Err(anyhow!("not a teleop trace: header differs"));
-    }
-    let mut tracking = TrackingAccumulator::default();
-    let mut delay = DelayAccumulator::for_scenario(scenario);
+fn stream_trace(path: &Path, scenario: &Scenario) -> Result<RunAccumulator> {
+    let mut trace = TraceReader::new(BufReader::new(File::open(path)?)).map_err(|e| anyhow!(e))?;
+    let mut metrics = RunAccumulator::for_scenario(scenario);
     let none = PassivityReport::default();
-    let mut record = csv::StringRecord::new();
-    let mut values = [0.0; 23];
-    while reader.read_record(&mut record)? {
-        let row_no = tracking.rows() + 1;
-        let bad = || anyhow!("row {row_no}: not a trace row");
-        let mut fields = record.iter();
-        let tick = fields.next().and_then(|f| f.parse().ok()).ok_or_else(bad)?;
-        for v in &mut values {
-            *v = fields.next().and_then(|f| f.parse().ok()).ok_or_else(bad)?;
-        }
-        let v = &values;
-        let row = TraceRow {
-            tick,
-            t: v[0],
-            x_m: [v[1], v[2]],
-            x_s: [v[3], v[4]],
-            v_m: [v[5], v[6]],
-            v_s: [v[7], v[8]],
-            f_h: [v[9], v[10]],
-            f_e: [v[11], v[12]],
-            f_m: [v[13], v[14]],
-            f_s: [v[15], v[16]],
-            theta_m: [v[17], v[18], v[19]],
-            theta_s: [v[20], v[21], v[22]],
-        };
-        tracking.push(&row);
-        delay.push(&row, &none, &none);
+    while let Some(row) = trace.next_row() {
+        metrics.push(&row.map_err(|e| anyhow!(e))?, &none, &none);
     }
-    Ok((tracking, delay))
+    Ok(metrics)
 }
 
 /// Per channel, the sum of its intervals in the interval log, read a line at a time. A last

@@ -6,9 +6,9 @@ use std::process::ExitCode;
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
 use std::io::IsTerminal;
-use teleop::metrics::{DelayAccumulator, RunMetrics, TrackingAccumulator};
+use teleop::metrics::RunAccumulator;
 use teleop::record::{self, Summary};
-use teleop::sim::{Outcome, simulate_ticks};
+use teleop::sim::{Outcome, Simulation};
 use teleop::thinned::ThinnedRows;
 use teleop::{supervisor, table};
 use teleop_scenario::{Mode, Process, Scenario, ScenarioError};
@@ -209,24 +209,23 @@ fn sim(args: ScenarioArgs) -> Result<ExitCode> {
     // Written and summarised as it goes: a run of any length keeps no trace in memory.
     let mut trace = record::TraceFile::create(&dir)?;
     let mut figure_rows = ThinnedRows::for_ticks(scenario.run.ticks());
-    let mut tracking = TrackingAccumulator::default();
-    let mut delay = DelayAccumulator::for_scenario(&scenario);
-    let mut written = Ok(());
-    let outcome = simulate_ticks(&scenario, |row, master, slave| {
-        if written.is_ok() {
-            written = trace.write(row);
-        }
-        figure_rows.push(row);
-        tracking.push(row);
-        delay.push(row, &master.passivity, &slave.passivity);
-    });
-    written?;
+    let mut metrics = RunAccumulator::for_scenario(&scenario);
+    let mut simulation = Simulation::new(&scenario);
+    while let Some(tick) = simulation.step() {
+        trace.write(&tick.row)?;
+        figure_rows.push(&tick.row);
+        metrics.push(&tick.row, &tick.master.passivity, &tick.slave.passivity);
+    }
     trace.finish()?;
-    let metrics = RunMetrics {
-        tracking: tracking.finish(),
-        delay: delay.finish(),
-    };
-    let summary = Summary::new(&scenario, &name, "sim", tracking.rows(), &outcome, metrics);
+    let outcome = simulation.finish();
+    let summary = Summary::new(
+        &scenario,
+        &name,
+        "sim",
+        metrics.rows(),
+        &outcome,
+        metrics.finish(),
+    );
     record::write_summary(&dir, &summary)?;
     if !args.no_plots {
         record::write_plots(&dir, &scenario, figure_rows.rows())?;

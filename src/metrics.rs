@@ -4,6 +4,8 @@
 pub mod delay;
 
 use serde::Serialize;
+use teleop_model::signals::PassivityReport;
+use teleop_scenario::Scenario;
 
 use crate::trace::TraceRow;
 pub use delay::{DelayAccumulator, DelayMetrics};
@@ -18,6 +20,43 @@ pub struct RunMetrics {
     /// Delay-aligned errors, peak force, passivity energies and drift.
     #[serde(flatten)]
     pub delay: DelayMetrics,
+}
+
+/// Everything `metrics` holds, gathered a row at a time: what the recorder, `teleop sim` and a
+/// recovered folder each feed their rows to.
+#[derive(Debug, Clone)]
+pub struct RunAccumulator {
+    tracking: TrackingAccumulator,
+    delay: DelayAccumulator,
+}
+
+impl RunAccumulator {
+    /// For a run of `scenario`.
+    pub fn for_scenario(scenario: &Scenario) -> Self {
+        RunAccumulator {
+            tracking: TrackingAccumulator::default(),
+            delay: DelayAccumulator::for_scenario(scenario),
+        }
+    }
+
+    /// Takes in the next row, with the master's and the slave's passivity reports.
+    pub fn push(&mut self, row: &TraceRow, master: &PassivityReport, slave: &PassivityReport) {
+        self.tracking.push(row);
+        self.delay.push(row, master, slave);
+    }
+
+    /// Rows taken in.
+    pub fn rows(&self) -> u64 {
+        self.tracking.rows()
+    }
+
+    /// The figures of the rows taken in.
+    pub fn finish(&self) -> RunMetrics {
+        RunMetrics {
+            tracking: self.tracking.finish(),
+            delay: self.delay.finish(),
+        }
+    }
 }
 
 /// Per-axis figures, SI units.

@@ -152,43 +152,72 @@ pub fn write_csv(rows: &[TraceRow], w: &mut impl Write) -> io::Result<()> {
     trace.flush()
 }
 
+/// Reads a trace written by `TraceWriter` a row at a time: a trace of hours is never held.
+pub struct TraceReader<R: io::Read> {
+    csv: csv::Reader<R>,
+    /// One record, reused.
+    record: csv::StringRecord,
+    /// Rows read so far (for the messages).
+    rows: u64,
+}
+
+impl<R: io::Read> TraceReader<R> {
+    /// A reader of `r`, having checked its header.
+    pub fn new(r: R) -> Result<Self, String> {
+        let mut csv = csv::Reader::from_reader(r);
+        let header = csv.headers().map_err(|e| e.to_string())?;
+        if !header.iter().eq(HEADER.split(',')) {
+            return Err("not a teleop trace: header differs".into());
+        }
+        Ok(TraceReader {
+            csv,
+            record: csv::StringRecord::new(),
+            rows: 0,
+        })
+    }
+
+    /// The next row, `None` at the end.
+    pub fn next_row(&mut self) -> Option<Result<TraceRow, String>> {
+        self.rows += 1;
+        let row = self.rows;
+        // csv rejects a row whose length differs from the header's.
+        match self.csv.read_record(&mut self.record) {
+            Ok(false) => return None,
+            Ok(true) => {}
+            Err(e) => return Some(Err(format!("row {row}: {e}"))),
+        }
+        let mut fields = self.record.iter();
+        let Some(Ok(tick)) = fields.next().map(str::parse) else {
+            return Some(Err(format!("row {row}: bad tick")));
+        };
+        let mut v = [0.0; 23];
+        for (slot, field) in v.iter_mut().zip(fields) {
+            match field.parse::<f64>() {
+                Ok(x) => *slot = x,
+                Err(e) => return Some(Err(format!("row {row}: {e}"))),
+            }
+        }
+        Some(Ok(TraceRow {
+            tick,
+            t: v[0],
+            x_m: [v[1], v[2]],
+            x_s: [v[3], v[4]],
+            v_m: [v[5], v[6]],
+            v_s: [v[7], v[8]],
+            f_h: [v[9], v[10]],
+            f_e: [v[11], v[12]],
+            f_m: [v[13], v[14]],
+            f_s: [v[15], v[16]],
+            theta_m: [v[17], v[18], v[19]],
+            theta_s: [v[20], v[21], v[22]],
+        }))
+    }
+}
+
 /// Parses a trace written by `write_csv` (for tests and tools).
 pub fn read_csv(text: &str) -> Result<Vec<TraceRow>, String> {
-    let mut reader = csv::Reader::from_reader(text.as_bytes());
-    let header = reader.headers().map_err(|e| e.to_string())?;
-    if !header.iter().eq(HEADER.split(',')) {
-        return Err("not a teleop trace: header differs".into());
-    }
-    reader
-        .records()
-        .enumerate()
-        .map(|(i, record)| {
-            // csv rejects a row whose length differs from the header's.
-            let record = record.map_err(|e| format!("row {}: {e}", i + 1))?;
-            let tick = record[0]
-                .parse()
-                .map_err(|_| format!("row {}: bad tick", i + 1))?;
-            let v: Vec<f64> = record
-                .iter()
-                .skip(1)
-                .map(|f| f.parse::<f64>().map_err(|e| format!("row {}: {e}", i + 1)))
-                .collect::<Result<_, _>>()?;
-            Ok(TraceRow {
-                tick,
-                t: v[0],
-                x_m: [v[1], v[2]],
-                x_s: [v[3], v[4]],
-                v_m: [v[5], v[6]],
-                v_s: [v[7], v[8]],
-                f_h: [v[9], v[10]],
-                f_e: [v[11], v[12]],
-                f_m: [v[13], v[14]],
-                f_s: [v[15], v[16]],
-                theta_m: [v[17], v[18], v[19]],
-                theta_s: [v[20], v[21], v[22]],
-            })
-        })
-        .collect()
+    let mut reader = TraceReader::new(text.as_bytes())?;
+    std::iter::from_fn(|| reader.next_row()).collect()
 }
 
 #[cfg(test)]

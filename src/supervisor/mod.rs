@@ -23,7 +23,6 @@ use teleop_transport::payload::{ReadySample, RecordedSample, StartSample};
 use teleop_transport::service::{ChannelService, Service, Session, remove_run_files};
 use teleop_transport::shutdown;
 
-use crate::metrics::RunMetrics;
 use crate::record::{
     self, ChannelFigures, Detected, FaultEntry, Reference, RoleFigures, RunFacts, Summary, Usage,
 };
@@ -220,10 +219,7 @@ fn summarise(
     recorder: &Recorder,
     children: &[RoleProcess],
 ) -> Summary {
-    let metrics = RunMetrics {
-        tracking: recorder.tracking.finish(),
-        delay: recorder.delay.finish(),
-    };
+    let metrics = recorder.metrics.finish();
     let ticks = recorder.rows_written();
     let mut summary = Summary::new(scenario, name, "run", ticks, outcome, metrics);
     for (i, channel) in Channel::ALL.iter().enumerate() {

@@ -18,7 +18,7 @@ use teleop_transport::port::{Foreign, Inbox};
 use teleop_transport::service::{RECORDER_BUFFER, Session};
 
 use super::latency::{self, IntervalLog};
-use crate::metrics::{DelayAccumulator, TrackingAccumulator};
+use crate::metrics::RunAccumulator;
 use crate::record::TraceFile;
 use crate::sim::{Outcome, Simulation, stop_reason};
 use crate::thinned::ThinnedRows;
@@ -219,10 +219,8 @@ pub struct Recorder {
     skip: Vec<(u64, u64)>,
     /// Rows skipped so far.
     pub skipped: u64,
-    /// The delay metrics of the rows written so far, in tick order.
-    pub delay: DelayAccumulator,
-    /// The tracking metrics of the rows written so far.
-    pub tracking: TrackingAccumulator,
+    /// The metrics of the rows written so far, in tick order.
+    pub metrics: RunAccumulator,
     /// The rows the figures are drawn from.
     pub figure_rows: ThinnedRows,
     /// The in-process reference, advanced a row for each row written.
@@ -268,8 +266,7 @@ impl Recorder {
             last_robot: Default::default(),
             skip: Vec::new(),
             skipped: 0,
-            delay: DelayAccumulator::for_scenario(scenario),
-            tracking: TrackingAccumulator::default(),
+            metrics: RunAccumulator::for_scenario(scenario),
             figure_rows: ThinnedRows::for_ticks(ticks),
             reference: Simulation::new(scenario),
             equal: true,
@@ -531,8 +528,7 @@ impl Recorder {
     fn write_row(&mut self, p: &Partial) -> Result<()> {
         self.trace.write(&p.row)?;
         self.rows_written += 1;
-        self.delay.push(&p.row, &p.passivity[0], &p.passivity[1]);
-        self.tracking.push(&p.row);
+        self.metrics.push(&p.row, &p.passivity[0], &p.passivity[1]);
         self.figure_rows.push(&p.row);
         // Compared as the rows come, so that no trace has to be kept for it. A skipped tick is
         // not compared: the reference's rows are matched against the trace's, in order.
