@@ -8,14 +8,14 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use teleop::trace::{HEADER, read_csv};
 use teleop_scenario::Channel;
 use teleop_transport::service::run_files;
 
 mod common;
-use common::{processes_of, summary, teleop};
+use common::{processes_of, summary, teleop, wait_until};
 
 /// A supervisor under test: killed (and reaped) however the test ends, so that a failing test
 /// leaves no run going. Its roles follow it (PDEATHSIG).
@@ -25,15 +25,6 @@ impl Drop for Supervisor {
     fn drop(&mut self) {
         let _ = self.0.kill();
         let _ = self.0.wait();
-    }
-}
-
-/// Waits for `what` to hold, panicking after `limit` (a hang guard, not a timing check).
-fn wait_for(what: &str, limit: Duration, mut done: impl FnMut() -> bool) {
-    let deadline = Instant::now() + limit;
-    while !done() {
-        assert!(Instant::now() < deadline, "waited too long for {what}");
-        std::thread::sleep(Duration::from_millis(20));
     }
 }
 
@@ -96,7 +87,7 @@ fn a_killed_supervisor_leaves_a_folder_the_next_run_completes() {
     // Killed once the latency log holds two intervals, so that its rows were flushed at least
     // once and there is a complete interval line besides the one the test tears.
     let hlog = out.join("latency.hlog");
-    wait_for("two latency intervals", Duration::from_secs(120), || {
+    wait_until("two latency intervals", Duration::from_secs(120), || {
         std::fs::read(&hlog).is_ok_and(|log| {
             let intervals = log
                 .split(|&b| b == b'\n')
@@ -108,7 +99,7 @@ fn a_killed_supervisor_leaves_a_folder_the_next_run_completes() {
     supervisor.0.kill().unwrap();
     supervisor.0.wait().unwrap();
     let hex = format!("{id:016x}");
-    wait_for(
+    wait_until(
         "the roles to follow their supervisor",
         Duration::from_secs(30),
         || processes_of(&hex).is_empty(),
@@ -181,7 +172,7 @@ fn a_killed_supervisor_leaves_a_folder_the_next_run_completes() {
         .output()
         .unwrap();
     assert!(next.status.success(), "{next:?}");
-    wait_for("the folder's summary", Duration::from_secs(120), || {
+    wait_until("the folder's summary", Duration::from_secs(120), || {
         out.join("summary.json").exists()
     });
     let ticks = assert_interrupted(&out);
@@ -198,7 +189,7 @@ fn a_killed_supervisor_leaves_a_folder_the_next_run_completes() {
             "{line}"
         );
     }
-    wait_for(
+    wait_until(
         "the killed run's files to go",
         Duration::from_secs(120),
         || run_files(id).is_empty(),

@@ -13,7 +13,8 @@
 //! samples, rejected by the recorder.
 
 use std::io::{BufRead, BufReader};
-use std::process::{Child, Command, Stdio};
+use std::path::Path;
+use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
 use teleop_scenario::topology::READY;
@@ -23,7 +24,7 @@ use teleop_transport::pin::publisher_pid;
 use teleop_transport::service::{Session, Settings, remove_run_files};
 
 mod common;
-use common::{assert_cleaned_up, summary, teleop};
+use common::{assert_cleaned_up, children_of, summary, teleop, wait_until};
 
 /// The intruder's run id, hex, when this binary runs as the intruder.
 const INTRUDER: &str = "TELEOP_INTRUDER_RUN";
@@ -170,6 +171,35 @@ struct Cleanup {
     run_id: Option<u64>,
 }
 
+impl Cleanup {
+    /// Starts `teleop run --no-plots ARGS --out OUT`, its output discarded.
+    fn start(args: &[&str], out: &Path) -> Self {
+        let supervisor = teleop()
+            .args(["run", "--no-plots"])
+            .args(args)
+            .arg("--out")
+            .arg(out)
+            .stdout(Stdio::null())
+            .spawn()
+            .unwrap();
+        Cleanup {
+            supervisor,
+            intruder: None,
+            run_id: None,
+        }
+    }
+
+    /// Waits for the supervisor to end (a hang guard of 2 minutes, not a timing check).
+    fn wait_for_the_run(&mut self) -> ExitStatus {
+        let mut status = None;
+        wait_until("the run to end", Duration::from_secs(120), || {
+            status = self.supervisor.try_wait().unwrap();
+            status.is_some()
+        });
+        status.unwrap()
+    }
+}
+
 impl Drop for Cleanup {
     fn drop(&mut self) {
         if let Some(c) = &mut self.intruder {
@@ -193,28 +223,12 @@ impl Drop for Cleanup {
 
 /// A role child of `parent` by name: (pid, run id).
 fn role_of(parent: u32, role: &str) -> Option<(i32, u64)> {
-    std::fs::read_dir("/proc").ok()?.flatten().find_map(|e| {
-        let pid: u32 = e.file_name().to_str()?.parse().ok()?;
-        let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
-        let ppid: u32 = stat
-            .rsplit(')')
-            .next()?
-            .split_whitespace()
-            .nth(1)?
-            .parse()
-            .ok()?;
-        let cmdline = std::fs::read(format!("/proc/{pid}/cmdline")).ok()?;
-        let args: Vec<String> = String::from_utf8_lossy(&cmdline)
-            .split('\0')
-            .map(str::to_string)
-            .collect();
-        if ppid != parent || args.get(1).map(String::as_str) != Some("role") {
+    children_of(parent).into_iter().find_map(|(pid, cmdline)| {
+        let args: Vec<&str> = cmdline.split_whitespace().collect();
+        if args.get(1..3) != Some(&["role", role][..]) {
             return None;
         }
-        if args.get(2).map(String::as_str) != Some(role) {
-            return None;
-        }
-        let id = args.iter().position(|a| a == "--run-id")?;
+        let id = args.iter().position(|&a| a == "--run-id")?;
         Some((pid as i32, u64::from_str_radix(args.get(id + 1)?, 16).ok()?))
     })
 }
@@ -233,14 +247,6 @@ fn stopped(pid: i32) -> bool {
         .unwrap_or(false)
 }
 
-fn wait_until(what: &str, timeout: Duration, mut done: impl FnMut() -> bool) {
-    let deadline = Instant::now() + timeout;
-    while !done() {
-        assert!(Instant::now() < deadline, "timed out waiting for {what}");
-        std::thread::sleep(Duration::from_millis(5));
-    }
-}
-
 #[test]
 fn a_foreign_publisher_on_a_live_run_is_refused_and_the_run_equals_the_reference() {
     let dir = tempfile::tempdir().unwrap();
@@ -252,19 +258,7 @@ fn a_foreign_publisher_on_a_live_run_is_refused_and_the_run_equals_the_reference
         "--fault",
         "kind=stop,process=operator,at_s=0.5,duration_s=600",
     ];
-    let supervisor = teleop()
-        .args(["run", "--mode", "lockstep", "--no-plots"])
-        .args(args)
-        .arg("--out")
-        .arg(&out)
-        .stdout(Stdio::null())
-        .spawn()
-        .unwrap();
-    let mut cleanup = Cleanup {
-        supervisor,
-        intruder: None,
-        run_id: None,
-    };
+    let mut cleanup = Cleanup::start(&[&["--mode", "lockstep"][..], &args].concat(), &out);
     let parent = cleanup.supervisor.id();
     let mut operator = None;
     wait_until("the operator process", Duration::from_secs(60), || {
@@ -325,14 +319,7 @@ fn a_foreign_publisher_on_a_live_run_is_refused_and_the_run_equals_the_reference
     assert!(line("wider").starts_with("refused"), "{report:?}");
 
     teleop_transport::sys::send_signal(operator, libc::SIGCONT).unwrap();
-    let deadline = Instant::now() + Duration::from_secs(120);
-    let status = loop {
-        if let Some(status) = cleanup.supervisor.try_wait().unwrap() {
-            break status;
-        }
-        assert!(Instant::now() < deadline, "the run did not end");
-        std::thread::sleep(Duration::from_millis(20));
-    };
+    let status = cleanup.wait_for_the_run();
     assert_eq!(status.code(), Some(0));
     // The intruder kept its forged ready word's publisher until now (a sample whose publisher
     // has gone may never be delivered): let it go.
@@ -387,32 +374,21 @@ fn a_foreign_publisher_on_a_live_run_is_refused_and_the_run_equals_the_reference
 fn a_process_squatting_a_dead_producers_slot_is_detected_and_reported() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
-    let supervisor = teleop()
-        .args(["run", "--no-plots"])
-        .args([
-            "--set",
-            "run.duration_s=20",
-            "--set",
-            "safety.watchdog_ticks=100",
-            "--set",
-            "supervisor.restart=on-failure",
-            "--set",
-            "safety.recover=true",
-            // A hand gentle enough for the damped master while its partner is gone (as in
-            // tests/faults.rs).
-            "--set",
-            "operator.force={kind=\"sine\",amplitude=[30.0,0.0],omega=2.0}",
-        ])
-        .arg("--out")
-        .arg(&out)
-        .stdout(Stdio::null())
-        .spawn()
-        .unwrap();
-    let mut cleanup = Cleanup {
-        supervisor,
-        intruder: None,
-        run_id: None,
-    };
+    let args = [
+        "--set",
+        "run.duration_s=20",
+        "--set",
+        "safety.watchdog_ticks=100",
+        "--set",
+        "supervisor.restart=on-failure",
+        "--set",
+        "safety.recover=true",
+        // A hand gentle enough for the damped master while its partner is gone (as in
+        // tests/faults.rs).
+        "--set",
+        "operator.force={kind=\"sine\",amplitude=[30.0,0.0],omega=2.0}",
+    ];
+    let mut cleanup = Cleanup::start(&args, &out);
     let parent = cleanup.supervisor.id();
     // Running: the supervisor has flushed rows.
     wait_until("the run's first rows", Duration::from_secs(60), || {
@@ -454,14 +430,7 @@ fn a_process_squatting_a_dead_producers_slot_is_detected_and_reported() {
     );
     continued.unwrap();
     // The restarted slave finds its slot taken and fails, as often as the policy allows.
-    let deadline = Instant::now() + Duration::from_secs(120);
-    let status = loop {
-        if let Some(status) = cleanup.supervisor.try_wait().unwrap() {
-            break status;
-        }
-        assert!(Instant::now() < deadline, "the run did not end");
-        std::thread::sleep(Duration::from_millis(20));
-    };
+    let status = cleanup.wait_for_the_run();
     drop(stdin);
     report.extend(lines.map_while(Result::ok));
     assert!(

@@ -9,7 +9,7 @@ use teleop::trace::read_csv;
 use teleop_transport::service::run_files;
 
 mod common;
-use common::{assert_cleaned_up, hlog_counts, processes_of, run_id, summary, teleop};
+use common::{assert_cleaned_up, children_of, hlog_counts, processes_of, run_id, summary, teleop};
 use teleop_scenario::Channel;
 
 /// `teleop sim` and `teleop run --mode lockstep` on the same arguments; returns both folders.
@@ -204,28 +204,6 @@ fn a_bad_scenario_starts_nothing() {
     assert_eq!(output.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&output.stderr).contains("`master.m1`"));
     assert!(!out.exists());
-}
-
-/// The role processes whose parent is `pid`, with their command lines.
-fn children_of(pid: u32) -> Vec<(u32, String)> {
-    std::fs::read_dir("/proc")
-        .unwrap()
-        .flatten()
-        .filter_map(|e| e.file_name().to_str()?.parse::<u32>().ok())
-        .filter_map(|p| {
-            let stat = std::fs::read_to_string(format!("/proc/{p}/stat")).ok()?;
-            // The parent pid is the second field after the parenthesised command name.
-            let ppid: u32 = stat
-                .rsplit(')')
-                .next()?
-                .split_whitespace()
-                .nth(1)?
-                .parse()
-                .ok()?;
-            let cmdline = std::fs::read(format!("/proc/{p}/cmdline")).ok()?;
-            (ppid == pid).then(|| (p, String::from_utf8_lossy(&cmdline).replace('\0', " ")))
-        })
-        .collect()
 }
 
 #[test]
