@@ -5,7 +5,7 @@
 use std::net::UdpSocket;
 use std::time::{Duration, Instant};
 
-use teleop_wire::clock::{ClockEstimator, PING_LAYOUT, Ping, Timestamps};
+use teleop_wire::clock::{ClockEstimator, PING_LAYOUT, Ping, Timestamps, WINDOW};
 use teleop_wire::{Sender, Stream, decode};
 
 /// Not a topology channel: the pings' own stream id.
@@ -45,6 +45,7 @@ fn loopback_pings_give_an_offset_near_zero() {
         .unwrap();
     let mut sender = Sender::new(PINGS);
     let mut estimator = ClockEstimator::new();
+    let mut pings = Vec::new();
     let mut buf = [0u8; 128];
     for id in 0..40 {
         let t1 = now();
@@ -54,7 +55,9 @@ fn loopback_pings_give_an_offset_near_zero() {
         let t4 = now();
         let reply = decode(&PINGS, &buf[..n]).unwrap().payload;
         assert_eq!(reply.id, id);
-        estimator.add(Timestamps::of(&reply, t4)).unwrap();
+        let t = Timestamps::of(&reply, t4);
+        pings.push(t);
+        estimator.add(t).unwrap();
         std::thread::sleep(Duration::from_millis(2));
     }
     let len = sender
@@ -78,6 +81,13 @@ fn loopback_pings_give_an_offset_near_zero() {
     );
     // Guaranteed by the method: one clock, so the truth is 0.
     assert!(e.offset_ns.unsigned_abs() <= e.uncertainty_ns + 1, "{e:?}");
-    // Loopback on a busy 2-core machine: the best of 16 round trips is far under 10 ms.
-    assert!(e.uncertainty_ns < 5_000_000, "{e:?}");
+    // And it is the estimate of the window's fastest ping on the real clock (the newest of
+    // equals), whatever the machine made the round trips.
+    let best = pings[pings.len() - WINDOW..]
+        .iter()
+        .rev()
+        .min_by_key(|t| t.round_trip_ns().unwrap())
+        .unwrap();
+    assert_eq!(e.round_trip_ns, best.round_trip_ns().unwrap(), "{e:?}");
+    assert_eq!(e.offset_ns, best.offset_ns(), "{e:?}");
 }

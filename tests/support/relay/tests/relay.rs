@@ -87,29 +87,29 @@ fn udp_echo_through_the_relay_takes_at_least_the_configured_delay_each_way() {
     client
         .set_read_timeout(Some(Duration::from_secs(2)))
         .unwrap();
-    let mut round_trips = Vec::new();
+    let config = Config {
+        delay_ns: 20_000_000,
+        jitter_ns: 5_000_000,
+        loss: 0.0,
+        seed: 3,
+    };
     let mut buf = [0u8; 64];
     for i in 0u32..20 {
         let sent = Instant::now();
         client.send(&i.to_le_bytes()).unwrap();
         let n = client.recv(&mut buf).unwrap();
-        round_trips.push(sent.elapsed());
+        let round_trip = sent.elapsed();
         assert_eq!(&buf[..n], &i.to_le_bytes());
+        // One datagram in flight at a time: the i-th each way, held for exactly its draw (a
+        // lower bound whatever else the machine adds).
+        let holds = config.hold(Direction::ToTarget, 0, i.into())
+            + config.hold(Direction::ToClient, 0, i.into());
+        assert!(round_trip >= holds, "{i}: {round_trip:?} < {holds:?}");
+        assert!(holds >= Duration::from_millis(30), "{holds:?}");
     }
-    round_trips.sort();
-    eprintln!(
-        "round trips: min {:?} median {:?} max {:?}",
-        round_trips[0], round_trips[10], round_trips[19]
-    );
-    assert!(
-        round_trips[0] >= Duration::from_millis(30),
-        "{round_trips:?}"
-    );
-    // The draws spread: not every round trip is the minimum (holds are uniform on 15..25 ms).
-    assert!(
-        round_trips[19] - round_trips[0] > Duration::from_millis(2),
-        "{round_trips:?}"
-    );
+    // The draws spread (uniform on 15..25 ms each way), so the bound above is not one number.
+    let first = config.hold(Direction::ToTarget, 0, 0);
+    assert!((1..20).any(|i| config.hold(Direction::ToTarget, 0, i) != first));
 }
 
 /// Tells the sink that the test has sent everything.
@@ -148,17 +148,24 @@ fn a_seeded_udp_run_drops_exactly_the_datagrams_the_seed_names() {
         client.send_to(&i.to_le_bytes(), r.listen).unwrap();
         std::thread::sleep(Duration::from_micros(200));
     }
-    // Past the relay's 1 ms hold by far, the end marker goes straight to the sink.
-    std::thread::sleep(Duration::from_millis(300));
-    client.send_to(&END.to_le_bytes(), sink_addr).unwrap();
-    let mut received = reader.join().unwrap();
-    received.sort();
     let config = Config {
         delay_ns: 1_000_000,
         jitter_ns: 0,
         loss,
         seed,
     };
+    // The end marker goes through the relay too, after everything else (no jitter: each
+    // datagram is held the same 1 ms from its arrival, so none overtakes another): sent again
+    // under the next index for as long as the seed drops it, so no sleep has to outwait the
+    // relay.
+    for i in n.. {
+        client.send_to(&END.to_le_bytes(), r.listen).unwrap();
+        if !config.dropped(Direction::ToTarget, i.into()) {
+            break;
+        }
+    }
+    let mut received = reader.join().unwrap();
+    received.sort();
     let expected: Vec<u32> = (0..n)
         .filter(|&i| !config.dropped(Direction::ToTarget, i as u64))
         .collect();
