@@ -7,6 +7,8 @@
 pub mod bench;
 pub mod interrupted;
 pub mod metrics;
+#[cfg(feature = "net")]
+pub mod net;
 pub mod plots;
 pub mod record;
 pub mod role;

@@ -226,6 +226,10 @@ pub const READY: &str = "supervisor/ready";
 /// transport), so a recorder that is descheduled holds the run up instead of losing samples.
 pub const RECORDED: &str = "supervisor/recorded";
 
+/// A site's `link` says here, once a second and when it ends, what it has seen of the network
+/// (`teleop site`). The supervisor keeps the latest for `summary.json`'s `link`.
+pub const LINK_FIGURES: &str = "link/figures";
+
 /// The supervisor's one wake-up event: ready words and its reaper notify it (the runtime's
 /// futex event has no descriptor to wait on two at once). No channel wakes it per sample: the
 /// recorder drains every channel on the supervisor's own clock, so a robot's publish never

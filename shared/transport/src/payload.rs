@@ -37,8 +37,9 @@ pub struct Header {
     pub publish_ns: u64,
     /// `FLAG_*` bits.
     pub flags: u32,
-    /// Keeps the layout free of implicit padding.
-    pub reserved: u32,
+    /// A sample a site's `link` republished: how long the network hop took, ns (the peer's send
+    /// to this link's receipt, offset-corrected; saturated at `u32::MAX`). 0 for a local sample.
+    pub hop_ns: u32,
 }
 layout!(Header, 40);
 
@@ -241,8 +242,47 @@ pub struct ReadySample {
     pub process: u32,
     /// The ids of the role's publishers, at its output channels (`[0, 0]` elsewhere).
     pub outputs: Pins,
+    /// A site's `link` speaking for the other site's roles: tick 0's time the master site
+    /// handed out, in this host's clock (0: none; the supervisor chooses `t0`).
+    pub t0_ns: u64,
 }
-payload!(ReadySample, 176);
+payload!(ReadySample, 184);
+
+/// `ReadySample::process` of a `link`'s first word: the peer answered and runs the same
+/// scenario (its words for the other site's roles follow).
+pub const READY_LINK: u32 = 4;
+
+/// `link/figures`: what a site's `link` has seen of the network, once a second and at its end.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable, ZeroCopySend)]
+#[type_name("teleop::LinkSample")]
+pub struct LinkSample {
+    /// Header.
+    pub header: Header,
+    /// The peer's clock minus this host's, ns (four-timestamp estimate).
+    pub offset_ns: i64,
+    /// Its uncertainty: half the round trip of the ping it rests on, ns.
+    pub uncertainty_ns: u64,
+    /// Round trip of the pings in the estimator's window, p50 and p99, ns.
+    pub round_trip_p50_ns: u64,
+    /// See `round_trip_p50_ns`.
+    pub round_trip_p99_ns: u64,
+    /// Pings answered.
+    pub pings: u64,
+    /// Samples this link sent to the peer.
+    pub sent: u64,
+    /// Samples that arrived from the peer (delivered, stale and rejected).
+    pub received: u64,
+    /// Sequence numbers the peer's samples skipped.
+    pub lost: u64,
+    /// Samples that arrived after a newer one of their stream (dropped).
+    pub reordered: u64,
+    /// Messages refused: not a frame of this build's format, layout or streams.
+    pub rejected: u64,
+    /// CLOCK_MONOTONIC when the peer was last heard, ns.
+    pub last_heard_ns: u64,
+}
+payload!(LinkSample, 128);
 
 impl From<Kinematics> for KinematicsSample {
     fn from(k: Kinematics) -> Self {

@@ -54,6 +54,30 @@ impl<T: Payload, S: Kind> Outbox<T, S> {
         self.sent()
     }
 
+    /// Publishes a sample that arrived from another site as its own: its tick and flags as
+    /// sent, `publish_ns` the sender's time in this host's clock, `hop_ns` the network hop.
+    pub fn republish(
+        &mut self,
+        mut body: T,
+        publish_ns: u64,
+        hop_ns: u32,
+    ) -> Result<(), ChannelError> {
+        let sample = self
+            .publisher
+            .loan_uninit()
+            .map_err(|e| ChannelError::new("loaning a sample", e))?;
+        let (tick, flags) = (body.header().tick, body.header().flags);
+        let header = body.header_mut();
+        self.stamp(header, tick, flags);
+        header.publish_ns = publish_ns;
+        header.hop_ns = hop_ns;
+        sample
+            .write_payload(body)
+            .send()
+            .map_err(|e| ChannelError::new("sending a sample", e))?;
+        self.sent()
+    }
+
     /// Fills in the header of the next sample; the publish time is taken last, just before
     /// the send.
     fn stamp(&self, header: &mut Header, tick: u64, flags: u32) {
@@ -61,6 +85,7 @@ impl<T: Payload, S: Kind> Outbox<T, S> {
         header.tick = tick;
         header.seq = self.seq;
         header.flags = flags;
+        header.hop_ns = 0;
         header.publish_ns = monotonic_ns();
     }
 

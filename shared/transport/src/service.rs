@@ -18,7 +18,7 @@ use super::payload::{
 };
 use super::port::{Inbox, Outbox};
 use teleop_scenario::topology::{
-    Carries, Channel, READY, RECORDED, START, SUPERVISOR_INBOX, Wakes,
+    Carries, Channel, LINK_FIGURES, READY, RECORDED, START, SUPERVISOR_INBOX, Wakes,
 };
 
 /// Samples a subscriber may hold unread. The recorder needs slack to ride out being descheduled
@@ -235,6 +235,14 @@ impl<S: Kind> Session<S> {
                 max_publishers: 8,
                 max_subscribers: 1,
                 event: Some(SUPERVISOR_INBOX),
+                ..Settings::RUN
+            },
+            // A site's link, and a restarted one while the dead one's node is not cleaned yet.
+            LINK_FIGURES => Settings {
+                history: 1,
+                max_buffer: 8,
+                max_publishers: 2,
+                max_subscribers: 2,
                 ..Settings::RUN
             },
             // The supervisor publishes; both robots (and restarted ones, until the dead are

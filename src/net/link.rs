@@ -1,0 +1,713 @@
+//! The `link` role of a site (DISTANCE.md §3): carries the run's channels between this site's
+//! iceoryx2 services and zenoh. It sends every channel this site's roles publish and republishes
+//! every channel the other site's roles publish, so that each site's roles and recorder see the
+//! whole run. It also answers and sends the four-timestamp pings of the clock estimate and, on
+//! the master site, hands out tick 0's time.
+//!
+//! Two threads, each with its own iceoryx2 node: the outbound one sleeps on the local robot's
+//! bilateral channel (the one whose consumer is across the network) and sends; the inbound one
+//! sleeps on zenoh's queue and republishes. The link's own code on the sample path neither
+//! allocates nor locks; zenoh copies each message into a buffer of its own.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc;
+use std::time::Duration;
+
+use anyhow::{Context, Result, anyhow};
+use bytemuck::{Pod, Zeroable};
+use teleop_scenario::Channel;
+use teleop_scenario::topology::{Carries, LINK_FIGURES, READY, START};
+use teleop_transport::clock::monotonic_ns;
+use teleop_transport::payload::{
+    BilateralSample, ForceSample, KinematicsSample, LinkSample, Payload, Pins, PublisherId,
+    READY_LINK, ReadySample, StartSample, TelemetrySample,
+};
+use teleop_transport::port::{Inbox, Outbox};
+use teleop_transport::service::Session;
+use teleop_transport::shutdown;
+use teleop_wire::clock::{ClockEstimator, Ping, Timestamps};
+use teleop_wire::{Received, Receiver, Sender, Stream};
+use zenoh::Wait;
+use zenoh::handlers::FifoChannelHandler;
+use zenoh::sample::Sample;
+
+use super::config::{Credentials, Endpoint, session_config};
+use super::layouts;
+use super::{Site, key};
+
+/// The link ended normally (asked to stop).
+pub const EXIT_STOPPED: i32 = 0;
+/// The peer runs another scenario or another build's wire format.
+pub const EXIT_MISMATCH: i32 = 2;
+/// No peer answered within `--wait-s`.
+pub const EXIT_NO_PEER: i32 = 3;
+
+/// Pings a second: the estimate's window of `PING_WINDOW` then spans 12.8 s, enough pings to
+/// find fast ones under a few ms of jitter (a 16-ping window erred by ~280 µs at ±2 ms).
+const PING_EVERY_NS: u64 = 50_000_000;
+/// Pings the clock estimate looks at.
+const PING_WINDOW: usize = 256;
+/// How long the outbound side sleeps at most: what a quiet channel (telemetry after the
+/// robot's last tick) waits to be sent.
+const DRAIN_EVERY_NS: u64 = 2_000_000;
+/// A hello a handshake sends this often until the peer has heard it.
+const HELLO_EVERY: Duration = Duration::from_millis(50);
+/// Samples zenoh queues for the inbound thread: 8 channels for more than 100 ticks.
+const QUEUE: usize = 1024;
+
+/// What the link is given by its supervisor.
+#[derive(Debug, Clone)]
+pub struct LinkArgs {
+    /// Which site this is.
+    pub site: Site,
+    /// The run id.
+    pub run_id: u64,
+    /// The resolved scenario's hash (both sites must agree).
+    pub scenario_hash: u64,
+    /// Where to meet the peer.
+    pub endpoint: Endpoint,
+    /// How long to wait for the peer.
+    pub wait_s: f64,
+    /// TLS credentials, for a `tls/` endpoint.
+    pub credentials: Option<Credentials>,
+    /// The resolved scenario file (for its tick count in reports).
+    pub scenario: PathBuf,
+}
+
+/// The handshake message: format version, the site, whether it has heard the peer, and the
+/// hashes that must match.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Pod, Zeroable)]
+struct Hello {
+    magic: [u8; 4],
+    version: u16,
+    site: u8,
+    heard: u8,
+    scenario: u64,
+    layouts: u64,
+}
+
+const HELLO_MAGIC: [u8; 4] = *b"TLHI";
+
+/// The four payload layouts in one number: a build whose payloads differ is refused at the
+/// handshake rather than sample by sample.
+const LAYOUTS: u64 = layouts::KINEMATICS
+    ^ layouts::FORCE.rotate_left(16)
+    ^ layouts::BILATERAL.rotate_left(32)
+    ^ layouts::TELEMETRY.rotate_left(48);
+
+/// Runs the link; returns its exit code.
+pub fn run(args: &LinkArgs) -> Result<i32> {
+    shutdown::install();
+    let config = session_config(&args.endpoint, args.wait_s, args.credentials.as_ref())?;
+    let session = match zenoh::open(config).wait() {
+        Ok(s) => s,
+        Err(e) => {
+            let code = match &args.endpoint {
+                Endpoint::Connect(_) => EXIT_NO_PEER,
+                Endpoint::Listen(_) => 1,
+            };
+            eprintln!(
+                "teleop link: {} {}: {e}",
+                match &args.endpoint {
+                    Endpoint::Connect(_) => "no peer answered at",
+                    Endpoint::Listen(_) => "cannot listen at",
+                },
+                args.endpoint.locator()
+            );
+            return Ok(code);
+        }
+    };
+    let from_peer = session
+        .declare_subscriber(key(args.site.other(), "**"))
+        .with(zenoh::handlers::FifoChannel::new(QUEUE))
+        .wait()
+        .map_err(|e| anyhow!("subscribing to the peer: {e}"))?;
+    if let Err(code) = handshake(&session, &from_peer, args) {
+        return Ok(code);
+    }
+    let iox = Session::new(args.run_id, "link")?;
+    let stop = Arc::new(AtomicBool::new(false));
+    let sent = Arc::new(AtomicU64::new(0));
+    let (to_main, from_inbound) = mpsc::channel();
+    let inbound = {
+        let (session, stop, sent, args) =
+            (session.clone(), stop.clone(), sent.clone(), args.clone());
+        std::thread::Builder::new()
+            .name("link-in".into())
+            .spawn(move || inbound(&args, &session, from_peer, &stop, &sent, to_main))
+            .context("starting the link's inbound thread")?
+    };
+    let result = outbound(args, &iox, &session, &from_inbound, &stop, &sent);
+    stop.store(true, Ordering::SeqCst);
+    let inbound = inbound
+        .join()
+        .map_err(|_| anyhow!("the inbound thread panicked"))?;
+    // Says goodbye so the peer need not wait out its silence to know.
+    let _ = session.put(key(args.site, "bye"), vec![0u8]).wait();
+    let _ = session.close().wait();
+    result?;
+    inbound?;
+    Ok(EXIT_STOPPED)
+}
+
+/// Exchanges hellos until both ends have heard each other with matching hashes; `Err(code)`
+/// when the peer differs or never answers.
+fn handshake(
+    session: &zenoh::Session,
+    from_peer: &zenoh::pubsub::Subscriber<FifoChannelHandler<Sample>>,
+    args: &LinkArgs,
+) -> Result<(), i32> {
+    let until = std::time::Instant::now() + Duration::from_secs_f64(args.wait_s);
+    let mut heard = false;
+    loop {
+        say_hello(session, args, heard);
+        match from_peer.recv_timeout(HELLO_EVERY) {
+            Ok(Some(sample)) if sample.key_expr().as_str().ends_with("/hello") => {
+                let bytes = sample.payload().to_bytes();
+                let Some(peer) = bytemuck::try_from_bytes::<Hello>(&bytes).ok().copied() else {
+                    eprintln!(
+                        "teleop link: the peer's hello is not this build's ({} bytes)",
+                        bytes.len()
+                    );
+                    return Err(EXIT_MISMATCH);
+                };
+                if peer.magic != HELLO_MAGIC
+                    || peer.version != teleop_wire::FORMAT_VERSION
+                    || peer.layouts != LAYOUTS
+                {
+                    eprintln!(
+                        "teleop link: the peer at {} runs another wire format (version {}, layouts {:016x}; ours {}, {:016x})",
+                        args.endpoint.locator(),
+                        peer.version,
+                        peer.layouts,
+                        teleop_wire::FORMAT_VERSION,
+                        LAYOUTS
+                    );
+                    return Err(EXIT_MISMATCH);
+                }
+                if peer.scenario != args.scenario_hash {
+                    eprintln!(
+                        "teleop link: the peer at {} runs another scenario (its hash {:016x}, ours {:016x})",
+                        args.endpoint.locator(),
+                        peer.scenario,
+                        args.scenario_hash
+                    );
+                    // The peer learns it from our hello too.
+                    say_hello(session, args, heard);
+                    return Err(EXIT_MISMATCH);
+                }
+                if peer.site == args.site as u8 {
+                    eprintln!(
+                        "teleop link: the peer at {} is a {} site too",
+                        args.endpoint.locator(),
+                        args.site.name()
+                    );
+                    return Err(EXIT_MISMATCH);
+                }
+                if peer.heard == 1 {
+                    // It has heard us; this answer tells it we heard it (the inbound thread
+                    // answers any hello after this, should this one be lost).
+                    say_hello(session, args, true);
+                    return Ok(());
+                }
+                heard = true;
+            }
+            Ok(_) => {}
+            Err(_) => return Err(1),
+        }
+        if std::time::Instant::now() >= until {
+            eprintln!(
+                "teleop link: no peer answered at {} within {} s",
+                args.endpoint.locator(),
+                args.wait_s
+            );
+            return Err(EXIT_NO_PEER);
+        }
+        if shutdown::requested().is_some() {
+            return Err(EXIT_STOPPED);
+        }
+    }
+}
+
+/// Sends this end's hello; `heard`: it has heard the peer's.
+fn say_hello(session: &zenoh::Session, args: &LinkArgs, heard: bool) {
+    let hello = Hello {
+        magic: HELLO_MAGIC,
+        version: teleop_wire::FORMAT_VERSION,
+        site: args.site as u8,
+        heard: heard as u8,
+        scenario: args.scenario_hash,
+        layouts: LAYOUTS,
+    };
+    // A lost hello is sent again; a session that is closing ends the handshake elsewhere.
+    let _ = session
+        .put(key(args.site, "hello"), bytemuck::bytes_of(&hello).to_vec())
+        .wait();
+}
+
+/// What the inbound thread tells the outbound one.
+enum Told {
+    /// The ids of its publishers, by channel: announced in the link's ready words.
+    Outputs(Pins),
+    /// Tick 0's time from the master site, in this host's clock.
+    StartAt(u64),
+}
+
+/// The outbound side, on the main thread: says ready, waits for the start, then sends.
+fn outbound(
+    args: &LinkArgs,
+    iox: &Session,
+    session: &zenoh::Session,
+    from_inbound: &mpsc::Receiver<Told>,
+    stop: &AtomicBool,
+    sent: &AtomicU64,
+) -> Result<()> {
+    let mut start_in = iox.open::<StartSample>(START)?.subscriber(4)?;
+    let mut ready = iox.open::<ReadySample>(READY)?.publisher()?;
+    let mut out = Outgoing::open(iox, args.site)?;
+    let pid = std::process::id();
+    ready.publish(
+        0,
+        ReadySample {
+            pid,
+            process: READY_LINK,
+            ..ReadySample::default()
+        },
+        0,
+    )?;
+    let outputs = match from_inbound.recv() {
+        Ok(Told::Outputs(p)) => p,
+        _ => return Err(anyhow!("the inbound thread ended before opening its ports")),
+    };
+    // The slave site starts at the master site's t0; the master site's supervisor chooses it.
+    let t0_ns = match args.site {
+        Site::Master => 0,
+        Site::Slave => loop {
+            match from_inbound.recv_timeout(Duration::from_millis(50)) {
+                Ok(Told::StartAt(t0)) => break t0,
+                Ok(_) => {}
+                Err(mpsc::RecvTimeoutError::Timeout) => {}
+                Err(mpsc::RecvTimeoutError::Disconnected) => {
+                    return Err(anyhow!("the inbound thread ended before the start"));
+                }
+            }
+            out.ping(session, args.site, 0)?;
+            if shutdown::requested().is_some() {
+                return Ok(());
+            }
+        },
+    };
+    for process in args.site.other().processes() {
+        let word = ReadySample {
+            pid,
+            process: process.index() as u32,
+            outputs,
+            t0_ns,
+            ..ReadySample::default()
+        };
+        ready.publish(0, word, 0)?;
+    }
+    let start = loop {
+        match start_in.wait_for(0, Some(monotonic_ns() + PING_EVERY_NS)) {
+            Ok(Some((s, _))) if s.to_pid == 0 || s.to_pid == pid => break s,
+            Ok(_) => {}
+            Err(_) => return Ok(()),
+        }
+        out.ping(session, args.site, 0)?;
+        if shutdown::requested().is_some() {
+            return Ok(());
+        }
+    };
+    drop(ready);
+    out.pin(&start.pins);
+    let t0_master = match args.site {
+        Site::Master => start.t0_ns,
+        Site::Slave => 0,
+    };
+    let mut next_ping = 0;
+    loop {
+        out.wait(DRAIN_EVERY_NS);
+        let stopping = shutdown::requested().is_some();
+        out.send_all(session, args.site, sent)?;
+        let now = monotonic_ns();
+        if now >= next_ping {
+            out.ping(session, args.site, t0_master)?;
+            next_ping = now + PING_EVERY_NS;
+        }
+        if stopping || stop.load(Ordering::SeqCst) {
+            return Ok(());
+        }
+    }
+}
+
+/// The local channels the link sends, each with its wire sender.
+struct Outgoing {
+    /// The channel whose consumer is across the network: the link sleeps on it.
+    hot: Inbox<BilateralSample>,
+    hot_sender: Sender<BilateralSample>,
+    hot_channel: Channel,
+    kinematics: Vec<(Channel, Inbox<KinematicsSample>, Sender<KinematicsSample>)>,
+    forces: Vec<(Channel, Inbox<ForceSample>, Sender<ForceSample>)>,
+    telemetry: Vec<(Channel, Inbox<TelemetrySample>, Sender<TelemetrySample>)>,
+    ping_id: u64,
+    buf: [u8; 512],
+}
+
+/// The wire stream of `channel`, carrying `T` of layout `layout`.
+fn stream<T: Pod>(channel: Channel, layout: u64) -> Stream<T> {
+    Stream::new(channel.spec().stream, layout)
+}
+
+impl Outgoing {
+    fn open(iox: &Session, site: Site) -> Result<Self> {
+        let local = |c: &Channel| site.processes().contains(&c.spec().producer);
+        let mut hot = None;
+        let (mut kinematics, mut forces, mut telemetry) = (Vec::new(), Vec::new(), Vec::new());
+        for c in Channel::ALL.iter().filter(|c| local(c)) {
+            let c = *c;
+            match c.spec().carries {
+                Carries::Bilateral => {
+                    let inbox = iox.open_channel::<BilateralSample>(c)?.subscriber(64)?;
+                    hot = Some((c, inbox));
+                }
+                Carries::Kinematics => kinematics.push((
+                    c,
+                    iox.open_channel(c)?.quiet_subscriber(64)?,
+                    Sender::new(stream(c, layouts::KINEMATICS)),
+                )),
+                Carries::Force => forces.push((
+                    c,
+                    iox.open_channel(c)?.quiet_subscriber(64)?,
+                    Sender::new(stream(c, layouts::FORCE)),
+                )),
+                Carries::Telemetry => telemetry.push((
+                    c,
+                    iox.open_channel(c)?.quiet_subscriber(64)?,
+                    Sender::new(stream(c, layouts::TELEMETRY)),
+                )),
+            }
+        }
+        let (hot_channel, hot) = hot.ok_or_else(|| anyhow!("a site without a robot"))?;
+        Ok(Outgoing {
+            hot,
+            hot_sender: Sender::new(stream(hot_channel, layouts::BILATERAL)),
+            hot_channel,
+            kinematics,
+            forces,
+            telemetry,
+            ping_id: 0,
+            buf: [0; 512],
+        })
+    }
+
+    /// Takes samples from the producers the start sample announced only.
+    fn pin(&mut self, pins: &Pins) {
+        let pin = |c: Channel| -> PublisherId { pins[c.index()] };
+        self.hot.pin(pin(self.hot_channel));
+        for (c, inbox, _) in &mut self.kinematics {
+            inbox.pin(pin(*c));
+        }
+        for (c, inbox, _) in &mut self.forces {
+            inbox.pin(pin(*c));
+        }
+        for (c, inbox, _) in &mut self.telemetry {
+            inbox.pin(pin(*c));
+        }
+    }
+
+    fn wait(&self, timeout_ns: u64) {
+        let _ = self.hot.wait_wakeup(Some(timeout_ns));
+    }
+
+    /// Sends everything that has arrived, the bilateral sample first.
+    fn send_all(&mut self, session: &zenoh::Session, site: Site, sent: &AtomicU64) -> Result<()> {
+        let mut n = 0;
+        n += send_from(
+            &mut self.hot,
+            &mut self.hot_sender,
+            self.hot_channel,
+            session,
+            site,
+            &mut self.buf,
+        )?;
+        for (c, inbox, sender) in &mut self.kinematics {
+            n += send_from(inbox, sender, *c, session, site, &mut self.buf)?;
+        }
+        for (c, inbox, sender) in &mut self.forces {
+            n += send_from(inbox, sender, *c, session, site, &mut self.buf)?;
+        }
+        for (c, inbox, sender) in &mut self.telemetry {
+            n += send_from(inbox, sender, *c, session, site, &mut self.buf)?;
+        }
+        sent.fetch_add(n, Ordering::Relaxed);
+        Ok(())
+    }
+
+    /// One ping request; on the master site, also tick 0's time (every ping carries it, so a
+    /// lost one or a restarted peer link still learns it).
+    fn ping(&mut self, session: &zenoh::Session, site: Site, t0_ns: u64) -> Result<()> {
+        self.ping_id += 1;
+        let ping = Ping::request(self.ping_id, monotonic_ns());
+        put(session, &key(site, "ping"), bytemuck::bytes_of(&ping))?;
+        if t0_ns != 0 {
+            put(session, &key(site, "start"), &t0_ns.to_le_bytes())?;
+        }
+        Ok(())
+    }
+}
+
+fn put(session: &zenoh::Session, key: &str, bytes: &[u8]) -> Result<()> {
+    session
+        .put(key, bytes.to_vec())
+        .congestion_control(zenoh::qos::CongestionControl::Block)
+        .priority(zenoh::qos::Priority::RealTime)
+        .express(true)
+        .wait()
+        .map_err(|e| anyhow!("sending on {key}: {e}"))
+}
+
+fn send_from<T: Payload>(
+    inbox: &mut Inbox<T>,
+    sender: &mut Sender<T>,
+    channel: Channel,
+    session: &zenoh::Session,
+    site: Site,
+    buf: &mut [u8],
+) -> Result<u64> {
+    let mut n = 0;
+    while let Some((sample, _)) = inbox.try_receive()? {
+        let len = sender.encode(&sample, monotonic_ns(), buf)?;
+        put(session, &data_key(site, channel), &buf[..len])?;
+        n += 1;
+    }
+    Ok(n)
+}
+
+/// The key of `channel`'s samples from `site`.
+fn data_key(site: Site, channel: Channel) -> String {
+    key(site, &format!("data/{}", channel.name()))
+}
+
+/// The peer's channels, each with its wire receiver and the local publisher that republishes it.
+struct Incoming {
+    kinematics: Vec<(
+        Channel,
+        Receiver<KinematicsSample>,
+        Outbox<KinematicsSample>,
+    )>,
+    forces: Vec<(Channel, Receiver<ForceSample>, Outbox<ForceSample>)>,
+    bilateral: Vec<(Channel, Receiver<BilateralSample>, Outbox<BilateralSample>)>,
+    telemetry: Vec<(Channel, Receiver<TelemetrySample>, Outbox<TelemetrySample>)>,
+    /// Messages that named no stream of the peer's.
+    unknown: u64,
+}
+
+impl Incoming {
+    fn open(iox: &Session, site: Site) -> Result<Self> {
+        let remote = |c: &Channel| site.other().processes().contains(&c.spec().producer);
+        let mut me = Incoming {
+            kinematics: Vec::new(),
+            forces: Vec::new(),
+            bilateral: Vec::new(),
+            telemetry: Vec::new(),
+            unknown: 0,
+        };
+        for c in Channel::ALL.iter().filter(|c| remote(c)) {
+            let c = *c;
+            match c.spec().carries {
+                Carries::Kinematics => me.kinematics.push((
+                    c,
+                    Receiver::new(stream(c, layouts::KINEMATICS)),
+                    iox.open_channel(c)?.publisher()?,
+                )),
+                Carries::Force => me.forces.push((
+                    c,
+                    Receiver::new(stream(c, layouts::FORCE)),
+                    iox.open_channel(c)?.publisher()?,
+                )),
+                Carries::Bilateral => me.bilateral.push((
+                    c,
+                    Receiver::new(stream(c, layouts::BILATERAL)),
+                    iox.open_channel(c)?.publisher()?,
+                )),
+                Carries::Telemetry => me.telemetry.push((
+                    c,
+                    Receiver::new(stream(c, layouts::TELEMETRY)),
+                    iox.open_channel(c)?.publisher()?,
+                )),
+            }
+        }
+        Ok(me)
+    }
+
+    fn outputs(&self) -> Pins {
+        let mut pins = Pins::default();
+        for (c, _, o) in &self.kinematics {
+            pins[c.index()] = o.id();
+        }
+        for (c, _, o) in &self.forces {
+            pins[c.index()] = o.id();
+        }
+        for (c, _, o) in &self.bilateral {
+            pins[c.index()] = o.id();
+        }
+        for (c, _, o) in &self.telemetry {
+            pins[c.index()] = o.id();
+        }
+        pins
+    }
+
+    /// Republishes one data message of `channel`.
+    fn take(&mut self, channel: &str, bytes: &[u8], clock: &Clock, now: u64) -> Result<()> {
+        fn carry<T: Payload>(
+            list: &mut [(Channel, Receiver<T>, Outbox<T>)],
+            channel: &str,
+            bytes: &[u8],
+            clock: &Clock,
+            now: u64,
+        ) -> Result<bool> {
+            let Some((_, receiver, outbox)) = list.iter_mut().find(|(c, _, _)| c.name() == channel)
+            else {
+                return Ok(false);
+            };
+            if let Received::Deliver { frame, .. } = receiver.receive(bytes) {
+                let sent_local = clock.to_local(frame.send_ns);
+                let hop = now
+                    .saturating_sub(sent_local)
+                    .min(u64::from(u32::MAX))
+                    .max(1) as u32;
+                let published = clock.to_local(frame.payload.header().publish_ns);
+                outbox.republish(frame.payload, published, hop)?;
+            }
+            Ok(true)
+        }
+        let known = carry(&mut self.bilateral, channel, bytes, clock, now)?
+            || carry(&mut self.kinematics, channel, bytes, clock, now)?
+            || carry(&mut self.forces, channel, bytes, clock, now)?
+            || carry(&mut self.telemetry, channel, bytes, clock, now)?;
+        if !known {
+            self.unknown += 1;
+        }
+        Ok(())
+    }
+
+    /// The counts of `LinkSample`.
+    fn figures(&self, f: &mut LinkSample) {
+        fn add<T: Pod, O>(list: &[(Channel, Receiver<T>, O)], f: &mut LinkSample) {
+            for (_, r, _) in list {
+                f.received += r.received();
+                f.lost += r.sequence.lost;
+                f.reordered += r.sequence.stale;
+                f.rejected += r.rejections.total();
+            }
+        }
+        (f.received, f.lost, f.reordered, f.rejected) = (0, 0, 0, self.unknown);
+        f.received += self.unknown;
+        add(&self.kinematics, f);
+        add(&self.forces, f);
+        add(&self.bilateral, f);
+        add(&self.telemetry, f);
+    }
+}
+
+/// The clock estimate as the inbound thread keeps it.
+struct Clock {
+    estimator: ClockEstimator,
+    offset_ns: i64,
+}
+
+impl Clock {
+    fn to_local(&self, remote_ns: u64) -> u64 {
+        (i128::from(remote_ns) - i128::from(self.offset_ns)).clamp(0, i128::from(u64::MAX)) as u64
+    }
+}
+
+/// The inbound side: republishes the peer's samples, answers its pings, takes its answers to
+/// ours, and publishes the link's figures once a second.
+fn inbound(
+    args: &LinkArgs,
+    session: &zenoh::Session,
+    from_peer: zenoh::pubsub::Subscriber<FifoChannelHandler<Sample>>,
+    stop: &AtomicBool,
+    sent: &AtomicU64,
+    to_main: mpsc::Sender<Told>,
+) -> Result<()> {
+    let iox = Session::new(args.run_id, "link-in")?;
+    let mut incoming = Incoming::open(&iox, args.site)?;
+    let mut figures_out = iox.open::<LinkSample>(LINK_FIGURES)?.publisher()?;
+    let _ = to_main.send(Told::Outputs(incoming.outputs()));
+    let mut clock = Clock {
+        estimator: ClockEstimator::with_window(PING_WINDOW),
+        offset_ns: 0,
+    };
+    let mut told_start = false;
+    let mut figures = LinkSample::default();
+    let mut next_figures = monotonic_ns() + 1_000_000_000;
+    let other = args.site.other();
+    let prefix = key(other, "");
+    loop {
+        let arrived = from_peer.recv_timeout(Duration::from_millis(100));
+        let now = monotonic_ns();
+        match arrived {
+            Ok(Some(sample)) => {
+                figures.last_heard_ns = now;
+                let bytes = sample.payload().to_bytes();
+                let what = sample
+                    .key_expr()
+                    .as_str()
+                    .strip_prefix(prefix.as_str())
+                    .unwrap_or("");
+                if let Some(channel) = what.strip_prefix("data/") {
+                    incoming.take(channel, &bytes, &clock, now)?;
+                } else if what == "ping" {
+                    if let Ok(p) = bytemuck::try_pod_read_unaligned::<Ping>(&bytes) {
+                        let answer = p.answer(now, monotonic_ns());
+                        put(
+                            session,
+                            &key(args.site, "pong"),
+                            bytemuck::bytes_of(&answer),
+                        )?;
+                    }
+                } else if what == "pong" {
+                    if let Ok(p) = bytemuck::try_pod_read_unaligned::<Ping>(&bytes)
+                        && clock.estimator.add(Timestamps::of(&p, now)).is_ok()
+                        && let Some(e) = clock.estimator.estimate()
+                    {
+                        clock.offset_ns = e.offset_ns;
+                    }
+                } else if what == "start" && !told_start {
+                    if let Ok(t0) = bytemuck::try_pod_read_unaligned::<u64>(&bytes) {
+                        told_start = true;
+                        let _ = to_main.send(Told::StartAt(clock.to_local(t0)));
+                    }
+                } else if what == "hello" {
+                    say_hello(session, args, true);
+                } else if what == "bye" {
+                    // The peer ended its run: what it sent has all arrived (one session, in
+                    // order). Silence from now on is the robots' watchdogs' to act on.
+                }
+            }
+            Ok(None) => {}
+            Err(_) => return Ok(()),
+        }
+        if now >= next_figures || stop.load(Ordering::SeqCst) {
+            incoming.figures(&mut figures);
+            figures.sent = sent.load(Ordering::Relaxed);
+            if let Some(e) = clock.estimator.estimate() {
+                figures.offset_ns = e.offset_ns;
+                figures.uncertainty_ns = e.uncertainty_ns;
+            }
+            figures.round_trip_p50_ns = clock.estimator.round_trip_p50().unwrap_or(0);
+            figures.round_trip_p99_ns = clock.estimator.round_trip_p99().unwrap_or(0);
+            figures.pings = clock.estimator.accepted();
+            figures_out.publish(0, figures, 0)?;
+            next_figures = now + 1_000_000_000;
+            if stop.load(Ordering::SeqCst) {
+                return Ok(());
+            }
+        }
+    }
+}
