@@ -40,6 +40,61 @@ enum Command {
         #[arg(long, default_value = "0")]
         pin: String,
     },
+    /// Run one site of a run on two hosts joined by zenoh: `master` (operator and master) or
+    /// `slave` (slave and environment), each with its own supervisor and a link process. Build
+    /// with `cargo build --release --features net`.
+    #[command(after_long_help = SITE_HELP)]
+    Site {
+        /// Which site this host is.
+        #[arg(value_enum)]
+        site: SiteArg,
+        #[command(flatten)]
+        args: ScenarioArgs,
+        /// Pacing: as fast as the data allow, or at 1/T from the master site's t0.
+        #[arg(long, value_enum)]
+        mode: Option<ModeArg>,
+        /// Wait for the other site at this zenoh endpoint, e.g. `tcp/10.0.0.1:7447`.
+        #[arg(
+            long,
+            value_name = "ENDPOINT",
+            required_unless_present = "connect",
+            conflicts_with = "connect"
+        )]
+        listen: Option<String>,
+        /// Reach the other site at this zenoh endpoint, retrying until it answers.
+        #[arg(long, value_name = "ENDPOINT")]
+        connect: Option<String>,
+        /// How long to wait for the other site, s (then exit 1).
+        #[arg(long, default_value_t = 30.0)]
+        wait_s: f64,
+        /// TLS credentials for a `tls/` endpoint: DIR/ca.pem, DIR/<site>.pem, DIR/<site>.key.
+        #[arg(long, value_name = "DIR")]
+        credentials: Option<PathBuf>,
+    },
+    /// A site's link process (started by `teleop site`).
+    #[command(hide = true)]
+    Link {
+        /// The site it serves.
+        #[arg(long, value_enum)]
+        site: SiteArg,
+        /// The run id (hex).
+        #[arg(long, value_parser = parse_hex)]
+        run_id: u64,
+        /// The run's resolved scenario.
+        #[arg(long)]
+        scenario: PathBuf,
+        /// The scenario's hash (hex), which the peer must share.
+        #[arg(long, value_parser = parse_hex)]
+        hash: u64,
+        #[arg(long)]
+        listen: Option<String>,
+        #[arg(long)]
+        connect: Option<String>,
+        #[arg(long)]
+        wait_s: f64,
+        #[arg(long)]
+        credentials: Option<PathBuf>,
+    },
     /// Write the summary of a run whose supervisor was killed (`outcome = "interrupted"`), from
     /// its trace.csv and latency.hlog. `teleop run` does this for every such run it finds.
     Recover {
@@ -81,6 +136,46 @@ enum ModeArg {
     Lockstep,
     Realtime,
 }
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum SiteArg {
+    Master,
+    Slave,
+}
+
+impl SiteArg {
+    fn name(self) -> &'static str {
+        match self {
+            SiteArg::Master => "master",
+            SiteArg::Slave => "slave",
+        }
+    }
+}
+
+const SITE_HELP: &str = "\
+The master site runs the operator and the master, the slave site the slave and the environment;
+both record the whole run (each site's link republishes the other site's channels), and the
+master site's run folder holds trace.csv, summary.json (with `link`: clock offset, round trip,
+samples sent, received, lost, reordered, rejected) and latency.hlog (with the network hop as
+link/master-to-slave and link/slave-to-master). Either site may listen; both must run the same
+scenario (a hash of the resolved scenario is compared in the handshake: exit 2 on both sides
+if they differ). No peer within --wait-s: exit 1.
+
+Example, one host per site:
+  robot$    teleop site slave  --listen  tcp/0.0.0.0:7447
+  operator$ teleop site master --connect tcp/ROBOT:7447
+
+Encrypted and both peers authenticated: use tls/ endpoints and --credentials DIR on both
+sites, with DIR/ca.pem, DIR/master.pem + master.key or DIR/slave.pem + slave.key:
+  openssl req -x509 -newkey ec -pkeyopt ec_paramgen_curve:P-256 -nodes -days 365 \\
+      -subj /CN=teleop-ca -keyout ca.key -out ca.pem
+  for site in master slave; do
+    openssl req -newkey ec -pkeyopt ec_paramgen_curve:P-256 -nodes -subj /CN=$site \\
+        -keyout $site.key -out $site.csr
+    openssl x509 -req -in $site.csr -CA ca.pem -CAkey ca.key -CAcreateserial -days 365 \\
+        -out $site.pem
+  done
+Copy ca.pem and the site's own pair to each host; keep ca.key offline.";
 
 #[derive(Clone, Copy, clap::ValueEnum)]
 enum ProcessArg {
@@ -174,6 +269,34 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Sim(args) => sim(args),
         Command::Run { args, mode, pin } => run(args, mode, pin),
+        Command::Site {
+            site,
+            args,
+            mode,
+            listen,
+            connect,
+            wait_s,
+            credentials,
+        } => run_site(site, args, mode, listen, connect, wait_s, credentials),
+        Command::Link {
+            site,
+            run_id,
+            scenario,
+            hash,
+            listen,
+            connect,
+            wait_s,
+            credentials,
+        } => link(
+            site,
+            run_id,
+            scenario,
+            hash,
+            listen,
+            connect,
+            wait_s,
+            credentials,
+        ),
         Command::Recover { run_dir } => recover(&run_dir),
         Command::Sweep(args) => teleop::sweep::main(args),
         Command::Bench(args) => teleop::bench::run(&args),
@@ -192,6 +315,10 @@ fn main() -> ExitCode {
             if let Some(se) = e.downcast_ref::<ScenarioError>() {
                 eprintln!("error: {se}");
                 return ExitCode::from(2);
+            }
+            if let Some(refused) = e.downcast_ref::<supervisor::SiteRefused>() {
+                eprintln!("error: {refused}");
+                return ExitCode::from(refused.code);
             }
             if let Some(refused) = e.downcast_ref::<teleop::interrupted::Refused>() {
                 eprintln!("error: {refused}");
@@ -246,13 +373,7 @@ fn sim(args: ScenarioArgs) -> Result<ExitCode> {
 }
 
 fn run(args: ScenarioArgs, mode: Option<ModeArg>, pin: String) -> Result<ExitCode> {
-    let mut scenario = args.load()?;
-    if let Some(mode) = mode {
-        scenario.run.mode = match mode {
-            ModeArg::Lockstep => Mode::Lockstep,
-            ModeArg::Realtime => Mode::Realtime,
-        };
-    }
+    let scenario = load_with_mode(&args, mode)?;
     let (name, dir) = args.run_dir(&scenario)?;
     let options = supervisor::RunOptions {
         progress: std::io::stderr().is_terminal(),
@@ -261,10 +382,224 @@ fn run(args: ScenarioArgs, mode: Option<ModeArg>, pin: String) -> Result<ExitCod
             key: None,
             reason,
         })?,
+        site: None,
     };
-    let result = supervisor::run(&scenario, &name, &dir, &options)?;
-    if !args.no_plots {
-        record::write_plots(&dir, &scenario, result.figure_rows.rows())?;
+    supervise_and_report(&scenario, &name, &dir, &options, args.no_plots)
+}
+
+fn load_with_mode(args: &ScenarioArgs, mode: Option<ModeArg>) -> Result<Scenario> {
+    let mut scenario = args.load()?;
+    if let Some(mode) = mode {
+        scenario.run.mode = match mode {
+            ModeArg::Lockstep => Mode::Lockstep,
+            ModeArg::Realtime => Mode::Realtime,
+        };
+    }
+    Ok(scenario)
+}
+
+/// `teleop site`: one site's supervisor, with the link's arguments checked before anything
+/// starts.
+#[allow(clippy::too_many_arguments)] // the command's flags
+fn run_site(
+    site: SiteArg,
+    args: ScenarioArgs,
+    mode: Option<ModeArg>,
+    listen: Option<String>,
+    connect: Option<String>,
+    wait_s: f64,
+    credentials: Option<PathBuf>,
+) -> Result<ExitCode> {
+    let scenario = load_with_mode(&args, mode)?;
+    let (flag, endpoint) = match (&listen, &connect) {
+        (Some(l), _) => ("--listen", l.clone()),
+        (None, Some(c)) => ("--connect", c.clone()),
+        (None, None) => unreachable!("clap requires one"),
+    };
+    let refused = |origin: &str, reason: String| ScenarioError {
+        origin: origin.into(),
+        key: None,
+        reason,
+    };
+    check_endpoint(&endpoint).map_err(|r| refused(flag, r))?;
+    if !(wait_s > 0.0 && wait_s.is_finite()) {
+        return Err(refused(
+            "--wait-s",
+            format!("{wait_s}: must be a positive number of seconds"),
+        )
+        .into());
+    }
+    match (endpoint.starts_with("tls/"), &credentials) {
+        (true, None) => {
+            return Err(refused(
+                flag,
+                format!("`{endpoint}` is a tls/ endpoint: give --credentials DIR (see --help)"),
+            )
+            .into());
+        }
+        (false, Some(_)) => {
+            return Err(refused(
+                "--credentials",
+                format!("given for `{endpoint}`, which is not a tls/ endpoint"),
+            )
+            .into());
+        }
+        _ => {}
+    }
+    if let Some(dir) = &credentials {
+        check_credentials(dir, site.name()).map_err(|r| refused("--credentials", r))?;
+    }
+    let (name, dir) = args.run_dir(&scenario)?;
+    let scenario_path = dir.join("scenario.toml");
+    let mut link_args = vec![
+        "--site".to_string(),
+        site.name().to_string(),
+        "--scenario".to_string(),
+        scenario_path.to_string_lossy().into_owned(),
+        "--hash".to_string(),
+        format!("{:016x}", scenario_hash(&scenario)),
+        flag.to_string(),
+        endpoint,
+        "--wait-s".to_string(),
+        wait_s.to_string(),
+    ];
+    if let Some(c) = &credentials {
+        link_args.push("--credentials".into());
+        link_args.push(c.canonicalize()?.to_string_lossy().into_owned());
+    }
+    let (local, remote) = match site {
+        SiteArg::Master => (
+            [Process::Operator, Process::Master],
+            [Process::Slave, Process::Environment],
+        ),
+        SiteArg::Slave => (
+            [Process::Slave, Process::Environment],
+            [Process::Operator, Process::Master],
+        ),
+    };
+    let options = supervisor::RunOptions {
+        progress: std::io::stderr().is_terminal(),
+        role_cpu: None,
+        site: Some(supervisor::SiteRun {
+            name: site.name(),
+            local,
+            remote,
+            link_args,
+            wait_s,
+            given_t0: site == SiteArg::Slave,
+        }),
+    };
+    supervise_and_report(&scenario, &name, &dir, &options, args.no_plots)
+}
+
+/// The hash both sites compare: FNV-1a over the resolved scenario as written to the run folder.
+fn scenario_hash(scenario: &Scenario) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in scenario.to_toml().bytes() {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    h
+}
+
+#[cfg(feature = "net")]
+fn check_endpoint(endpoint: &str) -> Result<(), String> {
+    teleop::net::config::parse_locator(endpoint).map(|_| ())
+}
+
+#[cfg(not(feature = "net"))]
+fn check_endpoint(_: &str) -> Result<(), String> {
+    Err(NO_NET.into())
+}
+
+#[cfg(not(feature = "net"))]
+const NO_NET: &str =
+    "this teleop was built without two sites: build it with `cargo build --release --features net`";
+
+#[cfg(feature = "net")]
+fn check_credentials(dir: &std::path::Path, site: &str) -> Result<(), String> {
+    for f in [
+        "ca.pem".to_string(),
+        format!("{site}.pem"),
+        format!("{site}.key"),
+    ] {
+        let path = dir.join(&f);
+        std::fs::read(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+    }
+    Ok(())
+}
+
+#[cfg(not(feature = "net"))]
+fn check_credentials(_: &std::path::Path, _: &str) -> Result<(), String> {
+    Err(NO_NET.into())
+}
+
+#[cfg(feature = "net")]
+#[allow(clippy::too_many_arguments)] // the command's flags
+fn link(
+    site: SiteArg,
+    run_id: u64,
+    scenario: PathBuf,
+    hash: u64,
+    listen: Option<String>,
+    connect: Option<String>,
+    wait_s: f64,
+    credentials: Option<PathBuf>,
+) -> Result<ExitCode> {
+    use teleop::net::config::{Credentials, Endpoint, use_one_worker};
+    use teleop::net::{Site, link};
+    use_one_worker();
+    let endpoint = match (listen, connect) {
+        (Some(l), _) => Endpoint::Listen(l),
+        (None, Some(c)) => Endpoint::Connect(c),
+        (None, None) => anyhow::bail!("the link needs --listen or --connect"),
+    };
+    let credentials = credentials.map(|dir| Credentials {
+        ca: dir.join("ca.pem"),
+        cert: dir.join(format!("{}.pem", site.name())),
+        key: dir.join(format!("{}.key", site.name())),
+    });
+    let args = link::LinkArgs {
+        site: match site {
+            SiteArg::Master => Site::Master,
+            SiteArg::Slave => Site::Slave,
+        },
+        run_id,
+        scenario_hash: hash,
+        endpoint,
+        wait_s,
+        credentials,
+        scenario,
+    };
+    let code = link::run(&args)?;
+    Ok(ExitCode::from(code as u8))
+}
+
+#[cfg(not(feature = "net"))]
+#[allow(clippy::too_many_arguments)]
+fn link(
+    _: SiteArg,
+    _: u64,
+    _: PathBuf,
+    _: u64,
+    _: Option<String>,
+    _: Option<String>,
+    _: f64,
+    _: Option<PathBuf>,
+) -> Result<ExitCode> {
+    anyhow::bail!(NO_NET)
+}
+
+fn supervise_and_report(
+    scenario: &Scenario,
+    name: &str,
+    dir: &std::path::Path,
+    options: &supervisor::RunOptions,
+    no_plots: bool,
+) -> Result<ExitCode> {
+    let result = supervisor::run(scenario, name, dir, options)?;
+    if !no_plots {
+        record::write_plots(dir, scenario, result.figure_rows.rows())?;
     }
     println!("{}", table::metrics_table(&result.summary.metrics));
     println!("{}", table::latency_table(&result.channels));

@@ -41,6 +41,37 @@ pub struct Summary {
     /// What only a run through processes has (`run_id`, `mode`, `reference`, pace).
     #[serde(flatten)]
     pub run: Option<RunFacts>,
+    /// `teleop site`: which site this record is of.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub site: Option<&'static str>,
+    /// `teleop site`: what the site's link saw of the network.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub link: Option<LinkFigures>,
+}
+
+/// `summary.json` `link`: the network between the two sites, as this site's link saw it.
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct LinkFigures {
+    /// The peer's clock minus this host's, µs (four-timestamp estimate, DISTANCE.md §3).
+    pub offset_us: f64,
+    /// Its uncertainty (half the round trip of the ping it rests on), µs.
+    pub offset_uncertainty_us: f64,
+    /// Round trip of the pings, p50 and p99, µs.
+    pub round_trip_p50_us: f64,
+    /// See `round_trip_p50_us`.
+    pub round_trip_p99_us: f64,
+    /// Pings answered.
+    pub pings: u64,
+    /// Samples sent to the peer.
+    pub sent: u64,
+    /// Samples that arrived from the peer.
+    pub received: u64,
+    /// Sequence numbers the peer's samples skipped.
+    pub lost: u64,
+    /// Samples that arrived after a newer one of their stream (dropped).
+    pub reordered: u64,
+    /// Messages refused (another format, layout or stream).
+    pub rejected: u64,
 }
 
 /// A channel's figures in `summary.json`.
@@ -307,6 +338,8 @@ impl Summary {
             processes: Processes::default(),
             faults,
             run: None,
+            site: None,
+            link: None,
         }
     }
 }

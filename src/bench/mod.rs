@@ -495,6 +495,7 @@ pub fn pipeline(
     let options = supervisor::RunOptions {
         progress: false,
         role_cpu: cpu,
+        ..Default::default()
     };
     let result = supervisor::run(&scenario, "paper-fig4", dir, &options)?;
     let mut rows: Vec<(String, supervisor::latency::Percentiles)> = result

@@ -107,9 +107,11 @@ pub fn session_config(
                 format!("{}", (wait_s * 1000.0) as i64),
             )?;
             set("connect/exit_on_failure", "true".into())?;
-            set("connect/retry/period_init_ms", "100".into())?;
-            set("connect/retry/period_max_ms", "500".into())?;
-            set("connect/retry/period_increase_factor", "1.5".into())?;
+            // Soon after the peer starts listening, not seconds after.
+            set(
+                "connect/retry",
+                "{period_init_ms: 100, period_max_ms: 500, period_increase_factor: 1.5}".into(),
+            )?;
         }
     }
     if let Some(c) = credentials {

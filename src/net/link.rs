@@ -54,6 +54,9 @@ const PING_WINDOW: usize = 256;
 const DRAIN_EVERY_NS: u64 = 2_000_000;
 /// A hello a handshake sends this often until the peer has heard it.
 const HELLO_EVERY: Duration = Duration::from_millis(50);
+/// Samples held before the start at most (beyond it they are lost, and counted so by the
+/// sequence numbers): in lockstep a robot runs at most `LOCKSTEP_LEAD` ticks ahead.
+const HELD_MAX: usize = 8 * 8192;
 /// Samples zenoh queues for the inbound thread: 8 channels for more than 100 ticks.
 const QUEUE: usize = 1024;
 
@@ -130,17 +133,31 @@ pub fn run(args: &LinkArgs) -> Result<i32> {
     }
     let iox = Session::new(args.run_id, "link")?;
     let stop = Arc::new(AtomicBool::new(false));
+    let started = Arc::new(AtomicBool::new(false));
     let sent = Arc::new(AtomicU64::new(0));
     let (to_main, from_inbound) = mpsc::channel();
     let inbound = {
         let (session, stop, sent, args) =
             (session.clone(), stop.clone(), sent.clone(), args.clone());
+        let started = started.clone();
         std::thread::Builder::new()
             .name("link-in".into())
-            .spawn(move || inbound(&args, &session, from_peer, &stop, &sent, to_main))
+            .spawn(move || {
+                let flags = Flags {
+                    stop: &stop,
+                    started: &started,
+                    sent: &sent,
+                };
+                inbound(&args, &session, from_peer, flags, to_main)
+            })
             .context("starting the link's inbound thread")?
     };
-    let result = outbound(args, &iox, &session, &from_inbound, &stop, &sent);
+    let flags = Flags {
+        stop: &stop,
+        started: &started,
+        sent: &sent,
+    };
+    let result = outbound(args, &iox, &session, &from_inbound, flags);
     stop.store(true, Ordering::SeqCst);
     let inbound = inbound
         .join()
@@ -167,7 +184,8 @@ fn handshake(
         match from_peer.recv_timeout(HELLO_EVERY) {
             Ok(Some(sample)) if sample.key_expr().as_str().ends_with("/hello") => {
                 let bytes = sample.payload().to_bytes();
-                let Some(peer) = bytemuck::try_from_bytes::<Hello>(&bytes).ok().copied() else {
+                // zenoh's buffer need not be aligned for `Hello`: read it by copy.
+                let Ok(peer) = bytemuck::try_pod_read_unaligned::<Hello>(&bytes) else {
                     eprintln!(
                         "teleop link: the peer's hello is not this build's ({} bytes)",
                         bytes.len()
@@ -248,6 +266,18 @@ fn say_hello(session: &zenoh::Session, args: &LinkArgs, heard: bool) {
         .wait();
 }
 
+/// What the two threads share.
+#[derive(Clone, Copy)]
+struct Flags<'a> {
+    /// The link is ending.
+    stop: &'a AtomicBool,
+    /// The site's supervisor has sent the link its start: it has read the link's ready words and
+    /// pinned its subscribers to the link's publishers, so republishing may begin.
+    started: &'a AtomicBool,
+    /// Samples sent to the peer.
+    sent: &'a AtomicU64,
+}
+
 /// What the inbound thread tells the outbound one.
 enum Told {
     /// The ids of its publishers, by channel: announced in the link's ready words.
@@ -262,9 +292,13 @@ fn outbound(
     iox: &Session,
     session: &zenoh::Session,
     from_inbound: &mpsc::Receiver<Told>,
-    stop: &AtomicBool,
-    sent: &AtomicU64,
+    flags: Flags,
 ) -> Result<()> {
+    let Flags {
+        stop,
+        started,
+        sent,
+    } = flags;
     let mut start_in = iox.open::<StartSample>(START)?.subscriber(4)?;
     let mut ready = iox.open::<ReadySample>(READY)?.publisher()?;
     let mut out = Outgoing::open(iox, args.site)?;
@@ -323,6 +357,7 @@ fn outbound(
     };
     drop(ready);
     out.pin(&start.pins);
+    started.store(true, Ordering::SeqCst);
     let t0_master = match args.site {
         Site::Master => start.t0_ns,
         Site::Slave => 0,
@@ -631,10 +666,18 @@ fn inbound(
     args: &LinkArgs,
     session: &zenoh::Session,
     from_peer: zenoh::pubsub::Subscriber<FifoChannelHandler<Sample>>,
-    stop: &AtomicBool,
-    sent: &AtomicU64,
+    flags: Flags,
     to_main: mpsc::Sender<Told>,
 ) -> Result<()> {
+    let Flags {
+        stop,
+        started,
+        sent,
+    } = flags;
+    // Samples that arrive before this site's start (in lockstep the master site may begin
+    // first) are held, in order, and republished once the subscribers are pinned to the link.
+    let mut held: Vec<(String, Vec<u8>)> = Vec::new();
+    let mut flushed = false;
     let iox = Session::new(args.run_id, "link-in")?;
     let mut incoming = Incoming::open(&iox, args.site)?;
     let mut figures_out = iox.open::<LinkSample>(LINK_FIGURES)?.publisher()?;
@@ -649,8 +692,16 @@ fn inbound(
     let other = args.site.other();
     let prefix = key(other, "");
     loop {
-        let arrived = from_peer.recv_timeout(Duration::from_millis(100));
+        let wait = if flushed { 100 } else { 5 };
+        let arrived = from_peer.recv_timeout(Duration::from_millis(wait));
         let now = monotonic_ns();
+        if !flushed && started.load(Ordering::SeqCst) {
+            flushed = true;
+            for (channel, bytes) in held.drain(..) {
+                incoming.take(&channel, &bytes, &clock, monotonic_ns())?;
+            }
+            held = Vec::new();
+        }
         match arrived {
             Ok(Some(sample)) => {
                 figures.last_heard_ns = now;
@@ -661,7 +712,11 @@ fn inbound(
                     .strip_prefix(prefix.as_str())
                     .unwrap_or("");
                 if let Some(channel) = what.strip_prefix("data/") {
-                    incoming.take(channel, &bytes, &clock, now)?;
+                    if flushed {
+                        incoming.take(channel, &bytes, &clock, now)?;
+                    } else if held.len() < HELD_MAX {
+                        held.push((channel.to_string(), bytes.to_vec()));
+                    }
                 } else if what == "ping" {
                     if let Ok(p) = bytemuck::try_pod_read_unaligned::<Ping>(&bytes) {
                         let answer = p.answer(now, monotonic_ns());

@@ -43,6 +43,11 @@ pub struct Rules {
     pub reaction_ns: Nanos,
     /// The scenario's process faults.
     pub faults: Vec<PlannedFault>,
+    /// Tick 0 is this far ahead of the last ready word.
+    pub start_lead_ns: Nanos,
+    /// Whether tick 0's time comes from elsewhere (`Event::StartAt`: the slave site of
+    /// `teleop site` starts at the master site's `t0`) instead of being chosen here.
+    pub given_t0: bool,
 }
 
 /// A process fault of the scenario.
@@ -84,6 +89,8 @@ impl Rules {
                     })
                 })
                 .collect(),
+            start_lead_ns: START_LEAD,
+            given_t0: false,
         }
     }
 
@@ -166,6 +173,11 @@ pub enum Event {
     },
     /// SIGINT or SIGTERM reached the supervisor.
     Interrupted,
+    /// Tick 0's time, handed out from elsewhere (`Rules::given_t0`).
+    StartAt {
+        /// CLOCK_MONOTONIC of tick 0.
+        t0: Nanos,
+    },
 }
 
 /// A signal to send to a role process.
@@ -286,6 +298,8 @@ pub struct Supervision {
     faults: Vec<FaultState>,
     seen: Progress,
     first_safe: [Option<u64>; 2],
+    /// `Event::StartAt`'s time, once it came.
+    given_t0: Option<Nanos>,
 }
 
 impl Supervision {
@@ -318,6 +332,7 @@ impl Supervision {
                 ..Progress::default()
             },
             first_safe: [None; 2],
+            given_t0: None,
         }
     }
 
@@ -335,6 +350,12 @@ impl Supervision {
         }
         match event {
             Event::Ready { process, pid, at } => self.ready(process, pid, at, out),
+            Event::StartAt { t0 } => {
+                self.given_t0.get_or_insert(t0);
+                if self.phase == Phase::Starting {
+                    self.try_start(t0, out);
+                }
+            }
             Event::Spawned { process, pid, at } => {
                 let child = &mut self.children[process.index()];
                 if let State::Waiting { pid: None, .. } = child.state {
@@ -393,6 +414,27 @@ impl Supervision {
         }
     }
 
+    /// Starts the run once every role is up (and, if it is given, tick 0's time has come).
+    fn try_start(&mut self, at: Nanos, out: &mut Vec<Action>) {
+        if !self
+            .children
+            .iter()
+            .all(|c| matches!(c.state, State::Up { .. }))
+        {
+            return;
+        }
+        let t0 = match (self.rules.given_t0, self.given_t0) {
+            (false, _) => at + self.rules.start_lead_ns,
+            (true, Some(t0)) => t0,
+            (true, None) => return,
+        };
+        for c in &mut self.children {
+            c.heard_from = t0;
+        }
+        self.phase = Phase::Running { t0 };
+        out.push(Action::Start { t0_ns: t0 });
+    }
+
     fn ready(&mut self, process: Process, pid: u32, at: Nanos, out: &mut Vec<Action>) {
         let i = process.index();
         let child = &mut self.children[i];
@@ -402,18 +444,7 @@ impl Supervision {
         child.state = State::Up { pid };
         let t0 = match self.phase {
             Phase::Starting => {
-                if self
-                    .children
-                    .iter()
-                    .all(|c| matches!(c.state, State::Up { .. }))
-                {
-                    let t0 = at + START_LEAD;
-                    for c in &mut self.children {
-                        c.heard_from = t0;
-                    }
-                    self.phase = Phase::Running { t0 };
-                    out.push(Action::Start { t0_ns: t0 });
-                }
+                self.try_start(at, out);
                 return;
             }
             Phase::Running { t0 } | Phase::Ending { t0, .. } => t0,
@@ -767,7 +798,46 @@ mod tests {
             restart_window_s: 10.0,
             reaction_ns: 230 * MS,
             faults: Vec::new(),
+            start_lead_ns: START_LEAD,
+            given_t0: false,
         }
+    }
+
+    #[test]
+    fn a_site_that_is_given_t0_waits_for_it_and_for_every_role() {
+        let given = || Rules {
+            given_t0: true,
+            ..rules()
+        };
+        let mut m = Supervision::new(given(), [1, 2, 3, 4], 0);
+        for (i, p) in Process::ALL.into_iter().enumerate() {
+            let out = feed(
+                &mut m,
+                Event::Ready {
+                    process: p,
+                    pid: i as u32 + 1,
+                    at: MS,
+                },
+            );
+            assert!(out.is_empty(), "{out:?}");
+        }
+        let out = feed(&mut m, Event::StartAt { t0: 700 * MS });
+        assert_eq!(out, vec![Action::Start { t0_ns: 700 * MS }]);
+        // Given before the last word: the start follows that word, at the given time.
+        let mut m = Supervision::new(given(), [1, 2, 3, 4], 0);
+        assert!(feed(&mut m, Event::StartAt { t0: 900 * MS }).is_empty());
+        let mut last = Vec::new();
+        for (i, p) in Process::ALL.into_iter().enumerate() {
+            last = feed(
+                &mut m,
+                Event::Ready {
+                    process: p,
+                    pid: i as u32 + 1,
+                    at: 2 * MS,
+                },
+            );
+        }
+        assert_eq!(last, vec![Action::Start { t0_ns: 900 * MS }]);
     }
 
     fn feed(m: &mut Supervision, event: Event) -> Vec<Action> {

@@ -112,7 +112,12 @@ impl IntervalLog {
         self.created.elapsed()
     }
 
-    /// Records `ns` under tag number `i`.
+    /// How many tags the log has.
+    pub fn tags(&self) -> usize {
+        self.tags.len()
+    }
+
+    /// Records `ns` under tag `i`.
     pub fn record(&mut self, i: usize, ns: u64) {
         record(&mut self.interval[i], ns);
     }

@@ -11,8 +11,11 @@ use teleop_scenario::Process;
 
 /// A running role process.
 pub struct RoleProcess {
-    /// Which role.
+    /// Which role (a site's link: the first of the other site's roles it speaks for).
     pub process: Process,
+    /// A site's `link`: the other site's roles it speaks for (their ready words, their
+    /// channels); empty for a role.
+    pub speaks_for: Vec<Process>,
     child: Child,
     /// How it ended, once reaped.
     pub exit: Option<RoleEnd>,
@@ -81,6 +84,29 @@ pub fn spawn(
     super::reaper::children_changed();
     Ok(RoleProcess {
         process,
+        speaks_for: Vec::new(),
+        child,
+        exit: None,
+        peak_rss_kib: None,
+    })
+}
+
+/// Starts a site's `link` process (`teleop link ARGS`) of run `run_id`, which speaks for
+/// `remote`.
+pub fn spawn_link(args: &[String], remote: [Process; 2], run_id: u64) -> Result<RoleProcess> {
+    let exe = std::env::current_exe().context("locating the teleop executable")?;
+    let mut command = Command::new(exe);
+    command
+        .arg("link")
+        .args(["--run-id", &format!("{run_id:016x}")])
+        .args(args)
+        .stdin(Stdio::null());
+    let child = sys::spawn(&mut command, &sys::ChildSetup::default())
+        .context("starting the link process")?;
+    super::reaper::children_changed();
+    Ok(RoleProcess {
+        process: remote[0],
+        speaks_for: remote.to_vec(),
         child,
         exit: None,
         peak_rss_kib: None,
@@ -88,6 +114,20 @@ pub fn spawn(
 }
 
 impl RoleProcess {
+    /// Whether this child is the one `process` is: the role itself, or the link speaking for it.
+    pub fn is(&self, process: Process) -> bool {
+        if self.speaks_for.is_empty() {
+            self.process == process
+        } else {
+            self.speaks_for.contains(&process)
+        }
+    }
+
+    /// Whether this is a site's link.
+    pub fn is_link(&self) -> bool {
+        !self.speaks_for.is_empty()
+    }
+
     /// The child's pid.
     pub fn pid(&self) -> i32 {
         self.child.id() as i32

@@ -16,10 +16,12 @@ use std::path::Path;
 use std::time::Duration;
 
 use anyhow::{Context, Result};
-use teleop_scenario::topology::{READY, RECORDED, START};
+use teleop_scenario::topology::{LINK_FIGURES, READY, RECORDED, START};
 use teleop_scenario::{Channel, Mode, Process, Scenario};
 use teleop_transport::clock::monotonic_ns;
-use teleop_transport::payload::{ReadySample, RecordedSample, StartSample};
+use teleop_transport::payload::{
+    LinkSample, PublisherId, READY_LINK, ReadySample, RecordedSample, StartSample,
+};
 use teleop_transport::service::{ChannelService, Service, Session, remove_run_files};
 use teleop_transport::shutdown;
 
@@ -52,7 +54,47 @@ pub struct RunOptions {
     /// Pin the four roles to this CPU. On the 2-vCPU machines measured here a hand-off between
     /// processes on one CPU costs far less than waking an idle one (see the README).
     pub role_cpu: Option<usize>,
+    /// One site of a run on two (`teleop site`): only its two roles run here, and a link.
+    pub site: Option<SiteRun>,
 }
+
+/// What a site's supervisor does differently (`teleop site`, DISTANCE.md §3).
+#[derive(Debug, Clone)]
+pub struct SiteRun {
+    /// `master` or `slave`.
+    pub name: &'static str,
+    /// The roles that run here.
+    pub local: [Process; 2],
+    /// The roles of the other site, which the link speaks for.
+    pub remote: [Process; 2],
+    /// The `teleop link` arguments.
+    pub link_args: Vec<String>,
+    /// How long the link may take to find its peer, s.
+    pub wait_s: f64,
+    /// Whether tick 0's time comes from the other site (the slave site's).
+    pub given_t0: bool,
+}
+
+/// Tick 0 of a run on two sites is this far ahead of the last ready word: the other site's roles
+/// start after the handshake too, and must be asleep before it.
+const SITE_START_LEAD_NS: u64 = 1_000_000_000;
+
+/// A site's link could not join its peer: the documented exit code and the reason.
+#[derive(Debug)]
+pub struct SiteRefused {
+    /// 2: the peer runs another scenario or build; 1: no peer, or the link failed.
+    pub code: u8,
+    /// One line.
+    pub reason: String,
+}
+
+impl std::fmt::Display for SiteRefused {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.reason)
+    }
+}
+
+impl std::error::Error for SiteRefused {}
 
 /// The services of a run, created by the supervisor (with the settings every opener repeats)
 /// and kept alive by it for the whole run: one per channel of the topology, and the control
@@ -63,6 +105,7 @@ struct Services {
     start: Service<StartSample>,
     ready: Service<ReadySample>,
     recorded: Service<RecordedSample>,
+    link: Service<LinkSample>,
 }
 
 impl Services {
@@ -75,6 +118,7 @@ impl Services {
             start: session.create(START)?,
             ready: session.create(READY)?,
             recorded: session.create(RECORDED)?,
+            link: session.create(LINK_FIGURES)?,
         })
     }
 }
@@ -112,17 +156,36 @@ fn supervise(
     // Where a later run finds this run's folder if this supervisor is killed.
     crate::interrupted::register(run_id, dir)?;
     let services = Services::create(&session)?;
-    let mut recorder = Recorder::new(&session, scenario, dir)?;
+    let mut recorder = Recorder::new(&session, scenario, dir, options.site.is_some())?;
     let mut control = watch::Control {
         start: services.start.publisher()?,
         // Its listener is the supervisor inbox's: ready words and the reaper wake the watch.
         ready: services.ready.subscriber(16)?,
         recorded: services.recorded.publisher()?,
         pins: Default::default(),
+        early: Vec::new(),
+        link: match options.site {
+            Some(_) => Some(services.link.subscriber(8)?),
+            None => None,
+        },
     };
     let scenario_path = dir.join("scenario.toml");
     let mut children = Vec::new();
-    for process in Process::ALL {
+    let local = match &options.site {
+        Some(site) => {
+            // The link first: nothing else starts until the peer has answered with the same
+            // scenario.
+            let link = launch::spawn_link(&site.link_args, site.remote, run_id)?;
+            children.push(link);
+            if let Err(e) = meet_the_peer(site, &mut children[0], &mut control) {
+                stop_all(&mut children, Duration::from_secs(2));
+                return Err(e);
+            }
+            site.local.to_vec()
+        }
+        None => Process::ALL.to_vec(),
+    };
+    for process in local {
         match spawn(process, run_id, &scenario_path, options.role_cpu, &[]) {
             Ok(child) => children.push(child),
             Err(e) => {
@@ -143,9 +206,14 @@ fn supervise(
         run_id,
         scenario: scenario_path.clone(),
         cpu: options.role_cpu,
+        link: options
+            .site
+            .as_ref()
+            .map(|s| (s.link_args.clone(), s.remote)),
     };
     let watched = watch::watch(
         scenario,
+        rules_of(scenario, options.site.as_ref()),
         &session,
         &mut recorder,
         &mut children,
@@ -156,7 +224,13 @@ fn supervise(
     );
     let ended = monotonic_ns();
     stop_all(&mut children, Duration::from_secs(2));
-    let watched = watched?;
+    let mut watched = watched?;
+    // The link's last word, sent as it stopped.
+    if let Some(link) = &mut control.link {
+        while let Ok(Some((figures, _))) = link.try_receive() {
+            watched.link = Some(figures);
+        }
+    }
     let elapsed_s = watched
         .t0_ns
         .map_or(0.0, |t0| ended.saturating_sub(t0) as f64 / 1e9);
@@ -179,6 +253,10 @@ fn supervise(
     let reference = reference(&mut recorder);
     let mut summary = summarise(scenario, name, &outcome, &recorder, &children);
     summary.faults.extend(watched.log);
+    if let Some(site) = &options.site {
+        summary.site = Some(site.name);
+        summary.link = Some(link_figures(&watched.link.unwrap_or_default()));
+    }
     if recorder.overrun > 0 {
         let given_up = Detected::RowsGivenUp {
             ticks: recorder.overrun,
@@ -212,6 +290,92 @@ fn supervise(
     })
 }
 
+/// The rules of the run's state machine; a site's start later (the other site's roles must be
+/// up too) or at the time the other site hands out, and it injects process faults into its own
+/// roles only.
+fn rules_of(scenario: &Scenario, site: Option<&SiteRun>) -> decide::Rules {
+    let mut rules = decide::Rules::of(scenario);
+    if let Some(site) = site {
+        rules.start_lead_ns = SITE_START_LEAD_NS;
+        rules.given_t0 = site.given_t0;
+        rules.faults.retain(|f| site.local.contains(&f.process));
+    }
+    rules
+}
+
+/// Waits for the site's link to say the peer answered with the same scenario, keeping any other
+/// word it reads for the watch; a link that ends first ends the run with its reason.
+fn meet_the_peer(
+    site: &SiteRun,
+    link: &mut RoleProcess,
+    control: &mut watch::Control,
+) -> Result<()> {
+    let pid = link.pid() as u32;
+    // The link's own bound, and time to start it.
+    let until = monotonic_ns() + ((site.wait_s + 10.0) * 1e9) as u64;
+    loop {
+        control.ready.wait_wakeup(Some(20_000_000));
+        while let Some((word, _)) = control.ready.try_receive()? {
+            let origin: PublisherId = control.ready.last_origin;
+            if word.pid == pid && word.process == READY_LINK {
+                return Ok(());
+            }
+            control.early.push((word, origin));
+        }
+        if link.poll() {
+            let end = link.exit.expect("reaped");
+            let (code, reason) = match end.code {
+                Some(c) if c == i32::from(LINK_MISMATCH) => (
+                    2,
+                    "the other site runs another scenario or build (see the link's message above)"
+                        .to_string(),
+                ),
+                Some(c) if c == i32::from(LINK_NO_PEER) => (
+                    1,
+                    format!("no peer answered within {} s (--wait-s)", site.wait_s),
+                ),
+                _ => (1, format!("the link process failed ({})", end.describe())),
+            };
+            return Err(SiteRefused { code, reason }.into());
+        }
+        if monotonic_ns() > until {
+            return Err(SiteRefused {
+                code: 1,
+                reason: "the link process never said whether its peer answered".into(),
+            }
+            .into());
+        }
+        if shutdown::requested().is_some() {
+            return Err(SiteRefused {
+                code: 1,
+                reason: "interrupted before the start".into(),
+            }
+            .into());
+        }
+    }
+}
+
+/// The link's exit code for a peer with another scenario or build (`net::link::EXIT_MISMATCH`).
+pub const LINK_MISMATCH: u8 = 2;
+/// The link's exit code for no peer within `--wait-s` (`net::link::EXIT_NO_PEER`).
+pub const LINK_NO_PEER: u8 = 3;
+
+fn link_figures(f: &LinkSample) -> record::LinkFigures {
+    let us = |ns: u64| ns as f64 / 1e3;
+    record::LinkFigures {
+        offset_us: f.offset_ns as f64 / 1e3,
+        offset_uncertainty_us: us(f.uncertainty_ns),
+        round_trip_p50_us: us(f.round_trip_p50_ns),
+        round_trip_p99_us: us(f.round_trip_p99_ns),
+        pings: f.pings,
+        sent: f.sent,
+        received: f.received,
+        lost: f.lost,
+        reordered: f.reordered,
+        rejected: f.rejected,
+    }
+}
+
 fn summarise(
     scenario: &Scenario,
     name: &str,
@@ -235,7 +399,10 @@ fn summarise(
     }
     for (i, process) in Process::ALL.iter().enumerate() {
         let f = &recorder.processes[i];
-        let child = children.iter().find(|c| c.process == *process);
+        // The other site's roles have no child here (the link speaks for them).
+        let child = children
+            .iter()
+            .find(|c| c.process == *process && !c.is_link());
         let end = child.and_then(|c| c.exit);
         let figures = RoleFigures {
             cpu_s: end.map(|e| e.cpu_s),
@@ -248,6 +415,20 @@ fn summarise(
             tick: Percentiles::of(&f.tick),
         };
         summary.processes.roles.insert(process.name(), figures);
+    }
+    if let Some(link) = children.iter().find(|c| c.is_link()) {
+        let end = link.exit;
+        let figures = RoleFigures {
+            cpu_s: end.map(|e| e.cpu_s),
+            max_rss_kib: link.peak_rss_kib,
+            exit: end.map(|e| e.describe()),
+            deadline_misses: 0,
+            late_inputs: 0,
+            wake_late: Percentiles::default(),
+            compute: Percentiles::default(),
+            tick: Percentiles::default(),
+        };
+        summary.processes.roles.insert("link", figures);
     }
     summary.processes.supervisor = Some(self_usage());
     summary

@@ -231,6 +231,9 @@ pub struct Recorder {
     pub overrun: u64,
 }
 
+/// `latency.hlog`'s tags of the network hop on a site (after the channels').
+pub const LINK_TAGS: [&str; 2] = ["link/master-to-slave", "link/slave-to-master"];
+
 /// Ticks of rows the recorder assembles at once. In lockstep the robots stay within
 /// `LOCKSTEP_LEAD` of the recorder; in realtime a row completes within the watchdog unless a
 /// process is stopped, and a process that falls this far behind has its rows given up (counted
@@ -239,11 +242,15 @@ pub const WINDOW: u64 = 16_384;
 
 impl Recorder {
     /// Subscribes to every channel of `session` for `scenario`'s run, writing into `dir`.
-    pub fn new(session: &Session, scenario: &Scenario, dir: &Path) -> Result<Self> {
+    pub fn new(session: &Session, scenario: &Scenario, dir: &Path, site: bool) -> Result<Self> {
         let (ticks, period_s) = (scenario.run.ticks(), scenario.run.period_s());
         let recover = scenario.safety.recover;
         let trace = TraceFile::create(dir)?;
-        let tags: Vec<&str> = Channel::ALL.iter().map(|c| c.name()).collect();
+        let mut tags: Vec<&str> = Channel::ALL.iter().map(|c| c.name()).collect();
+        if site {
+            // The network hop of each bilateral direction, as the receiving link measured it.
+            tags.extend(LINK_TAGS);
+        }
         Ok(Recorder {
             subs: Subscriptions::open(session)?,
             window: vec![Partial::default(); WINDOW.min(ticks) as usize],
@@ -352,6 +359,14 @@ impl Recorder {
         for (spec, inbox) in &mut subs.bilateral {
             while let Some((s, _)) = inbox.try_receive()? {
                 self.book(spec, s.header(), now);
+                let hop = s.header().hop_ns;
+                if hop != 0 && self.latency.tags() > Channel::ALL.len() {
+                    let i = match spec.producer {
+                        Process::Master => 0,
+                        _ => 1,
+                    };
+                    self.latency.record(Channel::ALL.len() + i, u64::from(hop));
+                }
             }
         }
         for (spec, inbox) in &mut subs.telemetry {

@@ -11,7 +11,7 @@ use teleop_scenario::topology::READY;
 use teleop_scenario::{Channel, Process, Scenario};
 use teleop_transport::clock::monotonic_ns;
 use teleop_transport::payload::{
-    Pins, PublisherId, ReadySample, RecordedSample, StartSample, publisher_id_value,
+    LinkSample, Pins, PublisherId, ReadySample, RecordedSample, StartSample, publisher_id_value,
 };
 use teleop_transport::pin::publisher_pid;
 use teleop_transport::port::{Inbox, Outbox};
@@ -19,7 +19,7 @@ use teleop_transport::service::{ChannelService, Session};
 use teleop_transport::shutdown;
 
 use super::decide::{Action, Event, Progress, Rules, Signal, Supervision};
-use super::launch::{RoleProcess, spawn};
+use super::launch::{RoleProcess, spawn, spawn_link};
 use super::recorder::Recorder;
 use crate::record::{Detected, FaultEntry, Intrusion};
 use crate::sim::Outcome;
@@ -38,6 +38,8 @@ pub struct Respawn {
     pub scenario: std::path::PathBuf,
     /// Where the roles are pinned.
     pub cpu: Option<usize>,
+    /// A site's link: its `teleop link` arguments and the roles it speaks for.
+    pub link: Option<(Vec<String>, [Process; 2])>,
 }
 
 /// The supervisor's ends of the control services.
@@ -50,6 +52,11 @@ pub struct Control {
     pub recorded: Outbox<RecordedSample>,
     /// Per channel, the publisher its producer announced: every start sample carries it.
     pub pins: Pins,
+    /// Ready words read before the watch began (a site's link's, read while waiting for its
+    /// handshake).
+    pub early: Vec<(ReadySample, PublisherId)>,
+    /// `LINK_FIGURES`, on a site.
+    pub link: Option<Inbox<LinkSample>>,
 }
 
 /// How the run went.
@@ -60,6 +67,8 @@ pub struct Watched {
     pub log: Vec<FaultEntry>,
     /// CLOCK_MONOTONIC of tick 0, if the run started.
     pub t0_ns: Option<u64>,
+    /// The site's link's latest figures.
+    pub link: Option<LinkSample>,
 }
 
 /// Watches the run from the four freshly spawned `children` until it ends; `channels` are the
@@ -67,6 +76,7 @@ pub struct Watched {
 #[allow(clippy::too_many_arguments)] // one call, from `supervise`
 pub fn watch(
     scenario: &Scenario,
+    rules: Rules,
     session: &Session,
     recorder: &mut Recorder,
     children: &mut [RoleProcess],
@@ -75,14 +85,15 @@ pub fn watch(
     channels: &[ChannelService],
     progress: bool,
 ) -> Result<Watched> {
-    let pids = [0, 1, 2, 3].map(|i| children[i].pid() as u32);
-    let mut machine = Supervision::new(Rules::of(scenario), pids, monotonic_ns());
+    let pids = Process::ALL.map(|p| child(children, p).pid() as u32);
+    let mut machine = Supervision::new(rules, pids, monotonic_ns());
     let mut events: VecDeque<Event> = VecDeque::new();
     let mut actions: Vec<Action> = Vec::new();
     let mut watched = Watched {
         outcome: Outcome::Completed,
         log: Vec::new(),
         t0_ns: None,
+        link: None,
     };
     let mut told_safe = [None; 2];
     let mut told_safe_stop = false;
@@ -101,15 +112,32 @@ pub fn watch(
         let mut exited = Vec::new();
         for c in children.iter_mut() {
             if c.exit.is_none() && c.poll() {
-                exited.push((c.process, c.pid() as u32, c.exit));
+                // A link's end is the end, here, of the roles it speaks for.
+                let ended = if c.is_link() {
+                    c.speaks_for.clone()
+                } else {
+                    vec![c.process]
+                };
+                for p in ended {
+                    exited.push((p, c.pid() as u32, c.exit));
+                }
             }
         }
         recorder.drain()?;
+        let mut words = std::mem::take(&mut control.early);
         while let Some((word, _)) = control.ready.try_receive()? {
+            words.push((word, control.ready.last_origin));
+        }
+        if let Some(link) = &mut control.link {
+            while let Some((figures, _)) = link.try_receive()? {
+                watched.link = Some(figures);
+            }
+        }
+        for (word, origin) in words {
+            // A link's own word (its handshake) names no role.
             let Some(&process) = Process::ALL.get(word.process as usize) else {
                 continue;
             };
-            let origin = control.ready.last_origin;
             let said = announce(process, &word, origin, children, recorder);
             if said == Said::Forged && !intruders.contains(&(READY, origin, READY_WORD)) {
                 intruders.push((READY, origin, READY_WORD));
@@ -127,6 +155,9 @@ pub fn watch(
                     pid: word.pid,
                     at: now,
                 });
+                if word.t0_ns != 0 {
+                    events.push_back(Event::StartAt { t0: word.t0_ns });
+                }
             }
         }
         let done = recorder.complete_rows() as u64;
@@ -241,23 +272,43 @@ fn carry_out(
             };
             control.start.publish(0, sample, 0)?;
         }
-        Action::Signal { process, signal } => children[process.index()].signal(match signal {
+        Action::Signal { process, signal } => child(children, process).signal(match signal {
             Signal::Kill => libc::SIGKILL,
             Signal::Stop => libc::SIGSTOP,
             Signal::Continue => libc::SIGCONT,
         }),
         Action::Restart { process, from_tick } => {
-            let args = resume_args(process, from_tick, recorder);
-            let event = match spawn(
-                process,
-                respawn.run_id,
-                &respawn.scenario,
-                respawn.cpu,
-                &args,
-            ) {
+            let slot = children
+                .iter()
+                .position(|c| c.is(process))
+                .expect("every role has a child");
+            if children[slot].is_link() && children[slot].exit.is_none() {
+                // Restarted already, for the other role it speaks for.
+                return Ok(Some(Event::Spawned {
+                    process,
+                    pid: children[slot].pid() as u32,
+                    at: monotonic_ns(),
+                }));
+            }
+            let spawned = match &respawn.link {
+                Some((args, remote)) if children[slot].is_link() => {
+                    spawn_link(args, *remote, respawn.run_id)
+                }
+                _ => {
+                    let args = resume_args(process, from_tick, recorder);
+                    spawn(
+                        process,
+                        respawn.run_id,
+                        &respawn.scenario,
+                        respawn.cpu,
+                        &args,
+                    )
+                }
+            };
+            let event = match spawned {
                 Ok(new) => {
                     let pid = new.pid() as u32;
-                    children[process.index()] = new;
+                    children[slot] = new;
                     Event::Spawned {
                         process,
                         pid,
@@ -304,6 +355,14 @@ const PUBLISHER: &str = "publisher";
 /// `seen`: a ready word spoke for a role.
 const READY_WORD: &str = "ready word";
 
+/// The child that is `process`: the role, or on a site the link that speaks for it.
+fn child(children: &[RoleProcess], process: Process) -> &RoleProcess {
+    children
+        .iter()
+        .find(|c| c.is(process))
+        .expect("every role has a child")
+}
+
 /// The channels `process` publishes.
 fn outputs(process: Process) -> impl Iterator<Item = Channel> {
     Channel::ALL
@@ -338,7 +397,7 @@ fn announce(
     if !own(origin) || !outputs(process).all(|c| own(word.outputs[c.index()])) {
         return Said::Forged;
     }
-    if word.pid != children[process.index()].pid() as u32 {
+    if word.pid != child(children, process).pid() as u32 {
         return Said::Stale;
     }
     for c in outputs(process) {
@@ -372,7 +431,7 @@ fn foreign_publishers(
     log: &mut Vec<FaultEntry>,
 ) {
     for (c, service) in Channel::ALL.into_iter().zip(channels) {
-        let producer = children[c.spec().producer.index()].pid() as u32;
+        let producer = child(children, c.spec().producer).pid() as u32;
         for id in service.publishers() {
             let pid = publisher_pid(id);
             // A dead process's publisher stays until its node is cleaned: no threat.
