@@ -5,6 +5,8 @@
 
 use anyhow::{Context, Result, anyhow};
 
+pub use super::credentials::Credentials;
+
 /// zenoh's runtime, every pool handed over to one `app` worker. Read by zenoh from the
 /// environment the first time a session opens, so it must be set before that (`use_one_worker`).
 pub const ONE_WORKER_RUNTIME: &str = "(app: (worker_threads: 1), acc: (handover: app), tx: (handover: app), rx: (handover: app), net: (handover: app))";
@@ -62,18 +64,6 @@ pub fn use_one_worker() {
     }
 }
 
-/// TLS credentials of one site: the CA both sites trust, and this site's certificate and key
-/// (PEM files). Both peers present theirs (mutual TLS).
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Credentials {
-    /// The certificate authority's certificate.
-    pub ca: std::path::PathBuf,
-    /// This site's certificate, signed by the CA.
-    pub cert: std::path::PathBuf,
-    /// This site's private key.
-    pub key: std::path::PathBuf,
-}
-
 /// The session configuration of one link end at `endpoint`; `wait_s` bounds a connecting end's
 /// retries.
 pub fn session_config(
@@ -107,9 +97,12 @@ pub fn session_config(
                 format!("{}", (wait_s * 1000.0) as i64),
             )?;
             set("connect/exit_on_failure", "true".into())?;
-            set("connect/retry/period_init_ms", "100".into())?;
-            set("connect/retry/period_max_ms", "500".into())?;
-            set("connect/retry/period_increase_factor", "1.5".into())?;
+            // One object: `connect/retry` is absent from the default config, so its fields
+            // cannot be set one by one (zenoh: "unknown key").
+            set(
+                "connect/retry",
+                "{period_init_ms: 100, period_max_ms: 500, period_increase_factor: 1.5}".into(),
+            )?;
         }
     }
     if let Some(c) = credentials {

@@ -3,6 +3,7 @@
 //! wire layouts of the payloads it carries.
 
 pub mod config;
+pub mod credentials;
 pub mod layouts;
 pub mod link;
 
