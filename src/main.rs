@@ -43,7 +43,7 @@ enum Command {
     /// Run one site of a run on two hosts joined by zenoh: `master` (operator and master) or
     /// `slave` (slave and environment), each with its own supervisor and a link process. Build
     /// with `cargo build --release --features net`.
-    #[command(after_long_help = SITE_HELP)]
+    #[command(after_long_help = site_help())]
     Site {
         /// Which site this host is.
         #[arg(value_enum)]
@@ -156,26 +156,28 @@ const SITE_HELP: &str = "\
 The master site runs the operator and the master, the slave site the slave and the environment;
 both record the whole run (each site's link republishes the other site's channels), and the
 master site's run folder holds trace.csv, summary.json (with `link`: clock offset, round trip,
-samples sent, received, lost, reordered, rejected) and latency.hlog (with the network hop as
-link/master-to-slave and link/slave-to-master). Either site may listen; both must run the same
-scenario (a hash of the resolved scenario is compared in the handshake: exit 2 on both sides
-if they differ). No peer within --wait-s: exit 1.
+samples sent, received, lost, reordered, rejected) and latency.hlog (with the network hop it
+received as link/slave-to-master; the slave site's has link/master-to-slave). Either site may
+listen; both must run the same scenario (a hash of the resolved scenario is compared in the
+handshake: exit 2 on both sides if they differ). No peer within --wait-s: exit 1.
 
 Example, one host per site:
   robot$    teleop site slave  --listen  tcp/0.0.0.0:7447
   operator$ teleop site master --connect tcp/ROBOT:7447
 
-Encrypted and both peers authenticated: use tls/ endpoints and --credentials DIR on both
-sites, with DIR/ca.pem, DIR/master.pem + master.key or DIR/slave.pem + slave.key:
-  openssl req -x509 -newkey ec -pkeyopt ec_paramgen_curve:P-256 -nodes -days 365 \\
-      -subj /CN=teleop-ca -keyout ca.key -out ca.pem
-  for site in master slave; do
-    openssl req -newkey ec -pkeyopt ec_paramgen_curve:P-256 -nodes -subj /CN=$site \\
-        -keyout $site.key -out $site.csr
-    openssl x509 -req -in $site.csr -CA ca.pem -CAkey ca.key -CAcreateserial -days 365 \\
-        -out $site.pem
-  done
-Copy ca.pem and the site's own pair to each host; keep ca.key offline.";
+Encrypted, both peers authenticated: tls/ endpoints and --credentials DIR on both sites, DIR
+holding ca.pem and the site's own master.pem + master.key or slave.pem + slave.key. To make
+them:
+";
+
+/// `teleop site --help`'s closing text.
+fn site_help() -> String {
+    #[cfg(feature = "net")]
+    let recipe = teleop::net::credentials::HOW_TO_MAKE;
+    #[cfg(not(feature = "net"))]
+    let recipe = "(build with --features net to see the openssl commands)\n";
+    format!("{SITE_HELP}{recipe}")
+}
 
 #[derive(Clone, Copy, clap::ValueEnum)]
 enum ProcessArg {
@@ -518,15 +520,9 @@ const NO_NET: &str =
 
 #[cfg(feature = "net")]
 fn check_credentials(dir: &std::path::Path, site: &str) -> Result<(), String> {
-    for f in [
-        "ca.pem".to_string(),
-        format!("{site}.pem"),
-        format!("{site}.key"),
-    ] {
-        let path = dir.join(&f);
-        std::fs::read(&path).map_err(|e| format!("{}: {e}", path.display()))?;
-    }
-    Ok(())
+    teleop::net::credentials::Credentials::from_dir(dir, site)
+        .map(|_| ())
+        .map_err(|e| format!("{e:#}"))
 }
 
 #[cfg(not(feature = "net"))]
@@ -554,11 +550,9 @@ fn link(
         (None, Some(c)) => Endpoint::Connect(c),
         (None, None) => anyhow::bail!("the link needs --listen or --connect"),
     };
-    let credentials = credentials.map(|dir| Credentials {
-        ca: dir.join("ca.pem"),
-        cert: dir.join(format!("{}.pem", site.name())),
-        key: dir.join(format!("{}.key", site.name())),
-    });
+    let credentials = credentials
+        .map(|dir| Credentials::from_dir(&dir, site.name()))
+        .transpose()?;
     let args = link::LinkArgs {
         site: match site {
             SiteArg::Master => Site::Master,
