@@ -20,6 +20,11 @@ const TRANSPORTS: [&str; 8] = [
 ];
 
 fn bench(dir: &Path, args: &[&str]) -> serde_json::Value {
+    bench_and_stderr(dir, args).0
+}
+
+/// The summary and what the run wrote to stderr.
+fn bench_and_stderr(dir: &Path, args: &[&str]) -> (serde_json::Value, String) {
     let out = teleop()
         .arg("bench")
         .args(args)
@@ -33,7 +38,9 @@ fn bench(dir: &Path, args: &[&str]) -> serde_json::Value {
         "teleop bench {args:?} failed: {}",
         String::from_utf8_lossy(&out.stderr)
     );
-    serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap()
+    let summary =
+        serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
+    (summary, String::from_utf8_lossy(&out.stderr).into_owned())
 }
 
 fn assert_percentiles_ordered(p: &serde_json::Value, what: &str) {
@@ -180,4 +187,56 @@ fn bad_arguments_are_refused_before_anything_runs() {
         assert_eq!(out.status.code(), Some(2), "{args:?}");
         assert!(!dir.path().join("summary.json").exists());
     }
+}
+
+/// Both zenoh transports, through the project's session config: every ping answered and counted
+/// alike, and the peer (with its zenoh threads) ends by itself when told to quit.
+#[cfg(feature = "net")]
+#[test]
+fn zenoh_answers_every_ping_and_its_peer_ends_by_itself() {
+    let dir = tempfile::tempdir().unwrap();
+    let (s, stderr) = bench_and_stderr(
+        dir.path(),
+        &[
+            "--seconds",
+            "0.5",
+            "--transport",
+            "zenoh-tcp,zenoh-udp",
+            "--payload",
+            "4ch",
+            "--no-plots",
+        ],
+    );
+    let hlog = hlog_counts(dir.path());
+    for name in ["zenoh-tcp", "zenoh-udp"] {
+        let t = &s["transports"][name]["4ch-128B"];
+        let sent = t["sent"].as_u64().unwrap();
+        // Paced at 1 kHz: 5 rounds of 100 ms, 100 pings each (the warm-up not counted).
+        assert_eq!(sent, 500, "{name}: {t}");
+        assert_eq!(t["answered"], sent, "{name}: {t}");
+        assert_eq!(t["one_way"]["count"], sent, "{name}: {t}");
+        assert_eq!(t["round_trip"]["count"], sent, "{name}: {t}");
+        assert_eq!(t["clock_disorder"], 0, "{name}: stamps out of order");
+        assert_eq!(hlog[&format!("{name}/4ch-128B/one-way")], sent, "{name}");
+        assert_percentiles_ordered(&t["one_way"], name);
+        assert_percentiles_ordered(&t["round_trip"], name);
+    }
+    // The pinger kills a peer that has not quit within 2 s, and says so.
+    assert!(!stderr.contains("did not quit"), "{stderr}");
+    assert_cleaned_up(&s);
+}
+
+/// A build without `net` names what is missing instead of calling zenoh unknown.
+#[cfg(not(feature = "net"))]
+#[test]
+fn zenoh_without_the_feature_says_how_to_get_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = teleop()
+        .args(["bench", "--transport", "zenoh-tcp", "--out"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("--features net"), "{stderr}");
 }

@@ -6,9 +6,11 @@
 //! the machine's own floor (the wake-up lateness of a bare 1 kHz absolute-deadline loop) take
 //! turns in short rounds, so that whatever else the machine does hits them all alike.
 //!
-//! `transport` holds the transports, `peer` the ponger, `report` the table, `summary.json`, the
-//! plots; this file plans and runs the rounds.
+//! `transport` holds the transports, `net` the zenoh ones (feature `net`), `peer` the ponger,
+//! `report` the table, `summary.json`, the plots; this file plans and runs the rounds.
 
+#[cfg(feature = "net")]
+pub mod net;
 pub mod payload;
 pub mod peer;
 pub mod report;
@@ -50,8 +52,9 @@ pub struct BenchArgs {
     #[arg(long, num_args = 1.., value_delimiter = ',', value_parser = Size::parse,
           default_values = ["4ch", "4k", "64k"])]
     pub payload: Vec<Size>,
-    /// Transports (default: all): iceoryx2, iceoryx2-socket, iceoryx2-spin, iceoryx2-zc,
-    /// udp, unix, pipe, threads.
+    /// Transports (default: all but zenoh's): iceoryx2, iceoryx2-socket, iceoryx2-spin,
+    /// iceoryx2-zc, udp, unix, pipe, threads; with `--features net` also zenoh-tcp, zenoh-udp
+    /// (their runtime: one worker, unless `ZENOH_RUNTIME` says otherwise).
     #[arg(long, num_args = 1.., value_delimiter = ',', value_parser = Which::parse)]
     pub transport: Vec<Which>,
     /// Output folder; default `runs/<timestamp>-bench/`.
@@ -280,6 +283,11 @@ fn measure_run(plan: &Plan, dir: &Path, run_id: u64) -> Result<Measured> {
     // The pinger's ends, then the pongers (they open what the pinger created).
     let sessions = IoxSessions::join(run_id, "bench-pinger")?;
     let fds = FdPairs::create()?;
+    // Declared before the ends, so dropped after them (and after the peer has quit).
+    #[cfg(feature = "net")]
+    let (zenoh, locators) = net::ZenohSessions::listen(&plan.transports)?;
+    #[cfg(not(feature = "net"))]
+    let locators = Vec::new();
     let mut ends: HashMap<(Which, Size), Box<dyn Transport>> = HashMap::new();
     let mut thread_ends = Vec::new();
     for &which in &plan.transports {
@@ -297,6 +305,8 @@ fn measure_run(plan: &Plan, dir: &Path, run_id: u64) -> Result<Measured> {
                     thread_ends.push((size, b));
                     Box::new(a)
                 }
+                #[cfg(feature = "net")]
+                Which::ZenohTcp | Which::ZenohUdp => Box::new(zenoh.end(which, size, true)?),
             };
             ends.insert((which, size), end);
         }
@@ -314,9 +324,16 @@ fn measure_run(plan: &Plan, dir: &Path, run_id: u64) -> Result<Measured> {
             fds.ponger_fds(),
             &plan.sizes,
             &ipc,
+            &locators,
             plan.spin_ns,
             plan.cpu,
         )?);
+    }
+    // The peer has its subscribers; a zenoh end waits until its own session has heard of them
+    // (10 s: as long as the peer's session retries its connection, `net::WAIT_S`).
+    let until = monotonic_ns() + 10_000_000_000;
+    for end in ends.values_mut() {
+        end.ready(until)?;
     }
     if !thread_ends.is_empty() {
         pongers.thread = Some(PongerThread::spawn(thread_ends));
@@ -369,6 +386,8 @@ fn measure_run(plan: &Plan, dir: &Path, run_id: u64) -> Result<Measured> {
     bar.finish_and_clear();
     let peer_cpu_s = pongers.stop();
     drop(ends);
+    #[cfg(feature = "net")]
+    drop(zenoh);
     let histograms = (0..tags.len()).map(|i| log.total(i)).collect();
     Ok(Measured {
         plan: plan.clone(),
@@ -549,7 +568,7 @@ fn plan_of(args: &BenchArgs) -> Result<Plan, ScenarioError> {
     let mut sizes = args.payload.clone();
     sizes.sort();
     sizes.dedup();
-    let mut transports = if args.transport.is_empty() {
+    let mut transports: Vec<Which> = if args.transport.is_empty() {
         Which::ALL.to_vec()
     } else {
         args.transport.clone()
@@ -577,6 +596,12 @@ fn plan_of(args: &BenchArgs) -> Result<Plan, ScenarioError> {
 /// `teleop bench`: measures, prints the table, writes the folder.
 pub fn run(args: &BenchArgs) -> Result<ExitCode> {
     let plan = plan_of(args)?;
+    // Before the first zenoh session of the process, and before any other thread that might
+    // read the environment: zenoh reads `ZENOH_RUNTIME` once, at its first session.
+    #[cfg(feature = "net")]
+    if plan.transports.iter().any(|w| w.is_zenoh()) {
+        crate::net::config::use_one_worker();
+    }
     let dir = args
         .out
         .clone()

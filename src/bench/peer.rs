@@ -91,6 +91,9 @@ pub struct PeerArgs {
     /// The spin budget of `iceoryx2-spin`, ns.
     #[arg(long)]
     pub spin_ns: u64,
+    /// Where the pinger's zenoh sessions listen, `<transport>=<locator>` (feature `net`).
+    #[arg(long)]
+    pub locator: Vec<String>,
 }
 
 fn parse_hex(s: &str) -> Result<u64, String> {
@@ -99,6 +102,11 @@ fn parse_hex(s: &str) -> Result<u64, String> {
 
 /// The peer process: opens its end of every transport, then answers rounds until told to quit.
 pub fn main(args: &PeerArgs) -> Result<()> {
+    // As the pinger: before the first zenoh session and any other thread.
+    #[cfg(feature = "net")]
+    if args.transport.iter().any(|w| w.is_zenoh()) {
+        crate::net::config::use_one_worker();
+    }
     shutdown::install();
     tighten_timer_slack();
     let fds: [RawFd; 4] = args
@@ -114,6 +122,14 @@ pub fn main(args: &PeerArgs) -> Result<()> {
         .context("the inherited descriptors")?;
     let fds: [std::os::fd::OwnedFd; 4] = fds.try_into().expect("four descriptors");
     let sessions = IoxSessions::join(args.run_id, "bench-ponger")?;
+    // Declared before the ends, so closed after them, when `main` returns: no zenoh task is
+    // left to outlive the process's work.
+    #[cfg(feature = "net")]
+    let zenoh = super::net::ZenohSessions::connect(&args.locator)?;
+    #[cfg(not(feature = "net"))]
+    if !args.locator.is_empty() {
+        bail!("--locator needs a build with `--features net`");
+    }
     let mut ends: HashMap<(Which, Size), Box<dyn Transport>> = HashMap::new();
     for &which in args.transport.iter().filter(|w| w.is_ipc()) {
         for &size in &args.payload {
@@ -121,10 +137,18 @@ pub fn main(args: &PeerArgs) -> Result<()> {
                 Which::Udp | Which::Unix | Which::Pipe => {
                     Box::new(ponger_fd_end(which, &fds, size.bytes())?)
                 }
+                #[cfg(feature = "net")]
+                Which::ZenohTcp | Which::ZenohUdp => Box::new(zenoh.end(which, size, false)?),
                 _ => iox_end(&sessions, which, size, false, args.spin_ns)?,
             };
             ends.insert((which, size), end);
         }
+    }
+    // "ready" promises the pinger that its pings will be heard: a zenoh end waits until the
+    // pinger's subscribers are known to its session.
+    let until = teleop_transport::clock::monotonic_ns() + 10_000_000_000;
+    for end in ends.values_mut() {
+        end.ready(until)?;
     }
     let mut out = std::io::stdout().lock();
     writeln!(out, "ready")?;
@@ -172,6 +196,7 @@ impl PeerProcess {
         fds: [RawFd; 4],
         payloads: &[Size],
         transports: &[Which],
+        locators: &[String],
         spin_ns: u64,
         cpu: Option<usize>,
     ) -> Result<PeerProcess> {
@@ -194,6 +219,7 @@ impl PeerProcess {
             ))
             .arg("--spin-ns")
             .arg(spin_ns.to_string())
+            .args(locators.iter().flat_map(|l| ["--locator", l.as_str()]))
             .stdin(Stdio::piped())
             .stdout(Stdio::piped());
         let setup = sys::ChildSetup {
@@ -243,6 +269,8 @@ impl PeerProcess {
                 break Some(e);
             }
             if std::time::Instant::now() > until {
+                // Said aloud: a peer that does not end by itself (a zenoh thread, say) is a bug.
+                eprintln!("teleop bench: the bench peer did not quit within 2 s; killing it");
                 let _ = sys::send_signal(pid, libc::SIGKILL);
                 break sys::reap(pid, true);
             }

@@ -1,6 +1,7 @@
 //! The transports under test, each one small type behind one trait: the runtime's iceoryx2 path
 //! and three variants of it, UDP on 127.0.0.1, a Unix datagram socket pair, a pair of pipes, and
-//! two threads handing a buffer over a standard channel.
+//! two threads handing a buffer over a standard channel; with the feature `net`, zenoh over TCP
+//! and over UDP on loopback (`super::net`).
 //!
 //! Every transport moves whole messages of one size. The pinger's end and the ponger's end of a
 //! transport are the same type; which end it is only decides who creates what.
@@ -46,6 +47,12 @@ pub trait Transport {
     /// Waits up to `timeout_ns` for the message of sequence number `seq`; returns its stamp and
     /// CLOCK_MONOTONIC at its arrival. `None`: silence, or a later message (one was lost).
     fn recv(&mut self, seq: u64, timeout_ns: u64) -> Result<Option<(Stamp, u64)>>;
+    /// Waits until CLOCK_MONOTONIC `until_ns` for the other end to hear this one. Only zenoh
+    /// needs it: its sessions learn of each other's subscribers after they connect, and a
+    /// message sent before that is dropped, not queued.
+    fn ready(&mut self, _until_ns: u64) -> Result<()> {
+        Ok(())
+    }
 }
 
 /// The transports, in the order reports list them.
@@ -70,10 +77,21 @@ pub enum Which {
     Pipe,
     /// Two threads of one process, a buffer handed over a `std::sync::mpsc` channel (no copy).
     Threads,
+    /// zenoh over TCP on 127.0.0.1: the project's link session (`net::config`), one publisher
+    /// and one FIFO subscriber each way.
+    #[cfg(feature = "net")]
+    ZenohTcp,
+    /// The same over zenoh's UDP link.
+    #[cfg(feature = "net")]
+    ZenohUdp,
 }
 
+/// The names of the zenoh transports, known to builds without them too (to say what is missing).
+pub const ZENOH_NAMES: [&str; 2] = ["zenoh-tcp", "zenoh-udp"];
+
 impl Which {
-    /// Every transport.
+    /// Every transport on this host alone: the default set. The zenoh ones are asked for by name
+    /// (they need `--features net`, and a session each side).
     pub const ALL: [Which; 8] = [
         Which::Iceoryx2,
         Which::Iceoryx2Socket,
@@ -96,20 +114,52 @@ impl Which {
             Which::Unix => "unix",
             Which::Pipe => "pipe",
             Which::Threads => "threads",
+            #[cfg(feature = "net")]
+            Which::ZenohTcp => ZENOH_NAMES[0],
+            #[cfg(feature = "net")]
+            Which::ZenohUdp => ZENOH_NAMES[1],
         }
+    }
+
+    /// The zenoh transports of this build.
+    #[cfg(feature = "net")]
+    pub const ZENOH: [Which; 2] = [Which::ZenohTcp, Which::ZenohUdp];
+
+    /// Every transport `--transport` takes in this build.
+    pub fn known() -> Vec<Which> {
+        #[allow(unused_mut)]
+        let mut all = Which::ALL.to_vec();
+        #[cfg(feature = "net")]
+        all.extend(Which::ZENOH);
+        all
+    }
+
+    /// Whether it goes through zenoh.
+    pub fn is_zenoh(self) -> bool {
+        ZENOH_NAMES.contains(&self.name())
     }
 
     /// The transport called `name`.
     pub fn parse(name: &str) -> Result<Which, String> {
-        Which::ALL
-            .into_iter()
-            .find(|w| w.name() == name.trim())
-            .ok_or_else(|| {
-                format!(
-                    "unknown transport `{name}`: one of {}",
-                    Which::ALL.map(|w| w.name()).join(", ")
-                )
-            })
+        let known = Which::known();
+        if let Some(w) = known.iter().find(|w| w.name() == name.trim()) {
+            return Ok(*w);
+        }
+        if ZENOH_NAMES.contains(&name.trim()) {
+            return Err(format!(
+                "transport `{}` needs zenoh: build with `--features net` \
+                 (cargo build --release --features net)",
+                name.trim()
+            ));
+        }
+        Err(format!(
+            "unknown transport `{name}`: one of {}",
+            known
+                .iter()
+                .map(|w| w.name())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ))
     }
 
     /// The socket baselines the iceoryx2 paths are compared against.
@@ -126,7 +176,7 @@ impl Which {
 // ---------------------------------------------------------------------------------------------
 // Bytes: the layout of the `#[repr(C)]` payloads, for the transports that move bytes.
 
-fn encode(buf: &mut [u8], stamp: &Stamp) {
+pub(super) fn encode(buf: &mut [u8], stamp: &Stamp) {
     let header = Header {
         tick: stamp.seq,
         flags: stamp.flags,
@@ -136,12 +186,12 @@ fn encode(buf: &mut [u8], stamp: &Stamp) {
     Prefix { header, echo }.write(buf);
 }
 
-fn stamp_send_time(buf: &mut [u8]) {
+pub(super) fn stamp_send_time(buf: &mut [u8]) {
     let at = std::mem::offset_of!(Header, publish_ns);
     buf[at..at + 8].copy_from_slice(bytemuck::bytes_of(&monotonic_ns()));
 }
 
-fn decode(buf: &[u8]) -> Stamp {
+pub(super) fn decode(buf: &[u8]) -> Stamp {
     let Prefix { header, echo } = Prefix::read(buf);
     Stamp {
         seq: header.tick,
@@ -543,10 +593,16 @@ mod tests {
 
     #[test]
     fn names_parse_back() {
-        for w in Which::ALL {
+        for w in Which::known() {
             assert_eq!(Which::parse(w.name()), Ok(w));
         }
         assert!(Which::parse("tcp").is_err());
+        // Without the feature the zenoh names are refused with what to do about it.
+        if cfg!(not(feature = "net")) {
+            for name in ZENOH_NAMES {
+                assert!(Which::parse(name).unwrap_err().contains("--features net"));
+            }
+        }
     }
 
     #[test]

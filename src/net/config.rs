@@ -107,9 +107,12 @@ pub fn session_config(
                 format!("{}", (wait_s * 1000.0) as i64),
             )?;
             set("connect/exit_on_failure", "true".into())?;
-            set("connect/retry/period_init_ms", "100".into())?;
-            set("connect/retry/period_max_ms", "500".into())?;
-            set("connect/retry/period_increase_factor", "1.5".into())?;
+            // As one object: `connect/retry` is absent from the default config, so zenoh
+            // refuses its fields one by one ("unknown key").
+            set(
+                "connect/retry",
+                "{period_init_ms: 100, period_max_ms: 500, period_increase_factor: 1.5}".into(),
+            )?;
         }
     }
     if let Some(c) = credentials {
