@@ -18,7 +18,7 @@ use std::time::Duration;
 use anyhow::{Context, Result, anyhow};
 use bytemuck::{Pod, Zeroable};
 use teleop_scenario::Channel;
-use teleop_scenario::topology::{Carries, LINK_FIGURES, READY, START};
+use teleop_scenario::topology::{Carries, LINK_FIGURES, READY, SITE_READY, START};
 use teleop_transport::clock::monotonic_ns;
 use teleop_transport::payload::{
     BilateralSample, ForceSample, KinematicsSample, LinkSample, Payload, Pins, PublisherId,
@@ -282,6 +282,8 @@ struct Flags<'a> {
 enum Told {
     /// The ids of its publishers, by channel: announced in the link's ready words.
     Outputs(Pins),
+    /// The other site's roles are all ready.
+    PeerReady,
     /// Tick 0's time from the master site, in this host's clock.
     StartAt(u64),
 }
@@ -300,6 +302,7 @@ fn outbound(
         sent,
     } = flags;
     let mut start_in = iox.open::<StartSample>(START)?.subscriber(4)?;
+    let mut site_ready = iox.open::<ReadySample>(SITE_READY)?.quiet_subscriber(2)?;
     let mut ready = iox.open::<ReadySample>(READY)?.publisher()?;
     let mut out = Outgoing::open(iox, args.site)?;
     let pid = std::process::id();
@@ -316,23 +319,30 @@ fn outbound(
         Ok(Told::Outputs(p)) => p,
         _ => return Err(anyhow!("the inbound thread ended before opening its ports")),
     };
-    // The slave site starts at the master site's t0; the master site's supervisor chooses it.
-    let t0_ns = match args.site {
-        Site::Master => 0,
-        Site::Slave => loop {
-            match from_inbound.recv_timeout(Duration::from_millis(50)) {
-                Ok(Told::StartAt(t0)) => break t0,
-                Ok(_) => {}
-                Err(mpsc::RecvTimeoutError::Timeout) => {}
-                Err(mpsc::RecvTimeoutError::Disconnected) => {
-                    return Err(anyhow!("the inbound thread ended before the start"));
-                }
+    // The master site starts once the slave site's roles are ready (the slave site's link
+    // passes its supervisor's word on); the slave site starts at the master site's t0. Pings
+    // go on meanwhile, so that t0 is converted with an estimate.
+    let mut ours_ready = false;
+    let t0_ns = loop {
+        if !ours_ready && matches!(site_ready.try_receive(), Ok(Some(_))) {
+            ours_ready = true;
+        }
+        if ours_ready && args.site == Site::Slave {
+            put(session, &key(args.site, "ready"), &[1])?;
+        }
+        match from_inbound.recv_timeout(Duration::from_millis(20)) {
+            Ok(Told::PeerReady) if args.site == Site::Master => break 0,
+            Ok(Told::StartAt(t0)) if args.site == Site::Slave => break t0,
+            Ok(_) => {}
+            Err(mpsc::RecvTimeoutError::Timeout) => {}
+            Err(mpsc::RecvTimeoutError::Disconnected) => {
+                return Err(anyhow!("the inbound thread ended before the start"));
             }
-            out.ping(session, args.site, 0)?;
-            if shutdown::requested().is_some() {
-                return Ok(());
-            }
-        },
+        }
+        out.ping(session, args.site, 0)?;
+        if shutdown::requested().is_some() {
+            return Ok(());
+        }
     };
     for process in args.site.other().processes() {
         let word = ReadySample {
@@ -738,6 +748,8 @@ fn inbound(
                         told_start = true;
                         let _ = to_main.send(Told::StartAt(clock.to_local(t0)));
                     }
+                } else if what == "ready" {
+                    let _ = to_main.send(Told::PeerReady);
                 } else if what == "hello" {
                     say_hello(session, args, true);
                 } else if what == "bye" {

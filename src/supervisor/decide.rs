@@ -21,6 +21,8 @@ const START_LEAD: Nanos = 20 * MS;
 /// A restarted role resumes this far ahead of its ready word: time for the start sample to
 /// reach it, not for starting a process (it has started by then).
 const RESUME_LEAD: Nanos = 5 * MS;
+/// How long a site whose own roles have ended waits on a silent other site.
+pub const OTHER_SITE_GRACE: Nanos = 2_000 * MS;
 /// A (re)started role that has not said it is ready by then has failed.
 pub const READY_TIMEOUT: Nanos = 20_000 * MS;
 
@@ -45,6 +47,9 @@ pub struct Rules {
     pub faults: Vec<PlannedFault>,
     /// Tick 0 is this far ahead of the last ready word.
     pub start_lead_ns: Nanos,
+    /// The other site's roles (`teleop site`), which a link speaks for: once this site's own
+    /// have all ended, a silence of theirs past `OTHER_SITE_GRACE` ends the run.
+    pub remote: Vec<Process>,
     /// Whether tick 0's time comes from elsewhere (`Event::StartAt`: the slave site of
     /// `teleop site` starts at the master site's `t0`) instead of being chosen here.
     pub given_t0: bool,
@@ -91,6 +96,7 @@ impl Rules {
                 .collect(),
             start_lead_ns: START_LEAD,
             given_t0: false,
+            remote: Vec::new(),
         }
     }
 
@@ -528,7 +534,35 @@ impl Supervision {
             }
             c.silent = silent;
         }
+        self.check_other_site(out);
         self.check_ending(out);
+    }
+
+    /// A site whose own roles have all ended waits for the other site's last rows, while they
+    /// come: the other site may have stopped early (a safe stop there leaves rows here that never
+    /// complete).
+    fn check_other_site(&mut self, out: &mut Vec<Action>) {
+        if self.rules.remote.is_empty() || !matches!(self.phase, Phase::Running { .. }) {
+            return;
+        }
+        let own_done = Process::ALL
+            .iter()
+            .filter(|p| !self.rules.remote.contains(p))
+            .all(|p| self.children[p.index()].state == State::Down);
+        let last = self
+            .rules
+            .remote
+            .iter()
+            .map(|p| self.seen.last_heard[p.index()].max(self.children[p.index()].heard_from))
+            .max()
+            .unwrap_or(0);
+        if own_done && self.seen.at.saturating_sub(last) > OTHER_SITE_GRACE {
+            let reason = format!(
+                "this site's roles ended, but the other site fell silent after {} of {} ticks",
+                self.seen.recorded, self.rules.ticks
+            );
+            self.stop(Outcome::Failed { reason }, out);
+        }
     }
 
     /// Fires the process faults that are due, and continues stopped processes whose time is up.
@@ -800,7 +834,64 @@ mod tests {
             faults: Vec::new(),
             start_lead_ns: START_LEAD,
             given_t0: false,
+            remote: Vec::new(),
         }
+    }
+
+    #[test]
+    fn a_site_whose_roles_ended_gives_up_on_a_silent_other_site() {
+        let rules = Rules {
+            remote: vec![Process::Slave, Process::Environment],
+            ..rules()
+        };
+        // The link (pid 9) speaks for the other site's two roles.
+        let mut m = Supervision::new(rules, [1, 2, 9, 9], 0);
+        for (p, pid) in Process::ALL.into_iter().zip([1, 2, 9, 9]) {
+            feed(
+                &mut m,
+                Event::Ready {
+                    process: p,
+                    pid,
+                    at: MS,
+                },
+            );
+        }
+        let heard = |at, last| {
+            Event::Progress(Progress {
+                at,
+                recorded: 2000,
+                last_heard: [at, at, last, last],
+                next_tick: [3000, 3000, 2001, 2001],
+            })
+        };
+        for (p, pid) in [(Process::Operator, 1), (Process::Master, 2)] {
+            let done = RoleEnd {
+                code: Some(0),
+                signal: None,
+                cpu_s: 0.0,
+            };
+            feed(
+                &mut m,
+                Event::ChildExited {
+                    process: p,
+                    pid,
+                    at: 3000 * MS,
+                    status: done,
+                    cleaned: 0,
+                },
+            );
+        }
+        // Heard lately: it waits.
+        assert!(
+            !feed(&mut m, heard(3000 * MS, 2900 * MS))
+                .iter()
+                .any(|a| matches!(a, Action::Stop(_)))
+        );
+        let out = feed(&mut m, heard(5000 * MS, 2900 * MS));
+        assert!(
+            out.iter().any(|a| matches!(a, Action::Stop(Outcome::Failed { reason }) if reason.contains("2000 of 3000"))),
+            "{out:?}"
+        );
     }
 
     #[test]

@@ -16,7 +16,7 @@ use std::path::Path;
 use std::time::Duration;
 
 use anyhow::{Context, Result};
-use teleop_scenario::topology::{LINK_FIGURES, READY, RECORDED, START};
+use teleop_scenario::topology::{LINK_FIGURES, READY, RECORDED, SITE_READY, START};
 use teleop_scenario::{Channel, Mode, Process, Scenario};
 use teleop_transport::clock::monotonic_ns;
 use teleop_transport::payload::{
@@ -106,6 +106,7 @@ struct Services {
     ready: Service<ReadySample>,
     recorded: Service<RecordedSample>,
     link: Service<LinkSample>,
+    site_ready: Service<ReadySample>,
 }
 
 impl Services {
@@ -119,6 +120,7 @@ impl Services {
             ready: session.create(READY)?,
             recorded: session.create(RECORDED)?,
             link: session.create(LINK_FIGURES)?,
+            site_ready: session.create(SITE_READY)?,
         })
     }
 }
@@ -166,6 +168,10 @@ fn supervise(
         early: Vec::new(),
         link: match options.site {
             Some(_) => Some(services.link.subscriber(8)?),
+            None => None,
+        },
+        site_ready: match options.site {
+            Some(_) => Some(services.site_ready.publisher()?),
             None => None,
         },
     };
@@ -299,6 +305,7 @@ fn rules_of(scenario: &Scenario, site: Option<&SiteRun>) -> decide::Rules {
         rules.start_lead_ns = SITE_START_LEAD_NS;
         rules.given_t0 = site.given_t0;
         rules.faults.retain(|f| site.local.contains(&f.process));
+        rules.remote = site.remote.to_vec();
     }
     rules
 }

@@ -205,12 +205,14 @@ pub struct Recorder {
     pub last_heard: [u64; 4],
     /// Per robot (master, slave): the first tick it reported its safe state.
     pub first_safe: [Option<u64>; 2],
+    /// Per robot, its health at `first_safe` (safe state, or what tripped).
+    pub first_unhealthy: [Option<Health>; 2],
     /// Samples rejected by validation at their consumer, per channel in `Channel::ALL` order.
     pub rejected: [u64; 8],
     /// Samples rejected as foreign at their consumer, per channel in `Channel::ALL` order.
     pub foreign: [u64; 8],
     /// `safety.recover`: whether a safe state ends the trace.
-    recover: bool,
+    pub recover: bool,
     /// Per channel in `Channel::ALL` order: the last tick received.
     channel_tick: [Option<u64>; 8],
     /// Per robot (master, slave): the last tip (x, v) and estimates recorded.
@@ -266,6 +268,7 @@ impl Recorder {
             safe_stop: None,
             last_heard: [0; 4],
             first_safe: [None; 2],
+            first_unhealthy: [None; 2],
             rejected: [0; 8],
             foreign: [0; 8],
             recover,
@@ -399,7 +402,7 @@ impl Recorder {
                 }
                 Self::consumer_counts(
                     &mut self.rejected,
-                    &mut self.first_safe[r],
+                    (&mut self.first_safe[r], &mut self.first_unhealthy[r]),
                     &s,
                     [local, remote],
                 );
@@ -475,7 +478,7 @@ impl Recorder {
 
     fn consumer_counts(
         rejected: &mut [u64; 8],
-        first_safe: &mut Option<u64>,
+        (first_safe, first_unhealthy): (&mut Option<u64>, &mut Option<Health>),
         s: &TelemetrySample,
         [local, remote]: [Channel; 2],
     ) {
@@ -483,6 +486,7 @@ impl Recorder {
         rejected[remote.index()] = rejected[remote.index()].max(s.remote_rejected);
         if s.health != 0 && first_safe.is_none_or(|t| s.header.tick < t) {
             *first_safe = Some(s.header.tick);
+            *first_unhealthy = Some(s.telemetry().health);
         }
     }
 

@@ -57,6 +57,8 @@ pub struct Control {
     pub early: Vec<(ReadySample, PublisherId)>,
     /// `LINK_FIGURES`, on a site.
     pub link: Option<Inbox<LinkSample>>,
+    /// `SITE_READY`, on a site: said once this site's own roles are ready.
+    pub site_ready: Option<Outbox<ReadySample>>,
 }
 
 /// How the run went.
@@ -98,6 +100,8 @@ pub fn watch(
     let mut told_safe = [None; 2];
     let mut told_safe_stop = false;
     let mut told_recorded = 0;
+    // This site's own roles whose ready word was taken (a site says so once all are).
+    let mut own_ready: Vec<Process> = Vec::new();
     // Foreign publishers already in the report: service, publisher, how seen.
     let mut intruders: Vec<Intruder> = Vec::new();
     let bar = progress_bar(progress, scenario.run.ticks());
@@ -147,6 +151,22 @@ pub fn watch(
                     .push(intrusion(READY, recorded, origin, READY_WORD));
             }
             if said == Said::Taken {
+                let own = respawn
+                    .link
+                    .as_ref()
+                    .is_none_or(|(_, r)| !r.contains(&process));
+                if own && !own_ready.contains(&process) {
+                    own_ready.push(process);
+                    if own_ready.len() == 2
+                        && let Some(site_ready) = &mut control.site_ready
+                    {
+                        let word = ReadySample {
+                            pid: std::process::id(),
+                            ..ReadySample::default()
+                        };
+                        site_ready.publish(0, word, 0)?;
+                    }
+                }
                 for c in outputs(process) {
                     control.pins[c.index()] = word.outputs[c.index()];
                 }
@@ -208,6 +228,15 @@ pub fn watch(
                 told_safe[r] = Some(tick);
                 events.push_back(Event::RobotSafe { robot, tick });
             }
+        }
+        // A site whose link is silent completes no row, so the reference's rule above never
+        // sees its robot's safe state: the robot's own word and the other site's silence do.
+        if recorder.safe_stop.is_none()
+            && !told_safe_stop
+            && let Some((robot, tick, trip)) = partitioned(respawn, recorder, now)
+        {
+            told_safe_stop = true;
+            events.push_back(Event::SafeStop { robot, tick, trip });
         }
         if let Some(s) = recorder.safe_stop
             && !told_safe_stop
@@ -354,6 +383,36 @@ const SAMPLE: &str = "sample";
 const PUBLISHER: &str = "publisher";
 /// `seen`: a ready word spoke for a role.
 const READY_WORD: &str = "ready word";
+
+/// On a site: its robot, safe (or tripped) as it reported, while every process of the other site
+/// has been silent past `SILENT_AFTER`: the link is down, and the run ends as the robot's
+/// safety rule says (a safe state ends it unless `safety.recover`).
+fn partitioned(
+    respawn: &Respawn,
+    recorder: &Recorder,
+    now: u64,
+) -> Option<(&'static str, u64, teleop_model::signals::Trip)> {
+    let (_, remote) = respawn.link.as_ref()?;
+    let robot = [Process::Master, Process::Slave]
+        .into_iter()
+        .find(|p| !remote.contains(p))?;
+    let r = robot.robot_index()?;
+    let tick = recorder.first_safe[r]?;
+    let health = recorder.first_unhealthy[r]?;
+    let silent = remote
+        .iter()
+        .all(|p| now.saturating_sub(recorder.last_heard[p.index()]) > super::decide::SILENT_AFTER);
+    if !silent {
+        return None;
+    }
+    let healthy = teleop_model::signals::Health::Nominal;
+    let (master, slave) = match robot {
+        Process::Master => (health, healthy),
+        _ => (healthy, health),
+    };
+    let (robot, trip) = crate::sim::stop_reason(master, slave, recorder.recover)?;
+    Some((robot, tick, trip))
+}
 
 /// The child that is `process`: the role, or on a site the link that speaks for it.
 fn child(children: &[RoleProcess], process: Process) -> &RoleProcess {

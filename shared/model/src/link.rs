@@ -138,7 +138,21 @@ impl<T: Copy + Default + Validate> Link<T> {
 
     /// Stores the sample published at tick `k` for the tick at which it arrives, unless it is
     /// lost; corrupts it if a corruption window says so.
-    pub fn record(&mut self, k: u64, mut produced: T) {
+    pub fn record(&mut self, k: u64, produced: T) {
+        self.record_arrived(k, produced, 0);
+    }
+
+    /// Takes at tick `now` the sample published at tick `k < now` that a real network delivered
+    /// late (two sites, DISTANCE.md §3: the newest sample that arrived is the one used) and
+    /// returns what the consumer has at `now`. The configured impairments apply on top: it is
+    /// due at the later of `now` and its configured arrival.
+    pub fn deliver_late(&mut self, now: u64, k: u64, produced: T) -> Arrival<T> {
+        self.record_arrived(k, produced, now);
+        self.take(now)
+    }
+
+    /// `record`, with the sample arriving no earlier than tick `at`.
+    fn record_arrived(&mut self, k: u64, mut produced: T, at: u64) {
         if let Some(last) = self.last_recorded {
             self.missing += k.saturating_sub(last + 1);
         }
@@ -171,7 +185,7 @@ impl<T: Copy + Default + Validate> Link<T> {
             delay += ((u * (jitter + 1) as f64) as u64).min(jitter);
         }
         // Both ends know the start state: the tick-0 sample is there from tick 0 (MODEL.md §3).
-        let arrival = if k == 0 { 0 } else { k + delay };
+        let arrival = if k == 0 { 0 } else { k + delay }.max(at);
         let len = self.history.len() as u64;
         self.history[(k % len) as usize] = Some((k, produced));
         let slot = &mut self.due[(arrival % len) as usize];

@@ -230,6 +230,11 @@ pub const RECORDED: &str = "supervisor/recorded";
 /// (`teleop site`). The supervisor keeps the latest for `summary.json`'s `link`.
 pub const LINK_FIGURES: &str = "link/figures";
 
+/// A site's supervisor says here that its own roles are all ready (`teleop site`): the link
+/// passes it to the other site, whose start waits for it, so that tick 0 finds both sites'
+/// roles asleep.
+pub const SITE_READY: &str = "site/ready";
+
 /// The supervisor's one wake-up event: ready words and its reaper notify it (the runtime's
 /// futex event has no descriptor to wait on two at once). No channel wakes it per sample: the
 /// recorder drains every channel on the supervisor's own clock, so a robot's publish never

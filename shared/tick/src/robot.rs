@@ -121,8 +121,18 @@ pub fn run_robot(
         )?;
 
         let (remote, remote_latency_ns) =
-            match remote_in.wait_for(k, pacing.deadline(k, REMOTE_BUDGET)) {
-                Ok(Some((s, latency))) => (remote_link.deliver(k, s.bilateral()), latency),
+            match remote_in.wait_for_newest(k, pacing.deadline(k, REMOTE_BUDGET)) {
+                Ok(Some((s, latency))) if s.header.tick == k => {
+                    (remote_link.deliver(k, s.bilateral()), latency)
+                }
+                // Tick k's sample is late, an older one arrived: the newest that arrived is
+                // used (a network between two sites; counted late all the same).
+                Ok(Some((s, latency))) => {
+                    late_inputs += 1;
+                    flags |= FLAG_LATE_INPUT;
+                    let arrival = remote_link.deliver_late(k, s.header.tick, s.bilateral());
+                    (arrival, latency)
+                }
                 Ok(None) => {
                     late_inputs += 1;
                     flags |= FLAG_LATE_INPUT;

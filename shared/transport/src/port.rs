@@ -381,6 +381,37 @@ impl<T: Payload, S: Kind> Inbox<T, S> {
         }
     }
 
+    /// `wait_for`, but a wait that ends without tick `tick`'s sample hands back the newest
+    /// sample of an earlier tick that arrived meanwhile (instead of dropping it as too old): on
+    /// two sites a real network delivers every sample late, and the newest that arrived is the
+    /// one to use (DISTANCE.md §3).
+    pub fn wait_for_newest(
+        &mut self,
+        tick: u64,
+        deadline_ns: Option<u64>,
+    ) -> Result<Option<Received<T>>, WaitError> {
+        let mut newest: Option<Received<T>> = None;
+        loop {
+            while let Some((payload, latency)) = self.try_receive().map_err(WaitError::Transport)? {
+                let k = payload.header().tick;
+                if k == tick {
+                    return Ok(Some((payload, latency)));
+                } else if k > tick {
+                    self.pending = Some((payload, latency));
+                    return Ok(newest);
+                }
+                newest = Some((payload, latency));
+            }
+            if let Some(signal) = shutdown::requested() {
+                return Err(WaitError::Stopped(signal));
+            }
+            if deadline_ns.is_some_and(|d| monotonic_ns() >= d) {
+                return Ok(newest);
+            }
+            self.sleep_until(deadline_ns);
+        }
+    }
+
     /// One sleep of a wait: on the listener until it is woken or `deadline_ns` passes; a
     /// quiet subscriber (nothing wakes it) looks again after at most a millisecond.
     fn sleep_until(&self, deadline_ns: Option<u64>) {

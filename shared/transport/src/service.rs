@@ -18,7 +18,7 @@ use super::payload::{
 };
 use super::port::{Inbox, Outbox};
 use teleop_scenario::topology::{
-    Carries, Channel, LINK_FIGURES, READY, RECORDED, START, SUPERVISOR_INBOX, Wakes,
+    Carries, Channel, LINK_FIGURES, READY, RECORDED, SITE_READY, START, SUPERVISOR_INBOX, Wakes,
 };
 
 /// Samples a subscriber may hold unread. The recorder needs slack to ride out being descheduled
@@ -235,6 +235,14 @@ impl<S: Kind> Session<S> {
                 max_publishers: 8,
                 max_subscribers: 1,
                 event: Some(SUPERVISOR_INBOX),
+                ..Settings::RUN
+            },
+            // The supervisor's word to its link, kept for a restarted link.
+            SITE_READY => Settings {
+                history: 1,
+                max_buffer: 2,
+                max_publishers: 1,
+                max_subscribers: 2,
                 ..Settings::RUN
             },
             // A site's link, and a restarted one while the dead one's node is not cleaned yet.

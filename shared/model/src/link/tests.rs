@@ -248,3 +248,27 @@ fn a_loss_under_delay_grows_the_age_past_the_delay() {
     );
     assert_eq!(link.dropped, 3);
 }
+
+#[test]
+fn a_sample_the_network_delivered_late_is_used_with_its_age() {
+    let mut link: Link<u64> = Link::new(Vec::new(), 5, 1);
+    assert_eq!(link.deliver(0, 100).sample, Some(100));
+    // Ticks 1-4 got nothing; at tick 5 the sample of tick 3 is the newest that arrived.
+    for k in 1..5 {
+        assert_eq!(link.take(k).sample, None);
+    }
+    let late = link.deliver_late(5, 3, 103);
+    assert_eq!((late.sample, late.age, late.overdue), (Some(103), 2, 2));
+    // Held after: it ages; an older sample arriving later still is not newer.
+    let next = link.deliver_late(6, 2, 102);
+    assert_eq!((next.sample, next.age), (None, 3));
+    // With a configured delay on top, the later of the two arrivals counts.
+    let mut delayed = link_with_delay();
+    delayed.deliver(0, 100);
+    assert_eq!(delayed.deliver_late(4, 3, 103).sample, None);
+    assert_eq!(delayed.take(5).sample, Some(103));
+}
+
+fn link_with_delay() -> Link<u64> {
+    link(0, u64::MAX, delay(2, 0), 1)
+}

@@ -1,0 +1,324 @@
+#![cfg(feature = "net")]
+//! Two sites (`teleop site`, DISTANCE.md §3) in two network namespaces joined by a veth, or over
+//! loopback where the machine cannot make namespaces: lockstep equals `teleop sim` on both
+//! sites; realtime through a relay that adds delay and jitter completes with TDPA; a partition
+//! drives both robots safe.
+
+use std::io::{BufRead, BufReader};
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+use std::process::{Child, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+mod common;
+
+use common::netns::{Hosts, Side};
+use common::{hlog_counts, summary, teleop};
+
+/// A process the test started (a site or the relay): SIGTERMed, then killed, and reaped when
+/// dropped, so that a failing test leaves none.
+struct Started(Child);
+
+impl Drop for Started {
+    fn drop(&mut self) {
+        if matches!(self.0.try_wait(), Ok(None)) {
+            // SAFETY: kill(2) on our own child, not yet reaped.
+            unsafe { libc::kill(self.0.id() as i32, libc::SIGTERM) };
+            let until = Instant::now() + Duration::from_secs(10);
+            while matches!(self.0.try_wait(), Ok(None)) && Instant::now() < until {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            let _ = self.0.kill();
+        }
+        let _ = self.0.wait();
+    }
+}
+
+impl Started {
+    /// Waits for the process to end by itself (bounded generously: a hung site is a failure).
+    fn wait(&mut self, what: &str) -> ExitStatus {
+        let until = Instant::now() + Duration::from_secs(180);
+        loop {
+            if let Some(status) = self.0.try_wait().unwrap() {
+                return status;
+            }
+            assert!(Instant::now() < until, "{what} did not end");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
+/// A free TCP port on `side`'s address (bound and let go: nothing else on a test namespace
+/// takes it meanwhile; on loopback the kernel does not hand it out again at once).
+fn free_port(hosts: &Hosts, side: Side) -> u16 {
+    let ip = hosts.addr(side);
+    hosts.enter(side, move || {
+        std::net::TcpListener::bind((ip, 0))
+            .unwrap()
+            .local_addr()
+            .unwrap()
+            .port()
+    })
+}
+
+/// Starts `teleop site NAME ARGS` on `side`, recording into `dir`.
+fn site(hosts: &Hosts, side: Side, name: &str, args: &[String], dir: &Path) -> Started {
+    let child = hosts
+        .command(side, env!("CARGO_BIN_EXE_teleop"))
+        .arg("site")
+        .arg(name)
+        .args(args)
+        .arg("--out")
+        .arg(dir)
+        .arg("--no-plots")
+        .stdout(Stdio::null())
+        .stderr(std::fs::File::create(dir.with_extension("log")).unwrap())
+        .spawn()
+        .unwrap();
+    Started(child)
+}
+
+/// The relay between the sites (`teleop-relay`, beside `teleop`), on `side`, forwarding to
+/// `target`; returns it and the address it listens on.
+fn relay(
+    hosts: &Hosts,
+    side: Side,
+    proto: &str,
+    target: SocketAddr,
+    delay: &[&str],
+) -> (Started, SocketAddr) {
+    let path = Path::new(env!("CARGO_BIN_EXE_teleop")).with_file_name("teleop-relay");
+    assert!(
+        path.exists(),
+        "{} is missing: cargo build --release -p teleop-relay",
+        path.display()
+    );
+    let mut child = hosts
+        .command(side, path)
+        .arg(proto)
+        .arg("--listen")
+        .arg(format!("{}:0", hosts.addr(side)))
+        .arg("--target")
+        .arg(target.to_string())
+        .args(delay)
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    let addr = line
+        .trim()
+        .strip_prefix("listening ")
+        .unwrap_or_else(|| panic!("the relay said {line:?}"))
+        .parse()
+        .unwrap();
+    (Started(child), addr)
+}
+
+fn strings(args: &[&str]) -> Vec<String> {
+    args.iter().map(|s| s.to_string()).collect()
+}
+
+/// Runs the slave site listening on B and the master site connecting on A (through `via`, if
+/// given, else straight), both with `args`; returns both exit statuses.
+struct TwoSites {
+    master: PathBuf,
+    slave: PathBuf,
+    _tmp: tempfile::TempDir,
+}
+
+fn folders() -> TwoSites {
+    let tmp = tempfile::tempdir().unwrap();
+    TwoSites {
+        master: tmp.path().join("master"),
+        slave: tmp.path().join("slave"),
+        _tmp: tmp,
+    }
+}
+
+fn trace(dir: &Path) -> Vec<u8> {
+    std::fs::read(dir.join("trace.csv")).unwrap()
+}
+
+/// What the link reported: sent, received, lost, and the offset within its own uncertainty
+/// (on one machine the clocks are one: the estimate's error bound must contain zero).
+fn assert_link_is_sound(summary: &serde_json::Value) {
+    let link = &summary["link"];
+    let offset = link["offset_us"].as_f64().unwrap();
+    let uncertainty = link["offset_uncertainty_us"].as_f64().unwrap();
+    assert!(link["pings"].as_u64().unwrap() > 0, "{link}");
+    // One host, one clock: the true offset 0 lies within the estimate's ±RTT/2 (rounding: 1 µs).
+    assert!(offset.abs() <= uncertainty + 1.0, "{link}");
+    assert_eq!(link["rejected"], 0, "{link}");
+}
+
+#[test]
+fn lockstep_on_two_sites_equals_the_reference_on_both_with_tick_delays() {
+    let hosts = Hosts::new("lock");
+    let port = free_port(&hosts, Side::B);
+    let endpoint = format!("tcp/{}:{port}", hosts.addr(Side::B));
+    let run = [
+        "--mode",
+        "lockstep",
+        "--set",
+        "run.duration_s=1.5",
+        "--fault",
+        "kind=delay,channel=master/to-slave,ticks=5",
+        "--fault",
+        "kind=delay,channel=slave/to-master,ticks=3,jitter_ticks=2",
+    ];
+    let f = folders();
+    let mut slave_args = strings(&run);
+    slave_args.extend(strings(&["--listen", &endpoint]));
+    let mut master_args = strings(&run);
+    master_args.extend(strings(&["--connect", &endpoint]));
+    let mut slave = site(&hosts, Side::B, "slave", &slave_args, &f.slave);
+    let mut master = site(&hosts, Side::A, "master", &master_args, &f.master);
+    assert!(master.wait("the master site").success());
+    assert!(slave.wait("the slave site").success());
+
+    let reference = f._tmp.path().join("sim");
+    let status = teleop()
+        .arg("sim")
+        .args(&run[2..])
+        .arg("--out")
+        .arg(&reference)
+        .arg("--no-plots")
+        .stdout(Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let expected = trace(&reference);
+    assert_eq!(trace(&f.master), expected, "the master site's trace");
+    assert_eq!(trace(&f.slave), expected, "the slave site's trace");
+    let (m, s) = (summary(&f.master), summary(&f.slave));
+    for (sum, site) in [(&m, "master"), (&s, "slave")] {
+        assert_eq!(sum["outcome"], "completed");
+        assert_eq!(sum["site"], site);
+        assert_eq!(sum["reference"]["equal"], true);
+        assert_link_is_sound(sum);
+        assert_eq!(sum["link"]["lost"], 0);
+        assert_eq!(sum["link"]["reordered"], 0);
+    }
+    // Every sample one site sent reached the other (four channels, every tick).
+    assert_eq!(m["link"]["sent"], s["link"]["received"]);
+    assert_eq!(s["link"]["sent"], m["link"]["received"]);
+    assert_eq!(m["link"]["sent"].as_u64(), Some(4 * 1500));
+    // Each site measured the hop of the bilateral sample it received, once per tick.
+    assert_eq!(hlog_counts(&f.master)["link/slave-to-master"], 1500);
+    assert_eq!(hlog_counts(&f.slave)["link/master-to-slave"], 1500);
+}
+
+#[test]
+fn realtime_through_a_relay_with_delay_and_jitter_completes_with_tdpa() {
+    let hosts = Hosts::new("relay");
+    let port = free_port(&hosts, Side::B);
+    let listen: SocketAddr = (hosts.addr(Side::B), port).into();
+    // 10 ms ± 2 ms each way, on A's side of the veth.
+    let (_relay, via) = relay(
+        &hosts,
+        Side::A,
+        "tcp",
+        listen,
+        &["--delay-ms", "10", "--jitter-ms", "2", "--seed", "7"],
+    );
+    let run = [
+        "--mode",
+        "realtime",
+        "--set",
+        "run.duration_s=3",
+        "--set",
+        "controller.passivity=tdpa",
+        // Silence a robot rides out: above the network's 12 ms, and above what a machine busy
+        // with other tests adds at the start (a 20 ms watchdog trips there under load).
+        "--set",
+        "safety.watchdog_ticks=500",
+    ];
+    let f = folders();
+    let mut slave_args = strings(&run);
+    slave_args.extend(strings(&["--listen", &format!("tcp/{listen}")]));
+    let mut master_args = strings(&run);
+    master_args.extend(strings(&["--connect", &format!("tcp/{via}")]));
+    let mut slave = site(&hosts, Side::B, "slave", &slave_args, &f.slave);
+    let mut master = site(&hosts, Side::A, "master", &master_args, &f.master);
+    let (ms, ss) = (master.wait("the master site"), slave.wait("the slave site"));
+    let (m, s) = (summary(&f.master), summary(&f.slave));
+    let said =
+        |s: &serde_json::Value| format!("{} ({}), {}", s["outcome"], s["reason"], s["faults"]);
+    assert!(ms.success(), "master: {}\nslave: {}", said(&m), said(&s));
+    assert!(ss.success(), "slave: {}\nmaster: {}", said(&s), said(&m));
+    for sum in [&m, &s] {
+        assert_eq!(sum["outcome"], "completed");
+        assert_eq!(sum["ticks"], 3000);
+        assert_link_is_sound(sum);
+        // The relay holds every segment at least 8 ms each way.
+        assert!(
+            sum["link"]["round_trip_p50_us"].as_f64().unwrap() >= 16_000.0,
+            "{}",
+            sum["link"]
+        );
+    }
+    // A real 10 ms hop: the robots get older samples than their tick's, and say so.
+    assert!(m["channels"]["slave/to-master"]["late"].as_u64().unwrap() > 0);
+    assert_eq!(hlog_counts(&f.master)["link/slave-to-master"], 3000);
+}
+
+#[test]
+fn a_partition_drives_both_robots_safe() {
+    let hosts = Hosts::new("part");
+    let port = free_port(&hosts, Side::B);
+    let listen: SocketAddr = (hosts.addr(Side::B), port).into();
+    let (mut relay, via) = relay(&hosts, Side::A, "tcp", listen, &[]);
+    // The watchdog well above what a machine busy with other tests adds (see above): what ends
+    // the run must be the partition.
+    let run = [
+        "--mode",
+        "realtime",
+        "--set",
+        "run.duration_s=30",
+        "--set",
+        "safety.watchdog_ticks=500",
+    ];
+    let f = folders();
+    let mut slave_args = strings(&run);
+    slave_args.extend(strings(&["--listen", &format!("tcp/{listen}")]));
+    let mut master_args = strings(&run);
+    master_args.extend(strings(&["--connect", &format!("tcp/{via}")]));
+    let mut slave = site(&hosts, Side::B, "slave", &slave_args, &f.slave);
+    let mut master = site(&hosts, Side::A, "master", &master_args, &f.master);
+    // Both sites tick (their traces grow), then the network between them goes.
+    let until = Instant::now() + Duration::from_secs(60);
+    while ![&f.master, &f.slave]
+        .iter()
+        .all(|d| std::fs::metadata(d.join("trace.csv")).is_ok_and(|m| m.len() > 50_000))
+    {
+        let ended = (master.0.try_wait().unwrap(), slave.0.try_wait().unwrap());
+        let log =
+            |d: &PathBuf| std::fs::read_to_string(d.with_extension("log")).unwrap_or_default();
+        assert!(
+            Instant::now() < until && ended == (None, None),
+            "the sites did not both tick: {ended:?}\nmaster: {}\nslave: {}",
+            log(&f.master),
+            log(&f.slave)
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // SAFETY: kill(2) on our own child.
+    unsafe { libc::kill(relay.0.id() as i32, libc::SIGKILL) };
+    relay.wait("the relay");
+    let (ms, ss) = (master.wait("the master site"), slave.wait("the slave site"));
+    assert_eq!(ms.code(), Some(1));
+    assert_eq!(ss.code(), Some(1));
+    for (dir, robot) in [(&f.master, "master"), (&f.slave, "slave")] {
+        let sum = summary(dir);
+        assert_eq!(sum["outcome"], "safe-stop", "{sum}");
+        // The robot of each site went safe through its own watchdog: the silence of the other.
+        let reason = sum["reason"].as_str().unwrap();
+        assert!(
+            reason.contains(robot) && reason.contains("watchdog"),
+            "{reason}"
+        );
+    }
+}
