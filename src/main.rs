@@ -424,6 +424,12 @@ fn run_site(
         reason,
     };
     check_endpoint(&endpoint).map_err(|r| refused(flag, r))?;
+    if scenario.run.mode == Mode::Lockstep && endpoint.starts_with("udp/") {
+        let reason = format!(
+            "`{endpoint}`: lockstep waits for every sample, which UDP may lose: use tcp/ or tls/"
+        );
+        return Err(refused(flag, reason).into());
+    }
     if !(wait_s > 0.0 && wait_s.is_finite()) {
         return Err(refused(
             "--wait-s",

@@ -72,6 +72,9 @@ pub struct LinkFigures {
     pub reordered: u64,
     /// Messages refused (another format, layout or stream).
     pub rejected: u64,
+    /// The network hop of the bilateral sample this site received (the peer link's send to
+    /// this link's receipt, offset-corrected): `latency.hlog`'s `link/...` tag.
+    pub hop: Percentiles,
 }
 
 /// A channel's figures in `summary.json`.

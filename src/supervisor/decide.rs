@@ -557,11 +557,23 @@ impl Supervision {
             .max()
             .unwrap_or(0);
         if own_done && self.seen.at.saturating_sub(last) > OTHER_SITE_GRACE {
-            let reason = format!(
-                "this site's roles ended, but the other site fell silent after {} of {} ticks",
-                self.seen.recorded, self.rules.ticks
-            );
-            self.stop(Outcome::Failed { reason }, out);
+            // This site's roles ran every tick: what is missing are the other site's samples
+            // a lossy link lost (their rows are given up and counted); or they stopped early.
+            let ran_all = Process::ALL
+                .iter()
+                .filter(|p| !self.rules.remote.contains(p))
+                .all(|p| self.seen.next_tick[p.index()] >= self.rules.ticks);
+            let outcome = if ran_all {
+                Outcome::Completed
+            } else {
+                Outcome::Failed {
+                    reason: format!(
+                        "this site's roles ended, but the other site fell silent after {} of {} ticks",
+                        self.seen.recorded, self.rules.ticks
+                    ),
+                }
+            };
+            self.stop(outcome, out);
         }
     }
 

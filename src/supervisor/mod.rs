@@ -241,6 +241,9 @@ fn supervise(
         .t0_ns
         .map_or(0.0, |t0| ended.saturating_sub(t0) as f64 / 1e9);
     recorder.drain()?;
+    if options.site.is_some() && watched.outcome == Outcome::Completed {
+        recorder.give_up_the_rest();
+    }
     recorder.flush()?;
     // The final drain may complete the row of a safe stop the watch did not see.
     let outcome = match (watched.outcome, recorder.safe_stop) {
@@ -261,7 +264,12 @@ fn supervise(
     summary.faults.extend(watched.log);
     if let Some(site) = &options.site {
         summary.site = Some(site.name);
-        summary.link = Some(link_figures(&watched.link.unwrap_or_default()));
+        let mut link = link_figures(&watched.link.unwrap_or_default());
+        // The hop of the direction this site receives: after the channels' tags.
+        // (`LINK_TAGS`: master-to-slave, which the slave site receives, then slave-to-master).
+        let received = Channel::ALL.len() + usize::from(site.name == "master");
+        link.hop = Percentiles::of(&recorder.latency.total(received));
+        summary.link = Some(link);
     }
     if recorder.overrun > 0 {
         let given_up = Detected::RowsGivenUp {
@@ -337,11 +345,25 @@ fn meet_the_peer(
                     "the other site runs another scenario or build (see the link's message above)"
                         .to_string(),
                 ),
-                Some(c) if c == i32::from(LINK_NO_PEER) => (
+                Some(c) if c == i32::from(LINK_NO_PEER) => {
+                    let tls = if site.link_args.iter().any(|a| a.starts_with("tls/")) {
+                        "; over tls/, a peer that refuses this site's certificate (or whose own \
+                         is not signed by our CA) looks the same: check both sites' --credentials"
+                    } else {
+                        ""
+                    };
+                    (
+                        1,
+                        format!("no peer answered within {} s (--wait-s){tls}", site.wait_s),
+                    )
+                }
+                _ => (
                     1,
-                    format!("no peer answered within {} s (--wait-s)", site.wait_s),
+                    format!(
+                        "the link process failed ({}): see its message above",
+                        end.describe()
+                    ),
                 ),
-                _ => (1, format!("the link process failed ({})", end.describe())),
             };
             return Err(SiteRefused { code, reason }.into());
         }
@@ -380,6 +402,7 @@ fn link_figures(f: &LinkSample) -> record::LinkFigures {
         lost: f.lost,
         reordered: f.reordered,
         rejected: f.rejected,
+        hop: Percentiles::default(),
     }
 }
 

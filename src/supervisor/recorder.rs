@@ -444,6 +444,12 @@ impl Recorder {
     }
 
     /// Gives up the rows of ticks `written..to`: a sample `WINDOW` ticks ahead of them came.
+    /// At the end of a site's run: the rows still incomplete (the other site's samples that a
+    /// lossy link lost) are given up, and counted in `overrun`.
+    pub fn give_up_the_rest(&mut self) {
+        self.give_up_to(self.ticks);
+    }
+
     fn give_up_to(&mut self, to: u64) {
         while self.written < to {
             self.window[(self.written % WINDOW) as usize] = Partial::default();

@@ -37,6 +37,10 @@ pub struct Config {
     pub loss: f64,
     /// Seeds every draw.
     pub seed: u64,
+    /// UDP only: datagrams leave in the order they came, each no earlier than its draw (jitter
+    /// as a network's queues make it, which rarely reorder); without it they may overtake each
+    /// other.
+    pub keep_order: bool,
 }
 
 /// The splitmix64 finaliser (Steele, Lea, Flood, "Fast splittable pseudorandom number
@@ -153,6 +157,7 @@ pub fn run_udp(config: Config, listen: UdpSocket, target: SocketAddr) -> std::io
         std::thread::spawn(move || {
             let mut buf = vec![0u8; DATAGRAM_MAX];
             let mut index = 0u64;
+            let mut last_due = Instant::now();
             loop {
                 let Ok((n, from)) = listen.recv_from(&mut buf) else {
                     continue;
@@ -160,7 +165,11 @@ pub fn run_udp(config: Config, listen: UdpSocket, target: SocketAddr) -> std::io
                 let now = Instant::now();
                 *client.lock().unwrap() = Some(from);
                 if !config.dropped(Direction::ToTarget, index) {
-                    let due = now + config.hold(Direction::ToTarget, 0, index);
+                    let mut due = now + config.hold(Direction::ToTarget, 0, index);
+                    if config.keep_order {
+                        due = due.max(last_due);
+                        last_due = due;
+                    }
                     to_target.push(due, index, buf[..n].to_vec());
                 }
                 index += 1;
@@ -172,6 +181,7 @@ pub fn run_udp(config: Config, listen: UdpSocket, target: SocketAddr) -> std::io
         std::thread::spawn(move || {
             let mut buf = vec![0u8; DATAGRAM_MAX];
             let mut index = 0u64;
+            let mut last_due = Instant::now();
             loop {
                 // A connected UDP socket reports an earlier ICMP "port unreachable" as an error
                 // here: the target is not up yet, which is no datagram.
@@ -180,7 +190,11 @@ pub fn run_udp(config: Config, listen: UdpSocket, target: SocketAddr) -> std::io
                 };
                 let now = Instant::now();
                 if !config.dropped(Direction::ToClient, index) {
-                    let due = now + config.hold(Direction::ToClient, 0, index);
+                    let mut due = now + config.hold(Direction::ToClient, 0, index);
+                    if config.keep_order {
+                        due = due.max(last_due);
+                        last_due = due;
+                    }
                     to_client.push(due, index, buf[..n].to_vec());
                 }
                 index += 1;
@@ -272,6 +286,7 @@ mod tests {
             jitter_ns: 2_000_000,
             loss: 0.01,
             seed: 7,
+            keep_order: false,
         }
     }
 

@@ -35,6 +35,10 @@ struct Args {
     /// Where the relay forwards to.
     #[arg(long)]
     target: SocketAddr,
+    /// UDP: keep the datagrams' order (jitter as queues make it); without it they may overtake
+    /// each other.
+    #[arg(long)]
+    keep_order: bool,
     /// Mean hold, ms, each direction.
     #[arg(long, default_value_t = 0.0)]
     delay_ms: f64,
@@ -70,6 +74,7 @@ fn main() {
         jitter_ns: (args.jitter_ms * 1e6).round() as u64,
         loss: args.loss,
         seed: args.seed,
+        keep_order: args.keep_order,
     };
 
     // Before any thread exists, so that every thread inherits the mask and the signals stay

@@ -92,6 +92,7 @@ fn udp_echo_through_the_relay_takes_at_least_the_configured_delay_each_way() {
         jitter_ns: 5_000_000,
         loss: 0.0,
         seed: 3,
+        keep_order: false,
     };
     let mut buf = [0u8; 64];
     for i in 0u32..20 {
@@ -347,6 +348,7 @@ fn wire_frames_over_a_lossy_jittered_hop_are_all_accounted_for() {
         jitter_ns: 5_000_000,
         loss: 0.05,
         seed: 11,
+        keep_order: false,
     };
     let r = relay(
         "udp",
