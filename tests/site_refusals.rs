@@ -483,9 +483,6 @@ fn tls_runs_equal_the_reference_and_refuses_another_ca_or_half_a_configuration()
 }
 
 #[test]
-#[ignore = "product bug: when the slave site's supervisor is SIGKILLed, the master site never \
-            ends by itself: its link keeps waiting for a peer that is gone, so the supervisor \
-            keeps the slave's and environment's places up and waits for their rows"]
 fn a_killed_slave_site_supervisor_takes_its_site_down_and_the_master_site_ends_safe() {
     let mut t = Test::new("killed");
     let endpoint = at(&t, "tcp", Side::B, 17851);
