@@ -87,12 +87,20 @@ struct Hello {
     magic: [u8; 4],
     version: u16,
     site: u8,
+    /// `NOT_HEARD`, `HEARD`, or `ANSWER` (a running link's reply, which nobody answers).
     heard: u8,
     scenario: u64,
     layouts: u64,
 }
 
 const HELLO_MAGIC: [u8; 4] = *b"TLHI";
+/// `Hello::heard`: the sender has not heard the peer yet (a link starting, or restarted).
+const NOT_HEARD: u8 = 0;
+/// `Hello::heard`: the sender, in its handshake, has heard the peer.
+const HEARD: u8 = 1;
+/// `Hello::heard`: a running link's answer to a handshake's hello. Running links never answer
+/// it, so two running links cannot keep answering each other.
+const ANSWER: u8 = 2;
 
 /// The four payload layouts in one number: a build whose payloads differ is refused at the
 /// handshake rather than sample by sample.
@@ -180,7 +188,7 @@ fn handshake(
     let until = std::time::Instant::now() + Duration::from_secs_f64(args.wait_s);
     let mut heard = false;
     loop {
-        say_hello(session, args, heard);
+        say_hello(session, args, if heard { HEARD } else { NOT_HEARD });
         match from_peer.recv_timeout(HELLO_EVERY) {
             Ok(Some(sample)) if sample.key_expr().as_str().ends_with("/hello") => {
                 let bytes = sample.payload().to_bytes();
@@ -214,7 +222,7 @@ fn handshake(
                         args.scenario_hash
                     );
                     // The peer learns it from our hello too.
-                    say_hello(session, args, heard);
+                    say_hello(session, args, if heard { HEARD } else { NOT_HEARD });
                     return Err(EXIT_MISMATCH);
                 }
                 if peer.site == args.site as u8 {
@@ -225,10 +233,10 @@ fn handshake(
                     );
                     return Err(EXIT_MISMATCH);
                 }
-                if peer.heard == 1 {
+                if peer.heard != NOT_HEARD {
                     // It has heard us; this answer tells it we heard it (the inbound thread
                     // answers any hello after this, should this one be lost).
-                    say_hello(session, args, true);
+                    say_hello(session, args, HEARD);
                     return Ok(());
                 }
                 heard = true;
@@ -250,13 +258,14 @@ fn handshake(
     }
 }
 
-/// Sends this end's hello; `heard`: it has heard the peer's.
-fn say_hello(session: &zenoh::Session, args: &LinkArgs, heard: bool) {
+/// Sends this end's hello; `heard`: whether it has heard the peer's (`NOT_HEARD`, `HEARD`,
+/// `ANSWER`).
+fn say_hello(session: &zenoh::Session, args: &LinkArgs, heard: u8) {
     let hello = Hello {
         magic: HELLO_MAGIC,
         version: teleop_wire::FORMAT_VERSION,
         site: args.site as u8,
-        heard: heard as u8,
+        heard,
         scenario: args.scenario_hash,
         layouts: LAYOUTS,
     };
@@ -639,6 +648,19 @@ impl Incoming {
         Ok(())
     }
 
+    /// The peer's link started again: its streams' sequence numbers start again from 0.
+    fn restart(&mut self) {
+        fn reset<T: Pod, O>(list: &mut [(Channel, Receiver<T>, O)]) {
+            for (_, r, _) in list {
+                r.sequence.restart();
+            }
+        }
+        reset(&mut self.kinematics);
+        reset(&mut self.forces);
+        reset(&mut self.bilateral);
+        reset(&mut self.telemetry);
+    }
+
     /// The counts of `LinkSample`.
     fn figures(&self, f: &mut LinkSample) {
         fn add<T: Pod, O>(list: &[(Channel, Receiver<T>, O)], f: &mut LinkSample) {
@@ -751,7 +773,15 @@ fn inbound(
                 } else if what == "ready" {
                     let _ = to_main.send(Told::PeerReady);
                 } else if what == "hello" {
-                    say_hello(session, args, true);
+                    let heard = bytemuck::try_pod_read_unaligned::<Hello>(&bytes)
+                        .map_or(ANSWER, |h| h.heard);
+                    if heard == NOT_HEARD {
+                        // A peer link starting again (restarted): its streams number from 0.
+                        incoming.restart();
+                    }
+                    if heard != ANSWER {
+                        say_hello(session, args, ANSWER);
+                    }
                 } else if what == "bye" {
                     // The peer ended its run: what it sent has all arrived (one session, in
                     // order). Silence from now on is the robots' watchdogs' to act on.

@@ -213,6 +213,9 @@ pub struct Recorder {
     pub foreign: [u64; 8],
     /// `safety.recover`: whether a safe state ends the trace.
     pub recover: bool,
+    /// One site of two (`teleop site`): rows a link's lost samples leave incomplete are given up
+    /// as soon as they cannot complete.
+    site: bool,
     /// Per channel in `Channel::ALL` order: the last tick received.
     channel_tick: [Option<u64>; 8],
     /// Per robot (master, slave): the last tip (x, v) and estimates recorded.
@@ -272,6 +275,7 @@ impl Recorder {
             rejected: [0; 8],
             foreign: [0; 8],
             recover,
+            site,
             channel_tick: [None; 8],
             last_robot: Default::default(),
             skip: Vec::new(),
@@ -444,6 +448,17 @@ impl Recorder {
     }
 
     /// Gives up the rows of ticks `written..to`: a sample `WINDOW` ticks ahead of them came.
+    /// Whether the row of `tick`, holding `parts`, can no longer complete: each channel it lacks
+    /// has delivered a later tick already. On a site a link carries each stream in order, so a
+    /// sample it skipped (lost on the network, or while the other site's link restarted) never
+    /// comes.
+    fn never_completes(&self, tick: u64, parts: u8) -> bool {
+        Channel::ALL
+            .into_iter()
+            .filter(|&c| COMPLETE & part(c) != 0 && parts & part(c) == 0)
+            .all(|c| self.channel_tick[c.index()].is_some_and(|t| t > tick))
+    }
+
     /// At the end of a site's run: the rows still incomplete (the other site's samples that a
     /// lossy link lost) are given up, and counted in `overrun`.
     pub fn give_up_the_rest(&mut self) {
@@ -531,6 +546,12 @@ impl Recorder {
                 continue;
             }
             if self.window[slot].parts != COMPLETE {
+                if self.site && self.never_completes(self.written, self.window[slot].parts) {
+                    self.window[slot] = Partial::default();
+                    self.written += 1;
+                    self.overrun += 1;
+                    continue;
+                }
                 break;
             }
             let p = std::mem::take(&mut self.window[slot]);

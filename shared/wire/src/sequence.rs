@@ -57,6 +57,12 @@ impl Sequence {
         Arrival::Delivered { lost }
     }
 
+    /// The sender started again (a restarted link): its numbers start again from 0. The counts
+    /// so far stay.
+    pub fn restart(&mut self) {
+        self.next = 0;
+    }
+
     /// The newest number delivered, if any.
     pub fn newest(&self) -> Option<u64> {
         self.next.checked_sub(1).filter(|_| self.delivered > 0)
@@ -67,6 +73,18 @@ impl Sequence {
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    #[test]
+    fn a_restarted_sender_is_delivered_from_zero_again() {
+        let mut s = Sequence::new();
+        for seq in 0..10 {
+            s.observe(seq);
+        }
+        assert_eq!(s.observe(3), Arrival::Stale);
+        s.restart();
+        assert_eq!(s.observe(0), Arrival::Delivered { lost: 0 });
+        assert_eq!((s.delivered, s.lost, s.stale), (11, 0, 1));
+    }
 
     #[test]
     fn in_order_samples_are_all_delivered() {

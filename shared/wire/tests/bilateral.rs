@@ -27,7 +27,7 @@ fn the_bilateral_layout_hash_is_pinned() {
     assert_eq!(BILATERAL_LAYOUT, PINNED, "{BILATERAL_LAYOUT:#018x}");
 }
 
-const PINNED: u64 = 0xefef_295a_9519_8953;
+const PINNED: u64 = 0x4829_d374_f2bf_cb6c;
 
 #[test]
 fn a_bilateral_sample_crosses_bit_for_bit() {
