@@ -322,3 +322,158 @@ fn a_partition_drives_both_robots_safe() {
         );
     }
 }
+
+/// Starts a realtime run of both sites straight over TCP, waits until both trace, and returns
+/// them with their folders.
+fn both_ticking(hosts: &Hosts, run: &[&str]) -> (Started, Started, TwoSites) {
+    let port = free_port(hosts, Side::B);
+    let endpoint = format!("tcp/{}:{port}", hosts.addr(Side::B));
+    let f = folders();
+    let mut slave_args = strings(run);
+    slave_args.extend(strings(&["--listen", &endpoint]));
+    let mut master_args = strings(run);
+    master_args.extend(strings(&["--connect", &endpoint]));
+    let slave = site(hosts, Side::B, "slave", &slave_args, &f.slave);
+    let master = site(hosts, Side::A, "master", &master_args, &f.master);
+    common::wait_until("both sites ticking", Duration::from_secs(120), || {
+        [&f.master, &f.slave]
+            .iter()
+            .all(|d| std::fs::metadata(d.join("trace.csv")).is_ok_and(|m| m.len() > 50_000))
+    });
+    (master, slave, f)
+}
+
+#[test]
+fn a_killed_link_is_restarted_and_both_sites_go_on() {
+    let hosts = Hosts::new("link");
+    let run = [
+        "--mode",
+        "realtime",
+        "--set",
+        "run.duration_s=8",
+        "--set",
+        "supervisor.restart=on-failure",
+        "--set",
+        "safety.watchdog_ticks=500",
+    ];
+    let (mut master, mut slave, f) = both_ticking(&hosts, &run);
+    let link = common::children_of(slave.0.id())
+        .into_iter()
+        .find(|(_, cmd)| cmd.contains(" link "))
+        .expect("the slave site's link");
+    // SAFETY: kill(2) on a grandchild of this test, alive (just listed).
+    unsafe { libc::kill(link.0 as i32, libc::SIGKILL) };
+    let (ms, ss) = (master.wait("the master site"), slave.wait("the slave site"));
+    let (m, s) = (summary(&f.master), summary(&f.slave));
+    assert!(ms.success() && ss.success(), "master {m}\nslave {s}");
+    for sum in [&m, &s] {
+        assert_eq!(sum["outcome"], "completed", "{sum}");
+    }
+    // The slave site restarted the link (the two roles it speaks for resumed at a later tick).
+    let restarted: Vec<&serde_json::Value> = s["faults"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|e| e["what"] == "process ended")
+        .collect();
+    assert_eq!(restarted.len(), 2, "{}", s["faults"]);
+    for e in restarted {
+        assert!(
+            e["reaction"]
+                .as_str()
+                .unwrap()
+                .starts_with("restarted; resumes at tick"),
+            "{e}"
+        );
+    }
+    // Both sites recorded rows after the restart: the new link carried both ways.
+    for sum in [&m, &s] {
+        assert!(sum["ticks"].as_u64().unwrap() > 7000, "{sum}");
+    }
+}
+
+#[test]
+fn realtime_over_lossy_udp_completes_and_counts_the_loss() {
+    let hosts = Hosts::new("udp");
+    let port = free_port(&hosts, Side::B);
+    let listen: SocketAddr = (hosts.addr(Side::B), port).into();
+    // 5 ms ± 1 ms each way, 1 % of the datagrams lost, order kept (as queues jitter).
+    let (_relay, via) = relay(
+        &hosts,
+        Side::A,
+        "udp",
+        listen,
+        &[
+            "--delay-ms",
+            "5",
+            "--jitter-ms",
+            "1",
+            "--loss",
+            "0.01",
+            "--seed",
+            "11",
+            "--keep-order",
+        ],
+    );
+    let run = [
+        "--mode",
+        "realtime",
+        "--set",
+        "run.duration_s=3",
+        "--set",
+        "controller.passivity=tdpa",
+        "--set",
+        "safety.watchdog_ticks=500",
+    ];
+    let f = folders();
+    let mut slave_args = strings(&run);
+    slave_args.extend(strings(&["--listen", &format!("udp/{listen}")]));
+    let mut master_args = strings(&run);
+    master_args.extend(strings(&["--connect", &format!("udp/{via}")]));
+    let mut slave = site(&hosts, Side::B, "slave", &slave_args, &f.slave);
+    let mut master = site(&hosts, Side::A, "master", &master_args, &f.master);
+    let (ms, ss) = (master.wait("the master site"), slave.wait("the slave site"));
+    let (m, s) = (summary(&f.master), summary(&f.slave));
+    assert!(ms.success() && ss.success(), "master {m}\nslave {s}");
+    for sum in [&m, &s] {
+        assert_eq!(sum["outcome"], "completed", "{sum}");
+        assert_link_is_sound(sum);
+        let link = &sum["link"];
+        // What was lost is counted, and the rest arrived: received + lost = what the other
+        // site sent (zenoh batches several samples a datagram, so a lost datagram is several).
+        let (received, lost) = (
+            link["received"].as_u64().unwrap(),
+            link["lost"].as_u64().unwrap(),
+        );
+        assert!(lost > 0, "{link}");
+        assert!(received > 0, "{link}");
+    }
+    let sent_by_slave = s["link"]["sent"].as_u64().unwrap();
+    let m_link = &m["link"];
+    // Loss is counted by sequence numbers up to the last that arrived.
+    assert!(
+        m_link["received"].as_u64().unwrap() + m_link["lost"].as_u64().unwrap() <= sent_by_slave,
+        "{m_link}"
+    );
+}
+
+#[test]
+fn lockstep_over_udp_is_refused() {
+    let out = teleop()
+        .args([
+            "site",
+            "master",
+            "--mode",
+            "lockstep",
+            "--connect",
+            "udp/127.0.0.1:9",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("lockstep") && stderr.contains("tcp/"),
+        "{stderr}"
+    );
+}
