@@ -154,6 +154,7 @@ fn a_seeded_udp_run_drops_exactly_the_datagrams_the_seed_names() {
         jitter_ns: 0,
         loss,
         seed,
+        keep_order: false,
     };
     // The end marker goes through the relay too, after everything else (no jitter: each
     // datagram is held the same 1 ms from its arrival, so none overtakes another): sent again
