@@ -551,6 +551,9 @@ fn link(
     use teleop::net::config::{Credentials, Endpoint, use_one_worker};
     use teleop::net::{Site, link};
     use_one_worker();
+    // zenoh's own warnings reach the user: a refused TLS handshake (a peer with the wrong
+    // certificate) is one, and only the listening site's zenoh sees it. RUST_LOG overrides.
+    zenoh::init_log_from_env_or("warn");
     let endpoint = match (listen, connect) {
         (Some(l), _) => Endpoint::Listen(l),
         (None, Some(c)) => Endpoint::Connect(c),

@@ -852,56 +852,62 @@ mod tests {
 
     #[test]
     fn a_site_whose_roles_ended_gives_up_on_a_silent_other_site() {
-        let rules = Rules {
-            remote: vec![Process::Slave, Process::Environment],
-            ..rules()
-        };
-        // The link (pid 9) speaks for the other site's two roles.
-        let mut m = Supervision::new(rules, [1, 2, 9, 9], 0);
-        for (p, pid) in Process::ALL.into_iter().zip([1, 2, 9, 9]) {
-            feed(
-                &mut m,
-                Event::Ready {
-                    process: p,
-                    pid,
-                    at: MS,
-                },
-            );
-        }
-        let heard = |at, last| {
-            Event::Progress(Progress {
-                at,
-                recorded: 2000,
-                last_heard: [at, at, last, last],
-                next_tick: [3000, 3000, 2001, 2001],
-            })
-        };
-        for (p, pid) in [(Process::Operator, 1), (Process::Master, 2)] {
-            let done = RoleEnd {
-                code: Some(0),
-                signal: None,
-                cpu_s: 0.0,
+        // Its own roles ran `own_ticks`: all of them (the rest lost on the link) or fewer.
+        let ended = |own_ticks: u64| {
+            let rules = Rules {
+                remote: vec![Process::Slave, Process::Environment],
+                ..rules()
             };
-            feed(
-                &mut m,
-                Event::ChildExited {
-                    process: p,
-                    pid,
-                    at: 3000 * MS,
-                    status: done,
-                    cleaned: 0,
-                },
-            );
-        }
-        // Heard lately: it waits.
+            // The link (pid 9) speaks for the other site's two roles.
+            let mut m = Supervision::new(rules, [1, 2, 9, 9], 0);
+            for (p, pid) in Process::ALL.into_iter().zip([1, 2, 9, 9]) {
+                feed(
+                    &mut m,
+                    Event::Ready {
+                        process: p,
+                        pid,
+                        at: MS,
+                    },
+                );
+            }
+            let heard = |at, last| {
+                Event::Progress(Progress {
+                    at,
+                    recorded: 2000,
+                    last_heard: [at, at, last, last],
+                    next_tick: [own_ticks, own_ticks, 2001, 2001],
+                })
+            };
+            for (p, pid) in [(Process::Operator, 1), (Process::Master, 2)] {
+                let status = RoleEnd {
+                    code: Some(0),
+                    signal: None,
+                    cpu_s: 0.0,
+                };
+                let at = 3000 * MS;
+                let cleaned = 0;
+                feed(
+                    &mut m,
+                    Event::ChildExited {
+                        process: p,
+                        pid,
+                        at,
+                        status,
+                        cleaned,
+                    },
+                );
+            }
+            // Heard lately: it waits.
+            let waiting = feed(&mut m, heard(3000 * MS, 2900 * MS));
+            assert!(!waiting.iter().any(|a| matches!(a, Action::Stop(_))));
+            feed(&mut m, heard(5000 * MS, 2900 * MS))
+        };
+        assert!(ended(3000).contains(&Action::Stop(Outcome::Completed)));
+        let out = ended(2500);
         assert!(
-            !feed(&mut m, heard(3000 * MS, 2900 * MS))
-                .iter()
-                .any(|a| matches!(a, Action::Stop(_)))
-        );
-        let out = feed(&mut m, heard(5000 * MS, 2900 * MS));
-        assert!(
-            out.iter().any(|a| matches!(a, Action::Stop(Outcome::Failed { reason }) if reason.contains("2000 of 3000"))),
+            out.iter()
+                .any(|a| matches!(a, Action::Stop(Outcome::Failed { reason })
+                if reason.contains("2000 of 3000"))),
             "{out:?}"
         );
     }
