@@ -82,6 +82,27 @@ pub fn register(run_id: u64, dir: &Path) -> Result<()> {
         .with_context(|| format!("recording the run folder of run {run_id:016x}"))
 }
 
+/// `recover_stale_runs` for run `id` alone, if no node of it is alive: its folder gets its
+/// summary, its iceoryx2 files go. Whether it was stale.
+pub fn recover_stale_run(id: u64) -> bool {
+    if !stale::stale_runs().contains(&id) {
+        return false;
+    }
+    if let Some(dir) = stale::claim_run_folder(id)
+        && dir.exists()
+    {
+        match recover(&dir, Some(id)) {
+            Ok(r) => eprintln!("{}", r.announcement()),
+            Err(e) => eprintln!(
+                "teleop: the run in {} was interrupted; could not write its summary: {e:#}",
+                dir.display()
+            ),
+        }
+    }
+    remove_run_files(id);
+    true
+}
+
 /// For every run all of whose processes are dead: writes its folder's summary if it has none
 /// (naming the folder on stderr), then removes the run's iceoryx2 files. Called at the start of
 /// `teleop run`; returns the folders recovered.

@@ -71,6 +71,14 @@ enum Command {
         #[arg(long, value_name = "DIR")]
         credentials: Option<PathBuf>,
     },
+    /// Removes what a run whose supervisor was killed left on this host, once none of its
+    /// processes is alive (started by a site's link that outlived its supervisor).
+    #[command(hide = true)]
+    CleanRun {
+        /// The run id (hex).
+        #[arg(value_parser = parse_hex)]
+        run_id: u64,
+    },
     /// A site's link process (started by `teleop site`).
     #[command(hide = true)]
     Link {
@@ -300,6 +308,31 @@ fn main() -> ExitCode {
             credentials,
         ),
         Command::Recover { run_dir } => recover(&run_dir),
+        Command::CleanRun { run_id } => {
+            // The link that started this goes first: a process that held the run's nodes
+            // keeps some of iceoryx2's files until it exits.
+            let link = std::os::unix::process::parent_id();
+            let until = std::time::Instant::now() + std::time::Duration::from_secs(10);
+            while std::os::unix::process::parent_id() == link && std::time::Instant::now() < until {
+                std::thread::sleep(std::time::Duration::from_millis(20));
+            }
+            loop {
+                if teleop::interrupted::recover_stale_run(run_id) {
+                    break;
+                }
+                // Every node already gone (cleaned by a survivor): only the files are left.
+                if !teleop_transport::stale::has_live_nodes(run_id) {
+                    teleop_transport::service::remove_run_files(run_id);
+                    break;
+                }
+                if std::time::Instant::now() > until {
+                    eprintln!("teleop: run {run_id:016x} still has live processes: left as it is");
+                    return ExitCode::from(1);
+                }
+                std::thread::sleep(std::time::Duration::from_millis(20));
+            }
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Sweep(args) => teleop::sweep::main(args),
         Command::Bench(args) => teleop::bench::run(&args),
         Command::BenchPeer(args) => teleop::bench::peer::main(&args).map(|()| ExitCode::SUCCESS),
@@ -551,9 +584,10 @@ fn link(
     use teleop::net::config::{Credentials, Endpoint, use_one_worker};
     use teleop::net::{Site, link};
     use_one_worker();
-    // zenoh's own warnings reach the user: a refused TLS handshake (a peer with the wrong
-    // certificate) is one, and only the listening site's zenoh sees it. RUST_LOG overrides.
-    zenoh::init_log_from_env_or("warn");
+    // A refused TLS handshake (a peer with the wrong certificate) is seen only by the listening
+    // site's zenoh, which logs it: that line reaches the user, and zenoh's errors; its other
+    // warnings (one per connect retry) do not. RUST_LOG overrides.
+    zenoh::init_log_from_env_or("error,zenoh_link_tls::unicast=warn");
     let endpoint = match (listen, connect) {
         (Some(l), _) => Endpoint::Listen(l),
         (None, Some(c)) => Endpoint::Connect(c),
@@ -574,7 +608,19 @@ fn link(
         credentials,
         scenario,
     };
+    let parent = std::os::unix::process::parent_id();
     let code = link::run(&args)?;
+    if std::os::unix::process::parent_id() != parent {
+        // The site's supervisor died (its SIGTERM reached us through PR_SET_PDEATHSIG) and took
+        // the roles with it. A fresh process removes what the run left on this host once this
+        // one is gone too (a process that held the run's nodes keeps some of iceoryx2's files).
+        let exe = std::env::current_exe()?;
+        std::process::Command::new(exe)
+            .args(["clean-run", &format!("{run_id:016x}")])
+            .stdin(std::process::Stdio::null())
+            .spawn()?;
+        return Ok(ExitCode::from(1));
+    }
     Ok(ExitCode::from(code as u8))
 }
 

@@ -162,6 +162,14 @@ impl Test {
             || processes_of(&key).is_empty(),
         );
         for id in self.run_ids() {
+            // A killed site supervisor's files are removed by a process its link starts once the
+            // site's roles and link are gone: moments after, not at once.
+            let limit = Duration::from_secs(30);
+            let gone = || run_files(id).is_empty();
+            let until = std::time::Instant::now() + limit;
+            while !gone() && std::time::Instant::now() < until {
+                std::thread::sleep(Duration::from_millis(20));
+            }
             let files = run_files(id);
             assert!(files.is_empty(), "run {id:016x} left {files:?}");
         }
@@ -494,7 +502,7 @@ fn a_killed_slave_site_supervisor_takes_its_site_down_and_the_master_site_ends_s
         "--set",
         "run.duration_s=20",
         "--set",
-        "safety.watchdog_ticks=100",
+        "safety.watchdog_ticks=500",
     ];
     let slave = t.site(
         Side::B,

@@ -225,6 +225,7 @@ impl PeerProcess {
         let setup = sys::ChildSetup {
             cpu,
             inherit: fds.to_vec(),
+            ..sys::ChildSetup::default()
         };
         let mut child = sys::spawn(&mut command, &setup).with_context(|| match cpu {
             Some(cpu) => format!("starting the bench peer on CPU {cpu}"),

@@ -101,8 +101,13 @@ pub fn spawn_link(args: &[String], remote: [Process; 2], run_id: u64) -> Result<
         .args(["--run-id", &format!("{run_id:016x}")])
         .args(args)
         .stdin(Stdio::null());
-    let child = sys::spawn(&mut command, &sys::ChildSetup::default())
-        .context("starting the link process")?;
+    // SIGTERM, not SIGKILL, when the supervisor dies: the link then removes what the run left
+    // on this host once the roles (SIGKILLed) are gone.
+    let setup = sys::ChildSetup {
+        parent_death_signal: Some(libc::SIGTERM),
+        ..sys::ChildSetup::default()
+    };
+    let child = sys::spawn(&mut command, &setup).context("starting the link process")?;
     super::reaper::children_changed();
     Ok(RoleProcess {
         process: remote[0],

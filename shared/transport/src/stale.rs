@@ -50,6 +50,22 @@ pub fn is_over(run_id: u64) -> bool {
     listed.is_ok() && dead > 0 && other == 0
 }
 
+/// Whether any process of run `run_id` is alive (a node not dead); false for a run without
+/// nodes.
+pub fn has_live_nodes(run_id: u64) -> bool {
+    let Ok(config) = run_config(run_id) else {
+        return false;
+    };
+    let mut live = 0;
+    let _ = Node::<Runtime>::list(&config, |state| {
+        if !matches!(state, NodeState::Dead(_)) {
+            live += 1;
+        }
+        CallbackProgression::Continue
+    });
+    live > 0
+}
+
 /// The runs all of whose processes are dead: their files may go (`remove_run_files`).
 pub fn stale_runs() -> Vec<u64> {
     runs_on_disk()

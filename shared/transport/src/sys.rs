@@ -226,6 +226,9 @@ pub struct ChildSetup {
     pub cpu: Option<usize>,
     /// Descriptors it inherits (their close-on-exec flag is cleared in the child only).
     pub inherit: Vec<RawFd>,
+    /// What it gets when this process dies: SIGKILL unless set (a site's link takes SIGTERM,
+    /// to clean up after its killed supervisor).
+    pub parent_death_signal: Option<i32>,
 }
 
 /// Starts `command` as a child that gets SIGKILL when this process dies (whatever kills it),
@@ -235,13 +238,17 @@ pub fn spawn(command: &mut Command, setup: &ChildSetup) -> io::Result<Child> {
     // Prepared before the fork: the child must not allocate.
     let cpu = setup.cpu.map(one_cpu).transpose()?;
     let inherit = setup.inherit.clone();
+    let death_signal = match setup.parent_death_signal {
+        Some(n) => Signal::try_from(n).map_err(io::Error::from)?,
+        None => Signal::SIGKILL,
+    };
     // SAFETY: the closure runs in the forked child before exec. It calls only prctl, getppid,
     // fcntl and sched_setaffinity (async-signal-safe system calls, through nix's thin wrappers
     // that allocate nothing and take no lock), on data prepared before the fork. The descriptors
     // in `inherit` are the caller's, open across the fork; borrowing them for one fcntl is sound.
     unsafe {
         command.pre_exec(move || {
-            nix::sys::prctl::set_pdeathsig(Signal::SIGKILL)?;
+            nix::sys::prctl::set_pdeathsig(death_signal)?;
             // The parent may have died before prctl took effect: then nobody waits for us.
             if getppid() != parent {
                 return Err(io::Error::from(Errno::ESRCH));
