@@ -352,33 +352,7 @@ impl<T: Payload, S: Kind> Inbox<T, S> {
         tick: u64,
         deadline_ns: Option<u64>,
     ) -> Result<Option<Received<T>>, WaitError> {
-        let mut spin_until = (self.spin_ns > 0).then(|| monotonic_ns() + self.spin_ns);
-        loop {
-            while let Some((payload, latency)) = self.try_receive().map_err(WaitError::Transport)? {
-                let k = payload.header().tick;
-                if k == tick {
-                    return Ok(Some((payload, latency)));
-                } else if k > tick {
-                    self.pending = Some((payload, latency));
-                    return Ok(None);
-                }
-                // A sample of a tick already given up on (held as late): it is too old to use.
-            }
-            if let Some(signal) = shutdown::requested() {
-                return Err(WaitError::Stopped(signal));
-            }
-            if deadline_ns.is_some_and(|d| monotonic_ns() >= d) {
-                return Ok(None);
-            }
-            if let Some(until) = spin_until {
-                if monotonic_ns() < until {
-                    std::thread::yield_now();
-                    continue;
-                }
-                spin_until = None;
-            }
-            self.sleep_until(deadline_ns);
-        }
+        self.wait_for_tick(tick, deadline_ns, false)
     }
 
     /// `wait_for`, but a wait that ends without tick `tick`'s sample hands back the newest
@@ -390,7 +364,19 @@ impl<T: Payload, S: Kind> Inbox<T, S> {
         tick: u64,
         deadline_ns: Option<u64>,
     ) -> Result<Option<Received<T>>, WaitError> {
-        let mut newest: Option<Received<T>> = None;
+        self.wait_for_tick(tick, deadline_ns, true)
+    }
+
+    /// The wait of `wait_for` and `wait_for_newest`; `keep_older`: hand back the newest sample
+    /// of an earlier tick when the wait ends without `tick`'s.
+    fn wait_for_tick(
+        &mut self,
+        tick: u64,
+        deadline_ns: Option<u64>,
+        keep_older: bool,
+    ) -> Result<Option<Received<T>>, WaitError> {
+        let mut spin_until = (self.spin_ns > 0).then(|| monotonic_ns() + self.spin_ns);
+        let mut older: Option<Received<T>> = None;
         loop {
             while let Some((payload, latency)) = self.try_receive().map_err(WaitError::Transport)? {
                 let k = payload.header().tick;
@@ -398,15 +384,26 @@ impl<T: Payload, S: Kind> Inbox<T, S> {
                     return Ok(Some((payload, latency)));
                 } else if k > tick {
                     self.pending = Some((payload, latency));
-                    return Ok(newest);
+                    return Ok(older);
                 }
-                newest = Some((payload, latency));
+                // A sample of a tick already given up on (held as late): too old for
+                // `wait_for`, the newest that arrived for `wait_for_newest`.
+                if keep_older {
+                    older = Some((payload, latency));
+                }
             }
             if let Some(signal) = shutdown::requested() {
                 return Err(WaitError::Stopped(signal));
             }
             if deadline_ns.is_some_and(|d| monotonic_ns() >= d) {
-                return Ok(newest);
+                return Ok(older);
+            }
+            if let Some(until) = spin_until {
+                if monotonic_ns() < until {
+                    std::thread::yield_now();
+                    continue;
+                }
+                spin_until = None;
             }
             self.sleep_until(deadline_ns);
         }
