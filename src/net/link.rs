@@ -385,7 +385,7 @@ fn outbound(
     loop {
         out.wait(DRAIN_EVERY_NS);
         let stopping = shutdown::requested().is_some();
-        out.send_all(session, args.site, sent)?;
+        out.send_all(session, sent)?;
         let now = monotonic_ns();
         if now >= next_ping {
             out.ping(session, args.site, t0_master)?;
@@ -407,6 +407,9 @@ struct Outgoing {
     forces: Vec<(Channel, Inbox<ForceSample>, Sender<ForceSample>)>,
     telemetry: Vec<(Channel, Inbox<TelemetrySample>, Sender<TelemetrySample>)>,
     ping_id: u64,
+    /// Per channel (`Channel::ALL` order), the zenoh key of its samples from this site: made
+    /// once, so that a sample sent makes no key.
+    keys: [String; 8],
     buf: [u8; 512],
 }
 
@@ -453,6 +456,7 @@ impl Outgoing {
             forces,
             telemetry,
             ping_id: 0,
+            keys: Channel::ALL.map(|c| data_key(site, c)),
             buf: [0; 512],
         })
     }
@@ -477,24 +481,26 @@ impl Outgoing {
     }
 
     /// Sends everything that has arrived, the bilateral sample first.
-    fn send_all(&mut self, session: &zenoh::Session, site: Site, sent: &AtomicU64) -> Result<()> {
+    fn send_all(&mut self, session: &zenoh::Session, sent: &AtomicU64) -> Result<()> {
         let mut n = 0;
+        let keys = &self.keys;
+        let key = |c: Channel| keys[c.index()].as_str();
+        let hot = key(self.hot_channel);
         n += send_from(
             &mut self.hot,
             &mut self.hot_sender,
-            self.hot_channel,
+            hot,
             session,
-            site,
             &mut self.buf,
         )?;
         for (c, inbox, sender) in &mut self.kinematics {
-            n += send_from(inbox, sender, *c, session, site, &mut self.buf)?;
+            n += send_from(inbox, sender, key(*c), session, &mut self.buf)?;
         }
         for (c, inbox, sender) in &mut self.forces {
-            n += send_from(inbox, sender, *c, session, site, &mut self.buf)?;
+            n += send_from(inbox, sender, key(*c), session, &mut self.buf)?;
         }
         for (c, inbox, sender) in &mut self.telemetry {
-            n += send_from(inbox, sender, *c, session, site, &mut self.buf)?;
+            n += send_from(inbox, sender, key(*c), session, &mut self.buf)?;
         }
         sent.fetch_add(n, Ordering::Relaxed);
         Ok(())
@@ -526,15 +532,14 @@ fn put(session: &zenoh::Session, key: &str, bytes: &[u8]) -> Result<()> {
 fn send_from<T: Payload>(
     inbox: &mut Inbox<T>,
     sender: &mut Sender<T>,
-    channel: Channel,
+    key: &str,
     session: &zenoh::Session,
-    site: Site,
     buf: &mut [u8],
 ) -> Result<u64> {
     let mut n = 0;
     while let Some((sample, _)) = inbox.try_receive()? {
         let len = sender.encode(&sample, monotonic_ns(), buf)?;
-        put(session, &data_key(site, channel), &buf[..len])?;
+        put(session, key, &buf[..len])?;
         n += 1;
     }
     Ok(n)
