@@ -138,6 +138,31 @@ fn folders() -> TwoSites {
     }
 }
 
+/// Starts the slave site listening at `listen` on B and the master site connecting to `connect`
+/// on A, both with `run`; returns them (master first) and their folders.
+fn two_sites(
+    hosts: &Hosts,
+    run: &[&str],
+    listen: &str,
+    connect: &str,
+) -> (Started, Started, TwoSites) {
+    let f = folders();
+    let args = |flag: &str, endpoint: &str| {
+        let mut args = strings(run);
+        args.extend(strings(&[flag, endpoint]));
+        args
+    };
+    let slave = site(hosts, Side::B, "slave", &args("--listen", listen), &f.slave);
+    let master = site(
+        hosts,
+        Side::A,
+        "master",
+        &args("--connect", connect),
+        &f.master,
+    );
+    (master, slave, f)
+}
+
 fn trace(dir: &Path) -> Vec<u8> {
     std::fs::read(dir.join("trace.csv")).unwrap()
 }
@@ -169,13 +194,7 @@ fn lockstep_on_two_sites_equals_the_reference_on_both_with_tick_delays() {
         "--fault",
         "kind=delay,channel=slave/to-master,ticks=3,jitter_ticks=2",
     ];
-    let f = folders();
-    let mut slave_args = strings(&run);
-    slave_args.extend(strings(&["--listen", &endpoint]));
-    let mut master_args = strings(&run);
-    master_args.extend(strings(&["--connect", &endpoint]));
-    let mut slave = site(&hosts, Side::B, "slave", &slave_args, &f.slave);
-    let mut master = site(&hosts, Side::A, "master", &master_args, &f.master);
+    let (mut master, mut slave, f) = two_sites(&hosts, &run, &endpoint, &endpoint);
     assert!(master.wait("the master site").success());
     assert!(slave.wait("the slave site").success());
 
@@ -236,13 +255,12 @@ fn realtime_through_a_relay_with_delay_and_jitter_completes_with_tdpa() {
         "--set",
         "safety.watchdog_ticks=500",
     ];
-    let f = folders();
-    let mut slave_args = strings(&run);
-    slave_args.extend(strings(&["--listen", &format!("tcp/{listen}")]));
-    let mut master_args = strings(&run);
-    master_args.extend(strings(&["--connect", &format!("tcp/{via}")]));
-    let mut slave = site(&hosts, Side::B, "slave", &slave_args, &f.slave);
-    let mut master = site(&hosts, Side::A, "master", &master_args, &f.master);
+    let (mut master, mut slave, f) = two_sites(
+        &hosts,
+        &run,
+        &format!("tcp/{listen}"),
+        &format!("tcp/{via}"),
+    );
     let (ms, ss) = (master.wait("the master site"), slave.wait("the slave site"));
     let (m, s) = (summary(&f.master), summary(&f.slave));
     let said =
@@ -281,13 +299,12 @@ fn a_partition_drives_both_robots_safe() {
         "--set",
         "safety.watchdog_ticks=500",
     ];
-    let f = folders();
-    let mut slave_args = strings(&run);
-    slave_args.extend(strings(&["--listen", &format!("tcp/{listen}")]));
-    let mut master_args = strings(&run);
-    master_args.extend(strings(&["--connect", &format!("tcp/{via}")]));
-    let mut slave = site(&hosts, Side::B, "slave", &slave_args, &f.slave);
-    let mut master = site(&hosts, Side::A, "master", &master_args, &f.master);
+    let (mut master, mut slave, f) = two_sites(
+        &hosts,
+        &run,
+        &format!("tcp/{listen}"),
+        &format!("tcp/{via}"),
+    );
     // Both sites tick (their traces grow), then the network between them goes.
     let until = Instant::now() + Duration::from_secs(60);
     while ![&f.master, &f.slave]
@@ -328,13 +345,7 @@ fn a_partition_drives_both_robots_safe() {
 fn both_ticking(hosts: &Hosts, run: &[&str]) -> (Started, Started, TwoSites) {
     let port = free_port(hosts, Side::B);
     let endpoint = format!("tcp/{}:{port}", hosts.addr(Side::B));
-    let f = folders();
-    let mut slave_args = strings(run);
-    slave_args.extend(strings(&["--listen", &endpoint]));
-    let mut master_args = strings(run);
-    master_args.extend(strings(&["--connect", &endpoint]));
-    let slave = site(hosts, Side::B, "slave", &slave_args, &f.slave);
-    let master = site(hosts, Side::A, "master", &master_args, &f.master);
+    let (master, slave, f) = two_sites(hosts, run, &endpoint, &endpoint);
     common::wait_until("both sites ticking", Duration::from_secs(120), || {
         [&f.master, &f.slave]
             .iter()
@@ -425,13 +436,12 @@ fn realtime_over_lossy_udp_completes_and_counts_the_loss() {
         "--set",
         "safety.watchdog_ticks=500",
     ];
-    let f = folders();
-    let mut slave_args = strings(&run);
-    slave_args.extend(strings(&["--listen", &format!("udp/{listen}")]));
-    let mut master_args = strings(&run);
-    master_args.extend(strings(&["--connect", &format!("udp/{via}")]));
-    let mut slave = site(&hosts, Side::B, "slave", &slave_args, &f.slave);
-    let mut master = site(&hosts, Side::A, "master", &master_args, &f.master);
+    let (mut master, mut slave, f) = two_sites(
+        &hosts,
+        &run,
+        &format!("udp/{listen}"),
+        &format!("udp/{via}"),
+    );
     let (ms, ss) = (master.wait("the master site"), slave.wait("the slave site"));
     let (m, s) = (summary(&f.master), summary(&f.slave));
     assert!(ms.success() && ss.success(), "master {m}\nslave {s}");
