@@ -54,7 +54,8 @@ pub struct Summary {
 pub struct LinkFigures {
     /// The peer's clock minus this host's, µs (four-timestamp estimate, DISTANCE.md §3).
     pub offset_us: f64,
-    /// Its uncertainty (half the round trip of the ping it rests on), µs.
+    /// Its uncertainty: the true offset lies within `offset_us ±` this (half the width of the
+    /// pings' intersection, `teleop_wire::clock`), µs.
     pub offset_uncertainty_us: f64,
     /// Round trip of the pings, p50 and p99, µs.
     pub round_trip_p50_us: f64,

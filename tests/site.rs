@@ -2,7 +2,7 @@
 //! Two sites (`teleop site`, DISTANCE.md §3) in two network namespaces joined by a veth, or over
 //! loopback where the machine cannot make namespaces: lockstep equals `teleop sim` on both
 //! sites; realtime through a relay that adds delay and jitter completes with TDPA; a partition
-//! drives both robots safe.
+//! drives both robots safe, and with `safety.recover` they resume when it heals.
 
 use std::io::{BufRead, BufReader};
 use std::net::SocketAddr;
@@ -337,6 +337,79 @@ fn a_partition_drives_both_robots_safe() {
             reason.contains(robot) && reason.contains("watchdog"),
             "{reason}"
         );
+    }
+}
+
+#[test]
+fn with_safety_recover_both_robots_resume_when_a_partition_heals() {
+    let hosts = Hosts::new("heal");
+    let port = free_port(&hosts, Side::B);
+    let listen: SocketAddr = (hosts.addr(Side::B), port).into();
+    let (relay, via) = relay(&hosts, Side::A, "tcp", listen, &[]);
+    let ticks = 15_000;
+    let duration = format!("run.duration_s={}", ticks / 1000);
+    let run = [
+        "--mode",
+        "realtime",
+        "--set",
+        &duration,
+        "--set",
+        "safety.watchdog_ticks=500",
+        "--set",
+        "safety.recover=true",
+        // A hand gentle enough for the damped master while its partner is cut off (as in
+        // tests/faults.rs).
+        "--set",
+        "operator.force={kind=\"sine\",amplitude=[30.0,0.0],omega=2.0}",
+    ];
+    let (mut master, mut slave, f) = two_sites(
+        &hosts,
+        &run,
+        &format!("tcp/{listen}"),
+        &format!("tcp/{via}"),
+    );
+    common::wait_until("both sites ticking", Duration::from_secs(120), || {
+        [&f.master, &f.slave]
+            .iter()
+            .all(|d| std::fs::metadata(d.join("trace.csv")).is_ok_and(|m| m.len() > 50_000))
+    });
+    // The network stalls (the relay frozen: its connections stay up, nothing crosses) for four
+    // watchdogs, then heals: what was held back arrives, and the robots take their partners'
+    // samples again.
+    let pid = relay.0.id() as i32;
+    // SAFETY: kill(2) on our own child, not yet reaped.
+    unsafe { libc::kill(pid, libc::SIGSTOP) };
+    std::thread::sleep(Duration::from_secs(2));
+    // SAFETY: as above.
+    unsafe { libc::kill(pid, libc::SIGCONT) };
+    let (ms, ss) = (master.wait("the master site"), slave.wait("the slave site"));
+    for (dir, status, robot) in [(&f.master, ms, "master"), (&f.slave, ss, "slave")] {
+        let sum = summary(dir);
+        assert_eq!(sum["outcome"], "completed", "{robot} site: {sum}");
+        assert_eq!(status.code(), Some(0), "{robot} site");
+        // The robot of each site went safe in the stall (its watchdog: the other site's silence),
+        // and the run went on to its last tick.
+        let safe = sum["faults"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|e| e["what"] == "first safe-state tick" && e["process"] == robot)
+            .unwrap_or_else(|| panic!("the {robot} never went safe: {}", sum["faults"]));
+        assert!(safe["tick"].as_u64().unwrap() < ticks - 2_000, "{safe}");
+        let csv = String::from_utf8(trace(dir)).unwrap();
+        let last: u64 = csv
+            .lines()
+            .last()
+            .unwrap()
+            .split(',')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap();
+        assert_eq!(last, ticks - 1, "{robot} site's trace ends early");
+        // TCP held back what it could not deliver, and delivered it.
+        assert_eq!(sum["link"]["lost"], 0, "{}", sum["link"]);
+        assert_link_is_sound(&sum);
     }
 }
 

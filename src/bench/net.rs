@@ -11,7 +11,7 @@ use teleop_transport::shutdown;
 use zenoh::Wait;
 use zenoh::handlers::{FifoChannel, FifoChannelHandler};
 use zenoh::pubsub::{Publisher, Subscriber};
-use zenoh::qos::{CongestionControl, Priority};
+use zenoh::qos::CongestionControl;
 use zenoh::sample::Sample;
 
 use super::payload::Size;
@@ -114,11 +114,10 @@ impl ZenohSessions {
         );
         let (out, inn) = if pinger { (ping, pong) } else { (pong, ping) };
         // What the link's `put` sets: no batching (express), a full queue blocks the sender
-        // rather than drops, the highest priority.
+        // rather than drops (no priority: the session's low-latency transport has no QoS).
         let publisher = session
             .declare_publisher(out)
             .congestion_control(CongestionControl::Block)
-            .priority(Priority::RealTime)
             .express(true)
             .wait()
             .map_err(|e| anyhow!("zenoh publisher of {}: {e}", which.name()))?;

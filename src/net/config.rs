@@ -80,6 +80,12 @@ pub fn session_config(
     set("mode", "\"peer\"".into())?;
     set("scouting/multicast/enabled", "false".into())?;
     set("scouting/gossip/enabled", "false".into())?;
+    // zenoh's low-latency transport: each message written on the caller's thread, no batching
+    // task between. The bilateral hop's p50 fell from 74–79 µs to 52–54 µs on loopback (`teleop
+    // bench`, docs/benchmarks.md), the link's CPU did not grow. It needs QoS off (one flow here,
+    // so priorities had nothing to order) and messages within one batch (frames are < 300 B).
+    set("transport/unicast/qos/enabled", "false".into())?;
+    set("transport/unicast/lowlatency", "true".into())?;
     let locator = serde_json::to_string(endpoint.locator())?;
     match endpoint {
         Endpoint::Listen(_) => {

@@ -523,7 +523,6 @@ fn put(session: &zenoh::Session, key: &str, bytes: &[u8]) -> Result<()> {
     session
         .put(key, bytes.to_vec())
         .congestion_control(zenoh::qos::CongestionControl::Block)
-        .priority(zenoh::qos::Priority::RealTime)
         .express(true)
         .wait()
         .map_err(|e| anyhow!("sending on {key}: {e}"))

@@ -1,6 +1,6 @@
 //! The offset between the two sites' CLOCK_MONOTONIC clocks, from four-timestamp pings (NTP's
-//! on-wire method, RFC 5905 §8): the estimate of the ping with the smallest round trip in a
-//! sliding window, its uncertainty (half that round trip), and the round trip's distribution.
+//! on-wire method, RFC 5905 §8), the bound on it that a window of pings proves, and the round
+//! trip's distribution.
 //!
 //! A ping: the client stamps `t1` and sends; the server stamps `t2` on receipt and `t3` on its
 //! reply; the client stamps `t4` on receipt. With `θ` the server's clock minus the client's and
@@ -11,19 +11,27 @@
 //! round trip = (t4 − t1) − (t3 − t2)       = d1 + d2
 //! ```
 //!
-//! and since both delays are ≥ 0, `|d1 − d2| ≤ d1 + d2`: the true offset lies within
-//! `offset ± round trip / 2`, whatever the asymmetry. The ping with the smallest round trip has
-//! the tightest bound, which is why the window keeps it (the "minimum filter" of NTP's clock
-//! filter, RFC 5905 §10).
+//! Both delays are ≥ 0, so every ping proves `t3 − t4 ≤ θ ≤ t2 − t1`, and the window of pings
+//! proves the intersection of those intervals, `[max(t3 − t4), min(t2 − t1)]`: the smallest
+//! delay seen each way, from whichever pings had them (Paxson's independent minima). That bound
+//! is never looser than the one ping with the smallest round trip (NTP's minimum filter,
+//! RFC 5905 §10), which needs both of its delays small at once.
+//!
+//! The estimate is the median of the window's offsets, kept inside that bound. Each ping errs by
+//! `(d1 − d2) / 2`; where the two ways' delays are alike in distribution (one path, jitter each
+//! way) the errors cancel in the median, to tens of µs under 10 ± 2 ms of jitter where the
+//! fastest ping alone errs by hundreds. A way that is slower for good (a queue only one way
+//! builds) biases the median by half the difference of the typical delays, but never out of
+//! the bound. The intersection assumes the clocks do not drift apart within the window; when
+//! they have (the intervals no longer meet), the estimate is the fastest ping's.
 
 use bytemuck::{Pod, Zeroable};
 use hdrhistogram::Histogram;
 
-/// Pings the estimate is chosen from by default: the newest this many. Short enough to follow a
-/// drifting clock pair (a few seconds at a few pings a second), long enough that one of them
-/// usually crossed an idle network. Under independent jitter each way a longer window tightens
-/// the estimate (`with_window`): with 10 ± 2 ms uniform each way, simulated, the error's median
-/// is ~280 µs with 16 pings, ~120 µs with 64, ~80 µs with 256.
+/// Pings the estimate is made from by default: the newest this many. Short enough to follow a
+/// drifting clock pair (a few seconds at a few pings a second), long enough that some crossed
+/// an idle network each way. Under jitter a longer window tightens the estimate (`with_window`;
+/// `the_intersection_beats_the_minimum_filter_under_jitter` measures both).
 pub const WINDOW: usize = 16;
 
 /// The ping on the wire, both ways: the client sends it with `t1_ns`; the server echoes it with
@@ -123,10 +131,10 @@ impl Timestamps {
 pub struct Estimate {
     /// The server's (remote) clock minus the client's (local), ns.
     pub offset_ns: i64,
-    /// The true offset is within `offset_ns ± uncertainty_ns`: half the round trip of the ping
-    /// the estimate comes from.
+    /// The true offset is within `offset_ns ± uncertainty_ns`: the distance to the far end of
+    /// the window's intersection (at most the smallest round trip).
     pub uncertainty_ns: u64,
-    /// That ping's round trip, ns.
+    /// The window's smallest round trip, ns.
     pub round_trip_ns: u64,
 }
 
@@ -148,12 +156,35 @@ impl Estimate {
 /// Round trips above this saturate the histogram: 60 s, far past any link's timeout.
 const ROUND_TRIP_MAX_NS: u64 = 60_000_000_000;
 
+/// What one ping proves: `t3 − t4 ≤ θ ≤ t2 − t1`, and its round trip.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Bounds {
+    /// `t3 − t4`, ns.
+    lower: i64,
+    /// `t2 − t1`, ns.
+    upper: i64,
+    /// `d1 + d2`, ns.
+    round_trip: u64,
+}
+
+impl Bounds {
+    /// The middle of `lower..=upper` and its half-width, ns.
+    fn middle(&self) -> (i64, u64) {
+        let (lower, upper) = (i128::from(self.lower), i128::from(self.upper));
+        (((lower + upper) / 2) as i64, ((upper - lower) / 2) as u64)
+    }
+}
+
 /// The client's estimator: fed completed pings, it answers the current estimate and the round
 /// trip's percentiles.
 #[derive(Debug, Clone)]
 pub struct ClockEstimator {
-    /// The newest pings' (offset, round trip), a ring of the window's length (allocated once).
-    window: Vec<Option<(i64, u64)>>,
+    /// The newest pings, a ring of the window's length (allocated once).
+    window: Vec<Option<Bounds>>,
+    /// Room to take the window's median in (allocated once, as long as the window).
+    offsets: Vec<i64>,
+    /// The estimate of the window as it is now.
+    current: Option<Estimate>,
     /// Where the next ping goes in `window`.
     next: usize,
     /// Every accepted ping's round trip, ns (3 significant digits).
@@ -181,6 +212,8 @@ impl ClockEstimator {
     pub fn with_window(window: usize) -> Self {
         ClockEstimator {
             window: vec![None; window.max(1)],
+            offsets: Vec::with_capacity(window.max(1)),
+            current: None,
             next: 0,
             round_trips: Histogram::new_with_bounds(1, ROUND_TRIP_MAX_NS, 3)
                 .expect("static histogram bounds are valid"),
@@ -196,27 +229,62 @@ impl ClockEstimator {
             self.rejected += 1;
             return Err(BadPing(t));
         };
-        self.window[self.next] = Some((t.offset_ns(), round_trip));
+        let [t1, t2, t3, t4] = [t.t1, t.t2, t.t3, t.t4].map(i128::from);
+        self.window[self.next] = Some(Bounds {
+            lower: (t3 - t4) as i64,
+            upper: (t2 - t1) as i64,
+            round_trip,
+        });
         self.next = (self.next + 1) % self.window.len();
         self.round_trips.saturating_record(round_trip);
         self.accepted += 1;
+        self.current = self.estimate_now();
         Ok(())
     }
 
-    /// The estimate of the window's ping with the smallest round trip (the newest of equals);
-    /// `None` before the first ping.
+    /// The median of the window's offsets within its intersection
+    /// `[max(t3 − t4), min(t2 − t1)]`; the ping with the smallest round trip (the newest of
+    /// equals) when the intervals do not meet; `None` before the first ping.
     pub fn estimate(&self) -> Option<Estimate> {
+        self.current
+    }
+
+    fn estimate_now(&mut self) -> Option<Estimate> {
         // Newest first, so that of equal round trips the newest wins.
         let n = self.window.len();
-        let newest_first = (0..n).map(|i| (self.next + n - 1 - i) % n);
-        newest_first
-            .filter_map(|i| self.window[i])
-            .reduce(|best, p| if p.1 < best.1 { p } else { best })
-            .map(|(offset_ns, round_trip_ns)| Estimate {
+        let newest_first = (0..n).filter_map(|i| self.window[(self.next + n - 1 - i) % n]);
+        let fastest = newest_first.clone().reduce(|best, p| {
+            if p.round_trip < best.round_trip {
+                p
+            } else {
+                best
+            }
+        })?;
+        let meet = newest_first.clone().fold(fastest, |acc, p| Bounds {
+            lower: acc.lower.max(p.lower),
+            upper: acc.upper.min(p.upper),
+            ..acc
+        });
+        if meet.lower > meet.upper {
+            let (offset_ns, uncertainty_ns) = fastest.middle();
+            return Some(Estimate {
                 offset_ns,
-                uncertainty_ns: round_trip_ns / 2,
-                round_trip_ns,
-            })
+                uncertainty_ns,
+                round_trip_ns: fastest.round_trip,
+            });
+        }
+        self.offsets.clear();
+        self.offsets.extend(newest_first.map(|p| p.middle().0));
+        let half = self.offsets.len() / 2;
+        let median = *self.offsets.select_nth_unstable(half).1;
+        let offset_ns = median.clamp(meet.lower, meet.upper);
+        // The truth lies anywhere in the intersection: the bound reaches its far end.
+        let (middle, half_width) = meet.middle();
+        Some(Estimate {
+            offset_ns,
+            uncertainty_ns: half_width + middle.abs_diff(offset_ns),
+            round_trip_ns: fastest.round_trip,
+        })
     }
 
     /// The round trip at quantile `q` (0..=1) over every accepted ping, ns; `None` before the
@@ -329,6 +397,81 @@ mod tests {
             assert!(e.round_trip_ns < 2 * tightest, "{e:?} vs {tightest}");
             assert_eq!(c.accepted(), 200);
         }
+    }
+
+    /// The minimum filter's estimate: the window's ping with the smallest round trip alone.
+    fn fastest_ping(pings: &[Timestamps]) -> i64 {
+        pings
+            .iter()
+            .min_by_key(|t| t.round_trip_ns())
+            .unwrap()
+            .offset_ns()
+    }
+
+    #[test]
+    fn the_median_beats_the_fastest_ping_under_jitter_each_way() {
+        // The relay's 10 ± 2 ms uniform each way, independently, over a 256-ping window (the
+        // link's), for eight clock pairs. Seeded, so the figures below are the same every run.
+        let mut worst = [0u64; 2];
+        for seed in 1..=8u64 {
+            let mut draw = Draw(0x2545_f491_4f6c_dd1d ^ seed);
+            let theta = (seed as i64 - 4) * 1_234_567;
+            let mut c = ClockEstimator::with_window(256);
+            let pings: Vec<_> = (0..256u64)
+                .map(|i| {
+                    let d1 = 8_000_000 + draw.below(4_000_000);
+                    let d2 = 8_000_000 + draw.below(4_000_000);
+                    ping(1_000_000_000 + i * 50_000_000, theta, d1, 20_000, d2)
+                })
+                .collect();
+            for &t in &pings {
+                c.add(t).unwrap();
+            }
+            let e = c.estimate().unwrap();
+            let error = (e.offset_ns - theta).unsigned_abs();
+            assert!(error <= e.uncertainty_ns + 1, "seed {seed}: {e:?}");
+            worst[0] = worst[0].max(error);
+            worst[1] = worst[1].max((fastest_ping(&pings) - theta).unsigned_abs());
+        }
+        // Each ping errs by (d1 − d2) / 2, ±0.8 ms (one standard deviation) here: in the median
+        // of 256 they cancel to 79 µs at worst; the fastest ping alone errs by up to 121 µs.
+        assert!(
+            worst[0] < 100_000,
+            "the median's worst error {} ns",
+            worst[0]
+        );
+        assert!(worst[0] < worst[1], "{worst:?}");
+    }
+
+    #[test]
+    fn a_way_slower_for_good_biases_the_estimate_but_not_out_of_its_bound() {
+        // A queue builds one way only: the forward way 3 ms slower, both with jitter.
+        let mut draw = Draw(11);
+        let theta = 42_000;
+        let mut c = ClockEstimator::with_window(64);
+        for i in 0..64u64 {
+            let d1 = 4_000_000 + draw.below(1_000_000);
+            let d2 = 1_000_000 + draw.below(1_000_000);
+            c.add(ping(i * 50_000_000, theta, d1, 10_000, d2)).unwrap();
+        }
+        let e = c.estimate().unwrap();
+        let error = e.offset_ns - theta;
+        assert!(error.unsigned_abs() <= e.uncertainty_ns, "{e:?}");
+        // Half the 3 ms difference, give or take the jitter.
+        assert!((1_200_000..1_800_000).contains(&error), "{e:?}");
+    }
+
+    #[test]
+    fn clocks_that_moved_apart_fall_back_to_the_fastest_ping() {
+        let mut c = ClockEstimator::with_window(8);
+        // θ = 0, then θ = 1 ms: no offset lies in both pings' intervals.
+        c.add(ping(0, 0, 100, 0, 100)).unwrap();
+        c.add(ping(10_000, 1_000_000, 50, 0, 60)).unwrap();
+        let e = c.estimate().unwrap();
+        assert_eq!(
+            (e.offset_ns, e.uncertainty_ns, e.round_trip_ns),
+            (999_995, 55, 110)
+        );
     }
 
     #[test]

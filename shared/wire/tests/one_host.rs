@@ -81,13 +81,27 @@ fn loopback_pings_give_an_offset_near_zero() {
     );
     // Guaranteed by the method: one clock, so the truth is 0.
     assert!(e.offset_ns.unsigned_abs() <= e.uncertainty_ns + 1, "{e:?}");
-    // And it is the estimate of the window's fastest ping on the real clock (the newest of
-    // equals), whatever the machine made the round trips.
-    let best = pings[pings.len() - WINDOW..]
+    // And it is the median of the window's offsets kept inside the window's intersection, on
+    // the real clock, whatever the machine made the round trips.
+    let window = &pings[pings.len() - WINDOW..];
+    let lower = window
         .iter()
-        .rev()
-        .min_by_key(|t| t.round_trip_ns().unwrap())
+        .map(|t| t.t3 as i64 - t.t4 as i64)
+        .max()
         .unwrap();
-    assert_eq!(e.round_trip_ns, best.round_trip_ns().unwrap(), "{e:?}");
-    assert_eq!(e.offset_ns, best.offset_ns(), "{e:?}");
+    let upper = window
+        .iter()
+        .map(|t| t.t2 as i64 - t.t1 as i64)
+        .min()
+        .unwrap();
+    assert!(lower <= upper, "one clock: the pings' intervals all hold 0");
+    let mut offsets: Vec<i64> = window.iter().map(Timestamps::offset_ns).collect();
+    offsets.sort();
+    assert_eq!(
+        e.offset_ns,
+        offsets[WINDOW / 2].clamp(lower, upper),
+        "{e:?}"
+    );
+    let fastest = window.iter().map(|t| t.round_trip_ns().unwrap()).min();
+    assert_eq!(Some(e.round_trip_ns), fastest, "{e:?}");
 }
