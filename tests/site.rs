@@ -225,9 +225,13 @@ fn lockstep_on_two_sites_equals_the_reference_on_both_with_tick_delays() {
     assert_eq!(m["link"]["sent"], s["link"]["received"]);
     assert_eq!(s["link"]["sent"], m["link"]["received"]);
     assert_eq!(m["link"]["sent"].as_u64(), Some(4 * 1500));
-    // Each site measured the hop of the bilateral sample it received, once per tick.
-    assert_eq!(hlog_counts(&f.master)["link/slave-to-master"], 1500);
-    assert_eq!(hlog_counts(&f.slave)["link/master-to-slave"], 1500);
+    // Each site measured the hop of the bilateral sample it received, once per tick, and has
+    // the other site's report of the hop of each it sent.
+    for dir in [&f.master, &f.slave] {
+        let counts = hlog_counts(dir);
+        assert_eq!(counts["link/slave-to-master"], 1500, "{}", dir.display());
+        assert_eq!(counts["link/master-to-slave"], 1500, "{}", dir.display());
+    }
 }
 
 #[test]
@@ -439,6 +443,13 @@ fn a_killed_link_is_restarted_and_both_sites_go_on() {
         "supervisor.restart=on-failure",
         "--set",
         "safety.watchdog_ticks=500",
+        // How long the new link takes to meet its peer again depends on the machine's load
+        // (about 0.2 s here, longer with other tests running): the robots may go safe in the
+        // gap and resume, as with a partition that heals.
+        "--set",
+        "safety.recover=true",
+        "--set",
+        "operator.force={kind=\"sine\",amplitude=[30.0,0.0],omega=2.0}",
     ];
     let (mut master, mut slave, f) = both_ticking(&hosts, &run);
     let link = common::children_of(slave.0.id())
@@ -470,9 +481,12 @@ fn a_killed_link_is_restarted_and_both_sites_go_on() {
             "{e}"
         );
     }
-    // Both sites recorded rows after the restart: the new link carried both ways.
-    for sum in [&m, &s] {
-        assert!(sum["ticks"].as_u64().unwrap() > 7000, "{sum}");
+    // Both sites recorded rows to the run's last tick (a row needs both sites' samples): the
+    // new link carried both ways. The gap while it met its peer is rows given up.
+    for dir in [&f.master, &f.slave] {
+        let csv = String::from_utf8(trace(dir)).unwrap();
+        let last = csv.lines().last().unwrap().split(',').next().unwrap();
+        assert_eq!(last, "7999", "{}", dir.display());
     }
 }
 

@@ -18,11 +18,11 @@ use std::time::Duration;
 use anyhow::{Context, Result, anyhow};
 use bytemuck::{Pod, Zeroable};
 use teleop_scenario::Channel;
-use teleop_scenario::topology::{Carries, LINK_FIGURES, READY, SITE_READY, START};
+use teleop_scenario::topology::{Carries, LINK_FIGURES, LINK_HOPS, READY, SITE_READY, START};
 use teleop_transport::clock::monotonic_ns;
 use teleop_transport::payload::{
-    BilateralSample, ForceSample, KinematicsSample, LinkSample, Payload, Pins, PublisherId,
-    READY_LINK, ReadySample, StartSample, TelemetrySample,
+    BilateralSample, ForceSample, HopSample, KinematicsSample, LinkSample, Payload, Pins,
+    PublisherId, READY_LINK, ReadySample, StartSample, TelemetrySample,
 };
 use teleop_transport::port::{Inbox, Outbox};
 use teleop_transport::service::Session;
@@ -143,11 +143,12 @@ pub fn run(args: &LinkArgs) -> Result<i32> {
     let stop = Arc::new(AtomicBool::new(false));
     let started = Arc::new(AtomicBool::new(false));
     let sent = Arc::new(AtomicU64::new(0));
+    let t0 = Arc::new(AtomicU64::new(0));
     let (to_main, from_inbound) = mpsc::channel();
     let inbound = {
         let (session, stop, sent, args) =
             (session.clone(), stop.clone(), sent.clone(), args.clone());
-        let started = started.clone();
+        let (started, t0) = (started.clone(), t0.clone());
         std::thread::Builder::new()
             .name("link-in".into())
             .spawn(move || {
@@ -155,6 +156,7 @@ pub fn run(args: &LinkArgs) -> Result<i32> {
                     stop: &stop,
                     started: &started,
                     sent: &sent,
+                    t0: &t0,
                 };
                 inbound(&args, &session, from_peer, flags, to_main)
             })
@@ -164,6 +166,7 @@ pub fn run(args: &LinkArgs) -> Result<i32> {
         stop: &stop,
         started: &started,
         sent: &sent,
+        t0: &t0,
     };
     let result = outbound(args, &iox, &session, &from_inbound, flags);
     stop.store(true, Ordering::SeqCst);
@@ -285,6 +288,9 @@ struct Flags<'a> {
     started: &'a AtomicBool,
     /// Samples sent to the peer.
     sent: &'a AtomicU64,
+    /// On the master site, tick 0's time once its supervisor has said it (0 before): the
+    /// inbound thread sends it with its pings.
+    t0: &'a AtomicU64,
 }
 
 /// What the inbound thread tells the outbound one.
@@ -309,6 +315,7 @@ fn outbound(
         stop,
         started,
         sent,
+        t0,
     } = flags;
     let mut start_in = iox.open::<StartSample>(START)?.subscriber(4)?;
     let mut site_ready = iox.open::<ReadySample>(SITE_READY)?.quiet_subscriber(2)?;
@@ -329,8 +336,8 @@ fn outbound(
         _ => return Err(anyhow!("the inbound thread ended before opening its ports")),
     };
     // The master site starts once the slave site's roles are ready (the slave site's link
-    // passes its supervisor's word on); the slave site starts at the master site's t0. Pings
-    // go on meanwhile, so that t0 is converted with an estimate.
+    // passes its supervisor's word on); the slave site starts at the master site's t0. The
+    // inbound thread pings meanwhile, so that t0 is converted with an estimate.
     let mut ours_ready = false;
     let t0_ns = loop {
         if !ours_ready && matches!(site_ready.try_receive(), Ok(Some(_))) {
@@ -348,7 +355,6 @@ fn outbound(
                 return Err(anyhow!("the inbound thread ended before the start"));
             }
         }
-        out.ping(session, args.site, 0)?;
         if shutdown::requested().is_some() {
             return Ok(());
         }
@@ -369,7 +375,6 @@ fn outbound(
             Ok(_) => {}
             Err(_) => return Ok(()),
         }
-        out.ping(session, args.site, 0)?;
         if shutdown::requested().is_some() {
             return Ok(());
         }
@@ -377,20 +382,13 @@ fn outbound(
     drop(ready);
     out.pin(&start.pins);
     started.store(true, Ordering::SeqCst);
-    let t0_master = match args.site {
-        Site::Master => start.t0_ns,
-        Site::Slave => 0,
-    };
-    let mut next_ping = 0;
+    if args.site == Site::Master {
+        t0.store(start.t0_ns, Ordering::SeqCst);
+    }
     loop {
         out.wait(DRAIN_EVERY_NS);
         let stopping = shutdown::requested().is_some();
         out.send_all(session, sent)?;
-        let now = monotonic_ns();
-        if now >= next_ping {
-            out.ping(session, args.site, t0_master)?;
-            next_ping = now + PING_EVERY_NS;
-        }
         if stopping || stop.load(Ordering::SeqCst) {
             return Ok(());
         }
@@ -406,7 +404,6 @@ struct Outgoing {
     kinematics: Vec<(Channel, Inbox<KinematicsSample>, Sender<KinematicsSample>)>,
     forces: Vec<(Channel, Inbox<ForceSample>, Sender<ForceSample>)>,
     telemetry: Vec<(Channel, Inbox<TelemetrySample>, Sender<TelemetrySample>)>,
-    ping_id: u64,
     /// Per channel (`Channel::ALL` order), the zenoh key of its samples from this site: made
     /// once, so that a sample sent makes no key.
     keys: [String; 8],
@@ -455,7 +452,6 @@ impl Outgoing {
             kinematics,
             forces,
             telemetry,
-            ping_id: 0,
             keys: Channel::ALL.map(|c| data_key(site, c)),
             buf: [0; 512],
         })
@@ -505,16 +501,59 @@ impl Outgoing {
         sent.fetch_add(n, Ordering::Relaxed);
         Ok(())
     }
+}
 
-    /// One ping request; on the master site, also tick 0's time (every ping carries it, so a
-    /// lost one or a restarted peer link still learns it).
-    fn ping(&mut self, session: &zenoh::Session, site: Site, t0_ns: u64) -> Result<()> {
-        self.ping_id += 1;
-        let ping = Ping::request(self.ping_id, monotonic_ns());
-        put(session, &key(site, "ping"), bytemuck::bytes_of(&ping))?;
-        if t0_ns != 0 {
-            put(session, &key(site, "start"), &t0_ns.to_le_bytes())?;
+/// The pings of the inbound thread. They leave when a sample of the peer's has just arrived,
+/// as its answers to the peer's pings do, not behind this site's own burst of samples: on a
+/// queue that keeps order, a ping at the end of a burst waits for the burst, and the
+/// estimate would take that wait for clock offset.
+struct Pinger {
+    id: u64,
+    next_ns: u64,
+    ping_key: String,
+    start_key: String,
+}
+
+impl Pinger {
+    fn new(site: Site) -> Self {
+        Pinger {
+            id: 0,
+            next_ns: 0,
+            ping_key: key(site, "ping"),
+            start_key: key(site, "start"),
         }
+    }
+
+    /// How long until the next ping is due, ms (at least 1).
+    fn wait_ms(&self, now: u64) -> u64 {
+        (self.next_ns.saturating_sub(now) / 1_000_000).max(1)
+    }
+
+    /// A ping request if one is due (faster before the start, so that the slave site converts
+    /// t0 with more of them); on the master site, also tick 0's time `t0_ns` once known (every
+    /// ping carries it, so a lost one or a restarted peer link still learns it).
+    fn ping_if_due(
+        &mut self,
+        session: &zenoh::Session,
+        started: bool,
+        t0_ns: u64,
+        now: u64,
+    ) -> Result<()> {
+        if now < self.next_ns {
+            return Ok(());
+        }
+        self.id += 1;
+        let ping = Ping::request(self.id, monotonic_ns());
+        put(session, &self.ping_key, bytemuck::bytes_of(&ping))?;
+        if t0_ns != 0 {
+            put(session, &self.start_key, &t0_ns.to_le_bytes())?;
+        }
+        self.next_ns = now
+            + if started {
+                PING_EVERY_NS
+            } else {
+                PING_EVERY_NS / 2
+            };
         Ok(())
     }
 }
@@ -618,16 +657,25 @@ impl Incoming {
         pins
     }
 
-    /// Republishes one data message of `channel`.
-    fn take(&mut self, channel: &str, bytes: &[u8], clock: &Clock, now: u64) -> Result<()> {
+    /// Republishes one data message of `channel`; first hands a bilateral sample's tick and
+    /// hop to `report` (for the other site, whose sample it is).
+    fn take(
+        &mut self,
+        channel: &str,
+        bytes: &[u8],
+        clock: &Clock,
+        now: u64,
+        report: &mut impl FnMut(Channel, u64, u32) -> Result<()>,
+    ) -> Result<()> {
         fn carry<T: Payload>(
             list: &mut [(Channel, Receiver<T>, Outbox<T>)],
             channel: &str,
             bytes: &[u8],
             clock: &Clock,
             now: u64,
+            report: &mut impl FnMut(Channel, u64, u32) -> Result<()>,
         ) -> Result<bool> {
-            let Some((_, receiver, outbox)) = list.iter_mut().find(|(c, _, _)| c.name() == channel)
+            let Some((c, receiver, outbox)) = list.iter_mut().find(|(c, _, _)| c.name() == channel)
             else {
                 return Ok(false);
             };
@@ -637,15 +685,20 @@ impl Incoming {
                     .saturating_sub(sent_local)
                     .min(u64::from(u32::MAX))
                     .max(1) as u32;
+                if c.spec().carries == Carries::Bilateral {
+                    // Before the republish: the robot's answer to this sample, and so the other
+                    // site's row of this tick, cannot reach the other site ahead of the report.
+                    report(*c, frame.payload.header().tick, hop)?;
+                }
                 let published = clock.to_local(frame.payload.header().publish_ns);
                 outbox.republish(frame.payload, published, hop)?;
             }
             Ok(true)
         }
-        let known = carry(&mut self.bilateral, channel, bytes, clock, now)?
-            || carry(&mut self.kinematics, channel, bytes, clock, now)?
-            || carry(&mut self.forces, channel, bytes, clock, now)?
-            || carry(&mut self.telemetry, channel, bytes, clock, now)?;
+        let known = carry(&mut self.bilateral, channel, bytes, clock, now, report)?
+            || carry(&mut self.kinematics, channel, bytes, clock, now, report)?
+            || carry(&mut self.forces, channel, bytes, clock, now, report)?
+            || carry(&mut self.telemetry, channel, bytes, clock, now, report)?;
         if !known {
             self.unknown += 1;
         }
@@ -684,6 +737,19 @@ impl Incoming {
     }
 }
 
+/// `hop` on the wire: the network hop of one of the peer's bilateral samples, as this link
+/// measured it on receipt, sent back so that the peer's `latency.hlog` has it too.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+struct HopReport {
+    /// The sample's tick.
+    tick: u64,
+    /// The hop, ns.
+    hop_ns: u32,
+    /// The bilateral channel's `Channel::index`.
+    channel: u32,
+}
+
 /// The clock estimate as the inbound thread keeps it.
 struct Clock {
     estimator: ClockEstimator,
@@ -696,7 +762,15 @@ impl Clock {
     }
 }
 
-/// The inbound side: republishes the peer's samples, answers its pings, takes its answers to
+/// Whether `channel` (a `Channel::index`) is a bilateral channel that `site`'s roles publish.
+fn ours(site: Site, channel: u32) -> bool {
+    Channel::ALL.get(channel as usize).is_some_and(|c| {
+        c.spec().carries == Carries::Bilateral && site.processes().contains(&c.spec().producer)
+    })
+}
+
+/// The inbound side: republishes the peer's samples (reporting their hops back), passes on the
+/// hops the peer reports of ours, answers its pings, takes its answers to
 /// ours, and publishes the link's figures once a second.
 fn inbound(
     args: &LinkArgs,
@@ -709,7 +783,9 @@ fn inbound(
         stop,
         started,
         sent,
+        t0,
     } = flags;
+    let mut pinger = Pinger::new(args.site);
     // Samples that arrive before this site's start (in lockstep the master site may begin
     // first) are held, in order, and republished once the subscribers are pinned to the link.
     let mut held: Vec<(String, Vec<u8>)> = Vec::new();
@@ -717,6 +793,16 @@ fn inbound(
     let iox = Session::new(args.run_id, "link-in")?;
     let mut incoming = Incoming::open(&iox, args.site)?;
     let mut figures_out = iox.open::<LinkSample>(LINK_FIGURES)?.publisher()?;
+    let mut hops_out = iox.open::<HopSample>(LINK_HOPS)?.publisher()?;
+    let hop_key = key(args.site, "hop");
+    let mut report = |channel: Channel, tick: u64, hop_ns: u32| {
+        let hop = HopReport {
+            tick,
+            hop_ns,
+            channel: channel.index() as u32,
+        };
+        put(session, &hop_key, bytemuck::bytes_of(&hop))
+    };
     let _ = to_main.send(Told::Outputs(incoming.outputs()));
     let mut clock = Clock {
         estimator: ClockEstimator::with_window(PING_WINDOW),
@@ -728,13 +814,16 @@ fn inbound(
     let other = args.site.other();
     let prefix = key(other, "");
     loop {
-        let wait = if flushed { 100 } else { 5 };
+        let wait = pinger
+            .wait_ms(monotonic_ns())
+            .min(if flushed { 100 } else { 5 });
         let arrived = from_peer.recv_timeout(Duration::from_millis(wait));
         let now = monotonic_ns();
+        pinger.ping_if_due(session, flushed, t0.load(Ordering::SeqCst), now)?;
         if !flushed && started.load(Ordering::SeqCst) {
             flushed = true;
             for (channel, bytes) in held.drain(..) {
-                incoming.take(&channel, &bytes, &clock, monotonic_ns())?;
+                incoming.take(&channel, &bytes, &clock, monotonic_ns(), &mut report)?;
             }
             held = Vec::new();
         }
@@ -749,9 +838,22 @@ fn inbound(
                     .unwrap_or("");
                 if let Some(channel) = what.strip_prefix("data/") {
                     if flushed {
-                        incoming.take(channel, &bytes, &clock, now)?;
+                        incoming.take(channel, &bytes, &clock, now, &mut report)?;
                     } else if held.len() < HELD_MAX {
                         held.push((channel.to_string(), bytes.to_vec()));
+                    }
+                } else if what == "hop" {
+                    match bytemuck::try_pod_read_unaligned::<HopReport>(&bytes) {
+                        // Only hops of this site's own bilateral samples have a tag here.
+                        Ok(h) if ours(args.site, h.channel) => {
+                            let sample = HopSample {
+                                channel: h.channel,
+                                hop_ns: h.hop_ns,
+                                ..HopSample::default()
+                            };
+                            hops_out.publish(h.tick, sample, 0)?;
+                        }
+                        _ => incoming.unknown += 1,
                     }
                 } else if what == "ping" {
                     if let Ok(p) = bytemuck::try_pod_read_unaligned::<Ping>(&bytes) {

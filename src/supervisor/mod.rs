@@ -16,11 +16,11 @@ use std::path::Path;
 use std::time::Duration;
 
 use anyhow::{Context, Result};
-use teleop_scenario::topology::{LINK_FIGURES, READY, RECORDED, SITE_READY, START};
+use teleop_scenario::topology::{LINK_FIGURES, LINK_HOPS, READY, RECORDED, SITE_READY, START};
 use teleop_scenario::{Channel, Mode, Process, Scenario};
 use teleop_transport::clock::monotonic_ns;
 use teleop_transport::payload::{
-    LinkSample, PublisherId, READY_LINK, ReadySample, RecordedSample, StartSample,
+    HopSample, LinkSample, PublisherId, READY_LINK, ReadySample, RecordedSample, StartSample,
 };
 use teleop_transport::service::{ChannelService, Service, Session, remove_run_files};
 use teleop_transport::shutdown;
@@ -106,6 +106,7 @@ struct Services {
     ready: Service<ReadySample>,
     recorded: Service<RecordedSample>,
     link: Service<LinkSample>,
+    hops: Service<HopSample>,
     site_ready: Service<ReadySample>,
 }
 
@@ -120,6 +121,7 @@ impl Services {
             ready: session.create(READY)?,
             recorded: session.create(RECORDED)?,
             link: session.create(LINK_FIGURES)?,
+            hops: session.create(LINK_HOPS)?,
             site_ready: session.create(SITE_READY)?,
         })
     }

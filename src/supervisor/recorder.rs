@@ -7,12 +7,12 @@ use std::path::Path;
 use anyhow::Result;
 use hdrhistogram::Histogram;
 use teleop_model::signals::{Health, PassivityReport, Trip};
-use teleop_scenario::topology::{CHANNELS, Carries, ChannelSpec};
+use teleop_scenario::topology::{CHANNELS, Carries, ChannelSpec, LINK_HOPS};
 use teleop_scenario::{Channel, Process, Scenario};
 use teleop_transport::clock::monotonic_ns;
 use teleop_transport::payload::PublisherId;
 use teleop_transport::payload::{
-    BilateralSample, ForceSample, Header, KinematicsSample, Payload, TelemetrySample,
+    BilateralSample, ForceSample, Header, HopSample, KinematicsSample, Payload, TelemetrySample,
 };
 use teleop_transport::port::{Foreign, Inbox};
 use teleop_transport::service::{RECORDER_BUFFER, Session};
@@ -68,6 +68,9 @@ struct Subscriptions {
     forces: Vec<(&'static ChannelSpec, Inbox<ForceSample>)>,
     bilateral: Vec<(&'static ChannelSpec, Inbox<BilateralSample>)>,
     telemetry: Vec<(&'static ChannelSpec, Inbox<TelemetrySample>)>,
+    /// `LINK_HOPS`, on a site: the hops of its own bilateral samples, as the other site's link
+    /// reported them.
+    hops: Option<Inbox<HopSample>>,
 }
 
 impl Subscriptions {
@@ -256,8 +259,16 @@ impl Recorder {
             // The network hop of each bilateral direction, as the receiving link measured it.
             tags.extend(LINK_TAGS);
         }
+        let mut subs = Subscriptions::open(session)?;
+        if site {
+            subs.hops = Some(
+                session
+                    .open::<HopSample>(LINK_HOPS)?
+                    .quiet_subscriber(RECORDER_BUFFER)?,
+            );
+        }
         Ok(Recorder {
-            subs: Subscriptions::open(session)?,
+            subs,
             window: vec![Partial::default(); WINDOW.min(ticks) as usize],
             ticks,
             written: 0,
@@ -366,14 +377,7 @@ impl Recorder {
         for (spec, inbox) in &mut subs.bilateral {
             while let Some((s, _)) = inbox.try_receive()? {
                 self.book(spec, s.header(), now);
-                let hop = s.header().hop_ns;
-                if hop != 0 && self.latency.tags() > Channel::ALL.len() {
-                    let i = match spec.producer {
-                        Process::Master => 0,
-                        _ => 1,
-                    };
-                    self.latency.record(Channel::ALL.len() + i, u64::from(hop));
-                }
+                self.log_hop(spec.channel.index() as u32, s.header().hop_ns);
             }
         }
         for (spec, inbox) in &mut subs.telemetry {
@@ -420,7 +424,31 @@ impl Recorder {
                 );
             }
         }
+        // Last: the other site reports a hop before this site's link republishes the sample that
+        // answers it, so a row completed in this pass has its hop in by now.
+        if let Some(hops) = &mut subs.hops {
+            while let Some((h, _)) = hops.try_receive()? {
+                self.log_hop(h.channel, h.hop_ns);
+            }
+        }
         Ok(())
+    }
+
+    /// Logs one network hop of the bilateral channel of index `channel` under its `link/...`
+    /// tag (a report of another index is ignored: no tag is its).
+    fn log_hop(&mut self, channel: u32, hop_ns: u32) {
+        let Some(spec) = Channel::ALL.get(channel as usize).map(|c| c.spec()) else {
+            return;
+        };
+        if hop_ns == 0 || spec.carries != Carries::Bilateral || !self.site {
+            return;
+        }
+        let i = match spec.producer {
+            Process::Master => 0,
+            _ => 1,
+        };
+        self.latency
+            .record(Channel::ALL.len() + i, u64::from(hop_ns));
     }
 
     /// Books a sample of `spec`'s channel (counts, last tick, when its producer was heard) and

@@ -230,6 +230,10 @@ pub const RECORDED: &str = "supervisor/recorded";
 /// (`teleop site`). The supervisor keeps the latest for `summary.json`'s `link`.
 pub const LINK_FIGURES: &str = "link/figures";
 
+/// A site's `link` passes on here the hops the other site's link measured of this site's
+/// bilateral samples (`teleop site`); the recorder logs them under their `link/...` tag.
+pub const LINK_HOPS: &str = "link/hops";
+
 /// A site's supervisor says here that its own roles are all ready (`teleop site`): the link
 /// passes it to the other site, whose start waits for it, so that tick 0 finds both sites'
 /// roles asleep.

@@ -261,7 +261,7 @@ pub struct LinkSample {
     pub header: Header,
     /// The peer's clock minus this host's, ns (four-timestamp estimate).
     pub offset_ns: i64,
-    /// Its uncertainty: half the round trip of the ping it rests on, ns.
+    /// Its uncertainty: the true offset lies within `offset_ns ±` this, ns.
     pub uncertainty_ns: u64,
     /// Round trip of the pings in the estimator's window, p50 and p99, ns.
     pub round_trip_p50_ns: u64,
@@ -283,6 +283,22 @@ pub struct LinkSample {
     pub last_heard_ns: u64,
 }
 payload!(LinkSample, 128);
+
+/// `link/hops`: the network hop of one bilateral sample this site sent, as the other site's link
+/// measured it on receipt and reported it back (the header's tick is the sample's), so that each
+/// site's `latency.hlog` holds both directions' hops.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable, ZeroCopySend)]
+#[type_name("teleop::HopSample")]
+pub struct HopSample {
+    /// Header.
+    pub header: Header,
+    /// The bilateral channel's `Channel::index`.
+    pub channel: u32,
+    /// The hop, ns (offset-corrected by the measuring link; saturated at `u32::MAX`).
+    pub hop_ns: u32,
+}
+payload!(HopSample, 48);
 
 impl From<Kinematics> for KinematicsSample {
     fn from(k: Kinematics) -> Self {

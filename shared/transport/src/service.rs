@@ -18,7 +18,8 @@ use super::payload::{
 };
 use super::port::{Inbox, Outbox};
 use teleop_scenario::topology::{
-    Carries, Channel, LINK_FIGURES, READY, RECORDED, SITE_READY, START, SUPERVISOR_INBOX, Wakes,
+    Carries, Channel, LINK_FIGURES, LINK_HOPS, READY, RECORDED, SITE_READY, START,
+    SUPERVISOR_INBOX, Wakes,
 };
 
 /// Samples a subscriber may hold unread. The recorder needs slack to ride out being descheduled
@@ -249,6 +250,13 @@ impl<S: Kind> Session<S> {
             LINK_FIGURES => Settings {
                 history: 1,
                 max_buffer: 8,
+                max_publishers: 2,
+                max_subscribers: 2,
+                ..Settings::RUN
+            },
+            // A site's link (and a restarted one, as above) at 1 kHz; the recorder drains it
+            // with the channels.
+            LINK_HOPS => Settings {
                 max_publishers: 2,
                 max_subscribers: 2,
                 ..Settings::RUN
