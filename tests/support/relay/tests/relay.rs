@@ -1,6 +1,7 @@
 //! The relay as the tests of issue 11 will use it: a separate process over loopback. The bounds
 //! hold on any machine: a hold is never shorter than `delay − jitter`, a seeded run drops exactly
-//! the datagrams `Config::dropped` names, TCP bytes arrive whole and in order, and the relay ends
+//! the datagrams `Config::dropped` names, `--keep-order` keeps UDP's order under jitter, TCP bytes
+//! arrive whole and in order, and the relay ends
 //! on SIGTERM and with its parent.
 
 use std::io::{BufRead, BufReader, Read, Write};
@@ -175,6 +176,75 @@ fn a_seeded_udp_run_drops_exactly_the_datagrams_the_seed_names() {
     // And the seed's share is near the rate: binomial σ = √(400 · 0.2 · 0.8) = 8; 5σ.
     let lost = (n as usize - expected.len()) as f64;
     assert!((lost - 80.0).abs() < 40.0, "{lost}");
+}
+
+#[test]
+fn with_keep_order_udp_datagrams_leave_in_the_order_they_came_under_jitter() {
+    let sink = UdpSocket::bind("127.0.0.1:0").unwrap();
+    sink.set_read_timeout(Some(Duration::from_secs(10)))
+        .unwrap();
+    let sink_addr = sink.local_addr().unwrap();
+    // 5 ± 5 ms: held anywhere in 0..10 ms, while the datagrams come 0.2 ms apart, so without
+    // the rule most would overtake others. And 10 % lost, which must not disturb the order.
+    let r = relay(
+        "udp",
+        sink_addr,
+        &[
+            "--delay-ms",
+            "5",
+            "--jitter-ms",
+            "5",
+            "--loss",
+            "0.1",
+            "--seed",
+            "9",
+            "--keep-order",
+        ],
+    );
+    let reader = std::thread::spawn(move || {
+        let mut received = Vec::new();
+        let mut buf = [0u8; 16];
+        loop {
+            let len = sink.recv(&mut buf).expect("the end marker never came");
+            assert_eq!(len, 4);
+            match u32::from_le_bytes(buf[..4].try_into().unwrap()) {
+                END => return received,
+                i => received.push(i),
+            }
+        }
+    });
+    let client = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let n = 400u32;
+    for i in 0..n {
+        client.send_to(&i.to_le_bytes(), r.listen).unwrap();
+        std::thread::sleep(Duration::from_micros(200));
+    }
+    let config = Config {
+        delay_ns: 5_000_000,
+        jitter_ns: 5_000_000,
+        loss: 0.1,
+        seed: 9,
+        keep_order: true,
+    };
+    // The end marker last, in order too (resent under the next index while the seed drops it).
+    for i in n.. {
+        client.send_to(&END.to_le_bytes(), r.listen).unwrap();
+        if !config.dropped(Direction::ToTarget, i.into()) {
+            break;
+        }
+    }
+    let received = reader.join().unwrap();
+    let expected: Vec<u32> = (0..n)
+        .filter(|&i| !config.dropped(Direction::ToTarget, i as u64))
+        .collect();
+    // Not sorted first: the order itself is what is checked.
+    assert_eq!(received, expected);
+    // The draws would have reordered them: some datagram is held more than 0.2 ms longer than
+    // the next one (most are), which without the rule would let the next overtake it.
+    assert!((0..u64::from(n) - 1).any(|i| {
+        config.hold(Direction::ToTarget, 0, i)
+            > config.hold(Direction::ToTarget, 0, i + 1) + Duration::from_millis(1)
+    }));
 }
 
 /// The byte at offset `i` of the test stream: not periodic in any chunk size used.
