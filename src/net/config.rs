@@ -84,8 +84,16 @@ pub fn session_config(
     // task between. The bilateral hop's p50 fell from 74–79 µs to 52–54 µs on loopback (`teleop
     // bench`, docs/benchmarks.md), the link's CPU did not grow. It needs QoS off (one flow here,
     // so priorities had nothing to order) and messages within one batch (frames are < 300 B).
-    set("transport/unicast/qos/enabled", "false".into())?;
-    set("transport/unicast/lowlatency", "true".into())?;
+    // Not over TLS: there zenoh 1.10's low-latency transport lost frames (a lockstep pair hung
+    // on a missing sample, 11 of 4 000 lost), where its default transport lost none.
+    if !endpoint.locator().starts_with("tls/") {
+        set("transport/unicast/qos/enabled", "false".into())?;
+        set("transport/unicast/lowlatency", "true".into())?;
+        // Its receiver takes a fresh zeroed buffer of one batch for every message while the
+        // last one is still held by the subscriber's queue: 64 KiB by default (a memset and page
+        // faults per sample in the link's profile), 2 KiB here, for frames of at most 512 bytes.
+        set("transport/link/tx/batch_size", "2048".into())?;
+    }
     let locator = serde_json::to_string(endpoint.locator())?;
     match endpoint {
         Endpoint::Listen(_) => {

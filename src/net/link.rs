@@ -320,7 +320,7 @@ fn outbound(
     let mut start_in = iox.open::<StartSample>(START)?.subscriber(4)?;
     let mut site_ready = iox.open::<ReadySample>(SITE_READY)?.quiet_subscriber(2)?;
     let mut ready = iox.open::<ReadySample>(READY)?.publisher()?;
-    let mut out = Outgoing::open(iox, args.site)?;
+    let mut out = Outgoing::open(iox, session, args.site)?;
     let pid = std::process::id();
     ready.publish(
         0,
@@ -388,7 +388,7 @@ fn outbound(
     loop {
         out.wait(DRAIN_EVERY_NS);
         let stopping = shutdown::requested().is_some();
-        out.send_all(session, sent)?;
+        out.send_all(sent)?;
         if stopping || stop.load(Ordering::SeqCst) {
             return Ok(());
         }
@@ -404,9 +404,8 @@ struct Outgoing {
     kinematics: Vec<(Channel, Inbox<KinematicsSample>, Sender<KinematicsSample>)>,
     forces: Vec<(Channel, Inbox<ForceSample>, Sender<ForceSample>)>,
     telemetry: Vec<(Channel, Inbox<TelemetrySample>, Sender<TelemetrySample>)>,
-    /// Per channel (`Channel::ALL` order), the zenoh key of its samples from this site: made
-    /// once, so that a sample sent makes no key.
-    keys: [String; 8],
+    /// Per channel (`Channel::ALL` order), the publisher of its samples from this site.
+    wires: Vec<Wire>,
     buf: [u8; 512],
 }
 
@@ -416,7 +415,7 @@ fn stream<T: Pod>(channel: Channel, layout: u64) -> Stream<T> {
 }
 
 impl Outgoing {
-    fn open(iox: &Session, site: Site) -> Result<Self> {
+    fn open(iox: &Session, session: &zenoh::Session, site: Site) -> Result<Self> {
         let local = |c: &Channel| site.processes().contains(&c.spec().producer);
         let mut hot = None;
         let (mut kinematics, mut forces, mut telemetry) = (Vec::new(), Vec::new(), Vec::new());
@@ -452,7 +451,10 @@ impl Outgoing {
             kinematics,
             forces,
             telemetry,
-            keys: Channel::ALL.map(|c| data_key(site, c)),
+            wires: Channel::ALL
+                .into_iter()
+                .map(|c| declare(session, data_key(site, c)))
+                .collect::<Result<_>>()?,
             buf: [0; 512],
         })
     }
@@ -477,26 +479,20 @@ impl Outgoing {
     }
 
     /// Sends everything that has arrived, the bilateral sample first.
-    fn send_all(&mut self, session: &zenoh::Session, sent: &AtomicU64) -> Result<()> {
+    fn send_all(&mut self, sent: &AtomicU64) -> Result<()> {
         let mut n = 0;
-        let keys = &self.keys;
-        let key = |c: Channel| keys[c.index()].as_str();
-        let hot = key(self.hot_channel);
-        n += send_from(
-            &mut self.hot,
-            &mut self.hot_sender,
-            hot,
-            session,
-            &mut self.buf,
-        )?;
+        let wires = &self.wires;
+        let wire = |c: Channel| &wires[c.index()];
+        let hot = wire(self.hot_channel);
+        n += send_from(&mut self.hot, &mut self.hot_sender, hot, &mut self.buf)?;
         for (c, inbox, sender) in &mut self.kinematics {
-            n += send_from(inbox, sender, key(*c), session, &mut self.buf)?;
+            n += send_from(inbox, sender, wire(*c), &mut self.buf)?;
         }
         for (c, inbox, sender) in &mut self.forces {
-            n += send_from(inbox, sender, key(*c), session, &mut self.buf)?;
+            n += send_from(inbox, sender, wire(*c), &mut self.buf)?;
         }
         for (c, inbox, sender) in &mut self.telemetry {
-            n += send_from(inbox, sender, key(*c), session, &mut self.buf)?;
+            n += send_from(inbox, sender, wire(*c), &mut self.buf)?;
         }
         sent.fetch_add(n, Ordering::Relaxed);
         Ok(())
@@ -510,18 +506,18 @@ impl Outgoing {
 struct Pinger {
     id: u64,
     next_ns: u64,
-    ping_key: String,
-    start_key: String,
+    ping: Wire,
+    start: Wire,
 }
 
 impl Pinger {
-    fn new(site: Site) -> Self {
-        Pinger {
+    fn new(session: &zenoh::Session, site: Site) -> Result<Self> {
+        Ok(Pinger {
             id: 0,
             next_ns: 0,
-            ping_key: key(site, "ping"),
-            start_key: key(site, "start"),
-        }
+            ping: declare(session, key(site, "ping"))?,
+            start: declare(session, key(site, "start"))?,
+        })
     }
 
     /// How long until the next ping is due, ms (at least 1).
@@ -532,21 +528,15 @@ impl Pinger {
     /// A ping request if one is due (faster before the start, so that the slave site converts
     /// t0 with more of them); on the master site, also tick 0's time `t0_ns` once known (every
     /// ping carries it, so a lost one or a restarted peer link still learns it).
-    fn ping_if_due(
-        &mut self,
-        session: &zenoh::Session,
-        started: bool,
-        t0_ns: u64,
-        now: u64,
-    ) -> Result<()> {
+    fn ping_if_due(&mut self, started: bool, t0_ns: u64, now: u64) -> Result<()> {
         if now < self.next_ns {
             return Ok(());
         }
         self.id += 1;
         let ping = Ping::request(self.id, monotonic_ns());
-        put(session, &self.ping_key, bytemuck::bytes_of(&ping))?;
+        send(&self.ping, bytemuck::bytes_of(&ping))?;
         if t0_ns != 0 {
-            put(session, &self.start_key, &t0_ns.to_le_bytes())?;
+            send(&self.start, &t0_ns.to_le_bytes())?;
         }
         self.next_ns = now
             + if started {
@@ -567,17 +557,35 @@ fn put(session: &zenoh::Session, key: &str, bytes: &[u8]) -> Result<()> {
         .map_err(|e| anyhow!("sending on {key}: {e}"))
 }
 
+/// A zenoh publisher of one key, with `put`'s settings. Declared once: zenoh resolves its route
+/// then, where a put by key resolved it for every message (a quarter of the link's CPU).
+type Wire = zenoh::pubsub::Publisher<'static>;
+
+fn declare(session: &zenoh::Session, key: String) -> Result<Wire> {
+    session
+        .declare_publisher(key.clone())
+        .congestion_control(zenoh::qos::CongestionControl::Block)
+        .express(true)
+        .wait()
+        .map_err(|e| anyhow!("declaring the publisher of {key}: {e}"))
+}
+
+fn send(wire: &Wire, bytes: &[u8]) -> Result<()> {
+    wire.put(bytes.to_vec())
+        .wait()
+        .map_err(|e| anyhow!("sending on {}: {e}", wire.key_expr()))
+}
+
 fn send_from<T: Payload>(
     inbox: &mut Inbox<T>,
     sender: &mut Sender<T>,
-    key: &str,
-    session: &zenoh::Session,
+    wire: &Wire,
     buf: &mut [u8],
 ) -> Result<u64> {
     let mut n = 0;
     while let Some((sample, _)) = inbox.try_receive()? {
         let len = sender.encode(&sample, monotonic_ns(), buf)?;
-        put(session, key, &buf[..len])?;
+        send(wire, &buf[..len])?;
         n += 1;
     }
     Ok(n)
@@ -785,7 +793,8 @@ fn inbound(
         sent,
         t0,
     } = flags;
-    let mut pinger = Pinger::new(args.site);
+    let mut pinger = Pinger::new(session, args.site)?;
+    let pong = declare(session, key(args.site, "pong"))?;
     // Samples that arrive before this site's start (in lockstep the master site may begin
     // first) are held, in order, and republished once the subscribers are pinned to the link.
     let mut held: Vec<(String, Vec<u8>)> = Vec::new();
@@ -794,14 +803,14 @@ fn inbound(
     let mut incoming = Incoming::open(&iox, args.site)?;
     let mut figures_out = iox.open::<LinkSample>(LINK_FIGURES)?.publisher()?;
     let mut hops_out = iox.open::<HopSample>(LINK_HOPS)?.publisher()?;
-    let hop_key = key(args.site, "hop");
+    let hop_wire = declare(session, key(args.site, "hop"))?;
     let mut report = |channel: Channel, tick: u64, hop_ns: u32| {
         let hop = HopReport {
             tick,
             hop_ns,
             channel: channel.index() as u32,
         };
-        put(session, &hop_key, bytemuck::bytes_of(&hop))
+        send(&hop_wire, bytemuck::bytes_of(&hop))
     };
     let _ = to_main.send(Told::Outputs(incoming.outputs()));
     let mut clock = Clock {
@@ -819,7 +828,7 @@ fn inbound(
             .min(if flushed { 100 } else { 5 });
         let arrived = from_peer.recv_timeout(Duration::from_millis(wait));
         let now = monotonic_ns();
-        pinger.ping_if_due(session, flushed, t0.load(Ordering::SeqCst), now)?;
+        pinger.ping_if_due(flushed, t0.load(Ordering::SeqCst), now)?;
         if !flushed && started.load(Ordering::SeqCst) {
             flushed = true;
             for (channel, bytes) in held.drain(..) {
@@ -858,11 +867,7 @@ fn inbound(
                 } else if what == "ping" {
                     if let Ok(p) = bytemuck::try_pod_read_unaligned::<Ping>(&bytes) {
                         let answer = p.answer(now, monotonic_ns());
-                        put(
-                            session,
-                            &key(args.site, "pong"),
-                            bytemuck::bytes_of(&answer),
-                        )?;
+                        send(&pong, bytemuck::bytes_of(&answer))?;
                     }
                 } else if what == "pong" {
                     if let Ok(p) = bytemuck::try_pod_read_unaligned::<Ping>(&bytes)
