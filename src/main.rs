@@ -39,6 +39,12 @@ enum Command {
         /// faster on small VMs, where waking an idle vCPU costs tens of µs.
         #[arg(long, default_value = "0")]
         pin: String,
+        /// Realtime: SCHED_FIFO at PRIO (1-99) for the roles, PRIO-1 for the supervisor,
+        /// every process's memory locked. Not permitted, the run goes on as without it and says
+        /// so in one line; summary.json `processes.*.sched` says what each process got.
+        #[arg(long, value_name = "PRIO", allow_negative_numbers = true,
+            value_parser = clap::value_parser!(i32).range(1..=99))]
+        rt: Option<i32>,
     },
     /// Run one site of a run on two hosts joined by zenoh: `master` (operator and master) or
     /// `slave` (slave and environment), each with its own supervisor and a link process. Build
@@ -70,6 +76,12 @@ enum Command {
         /// TLS credentials for a `tls/` endpoint: DIR/ca.pem, DIR/<site>.pem, DIR/<site>.key.
         #[arg(long, value_name = "DIR")]
         credentials: Option<PathBuf>,
+        /// Realtime: SCHED_FIFO at PRIO (1-99) for the roles and the link, PRIO-1 for the supervisor,
+        /// every process's memory locked. Not permitted, the run goes on as without it and says
+        /// so in one line; summary.json `processes.*.sched` says what each process got.
+        #[arg(long, value_name = "PRIO", allow_negative_numbers = true,
+            value_parser = clap::value_parser!(i32).range(1..=99))]
+        rt: Option<i32>,
     },
     /// Removes what a run whose supervisor was killed left on this host, once none of its
     /// processes is alive (started by a site's link that outlived its supervisor).
@@ -102,6 +114,9 @@ enum Command {
         wait_s: f64,
         #[arg(long)]
         credentials: Option<PathBuf>,
+        /// Lock its memory (`--rt`).
+        #[arg(long)]
+        lock_memory: bool,
     },
     /// Write the summary of a run whose supervisor was killed (`outcome = "interrupted"`), from
     /// its trace.csv and latency.hlog. `teleop run` does this for every such run it finds.
@@ -136,6 +151,9 @@ enum Command {
         /// A restarted robot: `x1,x2,v1,v2,θ1,θ2,θ3` as the run recorded them.
         #[arg(long, allow_hyphen_values = true)]
         resume_state: Option<String>,
+        /// Lock its memory (`--rt`): locks end at exec, so the role takes them itself.
+        #[arg(long)]
+        lock_memory: bool,
     },
 }
 
@@ -278,7 +296,12 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Sim(args) => sim(args),
-        Command::Run { args, mode, pin } => run(args, mode, pin),
+        Command::Run {
+            args,
+            mode,
+            pin,
+            rt,
+        } => run(args, mode, pin, rt),
         Command::Site {
             site,
             args,
@@ -287,7 +310,8 @@ fn main() -> ExitCode {
             connect,
             wait_s,
             credentials,
-        } => run_site(site, args, mode, listen, connect, wait_s, credentials),
+            rt,
+        } => run_site(site, args, mode, listen, connect, wait_s, credentials, rt),
         Command::Link {
             site,
             run_id,
@@ -297,7 +321,9 @@ fn main() -> ExitCode {
             connect,
             wait_s,
             credentials,
+            lock_memory,
         } => link(
+            lock_memory,
             site,
             run_id,
             scenario,
@@ -342,7 +368,15 @@ fn main() -> ExitCode {
             scenario,
             resume_tick,
             resume_state,
-        } => role(process, run_id, &scenario, resume_tick, resume_state),
+            lock_memory,
+        } => role(
+            process,
+            run_id,
+            &scenario,
+            resume_tick,
+            resume_state,
+            lock_memory,
+        ),
     };
     match result {
         Ok(code) => code,
@@ -407,7 +441,12 @@ fn sim(args: ScenarioArgs) -> Result<ExitCode> {
     Ok(exit_code(&outcome))
 }
 
-fn run(args: ScenarioArgs, mode: Option<ModeArg>, pin: String) -> Result<ExitCode> {
+fn run(
+    args: ScenarioArgs,
+    mode: Option<ModeArg>,
+    pin: String,
+    rt: Option<i32>,
+) -> Result<ExitCode> {
     let scenario = load_with_mode(&args, mode)?;
     let (name, dir) = args.run_dir(&scenario)?;
     let options = supervisor::RunOptions {
@@ -418,6 +457,7 @@ fn run(args: ScenarioArgs, mode: Option<ModeArg>, pin: String) -> Result<ExitCod
             reason,
         })?,
         site: None,
+        rt,
     };
     supervise_and_report(&scenario, &name, &dir, &options, args.no_plots)
 }
@@ -444,6 +484,7 @@ fn run_site(
     connect: Option<String>,
     wait_s: f64,
     credentials: Option<PathBuf>,
+    rt: Option<i32>,
 ) -> Result<ExitCode> {
     let scenario = load_with_mode(&args, mode)?;
     let (flag, endpoint) = match (&listen, &connect) {
@@ -529,6 +570,7 @@ fn run_site(
             wait_s,
             given_t0: site == SiteArg::Slave,
         }),
+        rt,
     };
     supervise_and_report(&scenario, &name, &dir, &options, args.no_plots)
 }
@@ -572,6 +614,7 @@ fn check_credentials(_: &std::path::Path, _: &str) -> Result<(), String> {
 #[cfg(feature = "net")]
 #[allow(clippy::too_many_arguments)] // the command's flags
 fn link(
+    lock_memory: bool,
     site: SiteArg,
     run_id: u64,
     scenario: PathBuf,
@@ -583,6 +626,10 @@ fn link(
 ) -> Result<ExitCode> {
     use teleop::net::config::{Credentials, Endpoint, use_one_worker};
     use teleop::net::{Site, link};
+    if lock_memory {
+        // Its failure shows in the summary (`memory_locked`, read from the link's VmLck).
+        let _ = teleop_transport::sys::lock_memory();
+    }
     use_one_worker();
     // A refused TLS handshake (a peer with the wrong certificate) is seen only by the listening
     // site's zenoh, which logs it: that line reaches the user, and zenoh's errors; its other
@@ -627,6 +674,7 @@ fn link(
 #[cfg(not(feature = "net"))]
 #[allow(clippy::too_many_arguments)]
 fn link(
+    _: bool,
     _: SiteArg,
     _: u64,
     _: PathBuf,
@@ -694,6 +742,7 @@ fn role(
     scenario: &std::path::Path,
     resume_tick: Option<u64>,
     resume_state: Option<String>,
+    lock_memory: bool,
 ) -> Result<ExitCode> {
     let resume_state = resume_state
         .map(|s| parse_state(&s))
@@ -717,6 +766,10 @@ fn role(
             },
         }
     });
+    if lock_memory {
+        // Its failure shows in the summary (`memory_locked`, read from the role's VmLck).
+        let _ = teleop_transport::sys::lock_memory();
+    }
     teleop::role::run(process, run_id, scenario, resume)?;
     Ok(ExitCode::SUCCESS)
 }

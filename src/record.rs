@@ -126,15 +126,34 @@ pub struct RoleFigures {
     pub compute: Percentiles,
     /// Whole-tick time.
     pub tick: Percentiles,
+    /// Its scheduling and locked memory (a run through processes).
+    #[serde(flatten)]
+    pub scheduled: Option<Scheduled>,
+}
+
+/// A process's scheduling in `summary.json`, as the kernel reported it, not as `--rt` asked.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct Scheduled {
+    /// `fifo:PRIO` or `other` (`sched_getscheduler`, `sched_getparam`).
+    pub sched: String,
+    /// Why the priority `--rt` asked was not granted: the kernel's error, e.g.
+    /// `EPERM: Operation not permitted`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sched_reason: Option<String>,
+    /// Whether its memory was locked (`mlockall`): `VmLck` was above zero.
+    pub memory_locked: bool,
 }
 
 /// A process's resource usage.
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Serialize)]
 pub struct Usage {
     /// User + system CPU time, s.
     pub cpu_s: f64,
     /// Peak resident set, KiB.
     pub max_rss_kib: u64,
+    /// Its scheduling and locked memory.
+    #[serde(flatten)]
+    pub scheduled: Option<Scheduled>,
 }
 
 /// The top-level fields of a run through processes.

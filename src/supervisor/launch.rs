@@ -1,10 +1,11 @@
 //! Starting and reaping the role processes. Each child asks the kernel for SIGKILL when the
-//! supervisor dies, so no child outlives it, whatever kills the supervisor.
+//! supervisor dies, so no child outlives it, whatever kills the supervisor; with `--rt` it asks
+//! for SCHED_FIFO before exec and locks its memory, and what it got is read back by pid.
 
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
 
-use teleop_transport::sys;
+use teleop_transport::sys::{self, Scheduling};
 
 use anyhow::{Context, Result};
 use teleop_scenario::Process;
@@ -21,6 +22,65 @@ pub struct RoleProcess {
     pub exit: Option<RoleEnd>,
     /// Its own peak resident set since `exec`, KiB (`VmHWM`, sampled while it runs).
     pub peak_rss_kib: Option<u64>,
+    /// Its scheduling as the kernel reported it right after the start.
+    pub sched: Granted,
+    /// The most of its memory seen locked, KiB (`VmLck`, sampled while it runs).
+    pub locked_kib: u64,
+}
+
+/// Where and how the roles run: a CPU to pin them to, a realtime priority (`--rt`).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Placement {
+    /// Pin to this CPU.
+    pub cpu: Option<usize>,
+    /// SCHED_FIFO at this priority, memory locked.
+    pub rt: Option<i32>,
+}
+
+impl Placement {
+    /// What the child asks for before exec.
+    fn setup(&self) -> sys::ChildSetup {
+        sys::ChildSetup {
+            cpu: self.cpu,
+            fifo_priority: self.rt,
+            ..sys::ChildSetup::default()
+        }
+    }
+
+    /// The flag that makes the child lock its memory (it must itself: locks end at exec).
+    fn lock_flag(&self) -> &'static [&'static str] {
+        if self.rt.is_some() {
+            &["--lock-memory"]
+        } else {
+            &[]
+        }
+    }
+}
+
+/// A process's scheduling, read back from the kernel, and why `--rt` was not granted if it was
+/// asked and not granted.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Granted {
+    /// What `sched_getscheduler`/`sched_getparam` said (`Other` if the pid could not be read).
+    pub sched: Scheduling,
+    /// The kernel's refusal of the priority asked.
+    pub refusal: Option<String>,
+}
+
+/// Process `pid` (0: this thread) asked for SCHED_FIFO at `asked` (`None`: nothing asked): what
+/// it was granted. Not granted, the request is repeated by pid, so that the reason is the
+/// kernel's own answer rather than a guess.
+pub fn granted(pid: i32, asked: Option<i32>) -> Granted {
+    let read = |pid| sys::scheduling_of(pid).unwrap_or(Scheduling::Other);
+    let sched = read(pid);
+    let refusal = match asked {
+        Some(p) if sched != Scheduling::Fifo(p) => sys::set_fifo(pid, p).err(),
+        _ => None,
+    };
+    Granted {
+        sched: read(pid),
+        refusal: refusal.map(|e| sys::errno_text(&e)),
+    }
 }
 
 /// How a child ended, with what the kernel measured of it (`wait4`'s rusage; not its peak
@@ -52,12 +112,12 @@ impl RoleEnd {
 }
 
 /// Starts `process` of run `run_id`: the supervisor's own executable in its `role` mode,
-/// pinned to `cpu` if given.
+/// placed as `placement` says.
 pub fn spawn(
     process: Process,
     run_id: u64,
     scenario: &Path,
-    cpu: Option<usize>,
+    placement: Placement,
     extra: &[String],
 ) -> Result<RoleProcess> {
     let exe = std::env::current_exe().context("locating the teleop executable")?;
@@ -71,54 +131,65 @@ pub fn spawn(
             "--scenario",
         ])
         .arg(scenario)
+        .args(placement.lock_flag())
         .args(extra)
         .stdin(Stdio::null());
-    let setup = sys::ChildSetup {
-        cpu,
-        ..sys::ChildSetup::default()
-    };
-    let child = sys::spawn(&mut command, &setup).with_context(|| match cpu {
-        Some(cpu) => format!("starting the {} process on CPU {cpu}", process.name()),
-        None => format!("starting the {} process", process.name()),
-    })?;
+    let child =
+        sys::spawn(&mut command, &placement.setup()).with_context(|| match placement.cpu {
+            Some(cpu) => format!("starting the {} process on CPU {cpu}", process.name()),
+            None => format!("starting the {} process", process.name()),
+        })?;
     super::reaper::children_changed();
-    Ok(RoleProcess {
+    Ok(RoleProcess::started(
         process,
-        speaks_for: Vec::new(),
+        Vec::new(),
         child,
-        exit: None,
-        peak_rss_kib: None,
-    })
+        placement.rt,
+    ))
 }
 
 /// Starts a site's `link` process (`teleop link ARGS`) of run `run_id`, which speaks for
-/// `remote`.
-pub fn spawn_link(args: &[String], remote: [Process; 2], run_id: u64) -> Result<RoleProcess> {
+/// `remote`, at realtime priority `rt` if given.
+pub fn spawn_link(
+    args: &[String],
+    remote: [Process; 2],
+    run_id: u64,
+    rt: Option<i32>,
+) -> Result<RoleProcess> {
+    let placement = Placement { cpu: None, rt };
     let exe = std::env::current_exe().context("locating the teleop executable")?;
     let mut command = Command::new(exe);
     command
         .arg("link")
         .args(["--run-id", &format!("{run_id:016x}")])
+        .args(placement.lock_flag())
         .args(args)
         .stdin(Stdio::null());
     // SIGTERM, not SIGKILL, when the supervisor dies: the link then removes what the run left
     // on this host once the roles (SIGKILLed) are gone.
     let setup = sys::ChildSetup {
         parent_death_signal: Some(libc::SIGTERM),
-        ..sys::ChildSetup::default()
+        ..placement.setup()
     };
     let child = sys::spawn(&mut command, &setup).context("starting the link process")?;
     super::reaper::children_changed();
-    Ok(RoleProcess {
-        process: remote[0],
-        speaks_for: remote.to_vec(),
-        child,
-        exit: None,
-        peak_rss_kib: None,
-    })
+    Ok(RoleProcess::started(remote[0], remote.to_vec(), child, rt))
 }
 
 impl RoleProcess {
+    fn started(process: Process, speaks_for: Vec<Process>, child: Child, rt: Option<i32>) -> Self {
+        let sched = granted(child.id() as i32, rt);
+        RoleProcess {
+            process,
+            speaks_for,
+            child,
+            exit: None,
+            peak_rss_kib: None,
+            sched,
+            locked_kib: 0,
+        }
+    }
+
     /// Whether this child is the one `process` is: the role itself, or the link speaking for it.
     pub fn is(&self, process: Process) -> bool {
         if self.speaks_for.is_empty() {
@@ -155,15 +226,19 @@ impl RoleProcess {
         true
     }
 
-    /// Reads the child's own peak memory while it runs (a zombie has none to read).
+    /// Reads the child's own peak memory, and how much of it is locked, while it runs (a
+    /// zombie has none to read).
     pub fn sample_memory(&mut self) {
         if self.exit.is_some() {
             return;
         }
-        let status = std::fs::read_to_string(format!("/proc/{}/status", self.pid()));
-        if let Some(kib) = status.ok().as_deref().and_then(peak_rss_kib) {
+        let Ok(status) = std::fs::read_to_string(format!("/proc/{}/status", self.pid())) else {
+            return;
+        };
+        if let Some(kib) = peak_rss_kib(&status) {
             self.peak_rss_kib = Some(self.peak_rss_kib.map_or(kib, |p| p.max(kib)));
         }
+        self.locked_kib = self.locked_kib.max(locked_kib(&status).unwrap_or(0));
     }
 
     /// Sends `signal` unless the child has been reaped.
@@ -198,7 +273,16 @@ pub fn stop_all(children: &mut [RoleProcess], grace: std::time::Duration) {
 /// `VmHWM` of a `/proc/<pid>/status` text, KiB: the peak resident set of the process image
 /// since its `exec`.
 fn peak_rss_kib(status: &str) -> Option<u64> {
-    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    status_kib(status, "VmHWM:")
+}
+
+/// `VmLck` of a `/proc/<pid>/status` text, KiB: memory locked by `mlock`/`mlockall`.
+pub fn locked_kib(status: &str) -> Option<u64> {
+    status_kib(status, "VmLck:")
+}
+
+fn status_kib(status: &str, key: &str) -> Option<u64> {
+    let line = status.lines().find(|l| l.starts_with(key))?;
     line.split_whitespace().nth(1)?.parse().ok()
 }
 
@@ -208,8 +292,9 @@ mod tests {
 
     #[test]
     fn the_peak_is_read_from_vm_hwm() {
-        let status = "Name:\tteleop\nVmPeak:\t  99999 kB\nVmHWM:\t   23644 kB\nVmRSS:\t 20000 kB\n";
+        let status = "Name:\tteleop\nVmPeak:\t  99999 kB\nVmLck:\t  512 kB\nVmHWM:\t   23644 kB\nVmRSS:\t 20000 kB\n";
         assert_eq!(peak_rss_kib(status), Some(23644));
+        assert_eq!(locked_kib(status), Some(512));
         assert_eq!(peak_rss_kib("Name:\tzombie\nState:\tZ (zombie)\n"), None);
     }
 

@@ -8,6 +8,7 @@
 mod decide;
 pub mod latency;
 mod launch;
+mod realtime;
 mod reaper;
 mod recorder;
 mod watch;
@@ -31,7 +32,7 @@ use crate::record::{
 use crate::sim::Outcome;
 use crate::thinned::ThinnedRows;
 use latency::Percentiles;
-use launch::{RoleProcess, spawn, stop_all};
+use launch::{Placement, RoleProcess, spawn, stop_all};
 use recorder::Recorder;
 
 /// What a finished run hands back to the command line.
@@ -56,6 +57,9 @@ pub struct RunOptions {
     pub role_cpu: Option<usize>,
     /// One site of a run on two (`teleop site`): only its two roles run here, and a link.
     pub site: Option<SiteRun>,
+    /// `--rt PRIO`: SCHED_FIFO at PRIO for the roles (and a site's link), one below for the
+    /// supervisor, every process's memory locked.
+    pub rt: Option<i32>,
 }
 
 /// What a site's supervisor does differently (`teleop site`, DISTANCE.md §3).
@@ -181,7 +185,7 @@ fn supervise(
         Some(site) => {
             // The link first: nothing else starts until the peer has answered with the same
             // scenario.
-            let link = launch::spawn_link(&site.link_args, site.remote, run_id)?;
+            let link = launch::spawn_link(&site.link_args, site.remote, run_id, options.rt)?;
             children.push(link);
             if let Err(e) = meet_the_peer(site, &mut children[0], &mut control) {
                 stop_all(&mut children, Duration::from_secs(2));
@@ -191,8 +195,12 @@ fn supervise(
         }
         None => Process::ALL.to_vec(),
     };
+    let placement = Placement {
+        cpu: options.role_cpu,
+        rt: options.rt,
+    };
     for process in local {
-        match spawn(process, run_id, &scenario_path, options.role_cpu, &[]) {
+        match spawn(process, run_id, &scenario_path, placement, &[]) {
             Ok(child) => children.push(child),
             Err(e) => {
                 stop_all(&mut children, Duration::from_secs(2));
@@ -200,6 +208,9 @@ fn supervise(
             }
         }
     }
+    // Before the reaper starts, so that its thread inherits the policy.
+    let own = realtime::supervisor(options.rt);
+    realtime::say_if_refused(options.rt, &own, &children);
     // Dropped after `stop_all`, once every child is reaped.
     let _reaper = match reaper::start(run_id) {
         Ok(r) => r,
@@ -211,7 +222,7 @@ fn supervise(
     let respawn = watch::Respawn {
         run_id,
         scenario: scenario_path.clone(),
-        cpu: options.role_cpu,
+        placement,
         link: options
             .site
             .as_ref()
@@ -260,7 +271,7 @@ fn supervise(
         .latency
         .close_interval(recorder.latency.elapsed())?;
     let reference = reference(&mut recorder);
-    let mut summary = summarise(scenario, name, &outcome, &recorder, &children);
+    let mut summary = summarise(scenario, name, &outcome, &recorder, &children, &own);
     summary.faults.extend(watched.log);
     if let Some(site) = &options.site {
         summary.site = Some(site.name);
@@ -412,6 +423,7 @@ fn summarise(
     outcome: &Outcome,
     recorder: &Recorder,
     children: &[RoleProcess],
+    own: &realtime::Own,
 ) -> Summary {
     let metrics = recorder.metrics.finish();
     let ticks = recorder.rows_written();
@@ -443,6 +455,7 @@ fn summarise(
             wake_late: Percentiles::of(&f.wake_late),
             compute: Percentiles::of(&f.compute),
             tick: Percentiles::of(&f.tick),
+            scheduled: child.map(realtime::of_child),
         };
         summary.processes.roles.insert(process.name(), figures);
     }
@@ -457,10 +470,14 @@ fn summarise(
             wake_late: Percentiles::default(),
             compute: Percentiles::default(),
             tick: Percentiles::default(),
+            scheduled: Some(realtime::of_child(link)),
         };
         summary.processes.roles.insert("link", figures);
     }
-    summary.processes.supervisor = Some(self_usage());
+    summary.processes.supervisor = Some(Usage {
+        scheduled: Some(own.scheduled()),
+        ..self_usage()
+    });
     summary
 }
 
@@ -476,7 +493,11 @@ fn reference(recorder: &mut Recorder) -> Reference {
 
 fn self_usage() -> Usage {
     let (cpu_s, max_rss_kib) = teleop_transport::sys::self_usage();
-    Usage { cpu_s, max_rss_kib }
+    Usage {
+        cpu_s,
+        max_rss_kib,
+        scheduled: None,
+    }
 }
 
 fn latency_plot(dir: &Path, recorder: &Recorder) -> Result<()> {

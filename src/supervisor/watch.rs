@@ -36,8 +36,8 @@ pub struct Respawn {
     pub run_id: u64,
     /// The run's resolved scenario.
     pub scenario: std::path::PathBuf,
-    /// Where the roles are pinned.
-    pub cpu: Option<usize>,
+    /// Where the roles are pinned, at what realtime priority.
+    pub placement: super::launch::Placement,
     /// A site's link: its `teleop link` arguments and the roles it speaks for.
     pub link: Option<(Vec<String>, [Process; 2])>,
 }
@@ -321,7 +321,7 @@ fn carry_out(
             }
             let spawned = match &respawn.link {
                 Some((args, remote)) if children[slot].is_link() => {
-                    spawn_link(args, *remote, respawn.run_id)
+                    spawn_link(args, *remote, respawn.run_id, respawn.placement.rt)
                 }
                 _ => {
                     let args = resume_args(process, from_tick, recorder);
@@ -329,7 +329,7 @@ fn carry_out(
                         process,
                         respawn.run_id,
                         &respawn.scenario,
-                        respawn.cpu,
+                        respawn.placement,
                         &args,
                     )
                 }

@@ -1,6 +1,7 @@
 //! Every system call of the workspace, on `nix`: clocks and deadline sleeps, bounded waits on
-//! descriptors, the termination handler, CPU affinity, and starting, signalling and reaping child
-//! processes. Nothing else calls `libc`; the few `unsafe` blocks nix cannot hide are here.
+//! descriptors, the termination handler, CPU affinity, realtime scheduling and locked memory, and
+//! starting, signalling and reaping child processes. Nothing else calls `libc`; the few `unsafe`
+//! blocks nix cannot hide are here.
 
 use std::io;
 use std::os::fd::{AsRawFd, BorrowedFd, FromRawFd, OwnedFd, RawFd};
@@ -217,6 +218,89 @@ impl Drop for Pinned {
 }
 
 // ---------------------------------------------------------------------------------------------
+// Realtime scheduling and locked memory.
+
+/// The SCHED_FIFO priorities Linux accepts (`sched_get_priority_min/max(SCHED_FIFO)`).
+pub const FIFO_PRIORITIES: core::ops::RangeInclusive<i32> = 1..=99;
+
+/// A process's scheduling policy as the kernel reports it (`sched_getscheduler`,
+/// `sched_getparam`): what was granted, whatever was asked.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Scheduling {
+    /// SCHED_FIFO at this priority.
+    Fifo(i32),
+    /// SCHED_RR at this priority.
+    RoundRobin(i32),
+    /// SCHED_OTHER, SCHED_BATCH or SCHED_IDLE: the time-sharing classes.
+    Other,
+}
+
+impl std::fmt::Display for Scheduling {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Scheduling::Fifo(p) => write!(f, "fifo:{p}"),
+            Scheduling::RoundRobin(p) => write!(f, "rr:{p}"),
+            Scheduling::Other => f.write_str("other"),
+        }
+    }
+}
+
+/// Puts process `pid` (0: the calling thread) under SCHED_FIFO at `priority`. Threads it starts
+/// afterwards inherit the policy; its other threads keep theirs. The error is the kernel's
+/// (EPERM without CAP_SYS_NICE or an RLIMIT_RTPRIO that high; EINVAL for a priority outside
+/// `FIFO_PRIORITIES`).
+pub fn set_fifo(pid: i32, priority: i32) -> io::Result<()> {
+    let param = libc::sched_param {
+        sched_priority: priority,
+    };
+    // SAFETY: `param` is an initialised sched_param that the call only reads, alive until it
+    // returns; a pid that is not ours or not alive comes back as ESRCH/EPERM, touching nothing.
+    let r = unsafe { libc::sched_setscheduler(pid, libc::SCHED_FIFO, &param) };
+    if r < 0 {
+        return Err(Errno::last().into());
+    }
+    Ok(())
+}
+
+/// The scheduling of process `pid` (0: the calling thread).
+pub fn scheduling_of(pid: i32) -> io::Result<Scheduling> {
+    // SAFETY: takes a plain pid and returns a number; no memory is passed.
+    let policy = unsafe { libc::sched_getscheduler(pid) };
+    if policy < 0 {
+        return Err(Errno::last().into());
+    }
+    let mut param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: `param` is a valid, writable sched_param, the one thing the call writes.
+    if unsafe { libc::sched_getparam(pid, &mut param) } < 0 {
+        return Err(Errno::last().into());
+    }
+    // SCHED_RESET_ON_FORK may be or-ed into the policy.
+    Ok(match policy & !libc::SCHED_RESET_ON_FORK {
+        libc::SCHED_FIFO => Scheduling::Fifo(param.sched_priority),
+        libc::SCHED_RR => Scheduling::RoundRobin(param.sched_priority),
+        _ => Scheduling::Other,
+    })
+}
+
+/// Locks every page of this process in memory, now and as it maps more
+/// (`mlockall(MCL_CURRENT | MCL_FUTURE)`), so that no tick waits for a page fault to disk.
+/// Fails with EPERM or ENOMEM without CAP_IPC_LOCK beyond RLIMIT_MEMLOCK.
+pub fn lock_memory() -> io::Result<()> {
+    use nix::sys::mman::{MlockAllFlags, mlockall};
+    Ok(mlockall(
+        MlockAllFlags::MCL_CURRENT | MlockAllFlags::MCL_FUTURE,
+    )?)
+}
+
+/// A kernel error as the summary states it: `EPERM: Operation not permitted`.
+pub fn errno_text(e: &io::Error) -> String {
+    match e.raw_os_error() {
+        Some(n) => Errno::from_raw(n).to_string(),
+        None => e.to_string(),
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
 // Child processes.
 
 /// What a child gets between fork and exec.
@@ -229,6 +313,10 @@ pub struct ChildSetup {
     /// What it gets when this process dies: SIGKILL unless set (a site's link takes SIGTERM,
     /// to clean up after its killed supervisor).
     pub parent_death_signal: Option<i32>,
+    /// Ask for SCHED_FIFO at this priority before exec, so that every thread the child starts
+    /// inherits it. Not granted, the child starts all the same: read back what it got with
+    /// `scheduling_of` (and learn why with `set_fifo` on its pid).
+    pub fifo_priority: Option<i32>,
 }
 
 /// Starts `command` as a child that gets SIGKILL when this process dies (whatever kills it),
@@ -238,13 +326,17 @@ pub fn spawn(command: &mut Command, setup: &ChildSetup) -> io::Result<Child> {
     // Prepared before the fork: the child must not allocate.
     let cpu = setup.cpu.map(one_cpu).transpose()?;
     let inherit = setup.inherit.clone();
+    let fifo = setup
+        .fifo_priority
+        .map(|p| libc::sched_param { sched_priority: p });
     let death_signal = match setup.parent_death_signal {
         Some(n) => Signal::try_from(n).map_err(io::Error::from)?,
         None => Signal::SIGKILL,
     };
     // SAFETY: the closure runs in the forked child before exec. It calls only prctl, getppid,
-    // fcntl and sched_setaffinity (async-signal-safe system calls, through nix's thin wrappers
-    // that allocate nothing and take no lock), on data prepared before the fork. The descriptors
+    // fcntl, sched_setaffinity and sched_setscheduler (async-signal-safe system calls, through
+    // nix's thin wrappers or libc directly, that allocate nothing and take no lock), on data
+    // prepared before the fork (`fifo` is a plain struct the call only reads). The descriptors
     // in `inherit` are the caller's, open across the fork; borrowing them for one fcntl is sound.
     unsafe {
         command.pre_exec(move || {
@@ -261,6 +353,11 @@ pub fn spawn(command: &mut Command, setup: &ChildSetup) -> io::Result<Child> {
             }
             if let Some(set) = &cpu {
                 sched_setaffinity(Pid::from_raw(0), set)?;
+            }
+            if let Some(param) = &fifo {
+                // Refused (no permission), the child runs as it would have: the parent reads
+                // back what it got.
+                let _ = libc::sched_setscheduler(0, libc::SCHED_FIFO, param);
             }
             Ok(())
         });
@@ -412,6 +509,41 @@ mod tests {
                 .unwrap_err()
                 .contains("expected a CPU number")
         );
+    }
+
+    #[test]
+    fn a_child_asking_for_fifo_gets_what_the_kernel_grants() {
+        let mut c = Command::new("sleep");
+        c.arg("5");
+        #[allow(clippy::zombie_processes)] // reaped below
+        let pid = spawn(
+            &mut c,
+            &ChildSetup {
+                fifo_priority: Some(7),
+                ..ChildSetup::default()
+            },
+        )
+        .unwrap()
+        .id() as i32;
+        let granted = scheduling_of(pid).unwrap();
+        // Asked again by pid: the same answer, or the kernel's reason for refusing it.
+        match set_fifo(pid, 7) {
+            Ok(()) => assert_eq!(granted, Scheduling::Fifo(7)),
+            Err(e) => {
+                assert_eq!(granted, Scheduling::Other);
+                assert_eq!(e.raw_os_error(), Some(libc::EPERM), "{e}");
+            }
+        }
+        send_signal(pid, libc::SIGKILL).unwrap();
+        reap(pid, true).unwrap();
+    }
+
+    #[test]
+    fn a_priority_out_of_range_is_refused_by_the_kernel() {
+        assert!(!FIFO_PRIORITIES.contains(&0) && !FIFO_PRIORITIES.contains(&100));
+        let e = set_fifo(0, 100).unwrap_err();
+        assert_eq!(e.raw_os_error(), Some(libc::EINVAL), "{e}");
+        assert_eq!(errno_text(&e), "EINVAL: Invalid argument");
     }
 
     #[test]

@@ -1,0 +1,132 @@
+//! `--rt PRIO`: every role granted SCHED_FIFO at PRIO and the supervisor one below, read back
+//! from the kernel into summary.json; a user without the capability runs on as before and is
+//! told in one line; bad priorities start nothing.
+
+mod common;
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+use common::{assert_cleaned_up, summary, teleop};
+use teleop_transport::sys::{self, ChildSetup, Scheduling};
+
+const ROLES: [&str; 4] = ["operator", "master", "slave", "environment"];
+
+/// Whether this test process may hand out SCHED_FIFO at all (root here; not on every CI box).
+fn fifo_permitted() -> bool {
+    let mut c = Command::new("sleep");
+    c.arg("5");
+    let setup = ChildSetup {
+        fifo_priority: Some(10),
+        ..ChildSetup::default()
+    };
+    #[allow(clippy::zombie_processes)] // reaped below
+    let pid = sys::spawn(&mut c, &setup).unwrap().id() as i32;
+    let granted = sys::scheduling_of(pid).unwrap();
+    sys::send_signal(pid, libc::SIGKILL).unwrap();
+    sys::reap(pid, true).unwrap();
+    granted == Scheduling::Fifo(10)
+}
+
+fn short_run(command: &mut Command, out: &Path, rt: &str) -> Output {
+    command
+        .args(["run", "--rt", rt, "--no-plots", "--out"])
+        .arg(out)
+        .args([
+            "--set",
+            "run.duration_s=1",
+            "--set",
+            "safety.watchdog_ticks=500",
+        ])
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn every_role_is_granted_fifo_at_the_priority_and_the_supervisor_one_below() {
+    if !fifo_permitted() {
+        eprintln!("skipped: this user may not use SCHED_FIFO");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("rt");
+    let output = short_run(&mut teleop(), &out, "10");
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "{stderr}");
+    assert!(
+        !stderr.contains("--rt"),
+        "nothing refused, nothing said: {stderr}"
+    );
+    let s = summary(&out);
+    assert_eq!(s["outcome"], "completed");
+    for role in ROLES {
+        let p = &s["processes"][role];
+        assert_eq!(p["sched"], "fifo:10", "{role}: {p}");
+        assert!(p.get("sched_reason").is_none(), "{role}: {p}");
+        assert_eq!(p["memory_locked"], true, "{role}: {p}");
+    }
+    let supervisor = &s["processes"]["supervisor"];
+    assert_eq!(supervisor["sched"], "fifo:9", "{supervisor}");
+    assert_eq!(supervisor["memory_locked"], true, "{supervisor}");
+    assert_cleaned_up(&s);
+}
+
+#[test]
+fn without_the_capability_the_run_goes_on_and_says_so_once() {
+    // Root without CAP_SYS_NICE and CAP_IPC_LOCK, with RLIMIT_RTPRIO 0: what an ordinary user
+    // has. setpriv (util-linux) drops them for the run and every process it starts.
+    let setpriv = Command::new("setpriv").arg("--version").output();
+    if !setpriv.is_ok_and(|o| o.status.success()) || !fifo_permitted() {
+        eprintln!("skipped: no setpriv, or no capability to drop");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("refused");
+    let mut command = Command::new("prlimit");
+    command.args([
+        "--rtprio=0",
+        "--",
+        "setpriv",
+        "--bounding-set",
+        "-sys_nice,-ipc_lock",
+        "--inh-caps",
+        "-sys_nice,-ipc_lock",
+        env!("CARGO_BIN_EXE_teleop"),
+    ]);
+    let output = short_run(&mut command, &out, "10");
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "{stderr}");
+    let said: Vec<&str> = stderr.lines().filter(|l| l.contains("--rt 10")).collect();
+    assert_eq!(said.len(), 1, "{stderr}");
+    assert!(said[0].contains("EPERM"), "{}", said[0]);
+    let s = summary(&out);
+    assert_eq!(s["outcome"], "completed");
+    assert_eq!(s["ticks"], 1000);
+    for process in ROLES.iter().chain(&["supervisor"]) {
+        let p = &s["processes"][process];
+        assert_eq!(p["sched"], "other", "{process}: {p}");
+        assert_eq!(
+            p["sched_reason"], "EPERM: Operation not permitted",
+            "{process}"
+        );
+        assert_eq!(p["memory_locked"], false, "{process}: {p}");
+    }
+    assert_cleaned_up(&s);
+}
+
+#[test]
+fn a_priority_outside_1_to_99_starts_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    for bad in ["0", "100", "-1", "fifty"] {
+        let out = dir.path().join(format!("bad{bad}"));
+        let output = teleop()
+            .args(["run", "--rt", bad, "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "--rt {bad}: {stderr}");
+        assert!(stderr.contains("--rt"), "--rt {bad}: {stderr}");
+        assert!(!out.exists(), "--rt {bad} created the run folder");
+    }
+}
