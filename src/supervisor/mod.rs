@@ -11,6 +11,7 @@ mod launch;
 mod realtime;
 mod reaper;
 mod recorder;
+pub mod run_info;
 mod watch;
 
 use std::path::Path;
@@ -148,6 +149,8 @@ pub fn run(scenario: &Scenario, name: &str, dir: &Path, options: &RunOptions) ->
     let result = supervise(scenario, name, dir, options, run_id);
     // Whatever happened, the run's iceoryx2 files go (every child has been reaped by now).
     remove_run_files(run_id);
+    let state = result.as_ref().map_or("failed", |r| r.summary.outcome);
+    run_info::conclude(dir, state)?;
     result
 }
 
@@ -162,6 +165,7 @@ fn supervise(
     // Where a later run finds this run's folder if this supervisor is killed.
     crate::interrupted::register(run_id, dir)?;
     let services = Services::create(&session)?;
+    run_info::announce(dir, scenario, run_id)?;
     let mut recorder = Recorder::new(&session, scenario, dir, options.site.is_some())?;
     let mut control = watch::Control {
         start: services.start.publisher()?,

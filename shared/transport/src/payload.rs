@@ -9,7 +9,7 @@ use nalgebra::{Vector2, Vector3};
 use teleop_model::signals::{
     Bilateral, Health, Kinematics, PassivityReport, SentEnergy, Telemetry, Trip,
 };
-use teleop_scenario::topology::CHANNELS;
+use teleop_scenario::topology::{CHANNELS, Carries};
 
 /// Pins a payload's size and alignment at compile time: outside readers (Python `ctypes`, the
 /// benchmark's byte transports) lay the same bytes out by hand. `Pod` already rules out padding.
@@ -283,6 +283,27 @@ pub struct LinkSample {
     pub last_heard_ns: u64,
 }
 payload!(LinkSample, 128);
+
+/// The iceoryx2 type name of payload `T` (its `#[type_name]`): what an outside client's payload
+/// type must be called to open a channel carrying it.
+pub fn type_name_of<T: Payload>() -> &'static str {
+    // SAFETY: `type_name` is unsafe to *implement* (the name must stand for one memory layout
+    // in every language); calling it only reads the `&'static str` the derive wrote.
+    unsafe { <T as ZeroCopySend>::type_name() }
+}
+
+/// The payload type a topology channel carries: its iceoryx2 type name and size, bytes.
+pub fn carried(carries: Carries) -> (&'static str, usize) {
+    fn of<T: Payload>() -> (&'static str, usize) {
+        (type_name_of::<T>(), core::mem::size_of::<T>())
+    }
+    match carries {
+        Carries::Kinematics => of::<KinematicsSample>(),
+        Carries::Force => of::<ForceSample>(),
+        Carries::Bilateral => of::<BilateralSample>(),
+        Carries::Telemetry => of::<TelemetrySample>(),
+    }
+}
 
 impl From<Kinematics> for KinematicsSample {
     fn from(k: Kinematics) -> Self {
