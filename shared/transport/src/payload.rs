@@ -286,7 +286,7 @@ payload!(LinkSample, 128);
 
 /// The iceoryx2 type name of payload `T` (its `#[type_name]`): what an outside client's payload
 /// type must be called to open a channel carrying it.
-pub fn type_name_of<T: Payload>() -> &'static str {
+pub fn type_name_of<T: ZeroCopySend>() -> &'static str {
     // SAFETY: `type_name` is unsafe to *implement* (the name must stand for one memory layout
     // in every language); calling it only reads the `&'static str` the derive wrote.
     unsafe { <T as ZeroCopySend>::type_name() }
