@@ -14,6 +14,7 @@ use hdrhistogram::serialization::Deserializer;
 use hdrhistogram::serialization::interval_log::{IntervalLogIterator, LogEntry};
 use teleop_transport::service::run_files;
 
+pub mod layouts;
 pub mod netns;
 pub mod reference;
 
