@@ -487,3 +487,47 @@ fn lockstep_over_udp_is_refused() {
         "{stderr}"
     );
 }
+
+#[test]
+fn rt_on_two_sites_grants_fifo_to_each_sites_roles_and_link() {
+    // Whether this user may hand out SCHED_FIFO at all (root here; not on every CI box).
+    let probe = std::process::Command::new("chrt")
+        .args(["-f", "10", "true"])
+        .status();
+    if !probe.is_ok_and(|s| s.success()) {
+        eprintln!("skipped: this user may not use SCHED_FIFO");
+        return;
+    }
+    let hosts = Hosts::new("rt");
+    let port = free_port(&hosts, Side::B);
+    let endpoint = format!("tcp/{}:{port}", hosts.addr(Side::B));
+    let run = [
+        "--mode",
+        "realtime",
+        "--rt",
+        "10",
+        "--set",
+        "run.duration_s=1",
+        "--set",
+        "safety.watchdog_ticks=500",
+    ];
+    let (mut master, mut slave, f) = two_sites(&hosts, &run, &endpoint, &endpoint);
+    assert!(master.wait("the master site").success());
+    assert!(slave.wait("the slave site").success());
+    for (dir, roles) in [
+        (&f.master, ["operator", "master"]),
+        (&f.slave, ["slave", "environment"]),
+    ] {
+        let s = summary(dir);
+        assert_eq!(s["outcome"], "completed");
+        for process in roles.iter().chain(&["link"]) {
+            let p = &s["processes"][process];
+            assert_eq!(p["sched"], "fifo:10", "{process}: {p}");
+            assert_eq!(p["memory_locked"], true, "{process}: {p}");
+        }
+        assert_eq!(s["processes"]["supervisor"]["sched"], "fifo:9");
+        let info: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(dir.join("run.json")).unwrap()).unwrap();
+        assert_eq!(info["state"], "completed");
+    }
+}
