@@ -99,6 +99,7 @@ fn without_the_capability_the_run_goes_on_and_says_so_once() {
     let said: Vec<&str> = stderr.lines().filter(|l| l.contains("--rt 10")).collect();
     assert_eq!(said.len(), 1, "{stderr}");
     assert!(said[0].contains("EPERM"), "{}", said[0]);
+    assert!(said[0].contains("no CAP_IPC_LOCK"), "{}", said[0]);
     let s = summary(&out);
     assert_eq!(s["outcome"], "completed");
     assert_eq!(s["ticks"], 1000);

@@ -284,12 +284,34 @@ pub fn scheduling_of(pid: i32) -> io::Result<Scheduling> {
 
 /// Locks every page of this process in memory, now and as it maps more
 /// (`mlockall(MCL_CURRENT | MCL_FUTURE)`), so that no tick waits for a page fault to disk.
-/// Fails with EPERM or ENOMEM without CAP_IPC_LOCK beyond RLIMIT_MEMLOCK.
+/// Without CAP_IPC_LOCK under a finite RLIMIT_MEMLOCK it does not try: MCL_FUTURE would make
+/// every later mapping past the limit fail (iceoryx2's shared memory among them), which is
+/// worse than running unlocked.
 pub fn lock_memory() -> io::Result<()> {
     use nix::sys::mman::{MlockAllFlags, mlockall};
+    use nix::sys::resource::{RLIM_INFINITY, Resource, getrlimit};
+    let (limit, _) = getrlimit(Resource::RLIMIT_MEMLOCK)?;
+    if limit != RLIM_INFINITY && !has_ipc_lock() {
+        return Err(io::Error::other(format!(
+            "RLIMIT_MEMLOCK is {} KiB and there is no CAP_IPC_LOCK",
+            limit / 1024
+        )));
+    }
     Ok(mlockall(
         MlockAllFlags::MCL_CURRENT | MlockAllFlags::MCL_FUTURE,
     )?)
+}
+
+/// Whether this process holds CAP_IPC_LOCK (bit 14 of `CapEff` in /proc/self/status).
+fn has_ipc_lock() -> bool {
+    const CAP_IPC_LOCK: u32 = 14;
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            let line = s.lines().find(|l| l.starts_with("CapEff:"))?;
+            u64::from_str_radix(line.split_whitespace().nth(1)?, 16).ok()
+        })
+        .is_some_and(|caps| caps & (1 << CAP_IPC_LOCK) != 0)
 }
 
 /// A kernel error as the summary states it: `EPERM: Operation not permitted`.
