@@ -234,6 +234,8 @@ pub fn recover(dir: &Path, run_id: Option<u64>) -> Result<Recovered> {
     let mut value = serde_json::to_value(&summary)?;
     unknown_to_null(&mut value, run_id.is_none(), scenario_name(dir).is_none());
     write_new_summary(dir, &value)?;
+    // A client watching run.json learns that the run is over.
+    crate::supervisor::run_info::conclude(dir, summary.outcome)?;
     Ok(Recovered {
         dir: dir.to_path_buf(),
         ticks,

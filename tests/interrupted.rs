@@ -65,6 +65,11 @@ fn assert_interrupted(dir: &Path) -> u64 {
         "{}",
         s["reason"]
     );
+    // A run's folder (not a sim's) tells outside clients that the run is over.
+    if let Ok(bytes) = std::fs::read(dir.join("run.json")) {
+        let info: serde_json::Value = serde_json::from_slice(&bytes).unwrap();
+        assert_eq!(info["state"], "interrupted");
+    }
     rows.len() as u64
 }
 

@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Taps a live teleop run from outside: subscribes to one of its channels with iceoryx2's
 Python bindings (PyPI `iceoryx2` 0.10) and prints each sample as it arrives. By default the
-slave's tool position, one line a sample: `tick x1 x2` (m, base frame).
+slave's tool position, one line a sample: `tick x1 x2` (m, base frame); for another channel a
+`# tick field ...` line first, then every field of each sample (arrays one column an element).
 
     python3 examples/python/tap.py RUN_DIR [--channel slave/tool] [--samples N]
 
@@ -196,6 +197,9 @@ def main():
     fields = [f for f, _ in payload._fields_ if f != "header"]
     shown = fields[:1] if payload is KinematicsSample else fields
 
+    if shown != ["x"]:
+        # What the columns are: arrays print one column per element.
+        print("# tick " + " ".join(shown), flush=True)
     printed = 0
     last_check = time.monotonic()
     while args.samples == 0 or printed < args.samples:
