@@ -155,10 +155,10 @@ mod tests {
             Channel::ALL.len()
         );
         let channels = info["channels"].as_array().unwrap();
-        let tool = channels.iter().find(|c| c["name"] == "slave/tool").unwrap();
-        assert_eq!(tool["name"], "slave/tool");
+        let name = Channel::SlaveTool.name();
+        let tool = channels.iter().find(|c| c["name"] == name).unwrap();
         assert_eq!(tool["type_name"], "teleop::KinematicsSample");
-        assert_eq!(tool["service"], format!("teleop/{:016x}/slave/tool", 0xabc));
+        assert_eq!(tool["service"], format!("teleop/{:016x}/{name}", 0xabc));
         conclude(dir.path(), "completed").unwrap();
         let info: serde_json::Value =
             serde_json::from_slice(&std::fs::read(dir.path().join(RUN_JSON)).unwrap()).unwrap();
