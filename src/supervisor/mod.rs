@@ -8,8 +8,10 @@
 mod decide;
 pub mod latency;
 mod launch;
+mod realtime;
 mod reaper;
 mod recorder;
+pub mod run_info;
 mod watch;
 
 use std::path::Path;
@@ -31,7 +33,7 @@ use crate::record::{
 use crate::sim::Outcome;
 use crate::thinned::ThinnedRows;
 use latency::Percentiles;
-use launch::{RoleProcess, spawn, stop_all};
+use launch::{Placement, RoleProcess, spawn, stop_all};
 use recorder::Recorder;
 
 /// What a finished run hands back to the command line.
@@ -56,6 +58,9 @@ pub struct RunOptions {
     pub role_cpu: Option<usize>,
     /// One site of a run on two (`teleop site`): only its two roles run here, and a link.
     pub site: Option<SiteRun>,
+    /// `--rt PRIO`: SCHED_FIFO at PRIO for the roles (and a site's link), one below for the
+    /// supervisor, every process's memory locked.
+    pub rt: Option<i32>,
 }
 
 /// What a site's supervisor does differently (`teleop site`, DISTANCE.md §3).
@@ -146,6 +151,8 @@ pub fn run(scenario: &Scenario, name: &str, dir: &Path, options: &RunOptions) ->
     let result = supervise(scenario, name, dir, options, run_id);
     // Whatever happened, the run's iceoryx2 files go (every child has been reaped by now).
     remove_run_files(run_id);
+    let state = result.as_ref().map_or("failed", |r| r.summary.outcome);
+    run_info::conclude(dir, state)?;
     result
 }
 
@@ -160,6 +167,7 @@ fn supervise(
     // Where a later run finds this run's folder if this supervisor is killed.
     crate::interrupted::register(run_id, dir)?;
     let services = Services::create(&session)?;
+    run_info::announce(dir, scenario, run_id)?;
     let mut recorder = Recorder::new(&session, scenario, dir, options.site.is_some())?;
     let mut control = watch::Control {
         start: services.start.publisher()?,
@@ -183,7 +191,7 @@ fn supervise(
         Some(site) => {
             // The link first: nothing else starts until the peer has answered with the same
             // scenario.
-            let link = launch::spawn_link(&site.link_args, site.remote, run_id)?;
+            let link = launch::spawn_link(&site.link_args, site.remote, run_id, options.rt)?;
             children.push(link);
             if let Err(e) = meet_the_peer(site, &mut children[0], &mut control) {
                 stop_all(&mut children, Duration::from_secs(2));
@@ -193,8 +201,12 @@ fn supervise(
         }
         None => Process::ALL.to_vec(),
     };
+    let placement = Placement {
+        cpu: options.role_cpu,
+        rt: options.rt,
+    };
     for process in local {
-        match spawn(process, run_id, &scenario_path, options.role_cpu, &[]) {
+        match spawn(process, run_id, &scenario_path, placement, &[]) {
             Ok(child) => children.push(child),
             Err(e) => {
                 stop_all(&mut children, Duration::from_secs(2));
@@ -202,6 +214,9 @@ fn supervise(
             }
         }
     }
+    // Before the reaper starts, so that its thread inherits the policy.
+    let own = realtime::supervisor(options.rt);
+    realtime::say_if_refused(options.rt, &own, &children);
     // Dropped after `stop_all`, once every child is reaped.
     let _reaper = match reaper::start(run_id) {
         Ok(r) => r,
@@ -213,7 +228,7 @@ fn supervise(
     let respawn = watch::Respawn {
         run_id,
         scenario: scenario_path.clone(),
-        cpu: options.role_cpu,
+        placement,
         link: options
             .site
             .as_ref()
@@ -262,7 +277,7 @@ fn supervise(
         .latency
         .close_interval(recorder.latency.elapsed())?;
     let reference = reference(&mut recorder);
-    let mut summary = summarise(scenario, name, &outcome, &recorder, &children);
+    let mut summary = summarise(scenario, name, &outcome, &recorder, &children, &own);
     summary.faults.extend(watched.log);
     if let Some(site) = &options.site {
         summary.site = Some(site.name);
@@ -414,6 +429,7 @@ fn summarise(
     outcome: &Outcome,
     recorder: &Recorder,
     children: &[RoleProcess],
+    own: &realtime::Own,
 ) -> Summary {
     let metrics = recorder.metrics.finish();
     let ticks = recorder.rows_written();
@@ -445,6 +461,7 @@ fn summarise(
             wake_late: Percentiles::of(&f.wake_late),
             compute: Percentiles::of(&f.compute),
             tick: Percentiles::of(&f.tick),
+            scheduled: child.map(realtime::of_child),
         };
         summary.processes.roles.insert(process.name(), figures);
     }
@@ -459,10 +476,14 @@ fn summarise(
             wake_late: Percentiles::default(),
             compute: Percentiles::default(),
             tick: Percentiles::default(),
+            scheduled: Some(realtime::of_child(link)),
         };
         summary.processes.roles.insert("link", figures);
     }
-    summary.processes.supervisor = Some(self_usage());
+    summary.processes.supervisor = Some(Usage {
+        scheduled: Some(own.scheduled()),
+        ..self_usage()
+    });
     summary
 }
 
@@ -478,7 +499,11 @@ fn reference(recorder: &mut Recorder) -> Reference {
 
 fn self_usage() -> Usage {
     let (cpu_s, max_rss_kib) = teleop_transport::sys::self_usage();
-    Usage { cpu_s, max_rss_kib }
+    Usage {
+        cpu_s,
+        max_rss_kib,
+        scheduled: None,
+    }
 }
 
 fn latency_plot(dir: &Path, recorder: &Recorder) -> Result<()> {
