@@ -122,6 +122,11 @@ impl IntervalLog {
         record(&mut self.interval[i], ns);
     }
 
+    /// Tag `i`'s samples since the last interval was closed.
+    pub fn interval(&self, i: usize) -> &Histogram<u64> {
+        &self.interval[i]
+    }
+
     /// The whole run's histogram of tag `i` so far (without the open interval).
     pub fn total(&self, i: usize) -> Histogram<u64> {
         let mut h = self.total[i].clone();

@@ -10,17 +10,18 @@ pub mod latency;
 mod launch;
 mod reaper;
 mod recorder;
+mod status;
 mod watch;
 
 use std::path::Path;
 use std::time::Duration;
 
 use anyhow::{Context, Result};
-use teleop_scenario::topology::{LINK_FIGURES, READY, RECORDED, SITE_READY, START};
+use teleop_scenario::topology::{LINK_FIGURES, READY, RECORDED, SITE_READY, START, STATUS};
 use teleop_scenario::{Channel, Mode, Process, Scenario};
 use teleop_transport::clock::monotonic_ns;
 use teleop_transport::payload::{
-    LinkSample, PublisherId, READY_LINK, ReadySample, RecordedSample, StartSample,
+    LinkSample, PublisherId, READY_LINK, ReadySample, RecordedSample, StartSample, StatusSample,
 };
 use teleop_transport::service::{ChannelService, Service, Session, remove_run_files};
 use teleop_transport::shutdown;
@@ -107,6 +108,7 @@ struct Services {
     recorded: Service<RecordedSample>,
     link: Service<LinkSample>,
     site_ready: Service<ReadySample>,
+    status: Service<StatusSample>,
 }
 
 impl Services {
@@ -121,6 +123,7 @@ impl Services {
             recorded: session.create(RECORDED)?,
             link: session.create(LINK_FIGURES)?,
             site_ready: session.create(SITE_READY)?,
+            status: session.create(STATUS)?,
         })
     }
 }
@@ -174,6 +177,7 @@ fn supervise(
             Some(_) => Some(services.site_ready.publisher()?),
             None => None,
         },
+        status: status::Status::new(&services.status, scenario, name, monotonic_ns())?,
     };
     let scenario_path = dir.join("scenario.toml");
     let mut children = Vec::new();
@@ -295,6 +299,11 @@ fn supervise(
         .map(|(i, c)| (c.name(), Percentiles::of(&recorder.latency.total(i))))
         .collect();
     record::write_summary(dir, &summary)?;
+    // Viewers learn the outcome here; the summary is on disk already.
+    let reason = summary.reason.as_deref();
+    control
+        .status
+        .publish_end(&recorder, &summary.faults, summary.outcome, reason)?;
     latency_plot(dir, &recorder)?;
     Ok(RunResult {
         figure_rows: recorder.figure_rows,

@@ -234,6 +234,10 @@ pub struct Recorder {
     pub equal: bool,
     /// Ticks given up because a sample for a tick `WINDOW` ahead of them arrived first.
     pub overrun: u64,
+    /// Per robot, its latest telemetry's `health` and `trip` codes (for `status`).
+    pub health: [(u32, u32); 2],
+    /// The latest row written (for `status`).
+    pub last_row: TraceRow,
 }
 
 /// `latency.hlog`'s tags of the network hop on a site (after the channels').
@@ -285,6 +289,8 @@ impl Recorder {
             reference: Simulation::new(scenario),
             equal: true,
             overrun: 0,
+            health: [(0, 0); 2],
+            last_row: TraceRow::default(),
         })
     }
 
@@ -395,6 +401,7 @@ impl Recorder {
                 }
                 partial.passivity[r] = telemetry.passivity;
                 self.last_robot[r].theta = s.theta;
+                self.health[r] = (s.health, s.trip);
                 let (Some(local), Some(remote)) = (
                     spec.producer.input(Carries::Force),
                     spec.producer.input(Carries::Bilateral),
@@ -576,6 +583,7 @@ impl Recorder {
         self.rows_written += 1;
         self.metrics.push(&p.row, &p.passivity[0], &p.passivity[1]);
         self.figure_rows.push(&p.row);
+        self.last_row = p.row;
         // Compared as the rows come, so that no trace has to be kept for it. A skipped tick is
         // not compared: the reference's rows are matched against the trace's, in order.
         let reference = self.reference.step().map(|t| t.row);

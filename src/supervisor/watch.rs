@@ -21,6 +21,7 @@ use teleop_transport::shutdown;
 use super::decide::{Action, Event, Progress, Rules, Signal, Supervision};
 use super::launch::{RoleProcess, spawn, spawn_link};
 use super::recorder::Recorder;
+use super::status::Status;
 use crate::record::{Detected, FaultEntry, Intrusion};
 use crate::sim::Outcome;
 
@@ -59,6 +60,8 @@ pub struct Control {
     pub link: Option<Inbox<LinkSample>>,
     /// `SITE_READY`, on a site: said once this site's own roles are ready.
     pub site_ready: Option<Outbox<ReadySample>>,
+    /// `STATUS`: what viewers see of the run.
+    pub status: Status,
 }
 
 /// How the run went.
@@ -211,10 +214,13 @@ pub fn watch(
             }
         }
         if second {
+            control.status.close_second(recorder, now);
             recorder.latency.close_interval(next_interval)?;
             recorder.flush()?;
             next_interval += Duration::from_secs(1);
         }
+        let (t0, log) = (watched.t0_ns, &watched.log);
+        control.status.publish_due(now, recorder, t0, log)?;
         events.push_back(Event::Progress(Progress {
             at: now,
             recorded: done,

@@ -235,6 +235,12 @@ pub const LINK_FIGURES: &str = "link/figures";
 /// roles asleep.
 pub const SITE_READY: &str = "site/ready";
 
+/// The supervisor says here, a few times a second and once at the end, what it has seen of the
+/// run (`StatusSample`): per channel its rate and latency, per robot its health, the faults so
+/// far. For viewers (`teleop top`): they read this and no channel, so watching costs the roles
+/// nothing.
+pub const STATUS: &str = "supervisor/status";
+
 /// The supervisor's one wake-up event: ready words and its reaper notify it (the runtime's
 /// futex event has no descriptor to wait on two at once). No channel wakes it per sample: the
 /// recorder drains every channel on the supervisor's own clock, so a robot's publish never

@@ -284,6 +284,125 @@ pub struct LinkSample {
 }
 payload!(LinkSample, 128);
 
+/// `supervisor/status`, one channel's line: what the recorder saw of it.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable, ZeroCopySend)]
+#[type_name("teleop::ChannelStatus")]
+pub struct ChannelStatus {
+    /// Samples received in the last whole second, i.e. the rate, Hz.
+    pub rate_hz: u64,
+    /// Latency at the subscriber in the last whole second, p50, ns (0: no sample).
+    pub p50_ns: u64,
+    /// See `p50_ns`, p99.
+    pub p99_ns: u64,
+    /// See `p50_ns`, the maximum.
+    pub max_ns: u64,
+    /// Samples the recorder received so far.
+    pub received: u64,
+    /// Samples missing from the publisher's sequence so far.
+    pub lost: u64,
+    /// Inputs held because they were late, so far.
+    pub late: u64,
+    /// Samples rejected by validation at the consumer, so far.
+    pub rejected: u64,
+    /// Samples rejected because their publisher was not the announced one, so far.
+    pub foreign: u64,
+}
+layout!(ChannelStatus, 72);
+
+/// `supervisor/status`, one robot's line.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable, ZeroCopySend)]
+#[type_name("teleop::RobotStatus")]
+pub struct RobotStatus {
+    /// Its latest telemetry's: 0 nominal, 1 safe state, 2 tripped (as `TelemetrySample`).
+    pub health: u32,
+    /// What tripped, when tripped (`TelemetrySample::trip`).
+    pub trip: u32,
+    /// The first tick it reported its safe state; `u64::MAX`: never.
+    pub first_safe_tick: u64,
+    /// `θ̂` of its latest telemetry.
+    pub theta: [f64; 3],
+    /// Of the latest row recorded: the master's force error `f_h - f_e`, N; the slave's
+    /// position error `x_m - x_s`, m (what each side of the four channels is to drive to 0).
+    pub tracking_error: [f64; 2],
+    /// Ticks that ended after the next tick's deadline, so far.
+    pub deadline_misses: u64,
+    /// Inputs held because they were late, so far.
+    pub late_inputs: u64,
+}
+layout!(RobotStatus, 72);
+
+/// `RobotStatus::first_safe_tick` of a robot that never reported its safe state.
+pub const NEVER: u64 = u64::MAX;
+
+/// Faults `StatusSample` names (the latest).
+pub const STATUS_FAULTS: usize = 4;
+/// Bytes of a text field of `StatusSample` (UTF-8, zero-padded, cut at a character boundary).
+pub const STATUS_TEXT: usize = 48;
+
+/// `StatusSample::state`: the supervisor waits for the roles' ready words.
+pub const STATE_STARTING: u32 = 0;
+/// `StatusSample::state`: tick 0 has been handed out.
+pub const STATE_RUNNING: u32 = 1;
+/// `StatusSample::state`: the run is over (`outcome` says how); the supervisor's last word.
+pub const STATE_ENDED: u32 = 2;
+
+/// `supervisor/status`: what the supervisor has seen of the run, a few times a second, for
+/// viewers (`teleop top`) that must cost the run nothing: they read this and no channel.
+/// `header.tick`: the rows the recorder is done with.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable, ZeroCopySend)]
+#[type_name("teleop::StatusSample")]
+pub struct StatusSample {
+    /// Header.
+    pub header: Header,
+    /// The run's ticks.
+    pub ticks: u64,
+    /// Since tick 0's deadline, ns (0 before it).
+    pub elapsed_ns: u64,
+    /// 0 lockstep, 1 realtime.
+    pub mode: u32,
+    /// `STATE_*`.
+    pub state: u32,
+    /// The scenario's name (text).
+    pub scenario: [u8; 32],
+    /// Per channel, in `Channel::ALL` order.
+    pub channels: [ChannelStatus; CHANNELS.len()],
+    /// Master, slave.
+    pub robots: [RobotStatus; 2],
+    /// Faults injected or detected so far (the scenario's plan not counted).
+    pub faults: u64,
+    /// The latest of them, newest first, each one line of text (empty: none).
+    pub last_faults: [[u8; STATUS_TEXT]; STATUS_FAULTS],
+    /// Once `STATE_ENDED`: the outcome, and its reason (text).
+    pub outcome: [u8; STATUS_TEXT],
+}
+payload!(StatusSample, 1064);
+
+impl Default for StatusSample {
+    fn default() -> Self {
+        Zeroable::zeroed()
+    }
+}
+
+/// `text` in a fixed-size field, cut at a character boundary to fit.
+pub fn text_field<const N: usize>(text: &str) -> [u8; N] {
+    let mut end = text.len().min(N);
+    while !text.is_char_boundary(end) {
+        end -= 1;
+    }
+    let mut field = [0; N];
+    field[..end].copy_from_slice(&text.as_bytes()[..end]);
+    field
+}
+
+/// The text of a fixed-size field (up to its first zero byte; invalid UTF-8 replaced).
+pub fn field_text(field: &[u8]) -> String {
+    let end = field.iter().position(|&b| b == 0).unwrap_or(field.len());
+    String::from_utf8_lossy(&field[..end]).into_owned()
+}
+
 impl From<Kinematics> for KinematicsSample {
     fn from(k: Kinematics) -> Self {
         KinematicsSample {
@@ -439,6 +558,16 @@ mod tests {
             .into_iter()
             .chain(trips.map(Health::Tripped))
             .collect()
+    }
+
+    #[test]
+    fn a_text_field_is_cut_at_a_character_boundary_and_read_back() {
+        let field: [u8; 8] = text_field("slave/tö");
+        // "slave/t" is 7 bytes, "ö" 2: it does not fit, and goes whole.
+        assert_eq!(field_text(&field), "slave/t");
+        let field: [u8; 32] = text_field("paper-fig4");
+        assert_eq!(field_text(&field), "paper-fig4");
+        assert_eq!(field_text(&[0u8; 4]), "");
     }
 
     #[test]

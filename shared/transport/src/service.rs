@@ -18,7 +18,8 @@ use super::payload::{
 };
 use super::port::{Inbox, Outbox};
 use teleop_scenario::topology::{
-    Carries, Channel, LINK_FIGURES, READY, RECORDED, SITE_READY, START, SUPERVISOR_INBOX, Wakes,
+    Carries, Channel, LINK_FIGURES, READY, RECORDED, SITE_READY, START, STATUS, SUPERVISOR_INBOX,
+    Wakes,
 };
 
 /// Samples a subscriber may hold unread. The recorder needs slack to ride out being descheduled
@@ -90,6 +91,9 @@ pub fn remove_run_files(run_id: u64) {
 const INBOX_NOTIFIERS: usize = 16;
 /// Listeners of a shared event.
 const INBOX_LISTENERS: usize = 6;
+
+/// Viewers (`teleop top`) that may watch one run at once.
+pub const STATUS_VIEWERS: usize = 8;
 
 /// The settings of a service that every opener must repeat.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -167,8 +171,11 @@ impl Session<Runtime> {
 impl<S: Kind> Session<S> {
     /// Joins run `run_id` as node `name`, with the service type `S`.
     pub fn join(run_id: u64, name: &str) -> Result<Session<S>, ChannelError> {
+        Self::with_config(run_id, name, run_config(run_id)?)
+    }
+
+    fn with_config(run_id: u64, name: &str, config: Config) -> Result<Session<S>, ChannelError> {
         set_log_level(LogLevel::Error);
-        let config = run_config(run_id)?;
         let node = NodeBuilder::new()
             .name(&NodeName::new(name).map_err(|e| ChannelError::new("node name", e))?)
             .config(&config)
@@ -176,6 +183,17 @@ impl<S: Kind> Session<S> {
             .create::<S>()
             .map_err(|e| ChannelError::new("creating the node", e))?;
         Ok(Session { run_id, node })
+    }
+
+    /// Joins run `run_id` as node `name` to watch it: unlike a member, this node never removes
+    /// what dead processes left (creating or dropping a node does so by default), which is the
+    /// supervisor's part and is counted in its fault report.
+    pub fn observe(run_id: u64, name: &str) -> Result<Session<S>, ChannelError> {
+        let mut config = run_config(run_id)?;
+        config.global.node.cleanup_dead_nodes_on_creation = false;
+        config.global.node.cleanup_dead_nodes_on_destruction = false;
+        config.global.service.cleanup_dead_nodes_on_open = false;
+        Self::with_config(run_id, name, config)
     }
 
     /// The run id.
@@ -260,6 +278,15 @@ impl<S: Kind> Session<S> {
                 max_buffer: 4,
                 max_publishers: 1,
                 max_subscribers: 8,
+                ..Settings::RUN
+            },
+            // The supervisor publishes; viewers come and go, and one that attaches gets the
+            // latest at once.
+            STATUS => Settings {
+                history: 1,
+                max_buffer: 2,
+                max_publishers: 1,
+                max_subscribers: STATUS_VIEWERS,
                 ..Settings::RUN
             },
             _ => {
