@@ -17,4 +17,5 @@ pub mod supervisor;
 pub mod sweep;
 pub mod table;
 pub mod thinned;
+pub mod top;
 pub mod trace;

@@ -109,6 +109,15 @@ enum Command {
         /// The run folder (holds scenario.toml and trace.csv, but no summary.json).
         run_dir: PathBuf,
     },
+    /// Watch a running set live: per channel its rate and latency, per robot its health and
+    /// tracking error, the faults so far (q quits). Exit 3: no running set (or none matches
+    /// --run).
+    Top {
+        /// The run to watch: its run id in hex (a unique prefix will do) or its run folder;
+        /// default: the only running set, or a list to choose from.
+        #[arg(long, value_name = "ID")]
+        run: Option<String>,
+    },
     /// Delay studies on the in-process reference: a grid of set-ups on all cores, or one
     /// series' stability boundary by bisection.
     Sweep(teleop::sweep::SweepArgs),
@@ -333,6 +342,7 @@ fn main() -> ExitCode {
             }
             Ok(ExitCode::SUCCESS)
         }
+        Command::Top { run } => teleop::top::main(run.as_deref()),
         Command::Sweep(args) => teleop::sweep::main(args),
         Command::Bench(args) => teleop::bench::run(&args),
         Command::BenchPeer(args) => teleop::bench::peer::main(&args).map(|()| ExitCode::SUCCESS),
