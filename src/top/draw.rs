@@ -5,7 +5,9 @@ use ratatui::Frame;
 use ratatui::layout::{Constraint, Layout, Rect};
 use ratatui::style::{Modifier, Style};
 use ratatui::text::Line;
-use ratatui::widgets::{Block, List, ListItem, ListState, Paragraph, Row, Table};
+use ratatui::widgets::{Block, List, ListItem, ListState, Paragraph, Row, Table, Wrap};
+
+use teleop_transport::payload::STATUS_FAULTS;
 
 use super::runs::RunningSet;
 use super::view::{ChannelLine, Phase, RobotLine, View};
@@ -35,7 +37,7 @@ pub fn draw(frame: &mut Frame, view: &View) {
         Constraint::Length(2),
         Constraint::Length(channels),
         Constraint::Length(robots),
-        Constraint::Min(3),
+        Constraint::Length(STATUS_FAULTS as u16 + 2),
     ])
     .areas(frame.area());
     frame.render_widget(Paragraph::new(header(view)), head);
@@ -149,22 +151,28 @@ fn draw_faults(frame: &mut Frame, view: &View, area: Rect) {
         lines.push(Line::from("none"));
     }
     let title = format!(" faults: {} (latest first) ", view.faults);
-    frame.render_widget(Paragraph::new(lines).block(Block::bordered().title(title)), area);
+    frame.render_widget(
+        Paragraph::new(lines).block(Block::bordered().title(title)),
+        area,
+    );
 }
 
-/// Before the run's first status (its supervisor publishes one at once, then 4 a second), or a
-/// run that ended before the view read any.
-pub fn draw_waiting(frame: &mut Frame, set: &RunningSet, ended: bool) {
-    let what = if ended {
-        "ended before its first status was read"
-    } else {
-        "waiting for its first status"
+/// Before the run's first status (`waiting`: why it is not attached yet, if a try failed), or
+/// a run that ended before the view read any (`waiting` `None`).
+pub fn draw_waiting(frame: &mut Frame, set: &RunningSet, waiting: Option<&str>) {
+    let what = match waiting {
+        None => "ended before its first status was read".to_string(),
+        Some("") => "waiting for its first status".to_string(),
+        Some(why) => format!("waiting for its status ({why})"),
     };
     let text = vec![
         Line::from(format!("run {:016x} ({}): {what}", set.id, set.label())),
         Line::from("q quits"),
     ];
-    frame.render_widget(Paragraph::new(text), frame.area());
+    frame.render_widget(
+        Paragraph::new(text).wrap(Wrap { trim: false }),
+        frame.area(),
+    );
 }
 
 /// The list of running sets to pick from; `selected` is highlighted.
@@ -261,10 +269,23 @@ mod tests {
         let tool: Vec<&str> = line_of(&lines, "slave/tool").split_whitespace().collect();
         assert_eq!(
             tool[..10],
-            ["│slave/tool", "1000", "52.3", "101.0", "1450.0", "6124", "0", "3", "0", "0"]
+            [
+                "│slave/tool",
+                "1000",
+                "52.3",
+                "101.0",
+                "1450.0",
+                "6124",
+                "0",
+                "3",
+                "0",
+                "0"
+            ]
         );
         // A channel with no sample in the last second has no latency.
-        let idle: Vec<&str> = line_of(&lines, "master/handle").split_whitespace().collect();
+        let idle: Vec<&str> = line_of(&lines, "master/handle")
+            .split_whitespace()
+            .collect();
         assert_eq!(idle[1..5], ["0", "-", "-", "-"]);
         let master = line_of(&lines, "master ");
         assert!(master.contains("nominal") && master.contains("f_h-f_e +2.50 -1.00 N"));
@@ -272,7 +293,9 @@ mod tests {
         assert!(slave.contains("safe state") && slave.contains("6000"));
         assert!(lines.iter().any(|l| l.contains("faults: 2")));
         let newest = lines.iter().position(|l| l.contains("slave safe state at"));
-        let older = lines.iter().position(|l| l.contains("kill slave at row 998"));
+        let older = lines
+            .iter()
+            .position(|l| l.contains("kill slave at row 998"));
         assert!(newest.unwrap() < older.unwrap());
     }
 

@@ -19,6 +19,7 @@ use teleop_transport::payload::StatusSample;
 use teleop_transport::pin::publisher_pid;
 use teleop_transport::port::Inbox;
 use teleop_transport::service::{Service, Session, root_dir};
+use teleop_transport::stale::has_live_nodes;
 
 use runs::RunningSet;
 use view::{Phase, View};
@@ -107,7 +108,12 @@ struct Attached {
 }
 
 impl Attached {
-    fn to(set: &RunningSet) -> Result<Attached> {
+    /// `None`: the run is over already (its root gone: a node made now would make it anew).
+    /// An error: not yet (or never: a run without a status service).
+    fn to(set: &RunningSet) -> Result<Option<Attached>> {
+        if !root_dir(set.id).exists() {
+            return Ok(None);
+        }
         let name = format!("top-{}", std::process::id());
         let session = Session::observe(set.id, &name)?;
         // The terminal is the view's: a complaint of iceoryx2's about a run removed under it
@@ -120,21 +126,40 @@ impl Attached {
             )
         })?;
         let inbox = service.quiet_subscriber(2)?;
-        Ok(Attached {
+        Ok(Some(Attached {
             inbox,
             _service: service,
             _session: session,
-        })
+        }))
     }
+}
+
+/// Where the view is with its run.
+enum Link {
+    /// Not attached yet: a run that is starting has its root before its services. Holds why
+    /// the last try failed.
+    Waiting(String),
+    /// Reading its status.
+    Attached(Attached),
+    /// The run is over.
+    Over,
 }
 
 /// Shows `set` until the user quits.
 fn watch(terminal: &mut DefaultTerminal, set: &RunningSet) -> Result<()> {
-    let mut attached = Some(Attached::to(set)?);
+    let mut link = Link::Waiting(String::new());
     let mut view: Option<View> = None;
     let mut supervisor = None;
     loop {
-        if let Some(a) = &mut attached {
+        if let Link::Waiting(_) = link {
+            link = match Attached::to(set) {
+                Ok(Some(a)) => Link::Attached(a),
+                Ok(None) => Link::Over,
+                Err(_) if !has_live_nodes(set.id) => Link::Over,
+                Err(e) => Link::Waiting(format!("{e:#}")),
+            };
+        }
+        if let Link::Attached(a) = &mut link {
             let mut latest = None;
             // A receive that fails once the run is gone ends the watch like the run's end.
             while let Ok(Some((status, _))) = a.inbox.try_receive() {
@@ -150,15 +175,17 @@ fn watch(terminal: &mut DefaultTerminal, set: &RunningSet) -> Result<()> {
             let gone = supervisor.is_some_and(|pid| !Path::new(&format!("/proc/{pid}")).exists())
                 || !root_dir(set.id).exists();
             if said_so || gone {
-                attached = None;
+                // Dropped now: the run's files are about to go.
+                link = Link::Over;
                 if let Some(v) = &mut view {
                     v.ended(set.folder.as_deref().and_then(summary_outcome));
                 }
             }
         }
-        terminal.draw(|f| match &view {
-            Some(v) => draw::draw(f, v),
-            None => draw::draw_waiting(f, set, attached.is_none()),
+        terminal.draw(|f| match (&view, &link) {
+            (Some(v), _) => draw::draw(f, v),
+            (None, Link::Waiting(why)) => draw::draw_waiting(f, set, Some(why)),
+            (None, _) => draw::draw_waiting(f, set, None),
         })?;
         if next_key()?.is_some_and(|k| quits(&k)) {
             return Ok(());

@@ -42,7 +42,9 @@ pub fn running_sets() -> Vec<RunningSet> {
 /// The set `arg` names: its run id in hex (a unique prefix will do) or its run folder.
 pub fn find<'a>(sets: &'a [RunningSet], arg: &str) -> Option<&'a RunningSet> {
     if let Ok(dir) = std::path::absolute(arg)
-        && let Some(set) = sets.iter().find(|s| s.folder.as_deref() == Some(dir.as_path()))
+        && let Some(set) = sets
+            .iter()
+            .find(|s| s.folder.as_deref() == Some(dir.as_path()))
     {
         return Some(set);
     }
