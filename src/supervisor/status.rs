@@ -10,6 +10,7 @@ use teleop_transport::payload::{
 };
 use teleop_transport::port::Outbox;
 use teleop_transport::service::Service;
+use teleop_transport::sys::thread_cpu_ns;
 
 use super::latency::Percentiles;
 use super::recorder::Recorder;
@@ -69,6 +70,7 @@ impl Status {
     /// At the close of a second, before the recorder's latency interval is closed (it holds the
     /// second's samples until then): each channel's rate and percentiles over that second.
     pub fn close_second(&mut self, recorder: &Recorder, now: u64) {
+        let cpu = thread_cpu_ns();
         let seconds = now.saturating_sub(self.second_ns) as f64 / 1e9;
         for (i, line) in self.sample.channels.iter_mut().enumerate() {
             let received = recorder.counts[i].received;
@@ -83,6 +85,7 @@ impl Status {
             self.received_at_second[i] = received;
         }
         self.second_ns = now;
+        self.sample.cost_ns += thread_cpu_ns().saturating_sub(cpu);
     }
 
     /// Publishes the status as it is at `now`, if a period has passed since the last one.
@@ -124,6 +127,7 @@ impl Status {
     }
 
     fn publish(&mut self, recorder: &Recorder, log: &[FaultEntry]) -> Result<()> {
+        let cpu = thread_cpu_ns();
         assemble(&mut self.sample, recorder);
         let happened = || log.iter().filter(|f| !f.is_scenario());
         // Only entries new since the last publication are formatted (a fault is rare).
@@ -135,6 +139,8 @@ impl Status {
         self.sample.faults = self.faults_seen as u64;
         let tick = recorder.complete_rows() as u64;
         self.outbox.publish(tick, self.sample, 0)?;
+        // This publication's cost shows in the next.
+        self.sample.cost_ns += thread_cpu_ns().saturating_sub(cpu);
         Ok(())
     }
 }

@@ -64,9 +64,17 @@ fn header(view: &View) -> Vec<Line<'static>> {
         view.run_id, view.scenario, view.mode, view.tick, view.ticks, view.elapsed_s
     );
     let bold = Style::default().add_modifier(Modifier::BOLD);
+    // What publishing this costs the supervisor, as a share of one CPU over the run.
+    let cost = match view.elapsed_s {
+        s if s > 0.0 => format!("{:.3} %", 100.0 * view.cost_s / s),
+        _ => "-".into(),
+    };
     vec![
         Line::styled(run, bold),
-        Line::from("q quits · latency and rate: the last whole second · counts: the run so far"),
+        Line::from(format!(
+            "q quits · latency and rate: the last whole second · counts: the run so far · \
+             this status: {cost} of a CPU"
+        )),
     ]
 }
 
@@ -225,6 +233,7 @@ mod tests {
             scenario: text_field("paper-fig4"),
             elapsed_ns: 6_100_000_000,
             faults: 2,
+            cost_ns: 6_100_000,
             ..StatusSample::default()
         };
         s.header.tick = 6_123;
@@ -263,6 +272,12 @@ mod tests {
             lines[0]
         );
         assert!(lines[0].contains("tick 6123 / 20000 (30.6 %) · 6.1 s"));
+        // 6.1 ms of CPU in 6.1 s.
+        assert!(
+            lines[1].contains("this status: 0.100 % of a CPU"),
+            "{}",
+            lines[1]
+        );
         for c in Channel::ALL {
             line_of(&lines, c.name());
         }

@@ -140,7 +140,7 @@ enum Link {
     /// the last try failed.
     Waiting(String),
     /// Reading its status.
-    Attached(Attached),
+    Attached(Box<Attached>),
     /// The run is over.
     Over,
 }
@@ -153,7 +153,7 @@ fn watch(terminal: &mut DefaultTerminal, set: &RunningSet) -> Result<()> {
     loop {
         if let Link::Waiting(_) = link {
             link = match Attached::to(set) {
-                Ok(Some(a)) => Link::Attached(a),
+                Ok(Some(a)) => Link::Attached(Box::new(a)),
                 Ok(None) => Link::Over,
                 Err(_) if !has_live_nodes(set.id) => Link::Over,
                 Err(e) => Link::Waiting(format!("{e:#}")),

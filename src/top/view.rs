@@ -74,6 +74,8 @@ pub struct View {
     pub faults: u64,
     /// The latest of them, newest first.
     pub last_faults: Vec<String>,
+    /// The supervisor's CPU time for this status so far, s.
+    pub cost_s: f64,
 }
 
 /// A robot's health in words, decoded as the recorder decodes telemetry.
@@ -137,6 +139,7 @@ impl View {
                 .map(|f| field_text(f))
                 .filter(|f| !f.is_empty())
                 .collect(),
+            cost_s: s.cost_ns as f64 / 1e9,
         }
     }
 

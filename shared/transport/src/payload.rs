@@ -377,8 +377,11 @@ pub struct StatusSample {
     pub last_faults: [[u8; STATUS_TEXT]; STATUS_FAULTS],
     /// Once `STATE_ENDED`: the outcome, and its reason (text).
     pub outcome: [u8; STATUS_TEXT],
+    /// CPU time the supervisor has spent assembling and publishing this status so far, ns:
+    /// what the status costs the run.
+    pub cost_ns: u64,
 }
-payload!(StatusSample, 1064);
+payload!(StatusSample, 1072);
 
 impl Default for StatusSample {
     fn default() -> Self {
