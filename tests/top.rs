@@ -170,3 +170,18 @@ fn top_shows_a_live_run_in_tmux_and_quits_on_q() {
     assert_eq!(s["outcome"], "interrupted", "{status:?}");
     assert_cleaned_up(&s);
 }
+
+#[test]
+fn top_without_the_named_run_says_so_and_exits_3() {
+    // A run folder no run writes: matches no running set, whatever else runs meanwhile.
+    let dir = tempfile::tempdir().unwrap();
+    let out = teleop()
+        .args(["top", "--run"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(3), "{out:?}");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("no running set"), "{stderr}");
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
+}
