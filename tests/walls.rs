@@ -5,7 +5,7 @@
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
-use teleop_scenario::topology::{CHANNELS, START, SUPERVISOR_INBOX};
+use teleop_scenario::topology::{CHANNELS, START, STATUS, SUPERVISOR_INBOX};
 
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
@@ -135,7 +135,7 @@ fn every_channel_name_is_written_once_in_the_topology() {
     let names = CHANNELS
         .iter()
         .map(|c| c.name)
-        .chain([START, SUPERVISOR_INBOX]);
+        .chain([START, SUPERVISOR_INBOX, STATUS]);
     for name in names {
         let quoted = format!("\"{name}\"");
         let holders: Vec<&PathBuf> = files

@@ -281,26 +281,16 @@ mod tests {
         for c in Channel::ALL {
             line_of(&lines, c.name());
         }
-        let tool: Vec<&str> = line_of(&lines, "slave/tool").split_whitespace().collect();
-        assert_eq!(
-            tool[..10],
-            [
-                "│slave/tool",
-                "1000",
-                "52.3",
-                "101.0",
-                "1450.0",
-                "6124",
-                "0",
-                "3",
-                "0",
-                "0"
-            ]
-        );
+        let tool = Channel::SlaveTool.name();
+        let line: Vec<&str> = line_of(&lines, tool).split_whitespace().collect();
+        assert_eq!(line[0], format!("│{tool}"));
+        let figures = [
+            "1000", "52.3", "101.0", "1450.0", "6124", "0", "3", "0", "0",
+        ];
+        assert_eq!(line[1..10], figures);
         // A channel with no sample in the last second has no latency.
-        let idle: Vec<&str> = line_of(&lines, "master/handle")
-            .split_whitespace()
-            .collect();
+        let handle = Channel::MasterHandle.name();
+        let idle: Vec<&str> = line_of(&lines, handle).split_whitespace().collect();
         assert_eq!(idle[1..5], ["0", "-", "-", "-"]);
         let master = line_of(&lines, "master ");
         assert!(master.contains("nominal") && master.contains("f_h-f_e +2.50 -1.00 N"));

@@ -179,8 +179,8 @@ mod tests {
         assert_eq!(v.scenario, "paper-fig4");
         assert_eq!((v.mode, v.tick, v.ticks), ("realtime", 1234, 20_000));
         assert_eq!(v.phase, Phase::Running);
-        assert_eq!(v.channels.len(), Channel::ALL.len());
-        assert_eq!(v.channels[1].name, "slave/tool");
+        let names: Vec<&str> = v.channels.iter().map(|c| c.name).collect();
+        assert_eq!(names, Channel::ALL.map(|c| c.name()));
         assert_eq!(v.robots[0].health, "nominal");
         assert_eq!(v.robots[0].first_safe_tick, None);
         assert_eq!(v.robots[1].health, "tripped: workspace");
