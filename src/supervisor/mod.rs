@@ -12,17 +12,21 @@ mod realtime;
 mod reaper;
 mod recorder;
 pub mod run_info;
+mod status;
 mod watch;
 
 use std::path::Path;
 use std::time::Duration;
 
 use anyhow::{Context, Result};
-use teleop_scenario::topology::{LINK_FIGURES, LINK_HOPS, READY, RECORDED, SITE_READY, START};
+use teleop_scenario::topology::{
+    LINK_FIGURES, LINK_HOPS, READY, RECORDED, SITE_READY, START, STATUS,
+};
 use teleop_scenario::{Channel, Mode, Process, Scenario};
 use teleop_transport::clock::monotonic_ns;
 use teleop_transport::payload::{
     HopSample, LinkSample, PublisherId, READY_LINK, ReadySample, RecordedSample, StartSample,
+    StatusSample,
 };
 use teleop_transport::service::{ChannelService, Service, Session, remove_run_files};
 use teleop_transport::shutdown;
@@ -113,6 +117,7 @@ struct Services {
     link: Service<LinkSample>,
     hops: Service<HopSample>,
     site_ready: Service<ReadySample>,
+    status: Service<StatusSample>,
 }
 
 impl Services {
@@ -128,6 +133,7 @@ impl Services {
             link: session.create(LINK_FIGURES)?,
             hops: session.create(LINK_HOPS)?,
             site_ready: session.create(SITE_READY)?,
+            status: session.create(STATUS)?,
         })
     }
 }
@@ -184,6 +190,7 @@ fn supervise(
             Some(_) => Some(services.site_ready.publisher()?),
             None => None,
         },
+        status: status::Status::new(&services.status, scenario, name, monotonic_ns())?,
     };
     let scenario_path = dir.join("scenario.toml");
     let mut children = Vec::new();
@@ -312,6 +319,11 @@ fn supervise(
         .map(|(i, c)| (c.name(), Percentiles::of(&recorder.latency.total(i))))
         .collect();
     record::write_summary(dir, &summary)?;
+    // Viewers learn the outcome here; the summary is on disk already.
+    let reason = summary.reason.as_deref();
+    control
+        .status
+        .publish_end(&recorder, &summary.faults, summary.outcome, reason)?;
     latency_plot(dir, &recorder)?;
     Ok(RunResult {
         figure_rows: recorder.figure_rows,
