@@ -1,6 +1,7 @@
 //! Runs cut short: a supervisor killed with SIGKILL writes no `summary.json`, but its run folder
 //! keeps `scenario.toml`, the rows of `trace.csv` up to the last flush and the intervals of
-//! `latency.hlog`. `recover` writes the summary afterwards from those files; the next
+//! `latency.hlog` (and `run.mcap` up to its last whole chunk). `recover` writes the summary
+//! afterwards from those files, and completes `run.mcap`; the next
 //! `teleop run` does it for every stale run it cleans up (`recover_stale_runs`), and
 //! `teleop recover RUN_DIR` for one folder.
 //!
@@ -24,6 +25,7 @@ use teleop_scenario::{Channel, Mode, Scenario};
 use teleop_transport::service::remove_run_files;
 use teleop_transport::stale;
 
+use crate::mcap_file::{self, Clock};
 use crate::metrics::RunAccumulator;
 use crate::record::{ChannelFigures, Reference, RunFacts, Summary};
 use crate::sim::Outcome;
@@ -56,6 +58,8 @@ pub struct Recovered {
     pub ticks: u64,
     /// Bytes of a torn last row cut off `trace.csv` (0: none).
     pub torn_bytes: u64,
+    /// The messages kept in `run.mcap`, rewritten complete (`None`: no file, or whole already).
+    pub mcap_messages: Option<u64>,
     /// What was written to `summary.json`.
     pub summary: serde_json::Value,
 }
@@ -67,8 +71,12 @@ impl Recovered {
             0 => String::new(),
             b => format!("; cut a torn last row ({b} bytes) off its trace.csv"),
         };
+        let mcap = match self.mcap_messages {
+            None => String::new(),
+            Some(n) => format!("; finished its run.mcap ({n} messages)"),
+        };
         format!(
-            "teleop: an earlier run was interrupted: {} ({} ticks); wrote its summary.json{torn}",
+            "teleop: an earlier run was interrupted: {} ({} ticks); wrote its summary.json{torn}{mcap}",
             self.dir.display(),
             self.ticks
         )
@@ -233,11 +241,19 @@ pub fn recover(dir: &Path, run_id: Option<u64>) -> Result<Recovered> {
     });
     let mut value = serde_json::to_value(&summary)?;
     unknown_to_null(&mut value, run_id.is_none(), scenario_name(dir).is_none());
+    // Before the summary: a folder with a summary is never recovered again.
+    let clock = match driver {
+        "sim" => Clock::Simulated,
+        _ => Clock::Monotonic,
+    };
+    let mcap_messages = mcap_file::finish_torn(dir, &scenario, driver, clock)
+        .with_context(|| format!("finishing {}", dir.join(mcap_file::FILE).display()))?;
     write_new_summary(dir, &value)?;
     Ok(Recovered {
         dir: dir.to_path_buf(),
         ticks,
         torn_bytes: cut.torn_bytes,
+        mcap_messages,
         summary: value,
     })
 }

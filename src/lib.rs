@@ -6,6 +6,7 @@
 
 pub mod bench;
 pub mod interrupted;
+pub mod mcap_file;
 pub mod metrics;
 #[cfg(feature = "net")]
 pub mod net;

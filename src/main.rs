@@ -6,6 +6,7 @@ use std::process::ExitCode;
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
 use std::io::IsTerminal;
+use teleop::mcap_file::{Clock, McapFile};
 use teleop::metrics::RunAccumulator;
 use teleop::record::{self, Summary};
 use teleop::sim::{Outcome, Simulation};
@@ -231,6 +232,9 @@ struct ScenarioArgs {
     /// Skip the figures.
     #[arg(long)]
     no_plots: bool,
+    /// Do not write run.mcap (the Foxglove/Lichtblick recording).
+    #[arg(long)]
+    no_mcap: bool,
 }
 
 impl ScenarioArgs {
@@ -372,13 +376,23 @@ fn sim(args: ScenarioArgs) -> Result<ExitCode> {
     let mut trace = record::TraceFile::create(&dir)?;
     let mut figure_rows = ThinnedRows::for_ticks(scenario.run.ticks());
     let mut metrics = RunAccumulator::for_scenario(&scenario);
+    let mut mcap = match args.no_mcap {
+        false => Some(McapFile::create(&dir, &scenario, "sim", Clock::Simulated)?),
+        true => None,
+    };
     let mut simulation = Simulation::new(&scenario);
     while let Some(tick) = simulation.step() {
         trace.write(&tick.row)?;
+        if let Some(file) = &mut mcap {
+            file.tick(&tick)?;
+        }
         figure_rows.push(&tick.row);
         metrics.push(&tick.row, &tick.master.passivity, &tick.slave.passivity);
     }
     trace.finish()?;
+    if let Some(file) = mcap {
+        file.finish()?;
+    }
     let outcome = simulation.finish();
     let summary = Summary::new(
         &scenario,
@@ -418,6 +432,7 @@ fn run(args: ScenarioArgs, mode: Option<ModeArg>, pin: String) -> Result<ExitCod
             reason,
         })?,
         site: None,
+        mcap: !args.no_mcap,
     };
     supervise_and_report(&scenario, &name, &dir, &options, args.no_plots)
 }
@@ -529,6 +544,7 @@ fn run_site(
             wait_s,
             given_t0: site == SiteArg::Slave,
         }),
+        mcap: !args.no_mcap,
     };
     supervise_and_report(&scenario, &name, &dir, &options, args.no_plots)
 }

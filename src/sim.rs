@@ -90,7 +90,8 @@ pub fn simulate_ticks(
         .expect("a finished simulation has an outcome")
 }
 
-/// One tick of the reference: its trace row and the two robots' telemetry.
+/// One tick of the reference: its trace row, the two robots' telemetry and what each role
+/// published on its channels (before any link's delay or loss), for run.mcap.
 #[derive(Debug, Clone, Copy)]
 pub struct Tick {
     /// The row.
@@ -99,6 +100,12 @@ pub struct Tick {
     pub master: Telemetry,
     /// The slave's telemetry.
     pub slave: Telemetry,
+    /// `master/handle` and `slave/tool`.
+    pub tips: [Kinematics; 2],
+    /// `operator/force` (`f_h`) and `environment/force` (`f_e`).
+    pub forces: [Vector2<f64>; 2],
+    /// `master/to-slave` and `slave/to-master`.
+    pub bilateral: [Bilateral; 2],
 }
 
 /// The reference run as a stepper: one tick per `step`, so that a caller can advance it beside
@@ -204,6 +211,9 @@ impl Simulation {
             row,
             master: tm,
             slave: ts,
+            tips: [handle, tool],
+            forces: [f_h, f_e],
+            bilateral: [to_slave, to_master],
         })
     }
 

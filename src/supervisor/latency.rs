@@ -10,6 +10,7 @@ use anyhow::{Context, Result, anyhow};
 use hdrhistogram::Histogram;
 use hdrhistogram::serialization::V2DeflateSerializer;
 use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
+use schemars::JsonSchema;
 use serde::Serialize;
 
 /// Highest recordable value: 60 s in ns; larger values saturate.
@@ -25,8 +26,8 @@ pub fn record(h: &mut Histogram<u64>, ns: u64) {
     h.saturating_record(ns.clamp(1, MAX_NS));
 }
 
-/// The percentiles of a histogram, as `summary.json` gives them.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Default)]
+/// The percentiles of a histogram, as `summary.json` (and run.mcap's `/latency`) gives them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, JsonSchema, Default)]
 pub struct Percentiles {
     /// Samples recorded.
     pub count: u64,
@@ -120,6 +121,16 @@ impl IntervalLog {
     /// Records `ns` under tag `i`.
     pub fn record(&mut self, i: usize, ns: u64) {
         record(&mut self.interval[i], ns);
+    }
+
+    /// Tag `i`'s histogram of the interval still open.
+    pub fn open_interval(&self, i: usize) -> &Histogram<u64> {
+        &self.interval[i]
+    }
+
+    /// When the open interval started (time since the log was created).
+    pub fn interval_start(&self) -> Duration {
+        self.interval_start
     }
 
     /// The whole run's histogram of tag `i` so far (without the open interval).

@@ -25,6 +25,7 @@ use teleop_transport::payload::{
 use teleop_transport::service::{ChannelService, Service, Session, remove_run_files};
 use teleop_transport::shutdown;
 
+use crate::mcap_file::{Clock, McapFile};
 use crate::record::{
     self, ChannelFigures, Detected, FaultEntry, Reference, RoleFigures, RunFacts, Summary, Usage,
 };
@@ -56,6 +57,8 @@ pub struct RunOptions {
     pub role_cpu: Option<usize>,
     /// One site of a run on two (`teleop site`): only its two roles run here, and a link.
     pub site: Option<SiteRun>,
+    /// Write run.mcap (`--no-mcap` turns it off).
+    pub mcap: bool,
 }
 
 /// What a site's supervisor does differently (`teleop site`, DISTANCE.md §3).
@@ -159,6 +162,14 @@ fn supervise(
     crate::interrupted::register(run_id, dir)?;
     let services = Services::create(&session)?;
     let mut recorder = Recorder::new(&session, scenario, dir, options.site.is_some())?;
+    if options.mcap {
+        let driver = options
+            .site
+            .as_ref()
+            .map_or("run".into(), |s| format!("site {}", s.name));
+        let file = McapFile::create(dir, scenario, &driver, Clock::Monotonic)?;
+        recorder.write_mcap(file);
+    }
     let mut control = watch::Control {
         start: services.start.publisher()?,
         // Its listener is the supervisor inbox's: ready words and the reaper wake the watch.
@@ -256,9 +267,8 @@ fn supervise(
         }
         (o, _) => o,
     };
-    recorder
-        .latency
-        .close_interval(recorder.latency.elapsed())?;
+    recorder.close_interval(recorder.latency.elapsed())?;
+    recorder.finish_mcap()?;
     let reference = reference(&mut recorder);
     let mut summary = summarise(scenario, name, &outcome, &recorder, &children);
     summary.faults.extend(watched.log);

@@ -1,8 +1,10 @@
 //! The supervisor's recorder: subscribes to every channel of the topology, assembles one trace
 //! row a tick from the samples as they were published, writes rows in order while the run goes,
-//! and feeds the latency histograms. A role that dies loses nothing it had already published.
+//! and feeds the latency histograms (and run.mcap, every sample as it came). A role that dies
+//! loses nothing it had already published.
 
 use std::path::Path;
+use std::time::Duration;
 
 use anyhow::Result;
 use hdrhistogram::Histogram;
@@ -17,7 +19,8 @@ use teleop_transport::payload::{
 use teleop_transport::port::{Foreign, Inbox};
 use teleop_transport::service::{RECORDER_BUFFER, Session};
 
-use super::latency::{self, IntervalLog};
+use super::latency::{self, IntervalLog, Percentiles};
+use crate::mcap_file::{ChannelLatency, LatencySecond, McapFile};
 use crate::metrics::RunAccumulator;
 use crate::record::TraceFile;
 use crate::sim::{Outcome, Simulation, stop_reason};
@@ -234,6 +237,8 @@ pub struct Recorder {
     pub equal: bool,
     /// Ticks given up because a sample for a tick `WINDOW` ahead of them arrived first.
     pub overrun: u64,
+    /// run.mcap, unless the run was asked not to write it.
+    mcap: Option<McapFile>,
 }
 
 /// `latency.hlog`'s tags of the network hop on a site (after the channels').
@@ -285,7 +290,13 @@ impl Recorder {
             reference: Simulation::new(scenario),
             equal: true,
             overrun: 0,
+            mcap: None,
         })
+    }
+
+    /// Writes every sample, row and second of latency to `file` as well, from now on.
+    pub fn write_mcap(&mut self, file: McapFile) {
+        self.mcap = Some(file);
     }
 
     /// The first tick `process` has not completed: the one after the last it published on the
@@ -328,6 +339,7 @@ impl Recorder {
         let now = monotonic_ns();
         for (spec, inbox) in &mut subs.kinematics {
             while let Some((s, _)) = inbox.try_receive()? {
+                self.log(spec.channel, &s)?;
                 let Some(i) = self.book(spec, s.header(), now) else {
                     continue;
                 };
@@ -345,6 +357,7 @@ impl Recorder {
         }
         for (spec, inbox) in &mut subs.forces {
             while let Some((s, _)) = inbox.try_receive()? {
+                self.log(spec.channel, &s)?;
                 let Some(i) = self.book(spec, s.header(), now) else {
                     continue;
                 };
@@ -365,6 +378,7 @@ impl Recorder {
         }
         for (spec, inbox) in &mut subs.bilateral {
             while let Some((s, _)) = inbox.try_receive()? {
+                self.log(spec.channel, &s)?;
                 self.book(spec, s.header(), now);
                 let hop = s.header().hop_ns;
                 if hop != 0 && self.latency.tags() > Channel::ALL.len() {
@@ -378,6 +392,7 @@ impl Recorder {
         }
         for (spec, inbox) in &mut subs.telemetry {
             while let Some((s, latency)) = inbox.try_receive()? {
+                self.log(spec.channel, &s)?;
                 let Some(i) = self.book(spec, s.header(), now) else {
                     continue;
                 };
@@ -421,6 +436,15 @@ impl Recorder {
             }
         }
         Ok(())
+    }
+
+    /// Writes a sample to run.mcap as it was received, whether or not its row completes. Its
+    /// own receipt time, not the drain's: a sample published during the drain is taken in it.
+    fn log<T: Payload + serde::Serialize>(&mut self, channel: Channel, s: &T) -> Result<()> {
+        match &mut self.mcap {
+            Some(file) => file.sample(channel, s, monotonic_ns()),
+            None => Ok(()),
+        }
     }
 
     /// Books a sample of `spec`'s channel (counts, last tick, when its producer was heard) and
@@ -573,6 +597,9 @@ impl Recorder {
     /// reference's next row.
     fn write_row(&mut self, p: &Partial) -> Result<()> {
         self.trace.write(&p.row)?;
+        if let Some(file) = &mut self.mcap {
+            file.row(&p.row, monotonic_ns())?;
+        }
         self.rows_written += 1;
         self.metrics.push(&p.row, &p.passivity[0], &p.passivity[1]);
         self.figure_rows.push(&p.row);
@@ -583,8 +610,39 @@ impl Recorder {
         Ok(())
     }
 
-    /// Flushes the trace (once a second, and at the end).
+    /// Flushes the trace and ends run.mcap's chunk (once a second, and at the end).
     pub fn flush(&mut self) -> Result<()> {
+        if let Some(file) = &mut self.mcap {
+            file.flush()?;
+        }
         self.trace.flush()
+    }
+
+    /// Closes the latency interval that ends at `now` (since the recorder started): written to
+    /// latency.hlog and, as percentiles per channel, to run.mcap's `/latency`.
+    pub fn close_interval(&mut self, now: Duration) -> Result<()> {
+        if let Some(file) = &mut self.mcap {
+            let second = LatencySecond {
+                from_s: self.latency.interval_start().as_secs_f64(),
+                to_s: now.as_secs_f64(),
+                channels: CHANNELS
+                    .iter()
+                    .map(|spec| ChannelLatency {
+                        channel: spec.name,
+                        latency: Percentiles::of(self.latency.open_interval(spec.channel.index())),
+                    })
+                    .collect(),
+            };
+            file.latency(&second, monotonic_ns())?;
+        }
+        self.latency.close_interval(now)
+    }
+
+    /// Completes run.mcap (its summary and footer), at the end of the run.
+    pub fn finish_mcap(&mut self) -> Result<()> {
+        match self.mcap.take() {
+            Some(file) => file.finish(),
+            None => Ok(()),
+        }
     }
 }

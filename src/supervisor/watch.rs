@@ -211,7 +211,7 @@ pub fn watch(
             }
         }
         if second {
-            recorder.latency.close_interval(next_interval)?;
+            recorder.close_interval(next_interval)?;
             recorder.flush()?;
             next_interval += Duration::from_secs(1);
         }

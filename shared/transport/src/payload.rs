@@ -1,10 +1,14 @@
 //! The fixed-size `#[repr(C)]` payloads of the channels (RUNTIME.md §1): a header, then plain
 //! `f64` arrays, converted to and from the model's types at this edge only. Each is `Pod`, so the
-//! compiler checks that it has no padding and every bit pattern is a valid value.
+//! compiler checks that it has no padding and every bit pattern is a valid value. The channels'
+//! payloads also derive `Serialize` and `JsonSchema`: run.mcap's JSON messages and their schemas
+//! come from these types, with the doc comments (and their units) as the fields' descriptions.
 
 use bytemuck::{Pod, Zeroable};
 use iceoryx2::prelude::ZeroCopySend;
 use nalgebra::{Vector2, Vector3};
+use schemars::JsonSchema;
+use serde::Serialize;
 
 use teleop_model::signals::{
     Bilateral, Health, Kinematics, PassivityReport, SentEnergy, Telemetry, Trip,
@@ -24,7 +28,9 @@ macro_rules! layout {
 
 /// Every sample starts with this.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable, ZeroCopySend, Serialize, JsonSchema,
+)]
 #[type_name("teleop::Header")]
 pub struct Header {
     /// The run this sample belongs to.
@@ -73,7 +79,9 @@ macro_rules! payload {
 
 /// `master/handle`, `slave/tool`: a tip's x, v, a.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable, ZeroCopySend, Serialize, JsonSchema,
+)]
 #[type_name("teleop::KinematicsSample")]
 pub struct KinematicsSample {
     /// Header.
@@ -89,7 +97,9 @@ payload!(KinematicsSample, 88);
 
 /// `operator/force`, `environment/force`.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable, ZeroCopySend, Serialize, JsonSchema,
+)]
 #[type_name("teleop::ForceSample")]
 pub struct ForceSample {
     /// Header.
@@ -109,7 +119,9 @@ payload!(ForceSample, 88);
 
 /// `master/to-slave`, `slave/to-master`: one direction of the four channels.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable, ZeroCopySend, Serialize, JsonSchema,
+)]
 #[type_name("teleop::BilateralSample")]
 pub struct BilateralSample {
     /// Header.
@@ -131,7 +143,9 @@ payload!(BilateralSample, 128);
 
 /// `master/telemetry`, `slave/telemetry`: a robot's internal state and timing for one tick.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable, ZeroCopySend, Serialize, JsonSchema,
+)]
 #[type_name("teleop::TelemetrySample")]
 pub struct TelemetrySample {
     /// Header.

@@ -1,0 +1,244 @@
+//! run.mcap read by a reader nobody here wrote: Python's `mcap` (with `jsonschema`) reads what
+//! `teleop run` and `teleop sim` write (every topic, a message per tick, valid schemas that every
+//! message meets, the scenario as metadata), and what a supervisor killed with SIGKILL leaves,
+//! which `teleop recover` then completes.
+//!
+//! The interpreter is `TELEOP_PYTHON` (CI's virtual environment; then a missing module fails the
+//! test), else `python3`, and the tests skip, saying so, if that has no `mcap` module.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::Duration;
+
+use serde_json::Value;
+use teleop_scenario::topology::CHANNELS;
+use teleop_transport::service::run_files;
+
+mod common;
+use common::{processes_of, summary, teleop, wait_until};
+
+/// The Python to read with, or `None` (and a line saying the test skips) if it cannot.
+fn python() -> Option<PathBuf> {
+    let (python, required) = match std::env::var_os("TELEOP_PYTHON") {
+        Some(p) => (PathBuf::from(p), true),
+        None => (PathBuf::from("python3"), false),
+    };
+    let has_modules = Command::new(&python)
+        .args(["-c", "import mcap, jsonschema"])
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    match (has_modules, required) {
+        (true, _) => Some(python),
+        (false, true) => panic!(
+            "TELEOP_PYTHON={} lacks the modules `mcap` and `jsonschema` \
+             (.ci/python-requirements.txt)",
+            python.display()
+        ),
+        (false, false) => {
+            eprintln!("skipped: python3 has no `mcap`/`jsonschema` module (set TELEOP_PYTHON)");
+            None
+        }
+    }
+}
+
+/// tests/python/read_mcap.py's report of `file` (`--stream`: read from the start, no summary).
+fn read(python: &Path, file: &Path, stream: bool) -> Value {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/read_mcap.py");
+    let mut command = Command::new(python);
+    command.arg(script);
+    if stream {
+        command.arg("--stream");
+    }
+    let out = command.arg(file).output().unwrap();
+    assert!(
+        out.status.success(),
+        "read_mcap.py {}: {}",
+        file.display(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+/// Every topic a run.mcap has: one per channel of the topology, then the recorder's own two.
+fn topics() -> Vec<String> {
+    let mut topics: Vec<String> = CHANNELS.iter().map(|c| format!("/{}", c.name)).collect();
+    topics.extend(["/tracking".to_string(), "/latency".to_string()]);
+    topics
+}
+
+/// What both drivers' files share: every topic with a message per tick (`/latency` aside),
+/// each message valid against its schema, the resolved scenario as metadata.
+fn assert_complete(report: &Value, dir: &Path, driver: &str) -> u64 {
+    let ticks = summary(dir)["ticks"].as_u64().unwrap();
+    assert!(ticks > 0);
+    let found = report["topics"].as_object().unwrap();
+    let mut names: Vec<&String> = found.keys().collect();
+    names.sort();
+    let mut expected = topics();
+    expected.sort();
+    assert_eq!(names, expected.iter().collect::<Vec<_>>());
+    for topic in topics().iter().filter(|t| *t != "/latency") {
+        assert_eq!(found[topic]["count"].as_u64(), Some(ticks), "{topic}");
+        assert_eq!(report["messages"][topic].as_u64(), Some(ticks), "{topic}");
+    }
+    let total: u64 = found.values().map(|t| t["count"].as_u64().unwrap()).sum();
+    assert_eq!(report["validated"].as_u64(), Some(total));
+    assert!(report["stopped_by"].is_null(), "{}", report["stopped_by"]);
+    assert_eq!(report["compression"], serde_json::json!(["lz4"]));
+    let scenario = std::fs::read_to_string(dir.join("scenario.toml")).unwrap();
+    assert_eq!(
+        report["metadata"]["scenario"]["toml"].as_str(),
+        Some(&*scenario)
+    );
+    assert_eq!(
+        report["metadata"]["scenario"]["driver"].as_str(),
+        Some(driver)
+    );
+    assert!(report["metadata"]["clock"]["log_time"].is_string());
+    ticks
+}
+
+#[test]
+fn run_and_sim_write_run_mcap_that_pythons_reader_reads() {
+    let Some(python) = python() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let (run, sim) = (dir.path().join("run"), dir.path().join("sim"));
+    let args = ["--no-plots", "--set", "run.duration_s=1", "--out"];
+    let ran = teleop()
+        .args(["run", "--mode", "lockstep"])
+        .args(args)
+        .arg(&run)
+        .output()
+        .unwrap();
+    assert!(ran.status.success(), "{ran:?}");
+    let simulated = teleop().arg("sim").args(args).arg(&sim).output().unwrap();
+    assert!(simulated.status.success(), "{simulated:?}");
+
+    let from_run = read(&python, &run.join("run.mcap"), false);
+    let from_sim = read(&python, &sim.join("run.mcap"), false);
+    assert_eq!(assert_complete(&from_run, &run, "run"), 1000);
+    assert_eq!(assert_complete(&from_sim, &sim, "sim"), 1000);
+    // The same schemas for the same topics, whichever driver wrote them.
+    for topic in topics() {
+        assert_eq!(
+            from_run["topics"][&topic]["schema"], from_sim["topics"][&topic]["schema"],
+            "{topic}"
+        );
+    }
+    // The recorder's latency once a second (and at the end); sim has no transport to measure.
+    assert!(from_run["topics"]["/latency"]["count"].as_u64() >= Some(1));
+    assert_eq!(from_sim["topics"]["/latency"]["count"].as_u64(), Some(0));
+    // A sample is received after it was sent: log_time (receipt) ≥ publish_time (the stamp).
+    assert_eq!(from_run["clock_ahead"], serde_json::json!([]));
+
+    // Turned off, no file.
+    let off = dir.path().join("off");
+    let ran = teleop()
+        .args(["run", "--mode", "lockstep", "--no-mcap"])
+        .args(args)
+        .arg(&off)
+        .output()
+        .unwrap();
+    assert!(ran.status.success(), "{ran:?}");
+    assert!(off.join("trace.csv").exists() && !off.join("run.mcap").exists());
+}
+
+/// A supervisor under test: killed (and reaped) however the test ends. Its roles follow it.
+struct Supervisor(Child);
+
+impl Drop for Supervisor {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+#[test]
+fn a_killed_supervisor_leaves_run_mcap_readable_to_its_last_chunk_and_recover_completes_it() {
+    let Some(python) = python() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let out = std::path::absolute(dir.path().join("run")).unwrap();
+    // Realtime, long enough that it is still going when killed; a 100-tick watchdog so that a
+    // stall of the shared machine does not end it first.
+    let mut supervisor = Supervisor(
+        teleop()
+            .args(["run", "--no-plots", "--set", "safety.watchdog_ticks=100"])
+            .args(["--set", "run.duration_s=120", "--out"])
+            .arg(&out)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    // Killed once two seconds of latency are in latency.hlog: run.mcap's chunks have been
+    // ended (once a second) at least twice by then.
+    let hlog = out.join("latency.hlog");
+    wait_until("two latency intervals", Duration::from_secs(120), || {
+        std::fs::read(&hlog).is_ok_and(|log| {
+            let intervals = log
+                .split(|&b| b == b'\n')
+                .filter(|l| l.starts_with(b"Tag="));
+            intervals.count() >= 2 * CHANNELS.len()
+        })
+    });
+    let id = teleop_transport::stale::runs_on_disk()
+        .into_iter()
+        .find(|&id| teleop_transport::stale::run_folder(id).as_deref() == Some(out.as_path()))
+        .expect("the run records its folder in its iceoryx2 root");
+    supervisor.0.kill().unwrap();
+    supervisor.0.wait().unwrap();
+    // Copied before any run recovers the folder (which would complete the file in place).
+    let copy = dir.path().join("copy");
+    std::fs::create_dir(&copy).unwrap();
+    for file in ["scenario.toml", "trace.csv", "latency.hlog", "run.mcap"] {
+        std::fs::copy(out.join(file), copy.join(file)).unwrap();
+    }
+    let hex = format!("{id:016x}");
+    wait_until(
+        "the roles to follow their supervisor",
+        Duration::from_secs(30),
+        || processes_of(&hex).is_empty(),
+    );
+    // The killed run's files go (and its folder gets its summary), whoever gets there first.
+    wait_until(
+        "the killed run's files to go",
+        Duration::from_secs(60),
+        || teleop::interrupted::recover_stale_run(id) || run_files(id).is_empty(),
+    );
+
+    // Read from the start as far as it goes: whole chunks only, every message complete.
+    let streamed = read(&python, &copy.join("run.mcap"), true);
+    let kept = streamed["validated"].as_u64().unwrap();
+    let counts = streamed["messages"].as_object().unwrap();
+    for spec in &CHANNELS {
+        let topic = format!("/{}", spec.name);
+        assert!(counts[&topic].as_u64() > Some(0), "nothing of {topic} kept");
+    }
+    assert_eq!(
+        counts.values().map(|n| n.as_u64().unwrap()).sum::<u64>(),
+        kept
+    );
+    assert!(
+        streamed["stopped_by"].is_string(),
+        "a killed writer's file has no footer: {streamed}"
+    );
+
+    // `teleop recover` completes it: the same messages, now with a summary and an index.
+    let recovered = teleop().arg("recover").arg(&copy).output().unwrap();
+    assert!(recovered.status.success(), "{recovered:?}");
+    let said = String::from_utf8_lossy(&recovered.stdout);
+    assert!(
+        said.contains(&format!("; finished its run.mcap ({kept} messages)")),
+        "{said}"
+    );
+    let whole = read(&python, &copy.join("run.mcap"), false);
+    assert!(whole["stopped_by"].is_null(), "{}", whole["stopped_by"]);
+    for (topic, n) in counts {
+        assert_eq!(&whole["topics"][topic]["count"], n, "{topic}");
+    }
+    assert_eq!(
+        whole["metadata"]["scenario"]["toml"].as_str(),
+        Some(&*std::fs::read_to_string(copy.join("scenario.toml")).unwrap())
+    );
+}
