@@ -141,7 +141,7 @@ impl McapFile {
     }
 
     fn create_at(path: &Path, scenario: &Scenario, driver: &str, clock: Clock) -> Result<Self> {
-        let file = File::create(&path).with_context(|| format!("creating {}", path.display()))?;
+        let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
         let options = WriteOptions::new()
             .compression(Some(Compression::Lz4))
             .chunk_size(Some(CHUNK_BYTES));

@@ -132,6 +132,22 @@ fn run_and_sim_write_run_mcap_that_pythons_reader_reads() {
     // A sample is received after it was sent: log_time (receipt) ≥ publish_time (the stamp).
     assert_eq!(from_run["clock_ahead"], serde_json::json!([]));
 
+    // Every series of the Foxglove layout names a topic and a field that the files have.
+    let layout = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/foxglove-layout.json");
+    let layout: Value = serde_json::from_slice(&std::fs::read(layout).unwrap()).unwrap();
+    let panels = layout["configById"].as_object().unwrap();
+    assert!(panels.len() >= 6, "{panels:?}");
+    for path in panels.values().flat_map(|p| p["paths"].as_array().unwrap()) {
+        let path = path["value"].as_str().unwrap();
+        let (topic, rest) = path.split_once('.').unwrap();
+        let field = rest.split(['[', '.', '{']).next().unwrap();
+        let fields = &from_run["topics"][topic]["fields"];
+        assert!(
+            fields.as_array().is_some_and(|f| f.contains(&field.into())),
+            "{path}: {topic} has no field {field} ({fields})"
+        );
+    }
+
     // Turned off, no file.
     let off = dir.path().join("off");
     let ran = teleop()

@@ -2,7 +2,8 @@
 
 Checks what only a JSON Schema tool can (every schema is valid JSON Schema, every message read
 validates against its topic's schema) and prints what the Rust test compares with the run: per
-topic the message count, the schema's name and the metadata, as one JSON object on stdout.
+topic the message count, the schema's name and top-level fields, and the metadata, as one JSON
+object on stdout.
 
     read_mcap.py FILE            the whole file through its summary (seeking reader)
     read_mcap.py --stream FILE   record by record from the start, as far as the file is
@@ -75,6 +76,7 @@ def main():
             c.topic: {
                 "schema": summary.schemas[c.schema_id].name,
                 "count": summary.statistics.channel_message_counts.get(c.id, 0),
+                "fields": sorted(json.loads(summary.schemas[c.schema_id].data)["properties"]),
             }
             for c in summary.channels.values()
         }
