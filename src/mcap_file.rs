@@ -106,32 +106,24 @@ pub struct McapFile {
     json: Vec<u8>,
 }
 
-/// `T`'s JSON Schema, subschemas inlined (a plot panel resolves no `$ref`).
-fn schema_of<T: JsonSchema>() -> Schema {
-    SchemaSettings::draft2020_12()
+/// `T`'s JSON Schema, subschemas inlined (a plot panel resolves no `$ref`), and its name:
+/// `teleop::` and the type's, as the payloads' iceoryx2 `type_name`s are.
+fn schema_of<T: JsonSchema>() -> (String, Schema) {
+    let schema = SchemaSettings::draft2020_12()
         .with(|s| s.inline_subschemas = true)
         .into_generator()
-        .into_root_schema_for::<T>()
+        .into_root_schema_for::<T>();
+    (format!("teleop::{}", T::schema_name()), schema)
 }
 
-/// The schema of the payload a channel carries, named after its iceoryx2 `type_name`.
+/// The schema of the payload a channel carries.
 fn payload_schema(carries: Carries) -> (String, Schema) {
-    let (name, schema) = match carries {
-        Carries::Kinematics => (
-            KinematicsSample::schema_name(),
-            schema_of::<KinematicsSample>(),
-        ),
-        Carries::Force => (ForceSample::schema_name(), schema_of::<ForceSample>()),
-        Carries::Bilateral => (
-            BilateralSample::schema_name(),
-            schema_of::<BilateralSample>(),
-        ),
-        Carries::Telemetry => (
-            TelemetrySample::schema_name(),
-            schema_of::<TelemetrySample>(),
-        ),
-    };
-    (format!("teleop::{name}"), schema)
+    match carries {
+        Carries::Kinematics => schema_of::<KinematicsSample>(),
+        Carries::Force => schema_of::<ForceSample>(),
+        Carries::Bilateral => schema_of::<BilateralSample>(),
+        Carries::Telemetry => schema_of::<TelemetrySample>(),
+    }
 }
 
 impl McapFile {
@@ -148,26 +140,18 @@ impl McapFile {
         let mut writer = options
             .create(BufWriter::new(file))
             .with_context(|| format!("writing {}", path.display()))?;
-        let mut add = |topic: &str, name: &str, schema: &Schema| -> Result<u16> {
-            let bytes = serde_json::to_vec(schema)?;
-            let id = writer.add_schema(name, "jsonschema", &bytes)?;
+        let mut add = |topic: &str, (name, schema): (String, Schema)| -> Result<u16> {
+            let bytes = serde_json::to_vec(&schema)?;
+            let id = writer.add_schema(&name, "jsonschema", &bytes)?;
             Ok(writer.add_channel(id, topic, "json", &BTreeMap::new())?)
         };
         let mut topics = [0; CHANNELS.len()];
         for spec in &CHANNELS {
-            let (name, schema) = payload_schema(spec.carries);
-            topics[spec.channel.index()] = add(&format!("/{}", spec.name), &name, &schema)?;
+            let topic = format!("/{}", spec.name);
+            topics[spec.channel.index()] = add(&topic, payload_schema(spec.carries))?;
         }
-        let tracking = add(
-            TRACKING_TOPIC,
-            "teleop::TrackingSample",
-            &schema_of::<TrackingSample>(),
-        )?;
-        let latency = add(
-            LATENCY_TOPIC,
-            "teleop::LatencySecond",
-            &schema_of::<LatencySecond>(),
-        )?;
+        let tracking = add(TRACKING_TOPIC, schema_of::<TrackingSample>())?;
+        let latency = add(LATENCY_TOPIC, schema_of::<LatencySecond>())?;
         let (log_time, publish_time) = match clock {
             Clock::Monotonic => (
                 "CLOCK_MONOTONIC ns: the sample's receipt at the supervisor's recorder",
