@@ -251,9 +251,13 @@ fn stopped(pid: i32) -> bool {
 fn a_foreign_publisher_on_a_live_run_is_refused_and_the_run_equals_the_reference() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
+    const _: () = assert!(6_000 > 500 + teleop_transport::service::LOCKSTEP_LEAD);
     let args = [
+        // Longer than tick 500 plus `LOCKSTEP_LEAD` (4 096): the robots wait for the recorder
+        // before they can end the run, so the stop, which the supervisor injects once it has
+        // recorded tick 500, always comes first (a slow recorder let 3 s runs end before it).
         "--set",
-        "run.duration_s=3",
+        "run.duration_s=6",
         // Frozen from about tick 500 until the test continues it (long before 600 s).
         "--fault",
         "kind=stop,process=operator,at_s=0.5,duration_s=600",
