@@ -31,6 +31,7 @@ use teleop_transport::payload::{
 use teleop_transport::service::{ChannelService, Service, Session, remove_run_files};
 use teleop_transport::shutdown;
 
+use crate::mcap_file::{Clock, McapFile};
 use crate::record::{
     self, ChannelFigures, Detected, FaultEntry, Reference, RoleFigures, RunFacts, Summary, Usage,
 };
@@ -65,6 +66,8 @@ pub struct RunOptions {
     /// `--rt PRIO`: SCHED_FIFO at PRIO for the roles (and a site's link), one below for the
     /// supervisor, every process's memory locked.
     pub rt: Option<i32>,
+    /// Write run.mcap (`--no-mcap` turns it off).
+    pub mcap: bool,
 }
 
 /// What a site's supervisor does differently (`teleop site`, DISTANCE.md §3).
@@ -175,6 +178,14 @@ fn supervise(
     let services = Services::create(&session)?;
     run_info::announce(dir, scenario, run_id)?;
     let mut recorder = Recorder::new(&session, scenario, dir, options.site.is_some())?;
+    if options.mcap {
+        let driver = options
+            .site
+            .as_ref()
+            .map_or("run".into(), |s| format!("site {}", s.name));
+        let file = McapFile::create(dir, scenario, &driver, Clock::Monotonic)?;
+        recorder.write_mcap(file);
+    }
     let mut control = watch::Control {
         start: services.start.publisher()?,
         // Its listener is the supervisor inbox's: ready words and the reaper wake the watch.
@@ -280,9 +291,8 @@ fn supervise(
         }
         (o, _) => o,
     };
-    recorder
-        .latency
-        .close_interval(recorder.latency.elapsed())?;
+    recorder.close_interval(recorder.latency.elapsed())?;
+    recorder.finish_mcap()?;
     let reference = reference(&mut recorder);
     let mut summary = summarise(scenario, name, &outcome, &recorder, &children, &own);
     summary.faults.extend(watched.log);

@@ -80,7 +80,7 @@ impl Status {
             } else {
                 0
             };
-            let p = Percentiles::of(recorder.latency.interval(i));
+            let p = Percentiles::of(recorder.latency.open_interval(i));
             (line.p50_ns, line.p99_ns, line.max_ns) = (p.p50_ns, p.p99_ns, p.max_ns);
             self.received_at_second[i] = received;
         }

@@ -215,7 +215,7 @@ pub fn watch(
         }
         if second {
             control.status.close_second(recorder, now);
-            recorder.latency.close_interval(next_interval)?;
+            recorder.close_interval(next_interval)?;
             recorder.flush()?;
             next_interval += Duration::from_secs(1);
         }
