@@ -80,7 +80,11 @@ impl Rules {
             restart: policy.restart == RestartPolicy::OnFailure && run.mode == Mode::Realtime,
             max_restarts: policy.max_restarts,
             restart_window_s: policy.restart_window_s,
-            reaction_ns: period_ns * u64::from(scenario.safety.watchdog_ticks + 30) + 100 * MS,
+            // The watchdog's ticks and 2 s more: the run stops as soon as both robots are safe
+            // or gone, so the margin costs nothing when they react; on a loaded machine (a test
+            // binary's runs in parallel on two cores, run.mcap's recorder) a survivor's safe
+            // telemetry took longer than the 100 ms this margin used to be.
+            reaction_ns: period_ns * u64::from(scenario.safety.watchdog_ticks + 30) + 2_000 * MS,
             faults: scenario
                 .faults
                 .iter()
