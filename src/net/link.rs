@@ -25,7 +25,7 @@ use teleop_transport::payload::{
     PublisherId, READY_LINK, ReadySample, StartSample, TelemetrySample,
 };
 use teleop_transport::port::{Inbox, Outbox};
-use teleop_transport::service::Session;
+use teleop_transport::service::{RECORDER_BUFFER, Session};
 use teleop_transport::shutdown;
 use teleop_wire::clock::{ClockEstimator, Ping, Timestamps};
 use teleop_wire::{Received, Receiver, Sender, Stream};
@@ -57,6 +57,11 @@ const HELLO_EVERY: Duration = Duration::from_millis(50);
 /// Samples held before the start at most (beyond it they are lost, and counted so by the
 /// sequence numbers): in lockstep a robot runs at most `LOCKSTEP_LEAD` ticks ahead.
 const HELD_MAX: usize = 8 * 8192;
+/// Samples of a local channel the outbound side may have unread: as much slack as the
+/// recorder's. iceoryx2 drops the oldest of a full buffer before the link numbers them, so a
+/// 64-sample buffer lost ticks unseen (sent < 4 per tick, lost 0) whenever a loaded machine
+/// kept the link from running for 64 ms.
+const OUTGOING_BUFFER: usize = RECORDER_BUFFER;
 /// Samples zenoh queues for the inbound thread: 8 channels for more than 100 ticks.
 const QUEUE: usize = 1024;
 
@@ -423,22 +428,24 @@ impl Outgoing {
             let c = *c;
             match c.spec().carries {
                 Carries::Bilateral => {
-                    let inbox = iox.open_channel::<BilateralSample>(c)?.subscriber(64)?;
+                    let inbox = iox
+                        .open_channel::<BilateralSample>(c)?
+                        .subscriber(OUTGOING_BUFFER)?;
                     hot = Some((c, inbox));
                 }
                 Carries::Kinematics => kinematics.push((
                     c,
-                    iox.open_channel(c)?.quiet_subscriber(64)?,
+                    iox.open_channel(c)?.quiet_subscriber(OUTGOING_BUFFER)?,
                     Sender::new(stream(c, layouts::KINEMATICS)),
                 )),
                 Carries::Force => forces.push((
                     c,
-                    iox.open_channel(c)?.quiet_subscriber(64)?,
+                    iox.open_channel(c)?.quiet_subscriber(OUTGOING_BUFFER)?,
                     Sender::new(stream(c, layouts::FORCE)),
                 )),
                 Carries::Telemetry => telemetry.push((
                     c,
-                    iox.open_channel(c)?.quiet_subscriber(64)?,
+                    iox.open_channel(c)?.quiet_subscriber(OUTGOING_BUFFER)?,
                     Sender::new(stream(c, layouts::TELEMETRY)),
                 )),
             }
