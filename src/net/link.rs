@@ -678,7 +678,7 @@ impl Incoming {
         &mut self,
         channel: &str,
         bytes: &[u8],
-        clock: &Clock,
+        clock: &ClockEstimator,
         now: u64,
         report: &mut impl FnMut(Channel, u64, u32) -> Result<()>,
     ) -> Result<()> {
@@ -686,7 +686,7 @@ impl Incoming {
             list: &mut [(Channel, Receiver<T>, Outbox<T>)],
             channel: &str,
             bytes: &[u8],
-            clock: &Clock,
+            clock: &ClockEstimator,
             now: u64,
             report: &mut impl FnMut(Channel, u64, u32) -> Result<()>,
         ) -> Result<bool> {
@@ -765,18 +765,6 @@ struct HopReport {
     channel: u32,
 }
 
-/// The clock estimate as the inbound thread keeps it.
-struct Clock {
-    estimator: ClockEstimator,
-    offset_ns: i64,
-}
-
-impl Clock {
-    fn to_local(&self, remote_ns: u64) -> u64 {
-        (i128::from(remote_ns) - i128::from(self.offset_ns)).clamp(0, i128::from(u64::MAX)) as u64
-    }
-}
-
 /// Whether `channel` (a `Channel::index`) is a bilateral channel that `site`'s roles publish.
 fn ours(site: Site, channel: u32) -> bool {
     Channel::ALL.get(channel as usize).is_some_and(|c| {
@@ -820,10 +808,7 @@ fn inbound(
         send(&hop_wire, bytemuck::bytes_of(&hop))
     };
     let _ = to_main.send(Told::Outputs(incoming.outputs()));
-    let mut clock = Clock {
-        estimator: ClockEstimator::with_window(PING_WINDOW),
-        offset_ns: 0,
-    };
+    let mut clock = ClockEstimator::with_window(PING_WINDOW);
     let mut told_start = false;
     let mut figures = LinkSample::default();
     let mut next_figures = monotonic_ns() + 1_000_000_000;
@@ -877,11 +862,9 @@ fn inbound(
                         send(&pong, bytemuck::bytes_of(&answer))?;
                     }
                 } else if what == "pong" {
-                    if let Ok(p) = bytemuck::try_pod_read_unaligned::<Ping>(&bytes)
-                        && clock.estimator.add(Timestamps::of(&p, now)).is_ok()
-                        && let Some(e) = clock.estimator.estimate()
-                    {
-                        clock.offset_ns = e.offset_ns;
+                    if let Ok(p) = bytemuck::try_pod_read_unaligned::<Ping>(&bytes) {
+                        // A ping the estimator refuses is counted there.
+                        let _ = clock.add(Timestamps::of(&p, now));
                     }
                 } else if what == "start" && !told_start {
                     if let Ok(t0) = bytemuck::try_pod_read_unaligned::<u64>(&bytes) {
@@ -911,13 +894,13 @@ fn inbound(
         if now >= next_figures || stop.load(Ordering::SeqCst) {
             incoming.figures(&mut figures);
             figures.sent = sent.load(Ordering::Relaxed);
-            if let Some(e) = clock.estimator.estimate() {
+            if let Some(e) = clock.estimate() {
                 figures.offset_ns = e.offset_ns;
                 figures.uncertainty_ns = e.uncertainty_ns;
             }
-            figures.round_trip_p50_ns = clock.estimator.round_trip_p50().unwrap_or(0);
-            figures.round_trip_p99_ns = clock.estimator.round_trip_p99().unwrap_or(0);
-            figures.pings = clock.estimator.accepted();
+            figures.round_trip_p50_ns = clock.round_trip_p50().unwrap_or(0);
+            figures.round_trip_p99_ns = clock.round_trip_p99().unwrap_or(0);
+            figures.pings = clock.accepted();
             figures_out.publish(0, figures, 0)?;
             next_figures = now + 1_000_000_000;
             if stop.load(Ordering::SeqCst) {

@@ -249,6 +249,12 @@ impl ClockEstimator {
         self.current
     }
 
+    /// A time on the remote clock, on the local one, by the current estimate; before the first
+    /// ping, the remote time itself (no offset known yet).
+    pub fn to_local(&self, remote_ns: u64) -> u64 {
+        self.current.map_or(remote_ns, |e| e.to_local(remote_ns))
+    }
+
     fn estimate_now(&mut self) -> Option<Estimate> {
         // Newest first, so that of equal round trips the newest wins.
         let n = self.window.len();
@@ -355,6 +361,17 @@ mod tests {
         assert_eq!(t.offset_ns(), 990);
         // (230 − 100) − (1160 − 1150) = 120 = d1 + d2
         assert_eq!(t.round_trip_ns(), Some(120));
+    }
+
+    #[test]
+    fn remote_times_convert_by_the_estimate_once_there_is_one() {
+        let mut c = ClockEstimator::new();
+        assert_eq!(c.to_local(5_000), 5_000, "no ping yet: no offset");
+        // θ = 1000 with equal delays: the estimate is exact.
+        c.add(ping(100, 1000, 60, 10, 60)).unwrap();
+        assert_eq!(c.estimate().unwrap().offset_ns, 1000);
+        assert_eq!(c.to_local(5_000), 4_000);
+        assert_eq!(c.to_local(10), 0, "saturates at the clock's start");
     }
 
     #[test]
