@@ -179,7 +179,7 @@ pub fn run(args: &LinkArgs) -> Result<i32> {
         .join()
         .map_err(|_| anyhow!("the inbound thread panicked"))?;
     // Says goodbye so the peer need not wait out its silence to know.
-    let _ = session.put(key(args.site, "bye"), vec![0u8]).wait();
+    let _ = put(&session, &key(args.site, "bye"), &[0]);
     let _ = session.close().wait();
     result?;
     inbound?;
@@ -278,9 +278,7 @@ fn say_hello(session: &zenoh::Session, args: &LinkArgs, heard: u8) {
         layouts: LAYOUTS,
     };
     // A lost hello is sent again; a session that is closing ends the handshake elsewhere.
-    let _ = session
-        .put(key(args.site, "hello"), bytemuck::bytes_of(&hello).to_vec())
-        .wait();
+    let _ = put(session, &key(args.site, "hello"), bytemuck::bytes_of(&hello));
 }
 
 /// What the two threads share.
@@ -555,6 +553,8 @@ impl Pinger {
     }
 }
 
+/// A message of a key that is said a few times a run (hello, ready, bye): not worth a
+/// declared publisher.
 fn put(session: &zenoh::Session, key: &str, bytes: &[u8]) -> Result<()> {
     session
         .put(key, bytes.to_vec())
