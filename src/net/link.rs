@@ -278,7 +278,11 @@ fn say_hello(session: &zenoh::Session, args: &LinkArgs, heard: u8) {
         layouts: LAYOUTS,
     };
     // A lost hello is sent again; a session that is closing ends the handshake elsewhere.
-    let _ = put(session, &key(args.site, "hello"), bytemuck::bytes_of(&hello));
+    let _ = put(
+        session,
+        &key(args.site, "hello"),
+        bytemuck::bytes_of(&hello),
+    );
 }
 
 /// What the two threads share.

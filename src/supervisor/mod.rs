@@ -299,9 +299,12 @@ fn supervise(
     if let Some(site) = &options.site {
         summary.site = Some(site.name);
         let mut link = link_figures(&watched.link.unwrap_or_default());
-        // The hop of the direction this site receives: after the channels' tags.
-        // (`LINK_TAGS`: master-to-slave, which the slave site receives, then slave-to-master).
-        let received = Channel::ALL.len() + usize::from(site.name == "master");
+        // The hop of the direction this site receives: the other site's robot's channel.
+        let received = Channel::ALL
+            .into_iter()
+            .filter(|c| site.remote.contains(&c.spec().producer))
+            .find_map(recorder::hop_tag)
+            .expect("the other site runs a robot");
         link.hop = Percentiles::of(&recorder.latency.total(received));
         summary.link = Some(link);
     }

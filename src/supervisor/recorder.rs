@@ -251,6 +251,15 @@ pub struct Recorder {
 /// `latency.hlog`'s tags of the network hop on a site (after the channels').
 pub const LINK_TAGS: [&str; 2] = ["link/master-to-slave", "link/slave-to-master"];
 
+/// The `latency.hlog` tag of the network hop of `channel` (`LINK_TAGS`, after the channels'
+/// tags): the master's bilateral channel, then the slave's; `None` for a channel that is not
+/// bilateral.
+pub fn hop_tag(channel: Channel) -> Option<usize> {
+    let spec = channel.spec();
+    (spec.carries == Carries::Bilateral)
+        .then(|| Channel::ALL.len() + usize::from(spec.producer != Process::Master))
+}
+
 /// Ticks of rows the recorder assembles at once. In lockstep the robots stay within
 /// `LOCKSTEP_LEAD` of the recorder; in realtime a row completes within the watchdog unless a
 /// process is stopped, and a process that falls this far behind has its rows given up (counted
@@ -459,18 +468,13 @@ impl Recorder {
     /// Logs one network hop of the bilateral channel of index `channel` under its `link/...`
     /// tag (a report of another index is ignored: no tag is its).
     fn log_hop(&mut self, channel: u32, hop_ns: u32) {
-        let Some(spec) = Channel::ALL.get(channel as usize).map(|c| c.spec()) else {
-            return;
-        };
-        if hop_ns == 0 || spec.carries != Carries::Bilateral || !self.site {
-            return;
+        let tag = Channel::ALL.get(channel as usize).and_then(|&c| hop_tag(c));
+        if let Some(tag) = tag
+            && hop_ns != 0
+            && self.site
+        {
+            self.latency.record(tag, u64::from(hop_ns));
         }
-        let i = match spec.producer {
-            Process::Master => 0,
-            _ => 1,
-        };
-        self.latency
-            .record(Channel::ALL.len() + i, u64::from(hop_ns));
     }
 
     /// Writes a sample to run.mcap as it was received, whether or not its row completes. Its
@@ -680,5 +684,25 @@ impl Recorder {
             Some(file) => file.finish(),
             None => Ok(()),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_bilateral_channel_has_the_hop_tag_named_after_it() {
+        let mut tagged = Vec::new();
+        for c in Channel::ALL {
+            let Some(tag) = hop_tag(c) else {
+                assert_ne!(c.spec().carries, Carries::Bilateral, "{}", c.name());
+                continue;
+            };
+            let name = LINK_TAGS[tag - Channel::ALL.len()];
+            assert_eq!(name, format!("link/{}", c.name().replace('/', "-")));
+            tagged.push(name);
+        }
+        assert_eq!(tagged.len(), LINK_TAGS.len());
     }
 }
