@@ -40,8 +40,12 @@ pub struct Rules {
     pub max_restarts: u32,
     /// The restart window, s.
     pub restart_window_s: f64,
-    /// After a failure, how long the run goes on for the survivors' watchdogs to show in the
-    /// record (unless both robots are safe or gone sooner), ns.
+    /// After a failure at tick `k`, a surviving robot is to be safe by tick `k + reaction_ticks`
+    /// (its watchdog's ticks and a margin): the run goes on until each robot is safe, gone, or
+    /// has run past that tick, for their reaction to be in the record.
+    pub reaction_ticks: u64,
+    /// How long after the failure the run waits at most for a robot that makes no progress
+    /// (descheduled, or stuck), ns.
     pub reaction_ns: Nanos,
     /// The scenario's process faults.
     pub faults: Vec<PlannedFault>,
@@ -80,11 +84,11 @@ impl Rules {
             restart: policy.restart == RestartPolicy::OnFailure && run.mode == Mode::Realtime,
             max_restarts: policy.max_restarts,
             restart_window_s: policy.restart_window_s,
-            // The watchdog's ticks and 2 s more: the run stops as soon as both robots are safe
-            // or gone, so the margin costs nothing when they react; on a loaded machine (a test
-            // binary's runs in parallel on two cores, run.mcap's recorder) a survivor's safe
-            // telemetry took longer than the 100 ms this margin used to be.
-            reaction_ns: period_ns * u64::from(scenario.safety.watchdog_ticks + 30) + 2_000 * MS,
+            reaction_ticks: u64::from(scenario.safety.watchdog_ticks) + 30,
+            // The reaction ticks' time and 2 s more. The verdict on a robot that runs is its
+            // own ticks'; this wall-clock cap is for one that does not, and on a loaded machine
+            // (a test binary's runs in parallel on two cores) a robot may not run for a while.
+            reaction_ns: period_ns * (u64::from(scenario.safety.watchdog_ticks) + 30) + 2_000 * MS,
             faults: scenario
                 .faults
                 .iter()
@@ -248,11 +252,12 @@ enum Phase {
     Starting,
     /// Tick 0 was at `t0`.
     Running { t0: Nanos },
-    /// A failure decided the outcome; the run goes on until `until` or until the survivors are
-    /// safe, for their reaction to be recorded.
+    /// A failure decided the outcome; the run goes on until each robot is safe, gone, or past
+    /// tick `react_by`, or until `until`, for their reaction to be recorded.
     Ending {
         t0: Nanos,
         outcome: Outcome,
+        react_by: u64,
         until: Nanos,
     },
     /// `Stop` was given: nothing more happens.
@@ -726,6 +731,7 @@ impl Supervision {
             self.phase = Phase::Ending {
                 t0,
                 outcome: Outcome::Failed { reason },
+                react_by: fault_tick + self.rules.reaction_ticks,
                 until: at + self.rules.reaction_ns,
             };
         }
@@ -769,17 +775,25 @@ impl Supervision {
         self.stop(outcome, out);
     }
 
-    /// An ending run stops once each robot is safe or gone, or its reaction time is up.
+    /// An ending run stops once each robot is safe, gone, or has run past its reaction tick
+    /// unsafe (its telemetry comes in order: it was not safe in time), or the wait is up.
     fn check_ending(&mut self, out: &mut Vec<Action>) {
-        let Phase::Ending { outcome, until, .. } = &self.phase else {
+        let Phase::Ending {
+            outcome,
+            react_by,
+            until,
+            ..
+        } = &self.phase
+        else {
             return;
         };
-        let survivors_safe = [Process::Master, Process::Slave].iter().all(|&p| {
+        let reacted = [Process::Master, Process::Slave].iter().all(|&p| {
             self.children[p.index()].state == State::Down
                 || p.robot_index()
                     .is_some_and(|r| self.first_safe[r].is_some())
+                || self.seen.next_tick[p.index()] > *react_by
         });
-        if survivors_safe || self.seen.at >= *until {
+        if reacted || self.seen.at >= *until {
             let outcome = outcome.clone();
             self.stop(outcome, out);
         }
@@ -846,6 +860,7 @@ mod tests {
             restart: true,
             max_restarts: 2,
             restart_window_s: 10.0,
+            reaction_ticks: 130,
             reaction_ns: 230 * MS,
             faults: Vec::new(),
             start_lead_ns: START_LEAD,
@@ -1263,6 +1278,39 @@ mod tests {
         );
         // Ctrl-C or more deaths after the decision change nothing.
         assert!(feed(&mut m, Event::Interrupted).is_empty());
+    }
+
+    #[test]
+    fn a_robot_that_runs_past_its_reaction_tick_unsafe_ends_the_run_at_once() {
+        let mut r = rules();
+        r.restart = false;
+        let mut m = started(r);
+        let at = T0 + 700 * MS;
+        feed(&mut m, progress(at, 700));
+        feed(&mut m, exited(Process::Operator, PIDS[0], at, killed()));
+        // Killed at tick 700: the robots are to be safe by tick 830. The master is safe; the
+        // slave ran to tick 830 (its next is 831) without saying so, long before the cap.
+        feed(
+            &mut m,
+            Event::RobotSafe {
+                robot: Process::Master,
+                tick: 790,
+            },
+        );
+        let ran_to = |next: u64| {
+            Event::Progress(Progress {
+                at: at + 50 * MS,
+                recorded: 700,
+                last_heard: [at + 50 * MS; 4],
+                next_tick: [700, 800, next, 800],
+            })
+        };
+        assert_eq!(stopped(&feed(&mut m, ran_to(830))), None);
+        let out = feed(&mut m, ran_to(831));
+        assert_eq!(
+            reason(&out),
+            "the operator process ended (killed by signal 9) at tick 700"
+        );
     }
 
     #[test]
