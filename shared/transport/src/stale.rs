@@ -36,34 +36,28 @@ pub fn runs_on_disk() -> Vec<u64> {
 /// folder appears before its nodes are complete): removing its files would break it, so it is
 /// left alone, as is any doubt.
 pub fn is_over(run_id: u64) -> bool {
-    let Ok(config) = run_config(run_id) else {
-        return false;
-    };
+    node_states(run_id).is_some_and(|(dead, other)| dead > 0 && other == 0)
+}
+
+/// Run `run_id`'s nodes: how many are dead, how many are not; `None` if they cannot be listed.
+fn node_states(run_id: u64) -> Option<(usize, usize)> {
+    let config = run_config(run_id).ok()?;
     let (mut dead, mut other) = (0, 0);
-    let listed = Node::<Runtime>::list(&config, |state| {
+    Node::<Runtime>::list(&config, |state| {
         match state {
             NodeState::Dead(_) => dead += 1,
             _ => other += 1,
         }
         CallbackProgression::Continue
-    });
-    listed.is_ok() && dead > 0 && other == 0
+    })
+    .ok()?;
+    Some((dead, other))
 }
 
 /// Whether any process of run `run_id` is alive (a node not dead); false for a run without
-/// nodes.
+/// nodes, or whose nodes cannot be listed.
 pub fn has_live_nodes(run_id: u64) -> bool {
-    let Ok(config) = run_config(run_id) else {
-        return false;
-    };
-    let mut live = 0;
-    let _ = Node::<Runtime>::list(&config, |state| {
-        if !matches!(state, NodeState::Dead(_)) {
-            live += 1;
-        }
-        CallbackProgression::Continue
-    });
-    live > 0
+    node_states(run_id).is_some_and(|(_, live)| live > 0)
 }
 
 /// The runs all of whose processes are dead: their files may go (`remove_run_files`).
