@@ -2,8 +2,9 @@
 //! for the tests that hold docs/clients.md and tap.py's ctypes structures against them.
 
 use teleop_transport::payload::{
-    BilateralSample, ForceSample, Header, KinematicsSample, LinkSample, ReadySample,
-    RecordedSample, StartSample, TelemetrySample, type_name_of,
+    BilateralSample, ChannelStatus, ForceSample, Header, HopSample, KinematicsSample, LinkSample,
+    ReadySample, RecordedSample, RobotStatus, StartSample, StatusSample, TelemetrySample,
+    type_name_of,
 };
 
 /// One struct as Rust has it: `type_name`, size, and per field (name, offset, size, type).
@@ -120,6 +121,45 @@ pub fn rust_layouts() -> Vec<Layout> {
             reordered,
             rejected,
             last_heard_ns
+        }),
+        layout!(HopSample {
+            header,
+            channel,
+            hop_ns
+        }),
+        layout!(StatusSample {
+            header,
+            ticks,
+            elapsed_ns,
+            mode,
+            state,
+            scenario,
+            channels,
+            robots,
+            faults,
+            last_faults,
+            outcome,
+            cost_ns
+        }),
+        layout!(ChannelStatus {
+            rate_hz,
+            p50_ns,
+            p99_ns,
+            max_ns,
+            received,
+            lost,
+            late,
+            rejected,
+            foreign
+        }),
+        layout!(RobotStatus {
+            health,
+            trip,
+            first_safe_tick,
+            theta,
+            tracking_error,
+            deadline_misses,
+            late_inputs
         }),
     ]
 }
