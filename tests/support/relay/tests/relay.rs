@@ -117,19 +117,18 @@ fn udp_echo_through_the_relay_takes_at_least_the_configured_delay_each_way() {
 /// Tells the sink that the test has sent everything.
 const END: u32 = u32::MAX;
 
-#[test]
-fn a_seeded_udp_run_drops_exactly_the_datagrams_the_seed_names() {
+/// A UDP socket for the relay to forward to, whose reads give up after 10 s.
+fn sink() -> (UdpSocket, SocketAddr) {
     let sink = UdpSocket::bind("127.0.0.1:0").unwrap();
     sink.set_read_timeout(Some(Duration::from_secs(10)))
         .unwrap();
-    let sink_addr = sink.local_addr().unwrap();
-    let seed = 42;
-    let loss = 0.2;
-    let r = relay(
-        "udp",
-        sink_addr,
-        &["--delay-ms", "1", "--loss", "0.2", "--seed", "42"],
-    );
+    let addr = sink.local_addr().unwrap();
+    (sink, addr)
+}
+
+/// Sends the indices `0..n` through `relay` (whose draws `config` names), 0.2 ms apart, then
+/// the end marker; returns the indices `sink` received, in the order they came.
+fn send_through(relay: &Relay, config: &Config, sink: UdpSocket, n: u32) -> Vec<u32> {
     // Read while sending: a socket buffer holds a few hundred small datagrams only, and one
     // that overflows would lose datagrams of its own.
     let reader = std::thread::spawn(move || {
@@ -145,11 +144,32 @@ fn a_seeded_udp_run_drops_exactly_the_datagrams_the_seed_names() {
         }
     });
     let client = UdpSocket::bind("127.0.0.1:0").unwrap();
-    let n = 400u32;
     for i in 0..n {
-        client.send_to(&i.to_le_bytes(), r.listen).unwrap();
+        client.send_to(&i.to_le_bytes(), relay.listen).unwrap();
         std::thread::sleep(Duration::from_micros(200));
     }
+    // The end marker goes through the relay too, after everything else (neither caller's relay
+    // lets a datagram overtake another): sent again under the next index for as long as the
+    // seed drops it, so no sleep has to outwait the relay.
+    for i in n.. {
+        client.send_to(&END.to_le_bytes(), relay.listen).unwrap();
+        if !config.dropped(Direction::ToTarget, i.into()) {
+            break;
+        }
+    }
+    reader.join().unwrap()
+}
+
+#[test]
+fn a_seeded_udp_run_drops_exactly_the_datagrams_the_seed_names() {
+    let (sink, sink_addr) = sink();
+    let seed = 42;
+    let loss = 0.2;
+    let r = relay(
+        "udp",
+        sink_addr,
+        &["--delay-ms", "1", "--loss", "0.2", "--seed", "42"],
+    );
     let config = Config {
         delay_ns: 1_000_000,
         jitter_ns: 0,
@@ -157,17 +177,10 @@ fn a_seeded_udp_run_drops_exactly_the_datagrams_the_seed_names() {
         seed,
         keep_order: false,
     };
-    // The end marker goes through the relay too, after everything else (no jitter: each
-    // datagram is held the same 1 ms from its arrival, so none overtakes another): sent again
-    // under the next index for as long as the seed drops it, so no sleep has to outwait the
-    // relay.
-    for i in n.. {
-        client.send_to(&END.to_le_bytes(), r.listen).unwrap();
-        if !config.dropped(Direction::ToTarget, i.into()) {
-            break;
-        }
-    }
-    let mut received = reader.join().unwrap();
+    let n = 400u32;
+    // No jitter: each datagram is held the same 1 ms from its arrival, so none overtakes
+    // another, the end marker none either.
+    let mut received = send_through(&r, &config, sink, n);
     received.sort();
     let expected: Vec<u32> = (0..n)
         .filter(|&i| !config.dropped(Direction::ToTarget, i as u64))
@@ -180,10 +193,7 @@ fn a_seeded_udp_run_drops_exactly_the_datagrams_the_seed_names() {
 
 #[test]
 fn with_keep_order_udp_datagrams_leave_in_the_order_they_came_under_jitter() {
-    let sink = UdpSocket::bind("127.0.0.1:0").unwrap();
-    sink.set_read_timeout(Some(Duration::from_secs(10)))
-        .unwrap();
-    let sink_addr = sink.local_addr().unwrap();
+    let (sink, sink_addr) = sink();
     // 5 ± 5 ms: held anywhere in 0..10 ms, while the datagrams come 0.2 ms apart, so without
     // the rule most would overtake others. And 10 % lost, which must not disturb the order.
     let r = relay(
@@ -201,24 +211,6 @@ fn with_keep_order_udp_datagrams_leave_in_the_order_they_came_under_jitter() {
             "--keep-order",
         ],
     );
-    let reader = std::thread::spawn(move || {
-        let mut received = Vec::new();
-        let mut buf = [0u8; 16];
-        loop {
-            let len = sink.recv(&mut buf).expect("the end marker never came");
-            assert_eq!(len, 4);
-            match u32::from_le_bytes(buf[..4].try_into().unwrap()) {
-                END => return received,
-                i => received.push(i),
-            }
-        }
-    });
-    let client = UdpSocket::bind("127.0.0.1:0").unwrap();
-    let n = 400u32;
-    for i in 0..n {
-        client.send_to(&i.to_le_bytes(), r.listen).unwrap();
-        std::thread::sleep(Duration::from_micros(200));
-    }
     let config = Config {
         delay_ns: 5_000_000,
         jitter_ns: 5_000_000,
@@ -226,14 +218,9 @@ fn with_keep_order_udp_datagrams_leave_in_the_order_they_came_under_jitter() {
         seed: 9,
         keep_order: true,
     };
-    // The end marker last, in order too (resent under the next index while the seed drops it).
-    for i in n.. {
-        client.send_to(&END.to_le_bytes(), r.listen).unwrap();
-        if !config.dropped(Direction::ToTarget, i.into()) {
-            break;
-        }
-    }
-    let received = reader.join().unwrap();
+    let n = 400u32;
+    // The end marker last, in order too.
+    let received = send_through(&r, &config, sink, n);
     let expected: Vec<u32> = (0..n)
         .filter(|&i| !config.dropped(Direction::ToTarget, i as u64))
         .collect();
@@ -409,10 +396,7 @@ fn bad_arguments_are_refused_with_exit_2() {
 fn wire_frames_over_a_lossy_jittered_hop_are_all_accounted_for() {
     use teleop_wire::{Received, Receiver, Sender, Stream};
     const STREAM: Stream<[u64; 4]> = Stream::new(4, 0xfeed);
-    let sink = UdpSocket::bind("127.0.0.1:0").unwrap();
-    sink.set_read_timeout(Some(Duration::from_secs(10)))
-        .unwrap();
-    let sink_addr = sink.local_addr().unwrap();
+    let (sink, sink_addr) = sink();
     // Sent every ms, held 10 ± 5 ms: frames overtake each other; 5 % dropped.
     let config = Config {
         delay_ns: 10_000_000,
