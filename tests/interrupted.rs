@@ -7,7 +7,7 @@
 //! only where the process under test is the one that can have written it.
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Stdio};
+use std::process::Stdio;
 use std::time::Duration;
 
 use teleop::trace::{HEADER, read_csv};
@@ -15,18 +15,9 @@ use teleop_scenario::Channel;
 use teleop_transport::service::run_files;
 
 mod common;
-use common::{processes_of, summary, teleop, wait_until};
-
-/// A supervisor under test: killed (and reaped) however the test ends, so that a failing test
-/// leaves no run going. Its roles follow it (PDEATHSIG).
-struct Supervisor(Child);
-
-impl Drop for Supervisor {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
+use common::{
+    long_run, processes_of, run_writing, summary, teleop, wait_for_intervals, wait_until,
+};
 
 /// The bytes of `path` up to and with the last `'\n'`: what a killed writer had completed.
 fn complete_lines(path: &Path) -> Vec<u8> {
@@ -41,13 +32,6 @@ fn hlog_counts_of(log: &[u8]) -> std::collections::BTreeMap<String, u64> {
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("latency.hlog"), log).unwrap();
     common::hlog_counts(dir.path())
-}
-
-/// The run whose iceoryx2 root records `folder` as its run folder.
-fn run_writing(folder: &Path) -> Option<u64> {
-    teleop_transport::stale::runs_on_disk()
-        .into_iter()
-        .find(|&id| teleop_transport::stale::run_folder(id).as_deref() == Some(folder))
 }
 
 /// Checks a recovered summary against the trace it was written from.
@@ -79,27 +63,12 @@ fn a_killed_supervisor_leaves_a_folder_the_next_run_completes() {
     let out = std::path::absolute(dir.path().join("run")).unwrap();
     // Realtime, long enough that it is still going when killed; a 100-tick watchdog so that a
     // stall of the shared machine does not end it first.
-    let mut supervisor = Supervisor(
-        teleop()
-            .args(["run", "--no-plots", "--set", "safety.watchdog_ticks=100"])
-            .args(["--set", "run.duration_s=120", "--out"])
-            .arg(&out)
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap(),
-    );
-    // Killed once the latency log holds two intervals, so that its rows were flushed at least
-    // once and there is a complete interval line besides the one the test tears.
+    let mut supervisor = long_run(&out, 100, 120);
+    // Killed once the latency log holds a second of every channel and two intervals more, so
+    // that its rows were flushed at least once and there is a complete interval line besides
+    // the one the test tears.
     let hlog = out.join("latency.hlog");
-    wait_until("two latency intervals", Duration::from_secs(120), || {
-        std::fs::read(&hlog).is_ok_and(|log| {
-            let intervals = log
-                .split(|&b| b == b'\n')
-                .filter(|l| l.starts_with(b"Tag="));
-            intervals.count() >= 2 + Channel::ALL.len()
-        })
-    });
+    wait_for_intervals(&hlog, 2 + Channel::ALL.len());
     let id = run_writing(&out).expect("the run records its folder in its iceoryx2 root");
     supervisor.0.kill().unwrap();
     supervisor.0.wait().unwrap();

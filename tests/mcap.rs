@@ -7,7 +7,7 @@
 //! test), else `python3`, and the tests skip, saying so, if that has no `mcap` module.
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use serde_json::Value;
@@ -15,7 +15,9 @@ use teleop_scenario::topology::CHANNELS;
 use teleop_transport::service::run_files;
 
 mod common;
-use common::{processes_of, summary, teleop, wait_until};
+use common::{
+    long_run, processes_of, run_writing, summary, teleop, wait_for_intervals, wait_until,
+};
 
 /// The Python to read with, or `None` (and a line saying the test skips) if it cannot.
 fn python() -> Option<PathBuf> {
@@ -160,16 +162,6 @@ fn run_and_sim_write_run_mcap_that_pythons_reader_reads() {
     assert!(off.join("trace.csv").exists() && !off.join("run.mcap").exists());
 }
 
-/// A supervisor under test: killed (and reaped) however the test ends. Its roles follow it.
-struct Supervisor(Child);
-
-impl Drop for Supervisor {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
 #[test]
 fn a_killed_supervisor_leaves_run_mcap_readable_to_its_last_chunk_and_recover_completes_it() {
     let Some(python) = python() else { return };
@@ -177,31 +169,11 @@ fn a_killed_supervisor_leaves_run_mcap_readable_to_its_last_chunk_and_recover_co
     let out = std::path::absolute(dir.path().join("run")).unwrap();
     // Realtime, long enough that it is still going when killed; a 100-tick watchdog so that a
     // stall of the shared machine does not end it first.
-    let mut supervisor = Supervisor(
-        teleop()
-            .args(["run", "--no-plots", "--set", "safety.watchdog_ticks=100"])
-            .args(["--set", "run.duration_s=120", "--out"])
-            .arg(&out)
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap(),
-    );
+    let mut supervisor = long_run(&out, 100, 120);
     // Killed once two seconds of latency are in latency.hlog: run.mcap's chunks have been
     // ended (once a second) at least twice by then.
-    let hlog = out.join("latency.hlog");
-    wait_until("two latency intervals", Duration::from_secs(120), || {
-        std::fs::read(&hlog).is_ok_and(|log| {
-            let intervals = log
-                .split(|&b| b == b'\n')
-                .filter(|l| l.starts_with(b"Tag="));
-            intervals.count() >= 2 * CHANNELS.len()
-        })
-    });
-    let id = teleop_transport::stale::runs_on_disk()
-        .into_iter()
-        .find(|&id| teleop_transport::stale::run_folder(id).as_deref() == Some(out.as_path()))
-        .expect("the run records its folder in its iceoryx2 root");
+    wait_for_intervals(&out.join("latency.hlog"), 2 * CHANNELS.len());
+    let id = run_writing(&out).expect("the run records its folder in its iceoryx2 root");
     supervisor.0.kill().unwrap();
     supervisor.0.wait().unwrap();
     // Copied before any run recovers the folder (which would complete the file in place).

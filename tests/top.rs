@@ -3,24 +3,13 @@
 //! (`capture-pane`) shows every channel of the topology, both robots and a tick that advances,
 //! and `q` ends it. Skipped, saying so, where tmux is absent (CI installs it).
 
-use std::path::Path;
-use std::process::{Child, Command, Stdio};
+use std::process::Command;
 use std::time::Duration;
 
 use teleop_scenario::topology::CHANNELS;
 
 mod common;
-use common::{assert_cleaned_up, summary, teleop, wait_until};
-
-/// The run under test: killed (and reaped) however the test ends; its roles follow it.
-struct Supervisor(Child);
-
-impl Drop for Supervisor {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
+use common::{assert_cleaned_up, long_run, run_writing, summary, teleop, wait_until};
 
 /// A tmux server of this test alone (its own socket): killed, with its sessions, at the end.
 struct Tmux {
@@ -70,13 +59,6 @@ fn wait_for_screen(
     }
 }
 
-/// The run whose iceoryx2 root records `folder` as its run folder.
-fn run_writing(folder: &Path) -> Option<u64> {
-    teleop_transport::stale::runs_on_disk()
-        .into_iter()
-        .find(|&id| teleop_transport::stale::run_folder(id).as_deref() == Some(folder))
-}
-
 /// The tick the header line of `screen` shows (`tick N / M`), if it shows one.
 fn shown_tick(screen: &str) -> Option<u64> {
     let after = screen.split("· tick ").nth(1)?;
@@ -103,17 +85,7 @@ fn top_shows_a_live_run_in_tmux_and_quits_on_q() {
     let out = std::path::absolute(dir.path().join("run")).unwrap();
     // Long enough to outlast the test (it is interrupted at the end); a 500-tick watchdog so that
     // a stall of the shared machine does not end it first.
-    let mut run = Supervisor(
-        teleop()
-            .args(["run", "--no-plots", "--mode", "realtime"])
-            .args(["--set", "safety.watchdog_ticks=500"])
-            .args(["--set", "run.duration_s=300", "--out"])
-            .arg(&out)
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap(),
-    );
+    let mut run = long_run(&out, 500, 300);
     let mut id = None;
     wait_until("the run's iceoryx2 root", Duration::from_secs(60), || {
         id = run_writing(&out);

@@ -1,11 +1,12 @@
-//! Helpers the process tests share: start `teleop`, read a run's summary, check that a run left
-//! no process and no iceoryx2 file behind.
+//! Helpers the process tests share: start `teleop` (a long realtime run in the background too),
+//! read a run's summary, wait for its latency log, check that a run left no process and no
+//! iceoryx2 file behind.
 // Each test binary uses its own subset of these.
 #![allow(dead_code)]
 
 use std::collections::BTreeMap;
 use std::path::Path;
-use std::process::Command;
+use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use base64::Engine;
@@ -21,6 +22,61 @@ pub mod reference;
 /// The `teleop` binary under test.
 pub fn teleop() -> Command {
     Command::new(env!("CARGO_BIN_EXE_teleop"))
+}
+
+/// A supervisor under test: killed (and reaped) however the test ends, so that a failing test
+/// leaves no run going. Its roles follow it (PDEATHSIG).
+pub struct Supervisor(pub Child);
+
+impl Drop for Supervisor {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// Starts `teleop run` in the background: realtime for `duration_s`, into `out`, without plots or
+/// output, with a watchdog of `watchdog_ticks` so that a stall of the shared machine does not end
+/// it first.
+pub fn long_run(out: &Path, watchdog_ticks: u32, duration_s: u32) -> Supervisor {
+    Supervisor(
+        teleop()
+            .args(["run", "--no-plots", "--mode", "realtime"])
+            .arg("--set")
+            .arg(format!("safety.watchdog_ticks={watchdog_ticks}"))
+            .arg("--set")
+            .arg(format!("run.duration_s={duration_s}"))
+            .arg("--out")
+            .arg(out)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    )
+}
+
+/// The run whose iceoryx2 root records `folder` as its run folder.
+pub fn run_writing(folder: &Path) -> Option<u64> {
+    teleop_transport::stale::runs_on_disk()
+        .into_iter()
+        .find(|&id| teleop_transport::stale::run_folder(id).as_deref() == Some(folder))
+}
+
+/// Waits (up to 120 s, a hang guard) until the interval log `hlog` holds `n` intervals (lines
+/// `Tag=…`, one a channel a second).
+pub fn wait_for_intervals(hlog: &Path, n: usize) {
+    wait_until(
+        &format!("{n} latency intervals"),
+        Duration::from_secs(120),
+        || {
+            std::fs::read(hlog).is_ok_and(|log| {
+                let intervals = log
+                    .split(|&b| b == b'\n')
+                    .filter(|l| l.starts_with(b"Tag="));
+                intervals.count() >= n
+            })
+        },
+    );
 }
 
 /// A run folder's `summary.json`.
