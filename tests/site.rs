@@ -121,6 +121,32 @@ fn strings(args: &[&str]) -> Vec<String> {
     args.iter().map(|s| s.to_string()).collect()
 }
 
+/// The arguments of a realtime run of `duration_s` seconds, then `more`. The watchdog is 500
+/// ticks: silence a robot rides out, above a relay's hop and above what a machine busy with
+/// other tests adds at the start (a 20 ms watchdog trips there under load), so that what ends a
+/// run is what the test does to it.
+fn realtime(duration_s: u64, more: &[&str]) -> Vec<String> {
+    let mut args = strings(&["--mode", "realtime", "--set"]);
+    args.push(format!("run.duration_s={duration_s}"));
+    args.extend(strings(&["--set", "safety.watchdog_ticks=500"]));
+    args.extend(strings(more));
+    args
+}
+
+/// Robots that go safe in a gap of the network and resume after it, with a hand gentle enough
+/// for the damped master while its partner is cut off (as in tests/faults.rs).
+const RESUMING: [&str; 4] = [
+    "--set",
+    "safety.recover=true",
+    "--set",
+    "operator.force={kind=\"sine\",amplitude=[30.0,0.0],omega=2.0}",
+];
+
+/// A free address on B for the slave site to listen at.
+fn listen_on_b(hosts: &Hosts) -> SocketAddr {
+    (hosts.addr(Side::B), free_port(hosts, Side::B)).into()
+}
+
 /// Runs the slave site listening on B and the master site connecting on A (through `via`, if
 /// given, else straight), both with `args`; returns both exit statuses.
 struct TwoSites {
@@ -142,13 +168,13 @@ fn folders() -> TwoSites {
 /// on A, both with `run`; returns them (master first) and their folders.
 fn two_sites(
     hosts: &Hosts,
-    run: &[&str],
+    run: &[String],
     listen: &str,
     connect: &str,
 ) -> (Started, Started, TwoSites) {
     let f = folders();
     let args = |flag: &str, endpoint: &str| {
-        let mut args = strings(run);
+        let mut args = run.to_vec();
         args.extend(strings(&[flag, endpoint]));
         args
     };
@@ -161,6 +187,26 @@ fn two_sites(
         &f.master,
     );
     (master, slave, f)
+}
+
+/// Starts the slave site listening on B and the master site connecting to it through a relay
+/// (`proto`, with `relay_args`) on A's side of the veth, both with `run`; returns the relay, the
+/// sites (master first) and their folders.
+fn through_relay(
+    hosts: &Hosts,
+    proto: &str,
+    relay_args: &[&str],
+    run: &[String],
+) -> (Started, Started, Started, TwoSites) {
+    let listen = listen_on_b(hosts);
+    let (relay, via) = relay(hosts, Side::A, proto, listen, relay_args);
+    let (master, slave, f) = two_sites(
+        hosts,
+        run,
+        &format!("{proto}/{listen}"),
+        &format!("{proto}/{via}"),
+    );
+    (relay, master, slave, f)
 }
 
 fn trace(dir: &Path) -> Vec<u8> {
@@ -182,9 +228,8 @@ fn assert_link_is_sound(summary: &serde_json::Value) {
 #[test]
 fn lockstep_on_two_sites_equals_the_reference_on_both_with_tick_delays() {
     let hosts = Hosts::new("lock");
-    let port = free_port(&hosts, Side::B);
-    let endpoint = format!("tcp/{}:{port}", hosts.addr(Side::B));
-    let run = [
+    let endpoint = format!("tcp/{}", listen_on_b(&hosts));
+    let run = strings(&[
         "--mode",
         "lockstep",
         "--set",
@@ -193,7 +238,7 @@ fn lockstep_on_two_sites_equals_the_reference_on_both_with_tick_delays() {
         "kind=delay,channel=master/to-slave,ticks=5",
         "--fault",
         "kind=delay,channel=slave/to-master,ticks=3,jitter_ticks=2",
-    ];
+    ]);
     let (mut master, mut slave, f) = two_sites(&hosts, &run, &endpoint, &endpoint);
     assert!(master.wait("the master site").success());
     assert!(slave.wait("the slave site").success());
@@ -237,34 +282,11 @@ fn lockstep_on_two_sites_equals_the_reference_on_both_with_tick_delays() {
 #[test]
 fn realtime_through_a_relay_with_delay_and_jitter_completes_with_tdpa() {
     let hosts = Hosts::new("relay");
-    let port = free_port(&hosts, Side::B);
-    let listen: SocketAddr = (hosts.addr(Side::B), port).into();
-    // 10 ms ± 2 ms each way, on A's side of the veth.
-    let (_relay, via) = relay(
-        &hosts,
-        Side::A,
-        "tcp",
-        listen,
-        &["--delay-ms", "10", "--jitter-ms", "2", "--seed", "7"],
-    );
-    let run = [
-        "--mode",
-        "realtime",
-        "--set",
-        "run.duration_s=3",
-        "--set",
-        "controller.passivity=tdpa",
-        // Silence a robot rides out: above the network's 12 ms, and above what a machine busy
-        // with other tests adds at the start (a 20 ms watchdog trips there under load).
-        "--set",
-        "safety.watchdog_ticks=500",
-    ];
-    let (mut master, mut slave, f) = two_sites(
-        &hosts,
-        &run,
-        &format!("tcp/{listen}"),
-        &format!("tcp/{via}"),
-    );
+    // The watchdog above the network's 12 ms.
+    let run = realtime(3, &["--set", "controller.passivity=tdpa"]);
+    // 10 ms ± 2 ms each way.
+    let delay = ["--delay-ms", "10", "--jitter-ms", "2", "--seed", "7"];
+    let (_relay, mut master, mut slave, f) = through_relay(&hosts, "tcp", &delay, &run);
     let (ms, ss) = (master.wait("the master site"), slave.wait("the slave site"));
     let (m, s) = (summary(&f.master), summary(&f.slave));
     let said =
@@ -290,25 +312,10 @@ fn realtime_through_a_relay_with_delay_and_jitter_completes_with_tdpa() {
 #[test]
 fn a_partition_drives_both_robots_safe() {
     let hosts = Hosts::new("part");
-    let port = free_port(&hosts, Side::B);
-    let listen: SocketAddr = (hosts.addr(Side::B), port).into();
-    let (mut relay, via) = relay(&hosts, Side::A, "tcp", listen, &[]);
-    // The watchdog well above what a machine busy with other tests adds (see above): what ends
-    // the run must be the partition.
-    let run = [
-        "--mode",
-        "realtime",
-        "--set",
-        "run.duration_s=30",
-        "--set",
-        "safety.watchdog_ticks=500",
-    ];
-    let (mut master, mut slave, f) = two_sites(
-        &hosts,
-        &run,
-        &format!("tcp/{listen}"),
-        &format!("tcp/{via}"),
-    );
+    // The watchdog well above what a machine busy with other tests adds: what ends the run must
+    // be the partition.
+    let run = realtime(30, &[]);
+    let (mut relay, mut master, mut slave, f) = through_relay(&hosts, "tcp", &[], &run);
     // Both sites tick (their traces grow), then the network between them goes.
     let until = Instant::now() + Duration::from_secs(60);
     while ![&f.master, &f.slave]
@@ -347,31 +354,9 @@ fn a_partition_drives_both_robots_safe() {
 #[test]
 fn with_safety_recover_both_robots_resume_when_a_partition_heals() {
     let hosts = Hosts::new("heal");
-    let port = free_port(&hosts, Side::B);
-    let listen: SocketAddr = (hosts.addr(Side::B), port).into();
-    let (relay, via) = relay(&hosts, Side::A, "tcp", listen, &[]);
     let ticks = 15_000;
-    let duration = format!("run.duration_s={}", ticks / 1000);
-    let run = [
-        "--mode",
-        "realtime",
-        "--set",
-        &duration,
-        "--set",
-        "safety.watchdog_ticks=500",
-        "--set",
-        "safety.recover=true",
-        // A hand gentle enough for the damped master while its partner is cut off (as in
-        // tests/faults.rs).
-        "--set",
-        "operator.force={kind=\"sine\",amplitude=[30.0,0.0],omega=2.0}",
-    ];
-    let (mut master, mut slave, f) = two_sites(
-        &hosts,
-        &run,
-        &format!("tcp/{listen}"),
-        &format!("tcp/{via}"),
-    );
+    let run = realtime(ticks / 1000, &RESUMING);
+    let (relay, mut master, mut slave, f) = through_relay(&hosts, "tcp", &[], &run);
     common::wait_until("both sites ticking", Duration::from_secs(120), || {
         [&f.master, &f.slave]
             .iter()
@@ -419,9 +404,8 @@ fn with_safety_recover_both_robots_resume_when_a_partition_heals() {
 
 /// Starts a realtime run of both sites straight over TCP, waits until both trace, and returns
 /// them with their folders.
-fn both_ticking(hosts: &Hosts, run: &[&str]) -> (Started, Started, TwoSites) {
-    let port = free_port(hosts, Side::B);
-    let endpoint = format!("tcp/{}:{port}", hosts.addr(Side::B));
+fn both_ticking(hosts: &Hosts, run: &[String]) -> (Started, Started, TwoSites) {
+    let endpoint = format!("tcp/{}", listen_on_b(hosts));
     let (master, slave, f) = two_sites(hosts, run, &endpoint, &endpoint);
     common::wait_until("both sites ticking", Duration::from_secs(120), || {
         [&f.master, &f.slave]
@@ -434,23 +418,11 @@ fn both_ticking(hosts: &Hosts, run: &[&str]) -> (Started, Started, TwoSites) {
 #[test]
 fn a_killed_link_is_restarted_and_both_sites_go_on() {
     let hosts = Hosts::new("link");
-    let run = [
-        "--mode",
-        "realtime",
-        "--set",
-        "run.duration_s=8",
-        "--set",
-        "supervisor.restart=on-failure",
-        "--set",
-        "safety.watchdog_ticks=500",
-        // How long the new link takes to meet its peer again depends on the machine's load
-        // (about 0.2 s here, longer with other tests running): the robots may go safe in the
-        // gap and resume, as with a partition that heals.
-        "--set",
-        "safety.recover=true",
-        "--set",
-        "operator.force={kind=\"sine\",amplitude=[30.0,0.0],omega=2.0}",
-    ];
+    let mut run = realtime(8, &["--set", "supervisor.restart=on-failure"]);
+    // How long the new link takes to meet its peer again depends on the machine's load (about
+    // 0.2 s here, longer with other tests running): the robots may go safe in the gap and
+    // resume, as with a partition that heals.
+    run.extend(strings(&RESUMING));
     let (mut master, mut slave, f) = both_ticking(&hosts, &run);
     let link = common::children_of(slave.0.id())
         .into_iter()
@@ -493,42 +465,20 @@ fn a_killed_link_is_restarted_and_both_sites_go_on() {
 #[test]
 fn realtime_over_lossy_udp_completes_and_counts_the_loss() {
     let hosts = Hosts::new("udp");
-    let port = free_port(&hosts, Side::B);
-    let listen: SocketAddr = (hosts.addr(Side::B), port).into();
+    let run = realtime(3, &["--set", "controller.passivity=tdpa"]);
     // 5 ms ± 1 ms each way, 1 % of the datagrams lost, order kept (as queues jitter).
-    let (_relay, via) = relay(
-        &hosts,
-        Side::A,
-        "udp",
-        listen,
-        &[
-            "--delay-ms",
-            "5",
-            "--jitter-ms",
-            "1",
-            "--loss",
-            "0.01",
-            "--seed",
-            "11",
-            "--keep-order",
-        ],
-    );
-    let run = [
-        "--mode",
-        "realtime",
-        "--set",
-        "run.duration_s=3",
-        "--set",
-        "controller.passivity=tdpa",
-        "--set",
-        "safety.watchdog_ticks=500",
+    let delay = [
+        "--delay-ms",
+        "5",
+        "--jitter-ms",
+        "1",
+        "--loss",
+        "0.01",
+        "--seed",
+        "11",
+        "--keep-order",
     ];
-    let (mut master, mut slave, f) = two_sites(
-        &hosts,
-        &run,
-        &format!("udp/{listen}"),
-        &format!("udp/{via}"),
-    );
+    let (_relay, mut master, mut slave, f) = through_relay(&hosts, "udp", &delay, &run);
     let (ms, ss) = (master.wait("the master site"), slave.wait("the slave site"));
     let (m, s) = (summary(&f.master), summary(&f.slave));
     assert!(ms.success() && ss.success(), "master {m}\nslave {s}");
@@ -586,18 +536,8 @@ fn rt_on_two_sites_grants_fifo_to_each_sites_roles_and_link() {
         return;
     }
     let hosts = Hosts::new("rt");
-    let port = free_port(&hosts, Side::B);
-    let endpoint = format!("tcp/{}:{port}", hosts.addr(Side::B));
-    let run = [
-        "--mode",
-        "realtime",
-        "--rt",
-        "10",
-        "--set",
-        "run.duration_s=1",
-        "--set",
-        "safety.watchdog_ticks=500",
-    ];
+    let endpoint = format!("tcp/{}", listen_on_b(&hosts));
+    let run = realtime(1, &["--rt", "10"]);
     let (mut master, mut slave, f) = two_sites(&hosts, &run, &endpoint, &endpoint);
     assert!(master.wait("the master site").success());
     assert!(slave.wait("the slave site").success());
