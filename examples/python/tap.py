@@ -29,8 +29,17 @@ except ImportError:
     sys.exit("tap.py: the iceoryx2 Python bindings are missing: pip install iceoryx2==0.10.*")
 
 
+class Layout(ctypes.Structure):
+    """A structure of teleop's: `type_name()` is the Rust type's name, `teleop::` and the class's,
+    by which iceoryx2 matches a service's payload type."""
+
+    @classmethod
+    def type_name(cls):
+        return "teleop::" + cls.__name__
+
+
 # The payload layouts of docs/clients.md: `#[repr(C)]`, 8-byte aligned, no padding.
-class Header(ctypes.Structure):
+class Header(Layout):
     _fields_ = [
         ("run_id", ctypes.c_uint64),
         ("tick", ctypes.c_uint64),
@@ -45,15 +54,11 @@ F2 = ctypes.c_double * 2
 F3 = ctypes.c_double * 3
 
 
-class KinematicsSample(ctypes.Structure):
+class KinematicsSample(Layout):
     _fields_ = [("header", Header), ("x", F2), ("v", F2), ("a", F2)]
 
-    @staticmethod
-    def type_name():
-        return "teleop::KinematicsSample"
 
-
-class ForceSample(ctypes.Structure):
+class ForceSample(Layout):
     _fields_ = [
         ("header", Header),
         ("f", F2),
@@ -63,12 +68,8 @@ class ForceSample(ctypes.Structure):
         ("input_foreign", ctypes.c_uint64),
     ]
 
-    @staticmethod
-    def type_name():
-        return "teleop::ForceSample"
 
-
-class BilateralSample(ctypes.Structure):
+class BilateralSample(Layout):
     _fields_ = [
         ("header", Header),
         ("x", F2),
@@ -79,12 +80,8 @@ class BilateralSample(ctypes.Structure):
         ("energy", ctypes.c_double),
     ]
 
-    @staticmethod
-    def type_name():
-        return "teleop::BilateralSample"
 
-
-class TelemetrySample(ctypes.Structure):
+class TelemetrySample(Layout):
     _fields_ = [
         ("header", Header),
         ("command", F2),
@@ -107,10 +104,6 @@ class TelemetrySample(ctypes.Structure):
         ("drift", ctypes.c_double),
     ]
 
-    @staticmethod
-    def type_name():
-        return "teleop::TelemetrySample"
-
 
 PAYLOADS = {
     t.type_name(): t for t in (KinematicsSample, ForceSample, BilateralSample, TelemetrySample)
@@ -121,9 +114,8 @@ def layouts():
     """Every structure's size and fields (name, offset, size), for the layout test."""
     out = {}
     for t in (Header, *PAYLOADS.values()):
-        name = t.type_name() if hasattr(t, "type_name") else "teleop::Header"
         fields = [(f, getattr(t, f).offset, getattr(t, f).size) for f, _ in t._fields_]
-        out[name] = {"size": ctypes.sizeof(t), "fields": fields}
+        out[t.type_name()] = {"size": ctypes.sizeof(t), "fields": fields}
     return out
 
 
