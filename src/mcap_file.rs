@@ -2,20 +2,26 @@
 //! message per sample with a JSON Schema derived from its payload type, a `/tracking` topic of the
 //! trace's errors, a `/latency` topic once a second and the resolved scenario as metadata; both
 //! drivers (the supervisor's recorder and `teleop sim`) write it through this one module.
+//!
+//! The recorder writes 9 000 messages a second, so a message is kept short: its sample's JSON
+//! less the header fields the message record or the metadata already holds (`KeptHeader`), the
+//! numbers at single precision (`MessageFormatter`).
 
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::{BufReader, BufWriter, Read, Seek, SeekFrom};
+use std::io::{self, BufReader, BufWriter, Read, Seek, SeekFrom};
 use std::path::Path;
 
 use anyhow::{Context, Result};
 use mcap::io::MessageReader;
-use mcap::records::{MessageHeader, Metadata};
-use mcap::sans_io::LinearReaderOptions;
+use mcap::records::{MessageHeader, Metadata, Record};
+use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use mcap::{Compression, WriteOptions, Writer};
 use schemars::generate::SchemaSettings;
 use schemars::{JsonSchema, Schema};
 use serde::Serialize;
+use serde_json::Value;
+use serde_json::ser::{CharEscape, CompactFormatter, Formatter};
 use teleop_scenario::topology::{CHANNELS, Carries};
 use teleop_scenario::{Channel, Process, Scenario};
 use teleop_transport::payload::{
@@ -29,7 +35,7 @@ use crate::trace::TraceRow;
 /// The file's name in the run folder.
 pub const FILE: &str = "run.mcap";
 
-/// A chunk ends once it holds this much JSON (about a quarter of a second at 1 kHz), and at every
+/// A chunk ends once it holds this much JSON (about a tenth of a second at 1 kHz), and at every
 /// `flush` (once a second): a writer killed mid-run loses at most the chunk it had open.
 const CHUNK_BYTES: u64 = 256 * 1024;
 
@@ -93,6 +99,107 @@ pub struct ChannelLatency {
     pub latency: Percentiles,
 }
 
+/// What a message keeps of its sample's `Header`: the fields a plot may want. The rest is in
+/// the file once: `run_id` in metadata `run` (it is the same in every sample), `seq` and
+/// `publish_ns` as the message record's own `sequence` and `publish_time`. Left out, they were
+/// a quarter of the JSON's bytes (a 20-digit `run_id` in every message).
+#[derive(Debug, Default, Serialize)]
+struct KeptHeader {
+    tick: u64,
+    flags: u32,
+    hop_ns: u32,
+}
+
+impl From<&Header> for KeptHeader {
+    fn from(h: &Header) -> Self {
+        // Every field named: a field added to `Header` is kept or left out here, not by default.
+        let Header {
+            run_id: _,
+            tick,
+            seq: _,
+            publish_ns: _,
+            flags,
+            hop_ns,
+        } = *h;
+        KeptHeader {
+            tick,
+            flags,
+            hop_ns,
+        }
+    }
+}
+
+/// serde_json's compact JSON of a sample, made a message: its header object is replaced by
+/// the `KeptHeader`'s JSON (the sample's own is serialised into nothing, so the payload types'
+/// `Serialize` stays the only writer of messages), and its `f64`s are written at single
+/// precision, 7 to 9 significant digits where a double takes 17: digits are most of a message
+/// and its least compressible part. A plot cannot show the difference, and `trace.csv` has the
+/// exact values; a value a single cannot hold (beyond its range, or subnormal) stays a double.
+struct MessageFormatter<'a> {
+    /// Objects open: 1 inside the sample, 2 inside its header (the payloads' one nested object).
+    depth: u32,
+    /// The kept header's JSON, `{"tick":…}`.
+    header: &'a [u8],
+}
+
+/// `Formatter` methods that write nothing inside the sample's header and serde_json's compact
+/// output elsewhere.
+macro_rules! quiet_in_header {
+    ($($name:ident($($arg:ident: $ty:ty),*);)*) => {$(
+        fn $name<W: ?Sized + io::Write>(&mut self, w: &mut W $(, $arg: $ty)*) -> io::Result<()> {
+            match self.depth > 1 {
+                true => Ok(()),
+                false => CompactFormatter.$name(w $(, $arg)*),
+            }
+        }
+    )*};
+}
+
+impl Formatter for MessageFormatter<'_> {
+    quiet_in_header! {
+        begin_object_key(first: bool);
+        end_object_key();
+        begin_object_value();
+        end_object_value();
+        begin_string();
+        end_string();
+        write_string_fragment(fragment: &str);
+        write_char_escape(escape: CharEscape);
+        write_u32(value: u32);
+        write_u64(value: u64);
+        begin_array();
+        end_array();
+        begin_array_value(first: bool);
+        end_array_value();
+    }
+
+    fn begin_object<W: ?Sized + io::Write>(&mut self, w: &mut W) -> io::Result<()> {
+        self.depth += 1;
+        match self.depth {
+            1 => CompactFormatter.begin_object(w),
+            2 => w.write_all(self.header),
+            _ => Ok(()),
+        }
+    }
+
+    fn end_object<W: ?Sized + io::Write>(&mut self, w: &mut W) -> io::Result<()> {
+        self.depth -= 1;
+        match self.depth {
+            0 => CompactFormatter.end_object(w),
+            _ => Ok(()),
+        }
+    }
+
+    fn write_f64<W: ?Sized + io::Write>(&mut self, w: &mut W, value: f64) -> io::Result<()> {
+        let single = value as f32;
+        match (self.depth > 1, single.is_normal() || value == 0.0) {
+            (true, _) => Ok(()),
+            (false, true) => CompactFormatter.write_f32(w, single),
+            (false, false) => CompactFormatter.write_f64(w, value),
+        }
+    }
+}
+
 /// An open `run.mcap`.
 pub struct McapFile {
     writer: Writer<BufWriter<File>>,
@@ -104,6 +211,10 @@ pub struct McapFile {
     sequence: [u32; 2],
     /// One message's JSON, reused.
     json: Vec<u8>,
+    /// Its kept header's JSON, reused.
+    kept: Vec<u8>,
+    /// Metadata `run` (the samples' `run_id`) is written with the first sample.
+    run_written: bool,
 }
 
 /// `T`'s JSON Schema, subschemas inlined (a plot panel resolves no `$ref`), and its name:
@@ -116,14 +227,29 @@ fn schema_of<T: JsonSchema>() -> (String, Schema) {
     (format!("teleop::{}", T::schema_name()), schema)
 }
 
-/// The schema of the payload a channel carries.
+/// The schema of the messages of a channel: its payload's, with only the header fields a
+/// message keeps (their descriptions still the payload's).
 fn payload_schema(carries: Carries) -> (String, Schema) {
-    match carries {
+    let (name, mut schema) = match carries {
         Carries::Kinematics => schema_of::<KinematicsSample>(),
         Carries::Force => schema_of::<ForceSample>(),
         Carries::Bilateral => schema_of::<BilateralSample>(),
         Carries::Telemetry => schema_of::<TelemetrySample>(),
+    };
+    let kept = serde_json::to_value(KeptHeader::default()).expect("integers serialise");
+    let kept = kept.as_object().expect("a struct is an object");
+    let header = schema
+        .get_mut("properties")
+        .and_then(|p| p.get_mut("header"))
+        .and_then(Value::as_object_mut)
+        .expect("every payload has a header");
+    if let Some(Value::Object(fields)) = header.get_mut("properties") {
+        fields.retain(|k, _| kept.contains_key(k));
     }
+    if let Some(Value::Array(required)) = header.get_mut("required") {
+        required.retain(|k| k.as_str().is_some_and(|k| kept.contains_key(k)));
+    }
+    (name, schema)
 }
 
 impl McapFile {
@@ -192,6 +318,8 @@ impl McapFile {
             latency,
             sequence: [0; 2],
             json: Vec::with_capacity(1024),
+            kept: Vec::with_capacity(64),
+            run_written: false,
         })
     }
 
@@ -202,14 +330,34 @@ impl McapFile {
         sample: &T,
         log_time: u64,
     ) -> Result<()> {
+        let h = sample.header();
+        if !self.run_written {
+            // Every sample of a run carries its run's id (the publishing port stamps it; `teleop
+            // sim`'s are 0): once in the file is enough.
+            self.run_written = true;
+            self.writer.write_metadata(&run_metadata(h.run_id))?;
+        }
         let header = MessageHeader {
             channel_id: self.topics[channel.index()],
             // The sender's own sequence number (it starts again when a role is restarted).
-            sequence: sample.header().seq as u32,
+            sequence: h.seq as u32,
             log_time,
-            publish_time: sample.header().publish_ns,
+            publish_time: h.publish_ns,
         };
-        self.write(header, sample)
+        self.kept.clear();
+        serde_json::to_writer(&mut self.kept, &KeptHeader::from(h))?;
+        self.json.clear();
+        let formatter = MessageFormatter {
+            depth: 0,
+            header: &self.kept,
+        };
+        sample.serialize(&mut serde_json::Serializer::with_formatter(
+            &mut self.json,
+            formatter,
+        ))?;
+        self.writer
+            .write_to_known_channel(&header, &self.json)
+            .context("writing run.mcap")
     }
 
     /// One tick of `teleop sim`: each channel's sample as its role published it (before any
@@ -317,6 +465,41 @@ impl McapFile {
     }
 }
 
+/// Metadata `run`: the run's id as its run folder's files spell it (`summary.json`,
+/// `run.json`).
+fn run_metadata(run_id: u64) -> Metadata {
+    Metadata {
+        name: "run".to_string(),
+        metadata: BTreeMap::from([("run_id".to_string(), format!("{run_id:016x}"))]),
+    }
+}
+
+/// Metadata `run` of a file a killed writer left, if it has one (written with the first
+/// sample). The chunks are skipped whole, not decompressed.
+fn run_metadata_of(path: &Path) -> Option<Metadata> {
+    let mut file = BufReader::new(File::open(path).ok()?);
+    let options = LinearReaderOptions::default()
+        .with_skip_end_magic(true)
+        .with_emit_chunks(true);
+    let mut reader = LinearReader::new_with_options(options);
+    while let Some(event) = reader.next_event() {
+        match event.ok()? {
+            LinearReadEvent::ReadRequest(need) => {
+                let read = file.read(reader.insert(need)).ok()?;
+                reader.notify_read(read);
+            }
+            LinearReadEvent::Record { opcode, data } => {
+                if let Ok(Record::Metadata(m)) = mcap::parse_record(opcode, data)
+                    && m.name == "run"
+                {
+                    return Some(m);
+                }
+            }
+        }
+    }
+    None
+}
+
 /// Completes the `run.mcap` in `dir` that a killed supervisor left (no summary section, no
 /// footer, perhaps a torn last chunk): rewritten with every message of its whole chunks, the
 /// schemas, topics and metadata of a fresh file for `scenario`. `None`: no file, or a complete
@@ -343,6 +526,10 @@ pub fn finish_torn(
     torn.seek(SeekFrom::Start(0))?;
     let partial = dir.join(format!("{FILE}.finishing"));
     let mut out = McapFile::create_at(&partial, scenario, driver, clock)?;
+    if let Some(run) = run_metadata_of(&path) {
+        out.writer.write_metadata(&run)?;
+        out.run_written = true;
+    }
     let options = LinearReaderOptions::default().with_skip_end_magic(true);
     let mut kept = 0;
     // The reader stops at the first record it cannot parse: the torn chunk, or the end.
@@ -365,4 +552,62 @@ pub fn finish_torn(
     out.finish()?;
     std::fs::rename(&partial, &path).with_context(|| format!("replacing {}", path.display()))?;
     Ok(Some(kept))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_message_keeps_tick_and_flags_and_the_run_id_is_metadata_also_after_recovery() {
+        let scenario =
+            Scenario::parse(teleop_scenario::PAPER_FIG4, "<test>", Path::new("."), &[]).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let mut file = McapFile::create(dir.path(), &scenario, "run", Clock::Monotonic).unwrap();
+        let spec = CHANNELS
+            .iter()
+            .find(|s| s.carries == Carries::Kinematics)
+            .unwrap();
+        let mut sample = KinematicsSample {
+            x: [0.1, 1e-300],
+            v: [-0.04994992175572388, 0.0],
+            ..KinematicsSample::default()
+        };
+        sample.header = Header {
+            run_id: 0xabc,
+            tick: 7,
+            seq: 8,
+            publish_ns: 123,
+            flags: 2,
+            hop_ns: 9,
+        };
+        file.sample(spec.channel, &sample, 456).unwrap();
+        file.flush().unwrap();
+        // What a killed writer leaves: no summary, no footer.
+        let torn = tempfile::tempdir().unwrap();
+        std::fs::copy(dir.path().join(FILE), torn.path().join(FILE)).unwrap();
+        drop(file);
+        let kept = finish_torn(torn.path(), &scenario, "run", Clock::Monotonic).unwrap();
+        assert_eq!(kept, Some(1));
+
+        let path = torn.path().join(FILE);
+        let run = run_metadata_of(&path).unwrap();
+        assert_eq!(run.metadata["run_id"], "0000000000000abc");
+        let bytes = std::fs::read(&path).unwrap();
+        let message = mcap::MessageStream::new(&bytes)
+            .unwrap()
+            .next()
+            .unwrap()
+            .unwrap();
+        assert_eq!(message.channel.topic, format!("/{}", spec.name));
+        assert_eq!(
+            (message.sequence, message.publish_time, message.log_time),
+            (8, 123, 456)
+        );
+        // Single precision, but for a value a single cannot hold.
+        assert_eq!(
+            std::str::from_utf8(&message.data).unwrap(),
+            r#"{"header":{"tick":7,"flags":2,"hop_ns":9},"x":[0.1,1e-300],"v":[-0.04994992,0.0],"a":[0.0,0.0]}"#
+        );
+    }
 }

@@ -96,6 +96,12 @@ fn assert_complete(report: &Value, dir: &Path, driver: &str) -> u64 {
         Some(driver)
     );
     assert!(report["metadata"]["clock"]["log_time"].is_string());
+    // The run's id, once (no message repeats it); `teleop sim` has none, and writes 0.
+    let run_id = summary(dir)["run_id"]
+        .as_str()
+        .unwrap_or("0000000000000000")
+        .to_string();
+    assert_eq!(report["metadata"]["run"]["run_id"].as_str(), Some(&*run_id));
     ticks
 }
 

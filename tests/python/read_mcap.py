@@ -1,7 +1,7 @@
 """Reads a run.mcap with Python's `mcap` reader (an independent implementation) for tests/mcap.rs.
 
 Checks what only a JSON Schema tool can (every schema is valid JSON Schema, every message read
-validates against its topic's schema) and prints what the Rust test compares with the run: per
+validates against its topic's schema and has no field its schema does not describe) and prints what the Rust test compares with the run: per
 topic the message count, the schema's name and top-level fields, and the metadata, as one JSON
 object on stdout.
 
@@ -30,6 +30,19 @@ def validators(schemas):
     return out
 
 
+def undescribed(document, schema, path=""):
+    """The fields of `document` that `schema` does not list (the schemas allow additional
+    properties, so validation alone would not notice a message that outgrew its schema)."""
+    properties = schema.get("properties")
+    if not isinstance(document, dict) or properties is None:
+        return []
+    out = [f"{path}{k}" for k in document if k not in properties]
+    for k, v in document.items():
+        if k in properties:
+            out += undescribed(v, properties[k], f"{path}{k}.")
+    return out
+
+
 def read_messages(reader, report):
     """Every message, each parsed as JSON and validated against its channel's schema."""
     counts = {}
@@ -45,6 +58,9 @@ def read_messages(reader, report):
                 checks[schema.id] = validators({schema.id: schema})[schema.id]
             document = json.loads(message.data)
             checks[schema.id].validate(document)
+            extra = undescribed(document, checks[schema.id].schema)
+            if extra:
+                raise SystemExit(f"{channel.topic}: fields not in {schema.name}: {extra}")
             if message.publish_time > message.log_time and channel.topic not in report["clock_ahead"]:
                 report["clock_ahead"].append(channel.topic)
             counts[channel.topic] = counts.get(channel.topic, 0) + 1
