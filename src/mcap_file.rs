@@ -3,9 +3,10 @@
 //! trace's errors, a `/latency` topic once a second and the resolved scenario as metadata; both
 //! drivers (the supervisor's recorder and `teleop sim`) write it through this one module.
 //!
-//! The recorder writes 9 000 messages a second, so a message is kept short: its sample's JSON
+//! The recorder writes 9 000 messages a second, so a message is kept short, its sample's JSON
 //! less the header fields the message record or the metadata already holds (`KeptHeader`), the
-//! numbers at single precision (`MessageFormatter`).
+//! numbers at single precision (`MessageFormatter`), and messages are written in batches
+//! (`BATCH`).
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -13,6 +14,7 @@ use std::io::{self, BufReader, BufWriter, Read, Seek, SeekFrom};
 use std::path::Path;
 
 use anyhow::{Context, Result};
+use bytemuck::{Pod, Zeroable};
 use mcap::io::MessageReader;
 use mcap::records::{MessageHeader, Metadata, Record};
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
@@ -25,7 +27,7 @@ use serde_json::ser::{CharEscape, CompactFormatter, Formatter};
 use teleop_scenario::topology::{CHANNELS, Carries};
 use teleop_scenario::{Channel, Process, Scenario};
 use teleop_transport::payload::{
-    BilateralSample, ForceSample, Header, KinematicsSample, Payload, TelemetrySample,
+    BilateralSample, ForceSample, Header, KinematicsSample, Payload, TelemetrySample, carried,
 };
 
 use crate::sim::Tick;
@@ -36,7 +38,8 @@ use crate::trace::TraceRow;
 pub const FILE: &str = "run.mcap";
 
 /// A chunk ends once it holds this much JSON (about a tenth of a second at 1 kHz), and at every
-/// `flush` (once a second): a writer killed mid-run loses at most the chunk it had open.
+/// `flush` (once a second): a writer killed mid-run loses at most what came after its last
+/// flush (the chunk it had open, the batch it held).
 const CHUNK_BYTES: u64 = 256 * 1024;
 
 /// The topic of the trace's tracking errors.
@@ -55,7 +58,8 @@ pub enum Clock {
 
 /// The position and force tracking errors of one trace row (`x_m − x_s`, `f_h − f_e`): the
 /// paper's error figures, which a plot panel cannot subtract across topics by itself.
-#[derive(Debug, Clone, Copy, Serialize, JsonSchema)]
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable, Serialize, JsonSchema)]
 pub struct TrackingSample {
     /// Tick `k`.
     pub tick: u64,
@@ -200,6 +204,41 @@ impl Formatter for MessageFormatter<'_> {
     }
 }
 
+/// Messages held before they are serialised and written, as a batch: the recorder receives a
+/// few at a time between its sleeps, and written so, each found serde_json's and LZ4's code and
+/// tables gone cold (a message cost the supervisor twice what it costs `teleop sim`). About 55 ms
+/// of a run at 1 kHz; every `flush` writes what is held, so a killed writer still loses at most
+/// what came after its last flush.
+const BATCH: usize = 512;
+
+/// The largest sample a message is made from, bytes.
+const QUEUED_BYTES: usize = {
+    let sizes = [
+        size_of::<KinematicsSample>(),
+        size_of::<ForceSample>(),
+        size_of::<BilateralSample>(),
+        size_of::<TelemetrySample>(),
+        size_of::<TrackingSample>(),
+    ];
+    let (mut i, mut max) = (0, 0);
+    while i < sizes.len() {
+        if sizes[i] > max {
+            max = sizes[i];
+        }
+        i += 1;
+    }
+    max
+};
+
+/// A message held for the next batch: a channel's sample or (`channel` `None`) a trace row's
+/// tracking errors, as their bytes (both are `Pod`; the channel names the payload type).
+#[derive(Clone, Copy)]
+struct Queued {
+    channel: Option<Channel>,
+    log_time: u64,
+    bytes: [u8; QUEUED_BYTES],
+}
+
 /// An open `run.mcap`.
 pub struct McapFile {
     writer: Writer<BufWriter<File>>,
@@ -215,6 +254,8 @@ pub struct McapFile {
     kept: Vec<u8>,
     /// Metadata `run` (the samples' `run_id`) is written with the first sample.
     run_written: bool,
+    /// Messages held for the next batch, in the order they came.
+    queue: Vec<Queued>,
 }
 
 /// `T`'s JSON Schema, subschemas inlined (a plot panel resolves no `$ref`), and its name:
@@ -320,11 +361,68 @@ impl McapFile {
             json: Vec::with_capacity(1024),
             kept: Vec::with_capacity(64),
             run_written: false,
+            queue: Vec::with_capacity(BATCH),
         })
     }
 
-    /// One sample of `channel`, received at `log_time` (ns).
-    pub fn sample<T: Payload + Serialize>(
+    /// One sample of `channel`, received at `log_time` (ns), held for the next batch.
+    pub fn sample<T: Payload>(
+        &mut self,
+        channel: Channel,
+        sample: &T,
+        log_time: u64,
+    ) -> Result<()> {
+        debug_assert_eq!(size_of::<T>(), carried(channel.spec().carries).1);
+        self.enqueue(Some(channel), bytemuck::bytes_of(sample), log_time)
+    }
+
+    fn enqueue(&mut self, channel: Option<Channel>, bytes: &[u8], log_time: u64) -> Result<()> {
+        let mut queued = Queued {
+            channel,
+            log_time,
+            bytes: [0; QUEUED_BYTES],
+        };
+        queued.bytes[..bytes.len()].copy_from_slice(bytes);
+        self.queue.push(queued);
+        match self.queue.len() >= BATCH {
+            true => self.write_queued(),
+            false => Ok(()),
+        }
+    }
+
+    /// Writes the messages held, in the order they came.
+    fn write_queued(&mut self) -> Result<()> {
+        fn read<T: Pod>(bytes: &[u8]) -> T {
+            bytemuck::pod_read_unaligned(&bytes[..size_of::<T>()])
+        }
+        let mut queue = std::mem::take(&mut self.queue);
+        for q in &queue {
+            let (Some(channel), b) = (q.channel, &q.bytes) else {
+                let header = self.own_header(0, q.log_time);
+                self.write(header, &read::<TrackingSample>(&q.bytes))?;
+                continue;
+            };
+            match channel.spec().carries {
+                Carries::Kinematics => {
+                    self.write_sample(channel, &read::<KinematicsSample>(b), q.log_time)?
+                }
+                Carries::Force => {
+                    self.write_sample(channel, &read::<ForceSample>(b), q.log_time)?
+                }
+                Carries::Bilateral => {
+                    self.write_sample(channel, &read::<BilateralSample>(b), q.log_time)?
+                }
+                Carries::Telemetry => {
+                    self.write_sample(channel, &read::<TelemetrySample>(b), q.log_time)?
+                }
+            }
+        }
+        queue.clear();
+        self.queue = queue;
+        Ok(())
+    }
+
+    fn write_sample<T: Payload + Serialize>(
         &mut self,
         channel: Channel,
         sample: &T,
@@ -409,14 +507,15 @@ impl McapFile {
         self.row(&tick.row, ns)
     }
 
-    /// The tracking errors of a trace row written at `log_time` (ns).
+    /// The tracking errors of a trace row written at `log_time` (ns), held for the next batch.
     pub fn row(&mut self, row: &TraceRow, log_time: u64) -> Result<()> {
-        let header = self.own_header(0, log_time);
-        self.write(header, &TrackingSample::from(row))
+        let tracking = TrackingSample::from(row);
+        self.enqueue(None, bytemuck::bytes_of(&tracking), log_time)
     }
 
-    /// A second of latency percentiles, closed at `log_time` (ns).
+    /// A second of latency percentiles, closed at `log_time` (ns), after the messages held.
     pub fn latency(&mut self, second: &LatencySecond, log_time: u64) -> Result<()> {
+        self.write_queued()?;
         let header = self.own_header(1, log_time);
         self.write(header, second)
     }
@@ -440,13 +539,17 @@ impl McapFile {
             .context("writing run.mcap")
     }
 
-    /// Ends the open chunk and writes it out: what a killed writer leaves is readable up to here.
+    /// Writes the messages held, ends the open chunk and writes it out: what a killed writer
+    /// leaves is readable up to here.
     pub fn flush(&mut self) -> Result<()> {
+        self.write_queued()?;
         self.writer.flush().context("flushing run.mcap")
     }
 
-    /// Writes the summary and footer: the file is complete (and indexed for seeking).
+    /// Writes the messages held, then the summary and footer: the file is complete (and indexed
+    /// for seeking).
     pub fn finish(mut self) -> Result<()> {
+        self.write_queued()?;
         self.writer.finish().context("finishing run.mcap")?;
         Ok(())
     }
