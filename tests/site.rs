@@ -2,7 +2,8 @@
 //! Two sites (`teleop site`, DISTANCE.md §3) in two network namespaces joined by a veth, or over
 //! loopback where the machine cannot make namespaces: lockstep equals `teleop sim` on both
 //! sites; realtime through a relay that adds delay and jitter completes with TDPA; a partition
-//! drives both robots safe, and with `safety.recover` they resume when it heals.
+//! drives both robots safe, and with `safety.recover` they resume when it heals. Each site's
+//! run.mcap, read by Python's `mcap` (`common::mcap`), has every channel.
 
 use std::io::{BufRead, BufReader};
 use std::net::SocketAddr;
@@ -12,6 +13,7 @@ use std::time::{Duration, Instant};
 
 mod common;
 
+use common::mcap::{assert_complete, python, read};
 use common::netns::{Hosts, Side};
 use common::{hlog_counts, summary, teleop};
 
@@ -276,6 +278,19 @@ fn lockstep_on_two_sites_equals_the_reference_on_both_with_tick_delays() {
         let counts = hlog_counts(dir);
         assert_eq!(counts["link/slave-to-master"], 1500, "{}", dir.display());
         assert_eq!(counts["link/master-to-slave"], 1500, "{}", dir.display());
+    }
+    // Each site's run.mcap has every channel, the other site's through its link, a message a
+    // tick, as Python's reader reads it.
+    if let Some(python) = python() {
+        for (dir, driver) in [(&f.master, "site master"), (&f.slave, "site slave")] {
+            let report = read(&python, &dir.join("run.mcap"), false);
+            assert_eq!(
+                assert_complete(&report, dir, driver),
+                1500,
+                "{}",
+                dir.display()
+            );
+        }
     }
 }
 

@@ -16,6 +16,7 @@ use hdrhistogram::serialization::interval_log::{IntervalLogIterator, LogEntry};
 use teleop_transport::service::run_files;
 
 pub mod layouts;
+pub mod mcap;
 pub mod netns;
 pub mod reference;
 

@@ -1,0 +1,98 @@
+//! run.mcap read by Python's `mcap` reader (tests/python/read_mcap.py): the interpreter to use,
+//! its report of a file, and what every complete file must hold.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+
+use serde_json::Value;
+use teleop_scenario::topology::CHANNELS;
+
+use super::summary;
+
+/// The Python to read with, or `None` (and a line saying the test skips) if it cannot.
+pub fn python() -> Option<PathBuf> {
+    let (python, required) = match std::env::var_os("TELEOP_PYTHON") {
+        Some(p) => (PathBuf::from(p), true),
+        None => (PathBuf::from("python3"), false),
+    };
+    let has_modules = Command::new(&python)
+        .args(["-c", "import mcap, jsonschema"])
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    match (has_modules, required) {
+        (true, _) => Some(python),
+        (false, true) => panic!(
+            "TELEOP_PYTHON={} lacks the modules `mcap` and `jsonschema` \
+             (.ci/python-requirements.txt)",
+            python.display()
+        ),
+        (false, false) => {
+            eprintln!("skipped: python3 has no `mcap`/`jsonschema` module (set TELEOP_PYTHON)");
+            None
+        }
+    }
+}
+
+/// tests/python/read_mcap.py's report of `file` (`--stream`: read from the start, no summary).
+pub fn read(python: &Path, file: &Path, stream: bool) -> Value {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/read_mcap.py");
+    let mut command = Command::new(python);
+    command.arg(script);
+    if stream {
+        command.arg("--stream");
+    }
+    let out = command.arg(file).output().unwrap();
+    assert!(
+        out.status.success(),
+        "read_mcap.py {}: {}",
+        file.display(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+/// Every topic a run.mcap has: one per channel of the topology, then the recorder's own two.
+pub fn topics() -> Vec<String> {
+    let mut topics: Vec<String> = CHANNELS.iter().map(|c| format!("/{}", c.name)).collect();
+    topics.extend(["/tracking".to_string(), "/latency".to_string()]);
+    topics
+}
+
+/// What both drivers' files share: every topic with a message per tick (`/latency` aside),
+/// each message valid against its schema, the resolved scenario as metadata.
+pub fn assert_complete(report: &Value, dir: &Path, driver: &str) -> u64 {
+    let ticks = summary(dir)["ticks"].as_u64().unwrap();
+    assert!(ticks > 0);
+    let found = report["topics"].as_object().unwrap();
+    let mut names: Vec<&String> = found.keys().collect();
+    names.sort();
+    let mut expected = topics();
+    expected.sort();
+    assert_eq!(names, expected.iter().collect::<Vec<_>>());
+    for topic in topics().iter().filter(|t| *t != "/latency") {
+        assert_eq!(found[topic]["count"].as_u64(), Some(ticks), "{topic}");
+        assert_eq!(report["messages"][topic].as_u64(), Some(ticks), "{topic}");
+    }
+    let total: u64 = found.values().map(|t| t["count"].as_u64().unwrap()).sum();
+    assert_eq!(report["validated"].as_u64(), Some(total));
+    assert!(report["stopped_by"].is_null(), "{}", report["stopped_by"]);
+    assert_eq!(report["compression"], serde_json::json!(["lz4"]));
+    let scenario = std::fs::read_to_string(dir.join("scenario.toml")).unwrap();
+    assert_eq!(
+        report["metadata"]["scenario"]["toml"].as_str(),
+        Some(&*scenario)
+    );
+    assert_eq!(
+        report["metadata"]["scenario"]["driver"].as_str(),
+        Some(driver)
+    );
+    assert!(report["metadata"]["clock"]["log_time"].is_string());
+    // The run's id, once (no message repeats it); `teleop sim` has none, and writes 0.
+    let run_id = summary(dir)["run_id"]
+        .as_str()
+        .unwrap_or("0000000000000000")
+        .to_string();
+    assert_eq!(report["metadata"]["run"]["run_id"].as_str(), Some(&*run_id));
+    ticks
+}
