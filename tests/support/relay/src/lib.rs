@@ -8,6 +8,9 @@
 
 #![deny(missing_docs)]
 
+mod stays;
+pub use stays::Stays;
+
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 use std::io::{Read, Write};
@@ -23,6 +26,16 @@ pub enum Direction {
     ToTarget = 0,
     /// From the target back to the listen side's peer.
     ToClient = 1,
+}
+
+impl Direction {
+    /// `to-target` or `to-client`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Direction::ToTarget => "to-target",
+            Direction::ToClient => "to-client",
+        }
+    }
 }
 
 /// What the relay adds, both directions alike.
@@ -84,7 +97,7 @@ impl Config {
 }
 
 /// One held unit: when it is due, its arrival index (breaks ties in arrival order), its bytes.
-type Held = Reverse<(Instant, u64, Vec<u8>)>;
+type Held = Reverse<(Instant, u64, Instant, Vec<u8>)>;
 
 /// Units waiting for their time, earliest first. UDP units may overtake each other (as on a real
 /// network with jitter); TCP keeps its own order (`pipe`).
@@ -101,24 +114,25 @@ impl Schedule {
         })
     }
 
-    fn push(&self, due: Instant, index: u64, bytes: Vec<u8>) {
+    fn push(&self, due: Instant, index: u64, arrival: Instant, bytes: Vec<u8>) {
         self.queue
             .lock()
             .unwrap()
-            .push(Reverse((due, index, bytes)));
+            .push(Reverse((due, index, arrival, bytes)));
         self.ready.notify_one();
     }
 
-    /// Blocks until the earliest unit is due, and returns it.
-    fn pop(&self) -> Vec<u8> {
+    /// Blocks until the earliest unit is due, and returns it with its arrival.
+    fn pop(&self) -> (Instant, Vec<u8>) {
         let mut queue = self.queue.lock().unwrap();
         loop {
             let wait = match queue.peek() {
                 None => None,
-                Some(Reverse((due, _, _))) => {
+                Some(Reverse((due, _, _, _))) => {
                     let now = Instant::now();
                     if *due <= now {
-                        return queue.pop().unwrap().0.2;
+                        let (_, _, arrival, bytes) = queue.pop().unwrap().0;
+                        return (arrival, bytes);
                     }
                     Some(*due - now)
                 }
@@ -136,8 +150,14 @@ impl Schedule {
 const DATAGRAM_MAX: usize = 65_536;
 
 /// Relays UDP between the peer that sends to `listen` and `target`, forever. One peer pair: the
-/// listen side answers whoever sent to it last (a link has exactly one peer).
-pub fn run_udp(config: Config, listen: UdpSocket, target: SocketAddr) -> std::io::Result<()> {
+/// listen side answers whoever sent to it last (a link has exactly one peer). Each datagram's
+/// stay is recorded in `stays`.
+pub fn run_udp(
+    config: Config,
+    listen: UdpSocket,
+    target: SocketAddr,
+    stays: Arc<Stays>,
+) -> std::io::Result<()> {
     let any: SocketAddr = if target.is_ipv4() {
         "0.0.0.0:0".parse().unwrap()
     } else {
@@ -170,7 +190,7 @@ pub fn run_udp(config: Config, listen: UdpSocket, target: SocketAddr) -> std::io
                         due = due.max(last_due);
                         last_due = due;
                     }
-                    to_target.push(due, index, buf[..n].to_vec());
+                    to_target.push(due, index, now, buf[..n].to_vec());
                 }
                 index += 1;
             }
@@ -195,7 +215,7 @@ pub fn run_udp(config: Config, listen: UdpSocket, target: SocketAddr) -> std::io
                         due = due.max(last_due);
                         last_due = due;
                     }
-                    to_client.push(due, index, buf[..n].to_vec());
+                    to_client.push(due, index, now, buf[..n].to_vec());
                 }
                 index += 1;
             }
@@ -203,24 +223,34 @@ pub fn run_udp(config: Config, listen: UdpSocket, target: SocketAddr) -> std::io
     }
     // Senders: each datagram at its time. A send that fails is a datagram lost, as on a network.
     {
-        let (listen, to_client) = (listen.clone(), to_client.clone());
+        let (listen, to_client, stays) = (listen.clone(), to_client.clone(), stays.clone());
         std::thread::spawn(move || {
             loop {
-                let bytes = to_client.pop();
-                if let Some(peer) = *client.lock().unwrap() {
-                    let _ = listen.send_to(&bytes, peer);
+                let (arrival, bytes) = to_client.pop();
+                if let Some(peer) = *client.lock().unwrap()
+                    && listen.send_to(&bytes, peer).is_ok()
+                {
+                    stays.record(Direction::ToClient, arrival);
                 }
             }
         });
     }
     loop {
-        let bytes = to_target.pop();
-        let _ = upstream.send(&bytes);
+        let (arrival, bytes) = to_target.pop();
+        if upstream.send(&bytes).is_ok() {
+            stays.record(Direction::ToTarget, arrival);
+        }
     }
 }
 
 /// Relays every TCP connection accepted on `listen` to a new connection to `target`, forever.
-pub fn run_tcp(config: Config, listen: TcpListener, target: SocketAddr) -> std::io::Result<()> {
+/// Each segment's stay is recorded in `stays`.
+pub fn run_tcp(
+    config: Config,
+    listen: TcpListener,
+    target: SocketAddr,
+    stays: Arc<Stays>,
+) -> std::io::Result<()> {
     for (conn, accepted) in (0u64..).zip(listen.incoming()) {
         let Ok(client) = accepted else { continue };
         // A target that is not there: close the client's connection, as a refused hop would.
@@ -229,22 +259,29 @@ pub fn run_tcp(config: Config, listen: TcpListener, target: SocketAddr) -> std::
         };
         let _ = client.set_nodelay(true);
         let _ = server.set_nodelay(true);
+        let ends = (client.try_clone()?, server.try_clone()?);
+        pipe(config, conn, Direction::ToTarget, ends, stays.clone());
         pipe(
             config,
             conn,
-            Direction::ToTarget,
-            client.try_clone()?,
-            server.try_clone()?,
+            Direction::ToClient,
+            (server, client),
+            stays.clone(),
         );
-        pipe(config, conn, Direction::ToClient, server, client);
     }
     Ok(())
 }
 
 /// Carries `from` to `to` with each segment (one `read`) held for its draw, order kept: a
 /// segment is never due before the one ahead of it (`due = max(arrival + hold, previous due)`).
-fn pipe(config: Config, conn: u64, dir: Direction, mut from: TcpStream, mut to: TcpStream) {
-    let (tx, rx) = mpsc::channel::<(Instant, Vec<u8>)>();
+fn pipe(
+    config: Config,
+    conn: u64,
+    dir: Direction,
+    (mut from, mut to): (TcpStream, TcpStream),
+    stays: Arc<Stays>,
+) {
+    let (tx, rx) = mpsc::channel::<(Instant, Instant, Vec<u8>)>();
     std::thread::spawn(move || {
         let mut buf = vec![0u8; 65_536];
         let mut previous = Instant::now();
@@ -253,16 +290,17 @@ fn pipe(config: Config, conn: u64, dir: Direction, mut from: TcpStream, mut to: 
                 Ok(0) | Err(_) => break,
                 Ok(n) => n,
             };
-            let due = (Instant::now() + config.hold(dir, conn, index)).max(previous);
+            let arrival = Instant::now();
+            let due = (arrival + config.hold(dir, conn, index)).max(previous);
             previous = due;
-            if tx.send((due, buf[..n].to_vec())).is_err() {
+            if tx.send((due, arrival, buf[..n].to_vec())).is_err() {
                 break;
             }
         }
         // Dropping `tx` tells the writer that the stream ended once it has written the rest.
     });
     std::thread::spawn(move || {
-        while let Ok((due, bytes)) = rx.recv() {
+        while let Ok((due, arrival, bytes)) = rx.recv() {
             let now = Instant::now();
             if due > now {
                 std::thread::sleep(due - now);
@@ -270,6 +308,7 @@ fn pipe(config: Config, conn: u64, dir: Direction, mut from: TcpStream, mut to: 
             if to.write_all(&bytes).is_err() {
                 break;
             }
+            stays.record(dir, arrival);
         }
         // The end of the stream travels too, after its last byte.
         let _ = to.shutdown(Shutdown::Write);

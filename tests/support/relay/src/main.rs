@@ -3,7 +3,9 @@
 //! namespace too) between two sites. Prints `listening ADDR` once bound (port 0 picks one).
 //!
 //! It ends with exit 0 on SIGTERM, SIGINT or SIGHUP, and when the thread that started it dies
-//! (PR_SET_PDEATHSIG): a test that fails or panics leaves no relay behind.
+//! (PR_SET_PDEATHSIG): a test that fails or panics leaves no relay behind. Ending, it prints
+//! on stderr how long it held the units of each direction (`held to-target: …`): its own share
+//! of the hop a benchmark measured through it.
 //!
 //! Its own tests start it by `CARGO_BIN_EXE_teleop-relay`; another package's tests find it in
 //! the target directory beside their own binaries (`target/release/teleop-relay`), which
@@ -14,7 +16,8 @@ use std::net::{SocketAddr, TcpListener, UdpSocket};
 
 use clap::{Parser, ValueEnum};
 use nix::sys::signal::{SigSet, Signal};
-use teleop_relay::Config;
+use std::sync::Arc;
+use teleop_relay::{Config, Stays};
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
 enum Proto {
@@ -102,13 +105,15 @@ fn main() {
         let _ = out.flush();
     };
     let target = args.target;
+    let stays = Arc::new(Stays::default());
+    let held = stays.clone();
     match args.proto {
         Proto::Udp => {
             let socket = UdpSocket::bind(args.listen)
                 .unwrap_or_else(|e| fail(format!("binding udp {}: {e}", args.listen)));
             announce(socket.local_addr());
             std::thread::spawn(move || {
-                if let Err(e) = teleop_relay::run_udp(config, socket, target) {
+                if let Err(e) = teleop_relay::run_udp(config, socket, target, stays) {
                     fail(format!("udp relay to {target}: {e}"));
                 }
             });
@@ -118,7 +123,7 @@ fn main() {
                 .unwrap_or_else(|e| fail(format!("binding tcp {}: {e}", args.listen)));
             announce(listener.local_addr());
             std::thread::spawn(move || {
-                if let Err(e) = teleop_relay::run_tcp(config, listener, target) {
+                if let Err(e) = teleop_relay::run_tcp(config, listener, target, stays) {
                     fail(format!("tcp relay to {target}: {e}"));
                 }
             });
@@ -127,7 +132,10 @@ fn main() {
 
     // Blocks until one of the signals arrives; then the process ends with everything in it.
     match signals.wait() {
-        Ok(_) => std::process::exit(0),
+        Ok(_) => {
+            eprintln!("teleop-relay: held {}", held.report());
+            std::process::exit(0)
+        }
         Err(e) => fail(format!("waiting for a signal: {e}")),
     }
 }
