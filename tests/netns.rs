@@ -13,6 +13,7 @@ use std::time::{Duration, Instant};
 mod common;
 
 use common::netns::{self, Hosts, Pair, Side};
+use teleop_relay::uninterrupted;
 
 /// The relay is another package's binary: `cargo build --release -p teleop-relay` (or
 /// `cargo test --workspace --release`) puts it beside `teleop`.
@@ -100,7 +101,7 @@ fn udp_crosses_the_veth_through_the_relay_and_takes_at_least_its_delay() {
     for i in 0..ROUNDS {
         let sent = Instant::now();
         client.send(&i.to_le_bytes()).unwrap();
-        let n = client.recv(&mut buf).unwrap();
+        let n = uninterrupted::recv(&client, &mut buf).unwrap();
         let round_trip = sent.elapsed();
         assert_eq!(&buf[..n], &i.to_le_bytes());
         let least = Duration::from_millis(2 * u64::from(DELAY_MS));

@@ -5,6 +5,7 @@
 use std::net::UdpSocket;
 use std::time::{Duration, Instant};
 
+use teleop_relay::uninterrupted;
 use teleop_wire::clock::{ClockEstimator, PING_LAYOUT, Ping, Timestamps, WINDOW};
 use teleop_wire::{Sender, Stream, decode};
 
@@ -26,7 +27,7 @@ fn loopback_pings_give_an_offset_near_zero() {
         let mut sender = Sender::new(PINGS);
         let mut buf = [0u8; 128];
         let mut out = [0u8; 128];
-        while let Ok((n, from)) = server.recv_from(&mut buf) {
+        while let Ok((n, from)) = uninterrupted::recv_from(&server, &mut buf) {
             let t2 = now();
             let request = decode(&PINGS, &buf[..n]).unwrap().payload;
             if request.id == u64::MAX {
@@ -51,7 +52,7 @@ fn loopback_pings_give_an_offset_near_zero() {
         let t1 = now();
         let len = sender.encode(&Ping::request(id, t1), t1, &mut buf).unwrap();
         client.send(&buf[..len]).unwrap();
-        let n = client.recv(&mut buf).unwrap();
+        let n = uninterrupted::recv(&client, &mut buf).unwrap();
         let t4 = now();
         let reply = decode(&PINGS, &buf[..n]).unwrap().payload;
         assert_eq!(reply.id, id);

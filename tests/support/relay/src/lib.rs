@@ -9,6 +9,7 @@
 #![deny(missing_docs)]
 
 mod stays;
+pub mod uninterrupted;
 pub use stays::Stays;
 
 use std::cmp::Reverse;

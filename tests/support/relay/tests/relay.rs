@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
-use teleop_relay::{Config, Direction};
+use teleop_relay::{Config, Direction, uninterrupted};
 
 const RELAY: &str = env!("CARGO_BIN_EXE_teleop-relay");
 
@@ -99,7 +99,7 @@ fn udp_echo_through_the_relay_takes_at_least_the_configured_delay_each_way() {
     for i in 0u32..20 {
         let sent = Instant::now();
         client.send(&i.to_le_bytes()).unwrap();
-        let n = client.recv(&mut buf).unwrap();
+        let n = uninterrupted::recv(&client, &mut buf).unwrap();
         let round_trip = sent.elapsed();
         assert_eq!(&buf[..n], &i.to_le_bytes());
         // One datagram in flight at a time: the i-th each way, held for exactly its draw (a
@@ -135,7 +135,7 @@ fn send_through(relay: &Relay, config: &Config, sink: UdpSocket, n: u32) -> Vec<
         let mut received = Vec::new();
         let mut buf = [0u8; 16];
         loop {
-            let len = sink.recv(&mut buf).expect("the end marker never came");
+            let len = uninterrupted::recv(&sink, &mut buf).expect("the end marker never came");
             assert_eq!(len, 4);
             match u32::from_le_bytes(buf[..4].try_into().unwrap()) {
                 END => return received,
@@ -423,7 +423,7 @@ fn wire_frames_over_a_lossy_jittered_hop_are_all_accounted_for() {
         let mut receiver = Receiver::new(STREAM);
         let mut buf = [0u8; 128];
         loop {
-            let n = sink.recv(&mut buf).expect("the end marker never came");
+            let n = uninterrupted::recv(&sink, &mut buf).expect("the end marker never came");
             if &buf[..n] == b"end" {
                 return receiver;
             }
@@ -500,7 +500,7 @@ fn clock_pings_through_a_jittered_relay_bound_the_offset_of_one_clock() {
         let t1 = now();
         let len = sender.encode(&Ping::request(id, t1), t1, &mut buf).unwrap();
         client.send(&buf[..len]).unwrap();
-        let n = client.recv(&mut buf).unwrap();
+        let n = uninterrupted::recv(&client, &mut buf).unwrap();
         let t4 = now();
         let reply = decode(&PINGS, &buf[..n]).unwrap().payload;
         estimator.add(Timestamps::of(&reply, t4)).unwrap();
