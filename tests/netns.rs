@@ -217,6 +217,8 @@ fn a_new_pair_removes_the_namespaces_of_a_dead_test_run() {
         eprintln!("netns unavailable ({reason}): nothing to clean up, skipped");
         return;
     }
+    // No sweep of a parallel test may take the stale namespace before its process is inside.
+    let sweep = netns::sweep_lock();
     // A pid that just ended stands for a test run that was killed before its Drop ran.
     let mut gone = Command::new("true").spawn().unwrap();
     let dead = gone.id();
@@ -237,6 +239,7 @@ fn a_new_pair_removes_the_namespaces_of_a_dead_test_run() {
     common::wait_until("sleep to start", Duration::from_secs(10), || {
         std::fs::read_to_string(format!("/proc/{pid}/comm")).is_ok_and(|c| c.trim() == "sleep")
     });
+    drop(sweep);
 
     let _pair = Pair::new("fresh").unwrap();
     assert!(!netns::exists(&stale), "{stale} outlived its run");

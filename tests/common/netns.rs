@@ -6,8 +6,8 @@ use std::ffi::OsStr;
 use std::net::Ipv4Addr;
 use std::os::fd::AsRawFd;
 use std::process::{Command, Stdio};
-use std::sync::OnceLock;
 use std::sync::atomic::{AtomicU32, Ordering};
+use std::sync::{Mutex, MutexGuard, OnceLock, PoisonError};
 
 /// Every namespace the harness makes starts with this, so that stale ones can be found.
 const PREFIX: &str = "tlp-";
@@ -120,9 +120,21 @@ pub fn available() -> Result<(), String> {
         .clone()
 }
 
+/// Held while stale namespaces are swept, and by a test that makes a stale one on purpose until
+/// its process is inside: another test's sweep must not delete a namespace between its
+/// `ip netns add` and the process entering it, which would then run on in a namespace without a
+/// name that no sweep finds (CI: a test waited forever for that process to be killed).
+static SWEEP: Mutex<()> = Mutex::new(());
+
+/// Holds off every sweep of this test process while the guard lives.
+pub fn sweep_lock() -> MutexGuard<'static, ()> {
+    SWEEP.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
 /// Deletes the harness's namespaces whose creating process is gone: a test run that was killed
 /// cannot run its `Drop`, so the next one cleans up after it.
 fn remove_stale() {
+    let _sweep = sweep_lock();
     for name in namespaces() {
         let Some(rest) = name.strip_prefix(PREFIX) else {
             continue;
