@@ -78,17 +78,18 @@ impl Rules {
         let run = &scenario.run;
         let policy = &scenario.supervisor;
         let period_ns = run.period_us * 1000;
+        let reaction_ticks = u64::from(scenario.safety.watchdog_ticks) + 30;
         Rules {
             ticks: run.ticks(),
             period_ns,
             restart: policy.restart == RestartPolicy::OnFailure && run.mode == Mode::Realtime,
             max_restarts: policy.max_restarts,
             restart_window_s: policy.restart_window_s,
-            reaction_ticks: u64::from(scenario.safety.watchdog_ticks) + 30,
+            reaction_ticks,
             // The reaction ticks' time and 2 s more. The verdict on a robot that runs is its
             // own ticks'; this wall-clock cap is for one that does not, and on a loaded machine
             // (a test binary's runs in parallel on two cores) a robot may not run for a while.
-            reaction_ns: period_ns * (u64::from(scenario.safety.watchdog_ticks) + 30) + 2_000 * MS,
+            reaction_ns: period_ns * reaction_ticks + 2_000 * MS,
             faults: scenario
                 .faults
                 .iter()
@@ -1258,14 +1259,21 @@ mod tests {
         }
     }
 
-    #[test]
-    fn with_restart_never_a_death_stops_the_run_after_the_reaction_time() {
+    /// A run without restarts whose operator is killed at tick 700: the machine, the time of
+    /// the death and what the death gave.
+    fn operator_killed_at_700() -> (Supervision, Nanos, Vec<Action>) {
         let mut r = rules();
         r.restart = false;
         let mut m = started(r);
         let at = T0 + 700 * MS;
         feed(&mut m, progress(at, 700));
         let out = feed(&mut m, exited(Process::Operator, PIDS[0], at, killed()));
+        (m, at, out)
+    }
+
+    #[test]
+    fn with_restart_never_a_death_stops_the_run_after_the_reaction_time() {
+        let (mut m, at, out) = operator_killed_at_700();
         assert_eq!(ended(&out)[0].reaction, "stop the run");
         assert_eq!(ended(&out)[0].detection_latency_ms, None);
         assert_eq!(stopped(&out), None);
@@ -1282,12 +1290,7 @@ mod tests {
 
     #[test]
     fn a_robot_that_runs_past_its_reaction_tick_unsafe_ends_the_run_at_once() {
-        let mut r = rules();
-        r.restart = false;
-        let mut m = started(r);
-        let at = T0 + 700 * MS;
-        feed(&mut m, progress(at, 700));
-        feed(&mut m, exited(Process::Operator, PIDS[0], at, killed()));
+        let (mut m, at, _) = operator_killed_at_700();
         // Killed at tick 700: the robots are to be safe by tick 830. The master is safe; the
         // slave ran to tick 830 (its next is 831) without saying so, long before the cap.
         feed(
