@@ -1,6 +1,21 @@
-//! The baseline: Slotine–Li-type adaptive bilateral control in the base frame (MODEL.md §5,
+//! The baseline: Slotine–Li-type adaptive bilateral control in the base frame (docs/model.md §5,
 //! after Nuño, Ortega and Basañez 2010) with the skew factorisation, no acceleration
 //! measurement and no force sensing.
+//!
+//! Each side pulls itself toward the other's position along a reference velocity, with
+//! `e = x_local − x_remote`:
+//!
+//! ```text
+//! v_r = −λ e,   a_r = −λ (v_local − v_remote),   ε = v_local − v_r = v_local + λ e
+//! f   = Y_skew(q, q̇, a_r, v_r) θ̂ − K_d ε
+//! θ̂(k+1) = clamp( θ̂(k) − T Γ Y_skewᵀ ε,  theta_min, theta_max )
+//! ```
+//!
+//! `Y_skew θ̂ = M0(θ̂) a_r + C0_skew(θ̂) v_r` is the estimated force that moves the arm along the
+//! reference, and `−K_d ε` damps the deviation from it. The skew factorisation (`Ṁ0 − 2 C0_skew`
+//! skew-symmetric, task_space.rs) is what the Lyapunov argument of this law needs; it has no
+//! `θ3` term, so `θ̂3` never moves. The same law runs on both sides, mirrored by the swap of
+//! local and remote.
 
 use nalgebra::{Vector2, Vector3};
 

@@ -1,8 +1,49 @@
-//! The proposed adaptive inverse-dynamics 4-channel controller (MODEL.md §4, paper eqs. 5–8).
+//! The proposed adaptive inverse-dynamics 4-channel controller of Liu & Tavakoli (paper eqs.
+//! 5–8; docs/model.md §4).
 //!
 //! Each side cancels its own dynamics with the estimated model, imposes the remote side's
 //! acceleration plus position, velocity and force coupling, and adapts `θ̂` so that the
-//! estimated model explains its own measured motion.
+//! estimated model explains its own measured motion. With `Δx_m = x_m − x_s = −Δx_s`,
+//! `Δv_m = v_m − v_s = −Δv_s` and `Δf = f_h − f_e`, base frame, SI units:
+//!
+//! ```text
+//! f_m = M̂m (a_s − K_mv Δv_m − K_mp Δx_m + C2 Δf) + Ĉm v_m − f_h                  (5)
+//! f_s = M̂s (a_m − K_sv Δv_s − K_sp Δx_s + C3 Δf) + Ĉs v_s + f_e                  (6)
+//!
+//! M̂ = M0(θ̂, q),  Ĉ = C0(θ̂, q, q̇)                 (task_space.rs; docs/model.md §2)
+//! ```
+//!
+//! The bracket is the acceleration the side should have: the other side's measured acceleration
+//! (the 4-channel's acceleration feed-through), corrected by PD terms on the position and
+//! velocity error and by the force error. `M̂` turns it into a force and `Ĉ v` cancels the
+//! estimated Coriolis force; `−f_h` and `+f_e` cancel what the plant feels from the hand and the
+//! environment anyway. Put into the plants, (5) and (6) give
+//!
+//! ```text
+//! Δẍ_m + K_mv Δẋ_m + K_mp Δx_m − M̂m⁻¹ Y_m Δθ_m = C2 Δf                            (13)
+//! Δẍ_s + K_sv Δẋ_s + K_sp Δx_s − M̂s⁻¹ Y_s Δθ_s = C3 Δf                            (14)
+//! ```
+//!
+//! with `Δθ = θ̂ − θ`, and (14) × `C2/C3` subtracted from (13) removes `Δf`: the unified error
+//! dynamics (16), `Δẍ_m + K_v Δẋ_m + K_p Δx_m = Φ_m Δθ_m − Φ_s Δθ_s`. The update laws are chosen
+//! to cancel the parameter terms of the Lyapunov function (17):
+//!
+//! ```text
+//! Φ_m = 1 / (1 + C2/C3)       · M̂m⁻¹ Y(q_m, q̇_m, a_m, v_m)
+//! Φ_s = (C2/C3) / (1 + C2/C3) · M̂s⁻¹ Y(q_s, q̇_s, a_s, v_s)
+//! θ̂(k+1) = clamp( θ̂(k) − T L Φᵀ (Δv + α Δx),  theta_min, theta_max )             (7), (8)
+//! ```
+//!
+//! one forward-Euler step a tick of the paper's `dθ̂/dt = −L Φᵀ (Δẋ + α Δx)`, with `Y` at this
+//! side's own measured `a` and `v` and `L` diagonal. The clamp is the projection, which keeps `M̂`
+//! invertible. Remark 2's variant (`InertiaMode::APriori`) fixes `M̂ = M0(θ̂(0), q)`, in (5)–(6)
+//! and in `Φ`, while `Ĉ` still adapts. One `Proposed` is one side: the side picks `K_mv` or
+//! `K_sv`, `C2` or `C3`, the scale of `Φ`, and the signs of the force terms.
+//!
+//! The paper's proof (`V̇ = −(K_v − α)|Δẋ|² − α K_p |Δx|² ≤ 0` for `α < K_v`) is in continuous
+//! time and without delay. Sampled, the feed-through loop is stable only while `M̂/M` stays
+//! below about 1 (docs/model.md §6), and under delay it needs the passivity layer
+//! (docs/passivity.md), so the robot around this law carries a safety guard.
 
 use nalgebra::{Vector2, Vector3};
 

@@ -1,9 +1,26 @@
-//! The task-space model the controllers use (MODEL.md section 2): inertia, Coriolis matrix and
+//! The task-space model the controllers use (docs/model.md §2): inertia, Coriolis matrix and
 //! regressor in the base frame, parameterised by the paper's `θ = [m2, m1, m2 l2 / l1]`.
 //!
 //! The paper's matrices are Craig's tool-frame ones (`Mt`, `Ct`); they are rotated into the base
 //! frame here, where positions and the operator's force live. Nothing here depends on the true
-//! arm: only `θ`, `q` and `q̇`.
+//! arm: only `θ`, `q` and `q̇`. With `s2 = sin q2`, `c2 = cos q2`, `w = q̇1 + q̇2`,
+//! `R = Rot(q1 + q2)` and `S = [[0, −1], [1, 0]]`:
+//!
+//! ```text
+//! Mt = diag(θ1 + θ2 / s2², θ1)
+//! Ct = [[ −(θ1 q̇1 c2 s2² + θ2 q̇2 c2 + θ3 w s2²) / s2³ , −θ1 q̇2 ],
+//!       [   θ1 w                                        ,  0     ]]
+//! M0 = R Mt Rᵀ,   C0 = R (Ct − w Mt S) Rᵀ
+//! Y(q, q̇, a, v) e_j = M0(e_j) a + C0(e_j) v,   so   M0(θ) a + C0(θ) v = Y θ
+//! ```
+//!
+//! `Ct` is the paper's Coriolis matrix with its two errata corrected: its `W` divided by
+//! `−l1 s2³` (as printed it has the wrong units) and `m2 (q̇1 + q2)` read as `m2 (q̇1 + q̇2)`.
+//! The rotation follows from `v = R vt` and `a = R (at + w S vt)`, which give
+//! `M0 a + C0 v = R (Mt at + Ct vt)`; for the true `θ` this equals `J⁻ᵀ (M q̈ + V)` of the
+//! joint-space arm (tested in `shared/model/tests/model.rs`). The skew factorisation, for the
+//! baseline, replaces `Ct` by `Ct_skew = [[−θ2 c2 q̇2 / s2³, −θ1 w], [θ1 w, 0]]`, so that
+//! `Ṁ0 − 2 C0_skew` is skew-symmetric.
 
 use nalgebra::{Matrix2, Matrix2x3, Vector2, Vector3};
 
