@@ -1,4 +1,4 @@
-//! The environment the slave touches (MODEL.md §3 step 2). `f_e` is the force the slave applies
+//! The environment the slave touches (docs/model.md §3.2). `f_e` is the force the slave applies
 //! to the environment, so it points into the obstacle; the slave feels `-f_e`.
 
 use nalgebra::Vector2;
@@ -26,7 +26,7 @@ pub enum ContactModel {
     Free {},
     /// A unilateral wall: `f_e = max(0, K δ + B n·v_s) n` while `δ = n·x_s - offset > 0`.
     Wall {
-        /// Outward normal into the wall (normalised when the scenario is resolved).
+        /// Outward normal into the wall (normalised where the force is computed).
         normal: [f64; 2],
         /// Surface position along `n`, m; default `n·x_s(0)`.
         offset: Option<f64>,
@@ -38,7 +38,7 @@ pub enum ContactModel {
     },
     /// Hunt–Crossley: `f_e = max(0, K δ^p + B δ^p n·v_s) n` while `δ > 0`.
     HuntCrossley {
-        /// Normal into the obstacle (normalised when the scenario is resolved).
+        /// Normal into the obstacle (normalised where the force is computed).
         normal: [f64; 2],
         /// Surface position along `n`, m; default `n·x_s(0)`.
         offset: Option<f64>,
