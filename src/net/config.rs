@@ -1,7 +1,7 @@
 //! The one zenoh session configuration of the project: peer mode between two explicit
 //! endpoints, no scouting, and a runtime of one worker (zenoh's thread hand-offs cost more than
-//! the wire on a 2-core machine: `../notes` measured 316 µs round trip with the default runtime,
-//! 123 µs with this one).
+//! the wire on a 2-core machine: an early measurement here gave 316 µs round trip with the default
+//! runtime and 123 µs with this one; docs/benchmarks.md, "The network hop", has a later check).
 
 use anyhow::{Context, Result, anyhow};
 
