@@ -1,5 +1,5 @@
-//! The environment role: what the slave's tool touches. Its tick (RUNTIME.md §2 step 2) turns
-//! `slave/tool(k)` into `environment/force(k)` by MODEL.md §3.2.
+//! The environment role: what the slave's tool touches. Its tick (docs/runtime.md §2 step 2) turns
+//! `slave/tool(k)` into `environment/force(k)` by docs/model.md §3.2.
 
 use nalgebra::Vector2;
 use teleop_model::contact::Contact;

@@ -1,4 +1,4 @@
-//! The master role: the operator's robot. Its tick, in the order of RUNTIME.md §2, is
+//! The master role: the operator's robot. Its tick, in the order of docs/runtime.md §2, is
 //! `handle` (publish `master/handle`), `to_slave` (on `operator/force`, publish
 //! `master/to-slave`), `step` (on `slave/to-master`: control, integrate, telemetry).
 //!

@@ -1,5 +1,5 @@
-//! The operator role: a human hand on the master handle. Its tick (RUNTIME.md §2 step 2) turns
-//! `master/handle(k)` into `operator/force(k)` by MODEL.md §3.1.
+//! The operator role: a human hand on the master handle. Its tick (docs/runtime.md §2 step 2) turns
+//! `master/handle(k)` into `operator/force(k)` by docs/model.md §3.1.
 
 use nalgebra::Vector2;
 use teleop_model::operator::{ForceProfile, Hand};

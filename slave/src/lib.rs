@@ -1,4 +1,4 @@
-//! The slave role: the robot at the remote site. Its tick, in the order of RUNTIME.md §2, is
+//! The slave role: the robot at the remote site. Its tick, in the order of docs/runtime.md §2, is
 //! `tool` (publish `slave/tool`), `to_master` (on `environment/force`, publish
 //! `slave/to-master`), `step` (on `master/to-slave`: control, integrate, telemetry).
 //!

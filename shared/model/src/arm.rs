@@ -1,4 +1,4 @@
-//! The two-link planar arm of MODEL.md section 1: the truth that each plant integrates.
+//! The two-link planar arm of docs/model.md §1: the truth that each plant integrates.
 //!
 //! `ArmModel` holds the constant facts of one robot (masses, lengths); states are passed in, so
 //! the same model serves the plant, the tests and the safety guard.
@@ -27,7 +27,7 @@ impl ArmModel {
         l2: 0.5,
     };
 
-    /// The paper's parameter vector `θ = [m2, m1, m2 l2 / l1]` for this arm (MODEL.md §2).
+    /// The paper's parameter vector `θ = [m2, m1, m2 l2 / l1]` for this arm (docs/model.md §2.1).
     pub fn theta(&self) -> Vector3<f64> {
         Vector3::new(self.m2, self.m1, self.m2 * self.l2 / self.l1)
     }

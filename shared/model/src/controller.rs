@@ -1,7 +1,7 @@
 //! What the controllers share: which side they sit on, the signals of one tick, the projection.
 //!
 //! Each side uses its own local signals and the remote ones it received for tick `k`
-//! (MODEL.md §4); the side decides the signs of the force terms.
+//! (docs/model.md §4); the side decides the signs of the force terms.
 
 use nalgebra::{Vector2, Vector3};
 
@@ -35,7 +35,7 @@ pub struct ControlInputs {
     pub local_force: Vector2<f64>,
     /// The force received from the other side: `f_e` at the master, `f_h` at the slave.
     pub remote_force: Vector2<f64>,
-    /// Ticks since the remote sample was published (DISTANCE.md §1): what a delay-aware law
+    /// Ticks since the remote sample was published (docs/delay.md §1): what a delay-aware law
     /// knows of the delay, from the sample's tick stamp.
     pub remote_age: u64,
 }
@@ -43,9 +43,9 @@ pub struct ControlInputs {
 /// The controller chosen by `controller.kind`.
 #[derive(Debug, Clone)]
 pub enum Controller {
-    /// MODEL.md §4.
+    /// docs/model.md §4.
     Proposed(Proposed),
-    /// MODEL.md §5.
+    /// docs/model.md §5.
     Baseline(Baseline),
     /// The P+d comparison (`pd.rs`).
     Pd(Pd),
@@ -89,7 +89,7 @@ impl Controller {
     }
 }
 
-/// The projection of MODEL.md §4: each estimate clamped to `[theta_min, theta_max]`.
+/// The projection of docs/model.md §4.2: each estimate clamped to `[theta_min, theta_max]`.
 #[derive(Debug, Clone, Copy)]
 pub struct Projection {
     lower: Vector3<f64>,

@@ -1,4 +1,4 @@
-//! The gains and bounds of the controllers (MODEL.md §§4–5 and the P+d comparison of `pd.rs`),
+//! The gains and bounds of the controllers (docs/model.md §§4–5 and the P+d comparison of `pd.rs`),
 //! by their names there: the constant part of a controller, read from the scenario's
 //! `[controller]` table.
 
@@ -9,17 +9,17 @@ use nalgebra::Vector3;
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
 pub enum ControllerKind {
-    /// Liu & Tavakoli's adaptive inverse-dynamics 4-channel controller (MODEL.md §4).
+    /// Liu & Tavakoli's adaptive inverse-dynamics 4-channel controller (docs/model.md §4).
     #[default]
     Proposed,
-    /// Conventional Slotine–Li-type adaptive bilateral control (MODEL.md §5).
+    /// Conventional Slotine–Li-type adaptive bilateral control (docs/model.md §5).
     Baseline,
     /// Nuño, Basañez and Ortega's P+damping controller, robust to bounded variable delay
     /// (`pd.rs`).
     Pd,
 }
 
-/// The passivity layer around the bilateral channel (DISTANCE.md §2).
+/// The passivity layer around the bilateral channel (docs/passivity.md).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
@@ -64,7 +64,7 @@ impl PerParameter {
     }
 }
 
-/// `[controller]`: the gains of MODEL.md by their names there.
+/// `[controller]`: the gains of docs/model.md §4.4 and §5 by their names there.
 #[derive(Debug, Clone, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]

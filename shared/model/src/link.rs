@@ -1,6 +1,6 @@
 //! What a consumer receives on a channel at tick `k` under injected delay, jitter, loss and
-//! corruption (DISTANCE.md §1, MODEL.md §3): the newest sample that has arrived, in order, or
-//! nothing new (the consumer holds the last one and knows its age).
+//! corruption (docs/delay.md §1, docs/model.md §3.5): the newest sample that has arrived, in
+//! order, or nothing new (the consumer holds the last one and knows its age).
 //!
 //! Both drivers (the reference simulation and the processes) run the same `Link`, so a run with
 //! channel faults stays bit for bit equal to the reference.
@@ -143,7 +143,7 @@ impl<T: Copy + Default + Validate> Link<T> {
     }
 
     /// Takes at tick `now` the sample published at tick `k < now` that a real network delivered
-    /// late (two sites, DISTANCE.md §3: the newest sample that arrived is the one used) and
+    /// late (two sites, docs/sites.md §5: the newest sample that arrived is the one used) and
     /// returns what the consumer has at `now`. The configured impairments apply on top: it is
     /// due at the later of `now` and its configured arrival.
     pub fn deliver_late(&mut self, now: u64, k: u64, produced: T) -> Arrival<T> {
@@ -184,7 +184,8 @@ impl<T: Copy + Default + Validate> Link<T> {
             let u = unit_random(self.seed, self.stream ^ JITTER_STREAM, k);
             delay += ((u * (jitter + 1) as f64) as u64).min(jitter);
         }
-        // Both ends know the start state: the tick-0 sample is there from tick 0 (MODEL.md §3).
+        // Both ends know the start state: the tick-0 sample is there from tick 0
+        // (docs/model.md §3.5).
         let arrival = if k == 0 { 0 } else { k + delay }.max(at);
         let len = self.history.len() as u64;
         self.history[(k % len) as usize] = Some((k, produced));

@@ -1,4 +1,4 @@
-//! The human operator of MODEL.md §3 step 1: an intended force `f*(t)` applied through the
+//! The human operator of docs/model.md §3.1: an intended force `f*(t)` applied through the
 //! impedance of the hand that holds the master handle.
 
 use std::path::PathBuf;
@@ -19,7 +19,7 @@ pub struct Hand {
 }
 
 impl Hand {
-    /// The force the hand applies to the handle (MODEL.md §3.1); `x0` is the handle's start.
+    /// The force the hand applies to the handle (docs/model.md §3.1); `x0` is the handle's start.
     pub fn force(
         &self,
         f_star: &Vector2<f64>,

@@ -1,6 +1,7 @@
-//! The time-domain passivity layer of DISTANCE.md §2 (`controller.passivity = "tdpa"`), mapped as in
-//! docs/passivity.md: the position–force two-port of the four channels (master velocity forward, `f_e`
-//! back) observed and passivated at both ends, with drift compensation; the 4-channel rest only while fresh.
+//! The time-domain passivity layer (`controller.passivity = "tdpa"`), mapped as in
+//! docs/passivity.md §2–§3: the position–force two-port of the four channels (master velocity
+//! forward, `f_e` back) observed and passivated at both ends, with drift compensation; the
+//! 4-channel rest only while fresh. The equation labels (P1)–(P12) below are that page's.
 
 use nalgebra::Vector2;
 
@@ -337,7 +338,7 @@ mod tests {
         let mut master = Robot::new(&setup(Side::Master));
         let mut slave = Robot::new(&setup(Side::Slave));
         let (xm0, xs0) = (master.sense().x, slave.sense().x);
-        // The shared link model, as both drivers use it (DISTANCE.md §1).
+        // The shared link model, as both drivers use it (docs/delay.md §1).
         let link = |stream| {
             let mut windows = vec![Impairment {
                 start: 0,

@@ -28,8 +28,8 @@ use crate::gains::ControllerConfig;
 /// The passivity argument carries over because `τ = Jᵀ f` and `v = J q̇` make `vᵀ f = q̇ᵀ τ`:
 /// each arm is passive from `f` to `v` with its kinetic energy as storage, and
 /// `V = E_m / K + E_s / K + ½ |x_m − x_s|²` has, with `ẋ = v`, the derivative of the tutorial's
-/// function with `q` replaced by `x`. The arms move in a horizontal plane (MODEL.md §1), so the
-/// gravity compensation `g_i(q_i)` is zero. `DampingCondition` gives the delays the gains
+/// function with `q` replaced by `x`. The arms move in a horizontal plane (docs/model.md §1), so
+/// the gravity compensation `g_i(q_i)` is zero. `DampingCondition` gives the delays the gains
 /// admit.
 #[derive(Debug, Clone)]
 pub struct Pd {

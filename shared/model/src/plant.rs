@@ -1,4 +1,4 @@
-//! A simulated robot: the true arm, its joint state, and the sampled sensing of MODEL.md §3.
+//! A simulated robot: the true arm, its joint state, and the sampled sensing of docs/model.md §3.
 //!
 //! The plant is integrated in joint space with RK4 and `substeps` equal steps; its Cartesian
 //! input is held over the tick, with `Jᵀ` evaluated at every stage.

@@ -198,7 +198,7 @@ impl Robot {
     }
 
     /// Step 4 of a tick: control from the tick-`k` inputs, then integrate to `k+1`. `remote` is
-    /// what the other robot's channel holds at tick `k` (DISTANCE.md §1): a new sample, or none
+    /// what the other robot's channel holds at tick `k` (docs/delay.md §1): a new sample, or none
     /// (the last valid one is kept), with its age. Returns the telemetry of tick `k`.
     pub fn step(&mut self, remote: Arrival<Bilateral>, rules: &mut impl SideRules) -> Telemetry {
         let local = self.plant.sense();

@@ -1,14 +1,14 @@
-//! The safety guard of RUNTIME.md §5: stop before the arm reaches the singularity, leaves its
+//! The safety guard of docs/runtime.md §5: stop before the arm reaches the singularity, leaves its
 //! workspace, diverges from its partner or produces a non-finite value.
 //!
-//! The continuous-time stability proof does not hold for the sampled loop (MODEL.md §6), so a
+//! The continuous-time stability proof does not hold for the sampled loop (docs/model.md §6), so a
 //! run must watch for divergence rather than assume it away.
 
 use nalgebra::Vector2;
 
 use crate::signals::{Kinematics, Trip};
 
-/// `[safety]`: the guard of RUNTIME.md §5 and the safe states.
+/// `[safety]`: the guard of docs/runtime.md §5 and the safe states.
 #[derive(Debug, Clone, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
@@ -68,7 +68,7 @@ impl Guard {
 
     /// The same guard without the divergence check: for the master under a delay-tolerant
     /// layer, whose hand is legitimately ahead of the old slave sample it holds; the slave
-    /// still checks itself against the master sample it holds (DISTANCE.md §2).
+    /// still checks itself against the master sample it holds (docs/passivity.md §1).
     pub fn without_divergence(self) -> Self {
         Guard {
             divergence: false,

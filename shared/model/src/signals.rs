@@ -1,11 +1,11 @@
-//! The values one role hands another in a tick (RUNTIME.md section 1), as plain Rust types.
+//! The values one role hands another in a tick (docs/runtime.md §1), as plain Rust types.
 //!
 //! The transport turns them into fixed-size payloads at its edge; the model and the step
 //! functions only ever see these.
 
 use nalgebra::{Vector2, Vector3};
 
-/// What a robot reports of its tip at tick `k` (MODEL.md §3): base frame, SI units.
+/// What a robot reports of its tip at tick `k` (docs/model.md §3): base frame, SI units.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Kinematics {
     /// Tip position `x(k)`, m.
@@ -113,7 +113,7 @@ pub enum Health {
     Tripped(Trip),
 }
 
-/// Why a robot's safety guard tripped (RUNTIME.md §5).
+/// Why a robot's safety guard tripped (docs/runtime.md §5).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Trip {
     /// `|sin q2|` fell below `safety.min_abs_sin_q2`.
@@ -160,7 +160,7 @@ pub struct Telemetry {
     pub passivity: PassivityReport,
 }
 
-/// The passivity layer at one robot's port in one tick (DISTANCE.md §2).
+/// The passivity layer at one robot's port in one tick (docs/passivity.md).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct PassivityReport {
     /// The observed energy `E_obs(k)` of the channel direction ending at this port, J.

@@ -1,4 +1,4 @@
-//! The mathematics of MODEL.md sections 1–2 checked on random states: the task-space model
+//! The mathematics of docs/model.md §§1–2 checked on random states: the task-space model
 //! equals the joint-space Lagrangian, the regressor is exact, the skew factorisation is skew.
 
 use approx::assert_relative_eq;

@@ -1,4 +1,4 @@
-//! The scenario of RUNTIME.md section 7: everything a run needs, as read from a TOML file.
+//! The scenario of docs/runtime.md §7: everything a run needs, as read from a TOML file.
 //!
 //! Every key has the paper's value as default, so an empty file is the paper's Fig. 4 set-up.
 //! `load` parses and applies `--set` overrides, `validate` refuses impossible values; a
@@ -41,7 +41,7 @@ pub struct Scenario {
     /// The slave arm's true parameters and start.
     #[serde(default)]
     pub slave: ArmConfig,
-    /// Controller kind and gains (MODEL.md §§4–5).
+    /// Controller kind and gains (docs/model.md §§4–5).
     #[serde(default)]
     pub controller: ControllerConfig,
     /// The human operator.
@@ -106,7 +106,7 @@ impl RunConfig {
         self.period_us as f64 / 1e6
     }
 
-    /// `N = round(duration_s · 1e6 / period_us)` (MODEL.md §3).
+    /// `N = round(duration_s · 1e6 / period_us)` (docs/model.md §3).
     pub fn ticks(&self) -> u64 {
         (self.duration_s * 1e6 / self.period_us as f64).round() as u64
     }

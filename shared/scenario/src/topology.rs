@@ -1,5 +1,5 @@
 //! The run's topology, declared once: the four role processes and every channel between them
-//! (RUNTIME.md §1) with its payload, producer, consumers, wake-up event and stable id. The
+//! (docs/runtime.md §1) with its payload, producer, consumers, wake-up event and stable id. The
 //! supervisor's services, each role's wiring, the recorder's subscriptions and the in-process
 //! driver's links are all derived from `CHANNELS`; a channel's name is written only here.
 
@@ -99,7 +99,7 @@ pub enum Wakes {
 pub struct ChannelSpec {
     /// Which channel.
     pub channel: Channel,
-    /// Its name in RUNTIME.md (and in `[[fault]] channel = ..`).
+    /// Its name in docs/runtime.md §1 (and in `[[fault]] channel = ..`).
     pub name: &'static str,
     /// What it carries.
     pub carries: Carries,
@@ -113,7 +113,7 @@ pub struct ChannelSpec {
     pub stream: u64,
 }
 
-/// The channels of RUNTIME.md section 1.
+/// The channels of docs/runtime.md §1.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Channel {
     /// `x, v, a (k)`, master → operator.
@@ -273,7 +273,7 @@ impl Channel {
         self as usize
     }
 
-    /// The channel's name in RUNTIME.md.
+    /// The channel's name in docs/runtime.md §1.
     pub fn name(self) -> &'static str {
         self.spec().name
     }

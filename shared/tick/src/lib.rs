@@ -1,5 +1,5 @@
 //! The process side of a tick: each role's step function driven through its channels in the
-//! order of RUNTIME.md §2, paced by `lockstep` or `realtime` (§3).
+//! order of docs/runtime.md §2, paced by `lockstep` or `realtime` (§3).
 //!
 //! The role crates implement `RobotTick` or `ReactiveTick` (teleop-model) with the same step
 //! functions the reference simulation calls; the loops here are the thin adapters around them,

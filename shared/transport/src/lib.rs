@@ -1,4 +1,4 @@
-//! The transport of RUNTIME.md section 1: one iceoryx2 publish-subscribe service per channel
+//! The transport of docs/runtime.md §1: one iceoryx2 publish-subscribe service per channel
 //! of the topology, fixed-size payloads, an event per channel so that subscribers sleep until
 //! data arrives; and, in `sys`, every system call of the workspace (clocks, signals, processes).
 //!

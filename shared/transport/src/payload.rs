@@ -1,4 +1,4 @@
-//! The fixed-size `#[repr(C)]` payloads of the channels (RUNTIME.md §1): a header, then plain
+//! The fixed-size `#[repr(C)]` payloads of the channels (docs/runtime.md §1): a header, then plain
 //! `f64` arrays, converted to and from the model's types at this edge only. Each is `Pod`, so the
 //! compiler checks that it has no padding and every bit pattern is a valid value. The channels'
 //! payloads also derive `Serialize` and `JsonSchema`: run.mcap's JSON messages and their schemas

@@ -358,7 +358,7 @@ impl<T: Payload, S: Kind> Inbox<T, S> {
     /// `wait_for`, but a wait that ends without tick `tick`'s sample hands back the newest
     /// sample of an earlier tick that arrived meanwhile (instead of dropping it as too old): on
     /// two sites a real network delivers every sample late, and the newest that arrived is the
-    /// one to use (DISTANCE.md §3).
+    /// one to use (docs/sites.md §5).
     pub fn wait_for_newest(
         &mut self,
         tick: u64,

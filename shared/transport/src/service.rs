@@ -229,7 +229,7 @@ impl<S: Kind> Session<S> {
         self.service(channel, false, settings)
     }
 
-    /// Opens the service of one of RUNTIME.md's channels.
+    /// Opens the service of one of the channels of docs/runtime.md §1.
     pub fn open_channel<T: Payload>(
         &self,
         channel: Channel,

@@ -1,4 +1,4 @@
-//! One frame on the wire (DISTANCE.md §3): a fixed 40-byte little-endian header, then the payload
+//! One frame on the wire (docs/sites.md §2): a fixed 40-byte little-endian header, then the payload
 //! bytes exactly as the iceoryx2 sample holds them (`#[repr(C)]`, `Pod`). Encoding writes into
 //! the caller's buffer and decoding reads out of it: nothing allocates on the sample path.
 //!

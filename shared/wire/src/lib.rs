@@ -1,4 +1,4 @@
-//! The wire format between two sites (DISTANCE.md §3): a payload's bytes exactly as the iceoryx2
+//! The wire format between two sites (docs/sites.md §2): a payload's bytes exactly as the iceoryx2
 //! sample holds them, behind a fixed header (magic, version, layout hash, stream, sequence, send
 //! time); the receiver's sequence tracking; and the four-timestamp clock offset estimator.
 //!

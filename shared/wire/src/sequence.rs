@@ -1,4 +1,4 @@
-//! The receiver's view of one stream's sequence numbers (DISTANCE.md §3): a sample newer than the
+//! The receiver's view of one stream's sequence numbers (docs/sites.md §2): a sample newer than the
 //! newest delivered is delivered (the numbers skipped are counted lost); one that is not is a
 //! reordered or duplicate sample, discarded and counted, so the consumer never steps back in time.
 

@@ -1,6 +1,6 @@
 //! The clock estimator over a real loopback UDP socket, pings framed by the wire format: both
 //! ends read the same CLOCK_MONOTONIC, so the offset must come out within its uncertainty of
-//! zero (DISTANCE.md §3's check of the estimator, on one host).
+//! zero (the check of the estimator that docs/sites.md §4 asks for, on one host).
 
 use std::net::UdpSocket;
 use std::time::{Duration, Instant};

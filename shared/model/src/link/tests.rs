@@ -1,4 +1,4 @@
-//! The link model of DISTANCE.md §1 on hand-checked sequences.
+//! The link model of docs/delay.md §1 on hand-checked sequences.
 
 use super::*;
 
@@ -37,7 +37,7 @@ fn delay_uses_the_sample_of_k_minus_d_and_tick_zero_before() {
     let mut link = link(0, u64::MAX, delay(3, 0), 1);
     let got: Vec<_> = (0..8).map(|k| link.deliver(k, 100 + k)).collect();
     let samples: Vec<_> = got.iter().map(|a| a.sample).collect();
-    // Today's semantics (MODEL.md §3): ticks 0-3 use the tick-0 sample, then k - 3.
+    // Today's semantics (docs/model.md §3.5): ticks 0-3 use the tick-0 sample, then k - 3.
     let want = [100, 0, 0, 0, 101, 102, 103, 104].map(|s| Some(s).filter(|&s| s > 0));
     assert_eq!(samples, want);
     let ages: Vec<_> = got.iter().map(|a| a.age).collect();
