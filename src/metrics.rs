@@ -1,4 +1,4 @@
-//! The tracking metrics of a run (RUNTIME.md §6): per-axis RMS and maximum of the position
+//! The tracking metrics of a run (docs/runtime.md §6): per-axis RMS and maximum of the position
 //! error `x_m - x_s` and the force error `f_h - f_e`; `delay` adds the figures of a delayed run.
 
 pub mod delay;
@@ -10,8 +10,8 @@ use teleop_scenario::Scenario;
 use crate::trace::TraceRow;
 pub use delay::{DelayAccumulator, DelayMetrics};
 
-/// `summary.json`'s `metrics`: the tracking figures of RUNTIME.md §6 and, beside them (new keys,
-/// the old ones unchanged), the delay figures of DISTANCE.md §2.
+/// `summary.json`'s `metrics`: the tracking figures of docs/runtime.md §6 and, beside them (new
+/// keys, the old ones unchanged), the delay figures of docs/passivity.md §1.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
 pub struct RunMetrics {
     /// Unaligned tracking errors.

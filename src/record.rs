@@ -1,4 +1,4 @@
-//! The run folder of RUNTIME.md §6: `scenario.toml`, `trace.csv`, `summary.json`, `plots/`.
+//! The run folder of docs/runtime.md §6: `scenario.toml`, `trace.csv`, `summary.json`, `plots/`.
 //! `summary.json` is typed here, every field of it, so that what the tests and the README read
 //! is written in one place.
 
@@ -17,7 +17,7 @@ use crate::sim::Outcome;
 use crate::supervisor::latency::Percentiles;
 use crate::trace::{self, TraceRow};
 
-/// `summary.json` (RUNTIME.md §6). Its field names are read by the tests and the README.
+/// `summary.json` (docs/runtime.md §6). Its field names are read by the tests and the README.
 #[derive(Debug, Serialize)]
 pub struct Summary {
     /// The scenario's name.
@@ -52,7 +52,7 @@ pub struct Summary {
 /// `summary.json` `link`: the network between the two sites, as this site's link saw it.
 #[derive(Debug, Clone, Copy, Default, Serialize)]
 pub struct LinkFigures {
-    /// The peer's clock minus this host's, µs (four-timestamp estimate, DISTANCE.md §3).
+    /// The peer's clock minus this host's, µs (four-timestamp estimate, docs/sites.md §4).
     pub offset_us: f64,
     /// Its uncertainty: the true offset lies within `offset_us ±` this (half the width of the
     /// pings' intersection, `teleop_wire::clock`), µs.

@@ -1,6 +1,6 @@
 //! The in-process reference simulation: the four roles' step functions called in the tick
-//! order of RUNTIME.md §2, with the channel semantics of MODEL.md §3 (delay, drop) applied by
-//! the same `Link` the processes use.
+//! order of docs/runtime.md §2, with the channel semantics of docs/model.md §3.5 (delay, drop)
+//! applied by the same `Link` the processes use.
 
 use nalgebra::Vector2;
 use teleop_environment::Environment;

@@ -1,4 +1,4 @@
-//! The trace of a run: one row a tick (RUNTIME.md §6), written as CSV with floats that
+//! The trace of a run: one row a tick (docs/runtime.md §6), written as CSV with floats that
 //! round-trip exactly, so two drivers' traces can be compared byte for byte.
 
 use std::cell::Cell;
@@ -35,7 +35,7 @@ pub struct TraceRow {
     pub theta_s: [f64; 3],
 }
 
-/// The CSV header, exactly as RUNTIME.md §6 lists the columns.
+/// The CSV header, exactly as docs/runtime.md §6 lists the columns.
 pub const HEADER: &str = "tick,t,x_m_1,x_m_2,x_s_1,x_s_2,v_m_1,v_m_2,v_s_1,v_s_2,f_h_1,f_h_2,\
 f_e_1,f_e_2,f_m_1,f_m_2,f_s_1,f_s_2,theta_m_1,theta_m_2,theta_m_3,theta_s_1,theta_s_2,theta_s_3";
 

@@ -1,4 +1,4 @@
-//! Faults through real processes (RUNTIME.md §5): killed, stopped and crashing roles, corrupt,
+//! Faults through real processes (docs/runtime.md §5): killed, stopped and crashing roles, corrupt,
 //! delayed and dropped channels. Each test checks what the run recorded and that nothing of it
 //! is left behind.
 
@@ -265,7 +265,7 @@ fn delays_and_drops_on_the_bilateral_channels_equal_the_reference() {
     ]);
 }
 
-/// DISTANCE.md §1's link: jittered delays delivered in order, burst losses, a delay window
+/// The link of docs/delay.md §1: jittered delays delivered in order, burst losses, a delay window
 /// whose delayed samples a later one overtakes; both drivers compute the same.
 #[test]
 fn jitter_bursts_and_delay_windows_equal_the_reference() {

@@ -1,4 +1,4 @@
-//! The paper's result, reproduced by the reference simulation (MODEL.md section 6).
+//! The paper's result, reproduced by the reference simulation (docs/model.md §6).
 
 use teleop::metrics::Metrics;
 use teleop::sim::Outcome;
@@ -28,7 +28,7 @@ fn proposed_tracks_and_beats_the_baseline() {
         p.force_error_rms[0] < b.force_error_rms[0] / 3.0,
         "{p:?} vs {b:?}"
     );
-    // MODEL.md §6: in the symmetric set-up both plants get the same input every tick.
+    // docs/model.md §6: in the symmetric set-up both plants get the same input every tick.
     assert!(p.position_error_rms[0] <= 1e-12, "{p:?}");
     assert!((p.force_error_rms[0] - 2.64).abs() < 0.05, "{p:?}");
     assert!((b.position_error_rms[0] - 0.0260).abs() < 0.001, "{b:?}");

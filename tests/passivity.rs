@@ -1,4 +1,4 @@
-//! The passivity layer through the reference simulation (DISTANCE.md §2, docs/passivity.md):
+//! The passivity layer through the reference simulation (docs/passivity.md):
 //! the proposed controller with TDPA completes at half a second of one-way delay against a stiff
 //! wall with lost samples, and its observers never see the channel generate energy.
 

@@ -1,5 +1,5 @@
 #![cfg(feature = "net")]
-//! Two sites (`teleop site`, DISTANCE.md §3) in two network namespaces joined by a veth, or over
+//! Two sites (`teleop site`, docs/sites.md) in two network namespaces joined by a veth, or over
 //! loopback where the machine cannot make namespaces: lockstep equals `teleop sim` on both
 //! sites; realtime through a relay that adds delay and jitter completes with TDPA; a partition
 //! drives both robots safe, and with `safety.recover` they resume when it heals. Each site's

@@ -1,6 +1,8 @@
-//! The metrics of a delayed run (DISTANCE.md §2): tracking errors aligned by the configured
+//! The metrics of a delayed run (docs/passivity.md §1): tracking errors aligned by the configured
 //! delay, the peak contact force, and what the passivity layer observed, dissipated and let drift.
 //! Running aggregates over a ring of the last `D + 1` ticks: no trace has to be kept for them.
+//! An aligned RMS has a term for every row, the first `D` against the tick-0 sample, and divides
+//! by all of them (docs/passivity.md §3, Settled (h)).
 
 use serde::Serialize;
 use teleop_model::signals::PassivityReport;

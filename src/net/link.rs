@@ -1,4 +1,4 @@
-//! The `link` role of a site (DISTANCE.md §3): carries the run's channels between this site's
+//! The `link` role of a site (docs/sites.md §1): carries the run's channels between this site's
 //! iceoryx2 services and zenoh. It sends every channel this site's roles publish and republishes
 //! every channel the other site's roles publish, so that each site's roles and recorder see the
 //! whole run. It also answers and sends the four-timestamp pings of the clock estimate and, on

@@ -36,7 +36,7 @@ impl Site {
         }
     }
 
-    /// The role processes it runs (DISTANCE.md §3).
+    /// The role processes it runs (docs/sites.md §1).
     pub fn processes(self) -> [Process; 2] {
         match self {
             Site::Master => [Process::Operator, Process::Master],

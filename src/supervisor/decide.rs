@@ -1,7 +1,8 @@
 //! The supervisor's decisions as a pure state machine, after Erlang/OTP's supervisors: what
 //! happens when a role says it is ready, exits, falls silent or is heard again, when a process
-//! fault is due, and when and how the run ends (RUNTIME.md §5). Time and everything observed come
-//! in as events and every effect goes out as an action, so the rules are tested without a process.
+//! fault is due, and when and how the run ends (docs/runtime.md §5). Time and everything observed
+//! come in as events and every effect goes out as an action, so the rules are tested without a
+//! process.
 
 use teleop_model::signals::Trip;
 use teleop_scenario::{FaultKind, Mode, Process, RestartPolicy, Scenario};

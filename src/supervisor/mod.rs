@@ -70,7 +70,7 @@ pub struct RunOptions {
     pub mcap: bool,
 }
 
-/// What a site's supervisor does differently (`teleop site`, DISTANCE.md §3).
+/// What a site's supervisor does differently (`teleop site`, docs/sites.md).
 #[derive(Debug, Clone)]
 pub struct SiteRun {
     /// `master` or `slave`.

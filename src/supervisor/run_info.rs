@@ -50,7 +50,7 @@ struct Iceoryx2Info {
 
 #[derive(Debug, Serialize)]
 struct ChannelInfo {
-    /// RUNTIME.md's name.
+    /// Its name in docs/runtime.md §1.
     name: &'static str,
     /// The iceoryx2 publish-subscribe service name.
     service: String,

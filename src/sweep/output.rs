@@ -1,7 +1,7 @@
 //! A study's files: `sweep.csv` (one row a set-up, in the grid's order) and `summary.json` (the
 //! grid, the counts, the boundary each series shows on the grid, the wall time). Both typed.
 //!
-//! The csv's error figures are delay-aligned (DISTANCE.md §2) and on x1, the axis the paper's
+//! The csv's error figures are delay-aligned (docs/passivity.md §1) and on x1, the axis the paper's
 //! operator pushes along; SI units (m, N, J).
 
 use std::path::Path;
