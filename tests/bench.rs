@@ -5,7 +5,7 @@
 use std::path::Path;
 use std::process::Stdio;
 
-mod common;
+use crate::common;
 use common::{assert_cleaned_up, hlog_counts, teleop};
 
 const TRANSPORTS: [&str; 8] = [

@@ -2,7 +2,7 @@
 //! (`offset_of!`), its type, each struct's size and `type_name`, and that the fields listed tile
 //! the struct, so that a field added, moved or retyped fails here until the doc says so.
 
-mod common;
+use crate::common;
 
 use std::collections::BTreeMap;
 

@@ -7,7 +7,7 @@ use std::process::Stdio;
 
 use teleop::trace::read_csv;
 
-mod common;
+use crate::common;
 use common::{assert_cleaned_up, teleop};
 
 /// The default watchdog, as the lockstep tests use it.

@@ -14,7 +14,7 @@ use teleop::trace::{HEADER, read_csv};
 use teleop_scenario::Channel;
 use teleop_transport::service::run_files;
 
-mod common;
+use crate::common;
 use common::{
     long_run, processes_of, run_writing, summary, teleop, wait_for_intervals, wait_until,
 };

@@ -23,7 +23,7 @@ use teleop_transport::payload::{BilateralSample, Header, Pins, ReadySample};
 use teleop_transport::pin::publisher_pid;
 use teleop_transport::service::{Session, Settings, remove_run_files};
 
-mod common;
+use crate::common;
 use common::{assert_cleaned_up, children_of, summary, teleop, wait_until};
 
 /// The intruder's run id, hex, when this binary runs as the intruder.
@@ -285,7 +285,7 @@ fn a_foreign_publisher_on_a_live_run_is_refused_and_the_run_equals_the_reference
     let mut intruder = Command::new(std::env::current_exe().unwrap())
         .args([
             "--exact",
-            "intruder_process",
+            "intrusion::intruder_process",
             "--nocapture",
             "--test-threads=1",
         ])
@@ -406,7 +406,7 @@ fn a_process_squatting_a_dead_producers_slot_is_detected_and_reported() {
     let mut squatter = Command::new(std::env::current_exe().unwrap())
         .args([
             "--exact",
-            "squatter_process",
+            "intrusion::squatter_process",
             "--nocapture",
             "--test-threads=1",
         ])

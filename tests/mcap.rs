@@ -14,13 +14,17 @@ use serde_json::Value;
 use teleop_scenario::topology::CHANNELS;
 use teleop_transport::service::run_files;
 
-mod common;
+use crate::common;
 use common::mcap::{assert_complete, python, read, topics};
 use common::{long_run, processes_of, run_writing, teleop, wait_for_intervals, wait_until};
 
 #[test]
+#[cfg_attr(
+    teleop_no_python_mcap,
+    ignore = "no Python with mcap and jsonschema (set TELEOP_PYTHON)"
+)]
 fn run_and_sim_write_run_mcap_that_pythons_reader_reads() {
-    let Some(python) = python() else { return };
+    let python = python();
     let dir = tempfile::tempdir().unwrap();
     let (run, sim) = (dir.path().join("run"), dir.path().join("sim"));
     let args = ["--no-plots", "--set", "run.duration_s=1", "--out"];
@@ -80,8 +84,12 @@ fn run_and_sim_write_run_mcap_that_pythons_reader_reads() {
 }
 
 #[test]
+#[cfg_attr(
+    teleop_no_python_mcap,
+    ignore = "no Python with mcap and jsonschema (set TELEOP_PYTHON)"
+)]
 fn a_killed_supervisor_leaves_run_mcap_readable_to_its_last_chunk_and_recover_completes_it() {
-    let Some(python) = python() else { return };
+    let python = python();
     let dir = tempfile::tempdir().unwrap();
     let out = std::path::absolute(dir.path().join("run")).unwrap();
     // Realtime, long enough that it is still going when killed; a 100-tick watchdog so that a

@@ -10,7 +10,7 @@ use std::process::{Child, Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-mod common;
+use crate::common;
 
 use common::netns::{self, Hosts, Pair, Side};
 use teleop_relay::uninterrupted;
@@ -170,10 +170,13 @@ fn sleeper(pair: &Pair, side: Side) -> Child {
 }
 
 #[test]
+#[cfg_attr(
+    teleop_no_netns,
+    ignore = "no network namespaces here (not root, or no `ip`)"
+)]
 fn a_dropped_pair_leaves_no_namespace_and_no_process_even_after_a_panic() {
     if let Err(reason) = netns::available() {
-        eprintln!("netns unavailable ({reason}): nothing to clean up, skipped");
-        return;
+        panic!("netns unavailable: {reason}");
     }
     // Dropped normally.
     let pair = Pair::new("drop").unwrap();
@@ -212,10 +215,13 @@ fn a_dropped_pair_leaves_no_namespace_and_no_process_even_after_a_panic() {
 }
 
 #[test]
+#[cfg_attr(
+    teleop_no_netns,
+    ignore = "no network namespaces here (not root, or no `ip`)"
+)]
 fn a_new_pair_removes_the_namespaces_of_a_dead_test_run() {
     if let Err(reason) = netns::available() {
-        eprintln!("netns unavailable ({reason}): nothing to clean up, skipped");
-        return;
+        panic!("netns unavailable: {reason}");
     }
     // No sweep of a parallel test may take the stale namespace before its process is inside.
     let sweep = netns::sweep_lock();

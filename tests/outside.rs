@@ -1,10 +1,10 @@
 //! An outside client: examples/python/tap.py, on iceoryx2's Python bindings, attaches to a live
 //! realtime run through its run.json, and prints the slave's positions, which must be the
 //! trace's; the run completes untouched (nothing rejected or foreign). Python comes from
-//! `TELEOP_PYTHON` (then a missing `iceoryx2` module fails the test) or `python3` (then it
-//! skips).
+//! `TELEOP_PYTHON` or `python3`; where neither has `iceoryx2` the tests are ignored (build.rs),
+//! and under CI they fail.
 
-mod common;
+use crate::common;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -16,29 +16,20 @@ use common::{assert_cleaned_up, summary, teleop, wait_until};
 
 const TAP: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/python/tap.py");
 
-/// The Python to run tap.py with, or `None` (skip) when none is set and python3 lacks
-/// iceoryx2.
-fn python() -> Option<String> {
-    if let Ok(python) = std::env::var("TELEOP_PYTHON") {
-        let check = Command::new(&python)
-            .args(["-c", "import iceoryx2"])
-            .output()
-            .unwrap_or_else(|e| panic!("TELEOP_PYTHON={python}: {e}"));
-        assert!(
-            check.status.success(),
-            "TELEOP_PYTHON={python} has no iceoryx2 module: {}",
-            String::from_utf8_lossy(&check.stderr)
-        );
-        return Some(python);
-    }
-    let found = Command::new("python3")
+/// The Python to run tap.py with: `TELEOP_PYTHON`, else `python3`. It must have iceoryx2: the
+/// tests that call this are ignored where build.rs found none (never under CI).
+fn python() -> String {
+    let python = std::env::var("TELEOP_PYTHON").unwrap_or_else(|_| "python3".into());
+    let check = Command::new(&python)
         .args(["-c", "import iceoryx2"])
         .output()
-        .is_ok_and(|o| o.status.success());
-    if !found {
-        eprintln!("skipped: TELEOP_PYTHON is not set and python3 has no iceoryx2 module");
-    }
-    found.then(|| "python3".to_string())
+        .unwrap_or_else(|e| panic!("{python}: {e}"));
+    assert!(
+        check.status.success(),
+        "{python} has no iceoryx2 module: {}",
+        String::from_utf8_lossy(&check.stderr)
+    );
+    python
 }
 
 /// A child that is stopped when the test ends, passed or failed: SIGINT (a supervisor then
@@ -111,8 +102,12 @@ fn slave_positions(dir: &Path) -> BTreeMap<u64, (f64, f64)> {
 }
 
 #[test]
+#[cfg_attr(
+    teleop_no_python_iceoryx2,
+    ignore = "no Python with iceoryx2 (set TELEOP_PYTHON)"
+)]
 fn tap_reads_a_live_runs_slave_positions_as_the_trace_records_them() {
-    let Some(python) = python() else { return };
+    let python = python();
     let dir = tempfile::tempdir().unwrap();
     let out: PathBuf = dir.path().join("live");
     // A long watchdog: a stall of this shared VM must not end the run while the tap reads.
@@ -175,8 +170,12 @@ fn tap_reads_a_live_runs_slave_positions_as_the_trace_records_them() {
 }
 
 #[test]
+#[cfg_attr(
+    teleop_no_python_iceoryx2,
+    ignore = "no Python with iceoryx2 (set TELEOP_PYTHON)"
+)]
 fn taps_ctypes_structures_are_the_rust_layouts() {
-    let Some(python) = python() else { return };
+    let python = python();
     let output = Command::new(&python)
         .args([TAP, "--layouts"])
         .output()

@@ -5,7 +5,7 @@ use teleop::sim::Outcome;
 use teleop::trace::TraceRow;
 use teleop_scenario::Scenario;
 
-mod common;
+use crate::common;
 use common::reference::{run, shipped as load};
 
 fn position_rms(rows: &[TraceRow]) -> f64 {

@@ -7,7 +7,7 @@ use teleop::sim::Outcome;
 use teleop::trace::TraceRow;
 use teleop_scenario::Scenario;
 
-mod common;
+use crate::common;
 use common::reference::{run, shipped};
 
 /// The paper scenario with `overrides`.

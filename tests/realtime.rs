@@ -2,7 +2,7 @@
 //! from the kernel into summary.json; a user without the capability runs on as before and is
 //! told in one line; bad priorities start nothing.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 use std::process::{Command, Output};
@@ -43,11 +43,9 @@ fn short_run(command: &mut Command, out: &Path, rt: &str) -> Output {
 }
 
 #[test]
+#[cfg_attr(teleop_no_fifo, ignore = "this user may not use SCHED_FIFO")]
 fn every_role_is_granted_fifo_at_the_priority_and_the_supervisor_one_below() {
-    if !fifo_permitted() {
-        eprintln!("skipped: this user may not use SCHED_FIFO");
-        return;
-    }
+    assert!(fifo_permitted(), "this user may not use SCHED_FIFO");
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("rt");
     let output = short_run(&mut teleop(), &out, "10");
@@ -72,14 +70,18 @@ fn every_role_is_granted_fifo_at_the_priority_and_the_supervisor_one_below() {
 }
 
 #[test]
+#[cfg_attr(
+    any(teleop_no_setpriv, teleop_no_fifo),
+    ignore = "no setpriv, or no capability to drop"
+)]
 fn without_the_capability_the_run_goes_on_and_says_so_once() {
     // Root without CAP_SYS_NICE and CAP_IPC_LOCK, with RLIMIT_RTPRIO 0: what an ordinary user
     // has. setpriv (util-linux) drops them for the run and every process it starts.
     let setpriv = Command::new("setpriv").arg("--version").output();
-    if !setpriv.is_ok_and(|o| o.status.success()) || !fifo_permitted() {
-        eprintln!("skipped: no setpriv, or no capability to drop");
-        return;
-    }
+    assert!(
+        setpriv.is_ok_and(|o| o.status.success()) && fifo_permitted(),
+        "no setpriv, or no capability to drop"
+    );
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("refused");
     let mut command = Command::new("prlimit");

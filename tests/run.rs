@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 use teleop::trace::read_csv;
 use teleop_transport::service::run_files;
 
-mod common;
+use crate::common;
 use common::{assert_cleaned_up, children_of, hlog_counts, processes_of, run_id, summary, teleop};
 use teleop_scenario::Channel;
 

@@ -11,9 +11,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
-mod common;
+use crate::common;
 
-use common::mcap::{assert_complete, python, read};
+use common::mcap::{assert_complete, has_python, python, read};
 use common::netns::{Hosts, Side};
 use common::{hlog_counts, summary, teleop};
 
@@ -281,7 +281,8 @@ fn lockstep_on_two_sites_equals_the_reference_on_both_with_tick_delays() {
     }
     // Each site's run.mcap has every channel, the other site's through its link, a message a
     // tick, as Python's reader reads it.
-    if let Some(python) = python() {
+    if has_python() {
+        let python = python();
         for (dir, driver) in [(&f.master, "site master"), (&f.slave, "site slave")] {
             let report = read(&python, &dir.join("run.mcap"), false);
             assert_eq!(
@@ -541,15 +542,16 @@ fn lockstep_over_udp_is_refused() {
 }
 
 #[test]
+#[cfg_attr(teleop_no_fifo, ignore = "this user may not use SCHED_FIFO")]
 fn rt_on_two_sites_grants_fifo_to_each_sites_roles_and_link() {
     // Whether this user may hand out SCHED_FIFO at all (root here; not on every CI box).
     let probe = std::process::Command::new("chrt")
         .args(["-f", "10", "true"])
         .status();
-    if !probe.is_ok_and(|s| s.success()) {
-        eprintln!("skipped: this user may not use SCHED_FIFO");
-        return;
-    }
+    assert!(
+        probe.is_ok_and(|s| s.success()),
+        "this user may not use SCHED_FIFO"
+    );
     let hosts = Hosts::new("rt");
     let endpoint = format!("tcp/{}", listen_on_b(&hosts));
     let run = realtime(1, &["--rt", "10"]);

@@ -16,7 +16,7 @@ use teleop::net::credentials::HOW_TO_MAKE;
 use teleop_transport::service::{remove_run_files, run_files};
 use teleop_transport::stale::{run_folder, runs_on_disk};
 
-mod common;
+use crate::common;
 use common::netns::{Hosts, Side};
 use common::{children_of, processes_of, summary, wait_until};
 

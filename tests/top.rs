@@ -8,7 +8,7 @@ use std::time::Duration;
 
 use teleop_scenario::topology::CHANNELS;
 
-mod common;
+use crate::common;
 use common::{assert_cleaned_up, long_run, run_writing, summary, teleop, wait_until};
 
 /// A tmux server of this test alone (its own socket): killed, with its sessions, at the end.
@@ -76,11 +76,12 @@ fn shows_every_line(screen: &str) -> bool {
 }
 
 #[test]
+#[cfg_attr(teleop_no_tmux, ignore = "tmux is not installed")]
 fn top_shows_a_live_run_in_tmux_and_quits_on_q() {
-    if Command::new("tmux").arg("-V").output().is_err() {
-        eprintln!("skipped: tmux is not installed");
-        return;
-    }
+    assert!(
+        Command::new("tmux").arg("-V").output().is_ok(),
+        "tmux is not installed"
+    );
     let dir = tempfile::tempdir().unwrap();
     let out = std::path::absolute(dir.path().join("run")).unwrap();
     // Long enough to outlast the test (it is interrupted at the end); a 500-tick watchdog so that

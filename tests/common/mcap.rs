@@ -9,29 +9,28 @@ use teleop_scenario::topology::CHANNELS;
 
 use super::summary;
 
-/// The Python to read with, or `None` (and a line saying the test skips) if it cannot.
-pub fn python() -> Option<PathBuf> {
-    let (python, required) = match std::env::var_os("TELEOP_PYTHON") {
-        Some(p) => (PathBuf::from(p), true),
-        None => (PathBuf::from("python3"), false),
-    };
+/// The Python to read with: `TELEOP_PYTHON`, else `python3`. It must have `mcap` and
+/// `jsonschema`: the tests that need them are ignored where build.rs found neither (never under
+/// CI), and a test that only checks run.mcap in passing asks `has_python()` first.
+pub fn python() -> PathBuf {
+    let python = std::env::var_os("TELEOP_PYTHON").map_or_else(|| "python3".into(), PathBuf::from);
     let has_modules = Command::new(&python)
         .args(["-c", "import mcap, jsonschema"])
         .stderr(Stdio::null())
         .status()
         .is_ok_and(|s| s.success());
-    match (has_modules, required) {
-        (true, _) => Some(python),
-        (false, true) => panic!(
-            "TELEOP_PYTHON={} lacks the modules `mcap` and `jsonschema` \
-             (.ci/python-requirements.txt)",
-            python.display()
-        ),
-        (false, false) => {
-            eprintln!("skipped: python3 has no `mcap`/`jsonschema` module (set TELEOP_PYTHON)");
-            None
-        }
-    }
+    assert!(
+        has_modules,
+        "{} lacks the modules `mcap` and `jsonschema` (.ci/python-requirements.txt)",
+        python.display()
+    );
+    python
+}
+
+/// Whether build.rs found a Python that reads MCAP (always so under CI, where a missing one then
+/// fails in `python()`).
+pub const fn has_python() -> bool {
+    cfg!(not(teleop_no_python_mcap))
 }
 
 /// tests/python/read_mcap.py's report of `file` (`--stream`: read from the start, no summary).

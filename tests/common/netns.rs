@@ -293,6 +293,10 @@ impl Hosts {
     pub fn new(tag: &str) -> Hosts {
         match available() {
             Ok(()) => Hosts::Netns(Pair::new(tag).unwrap_or_else(|e| panic!("netns pair: {e}"))),
+            // Under CI the namespaces are what these tests are for (.ci/run installs iproute2).
+            Err(reason) if std::env::var_os("CI").is_some() => {
+                panic!("netns unavailable under CI: {reason}")
+            }
             Err(reason) => {
                 eprintln!("netns unavailable ({reason}): running over loopback");
                 Hosts::Loopback
