@@ -5,8 +5,10 @@
 
 use std::process::{Command, Stdio};
 
-/// Each capability: the cfg set when it is missing, and how to probe it.
-const PROBES: [(&str, fn() -> bool); 6] = [
+/// A capability: the cfg set when it is missing, and how to probe for it.
+type Probe = (&'static str, fn() -> bool);
+
+const PROBES: [Probe; 6] = [
     ("teleop_no_tmux", || succeeds("tmux", &["-V"])),
     ("teleop_no_fifo", || succeeds("chrt", &["-f", "10", "true"])),
     ("teleop_no_setpriv", || succeeds("setpriv", &["--version"])),

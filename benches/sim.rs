@@ -4,7 +4,7 @@
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use std::hint::black_box;
-use teleop::sim::simulate;
+use teleop_reference::simulate;
 use teleop_scenario::Scenario;
 
 fn paper_run(c: &mut Criterion) {

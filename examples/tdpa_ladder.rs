@@ -5,7 +5,7 @@
 
 use std::path::Path;
 
-use teleop::sim::{Outcome, simulate_ticks};
+use teleop_reference::{Outcome, simulate_ticks};
 use teleop_scenario::Scenario;
 
 const DELAYS_MS: [u64; 8] = [0, 5, 10, 25, 50, 100, 250, 500];

@@ -6,12 +6,15 @@ use std::process::ExitCode;
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
 use std::io::IsTerminal;
-use teleop::mcap_file::{Clock, McapFile};
-use teleop::metrics::RunAccumulator;
-use teleop::record::{self, Summary};
-use teleop::sim::{Outcome, Simulation};
-use teleop::thinned::ThinnedRows;
-use teleop::{supervisor, table};
+use teleop_record::metrics::RunAccumulator;
+use teleop_record::summary::{self, Summary};
+use teleop_record::table;
+use teleop_record::thinned::ThinnedRows;
+use teleop_reference::{Outcome, Simulation};
+use teleop_rundir::mcap_file::{Clock, McapFile};
+use teleop_supervisor as supervisor;
+
+mod role;
 use teleop_scenario::{Mode, Process, Scenario, ScenarioError};
 
 #[derive(Parser)]
@@ -136,13 +139,13 @@ enum Command {
     },
     /// Delay studies on the in-process reference: a grid of set-ups on all cores, or one
     /// series' stability boundary by bisection.
-    Sweep(teleop::sweep::SweepArgs),
+    Sweep(teleop_sweep::SweepArgs),
     /// Latency of the iceoryx2 transport against UDP, a Unix socket, a pipe and threads, side
     /// by side in one run.
-    Bench(teleop::bench::BenchArgs),
+    Bench(teleop_bench::BenchArgs),
     /// The ponger of `teleop bench` (started by it).
     #[command(hide = true)]
-    BenchPeer(teleop::bench::PeerArgs),
+    BenchPeer(teleop_bench::PeerArgs),
     /// One role process of a run (started by `teleop run`).
     #[command(hide = true)]
     Role {
@@ -209,7 +212,7 @@ them:
 /// `teleop site --help`'s closing text.
 fn site_help() -> String {
     #[cfg(feature = "net")]
-    let recipe = teleop::net::credentials::HOW_TO_MAKE;
+    let recipe = teleop_link::credentials::HOW_TO_MAKE;
     #[cfg(not(feature = "net"))]
     let recipe = "(build with --features net to see the openssl commands)\n";
     format!("{SITE_HELP}{recipe}")
@@ -287,8 +290,8 @@ impl ScenarioArgs {
         let dir = self
             .out
             .clone()
-            .unwrap_or_else(|| record::default_run_dir(&name));
-        record::create_run_dir(&dir, scenario)?;
+            .unwrap_or_else(|| summary::default_run_dir(&name));
+        summary::create_run_dir(&dir, scenario)?;
         Ok((name, dir))
     }
 }
@@ -356,7 +359,7 @@ fn main() -> ExitCode {
                 std::thread::sleep(std::time::Duration::from_millis(20));
             }
             loop {
-                if teleop::interrupted::recover_stale_run(run_id) {
+                if teleop_rundir::recover::recover_stale_run(run_id) {
                     break;
                 }
                 // Every node already gone (cleaned by a survivor): only the files are left.
@@ -372,10 +375,10 @@ fn main() -> ExitCode {
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::Top { run } => teleop::top::main(run.as_deref()),
-        Command::Sweep(args) => teleop::sweep::main(args),
-        Command::Bench(args) => teleop::bench::run(&args),
-        Command::BenchPeer(args) => teleop::bench::peer::main(&args).map(|()| ExitCode::SUCCESS),
+        Command::Top { run } => teleop_top::main(run.as_deref()),
+        Command::Sweep(args) => teleop_sweep::main(args),
+        Command::Bench(args) => teleop_bench::run(&args),
+        Command::BenchPeer(args) => teleop_bench::peer::main(&args).map(|()| ExitCode::SUCCESS),
         Command::Role {
             process,
             run_id,
@@ -403,7 +406,7 @@ fn main() -> ExitCode {
                 eprintln!("error: {refused}");
                 return ExitCode::from(refused.code);
             }
-            if let Some(refused) = e.downcast_ref::<teleop::interrupted::Refused>() {
+            if let Some(refused) = e.downcast_ref::<teleop_rundir::recover::Refused>() {
                 eprintln!("error: {refused}");
                 return ExitCode::from(2);
             }
@@ -417,7 +420,7 @@ fn sim(args: ScenarioArgs) -> Result<ExitCode> {
     let scenario = args.load()?;
     let (name, dir) = args.run_dir(&scenario)?;
     // Written and summarised as it goes: a run of any length keeps no trace in memory.
-    let mut trace = record::TraceFile::create(&dir)?;
+    let mut trace = summary::TraceFile::create(&dir)?;
     let mut figure_rows = ThinnedRows::for_ticks(scenario.run.ticks());
     let mut metrics = RunAccumulator::for_scenario(&scenario);
     let mut mcap = match args.no_mcap {
@@ -446,9 +449,9 @@ fn sim(args: ScenarioArgs) -> Result<ExitCode> {
         &outcome,
         metrics.finish(),
     );
-    record::write_summary(&dir, &summary)?;
+    summary::write_summary(&dir, &summary)?;
     if !args.no_plots {
-        record::write_plots(&dir, &scenario, figure_rows.rows())?;
+        teleop_plots::write_plots(&dir, &scenario, figure_rows.rows())?;
     }
     println!("{}", table::metrics_table(&summary.metrics));
     println!(
@@ -613,7 +616,7 @@ fn scenario_hash(scenario: &Scenario) -> u64 {
 
 #[cfg(feature = "net")]
 fn check_endpoint(endpoint: &str) -> Result<(), String> {
-    teleop::net::config::parse_locator(endpoint).map(|_| ())
+    teleop_link::config::parse_locator(endpoint).map(|_| ())
 }
 
 #[cfg(not(feature = "net"))]
@@ -627,7 +630,7 @@ const NO_NET: &str =
 
 #[cfg(feature = "net")]
 fn check_credentials(dir: &std::path::Path, site: &str) -> Result<(), String> {
-    teleop::net::credentials::Credentials::from_dir(dir, site)
+    teleop_link::credentials::Credentials::from_dir(dir, site)
         .map(|_| ())
         .map_err(|e| format!("{e:#}"))
 }
@@ -650,17 +653,18 @@ fn link(
     wait_s: f64,
     credentials: Option<PathBuf>,
 ) -> Result<ExitCode> {
-    use teleop::net::config::{Credentials, Endpoint, use_one_worker};
-    use teleop::net::{Site, link};
+    use teleop_link::config::{Credentials, Endpoint, use_one_worker};
+    use teleop_link::{Site, link};
+    // First: it may execute the process again, which would undo the memory lock.
+    use_one_worker()?;
     if lock_memory {
         // Its failure shows in the summary (`memory_locked`, read from the link's VmLck).
         let _ = teleop_transport::sys::lock_memory();
     }
-    use_one_worker();
     // A refused TLS handshake (a peer with the wrong certificate) is seen only by the listening
     // site's zenoh, which logs it: that line reaches the user, and zenoh's errors; its other
     // warnings (one per connect retry) do not. RUST_LOG overrides.
-    zenoh::init_log_from_env_or("error,zenoh_link_tls::unicast=warn");
+    teleop_link::init_log();
     let endpoint = match (listen, connect) {
         (Some(l), _) => Endpoint::Listen(l),
         (None, Some(c)) => Endpoint::Connect(c),
@@ -721,12 +725,13 @@ fn supervise_and_report(
     no_plots: bool,
 ) -> Result<ExitCode> {
     let result = supervisor::run(scenario, name, dir, options)?;
+    teleop_plots::write_latency_figure(dir, result.latency_curves.clone())?;
     if !no_plots {
-        record::write_plots(dir, scenario, result.figure_rows.rows())?;
+        teleop_plots::write_plots(dir, scenario, result.figure_rows.rows())?;
     }
     println!("{}", table::metrics_table(&result.summary.metrics));
     println!("{}", table::latency_table(&result.channels));
-    let happened: Vec<&record::FaultEntry> = result
+    let happened: Vec<&summary::FaultEntry> = result
         .summary
         .faults
         .iter()
@@ -757,7 +762,7 @@ fn supervise_and_report(
 }
 
 fn recover(dir: &std::path::Path) -> Result<ExitCode> {
-    let recovered = teleop::interrupted::recover(dir, None)?;
+    let recovered = teleop_rundir::recover::recover(dir, None)?;
     println!("{}", recovered.announcement());
     Ok(ExitCode::SUCCESS)
 }
@@ -783,7 +788,7 @@ fn role(
     let resume = resume_tick.map(|tick| {
         let s = resume_state.unwrap_or_default();
         let at = |i: usize| s.get(i).copied().unwrap_or(0.0);
-        teleop::role::Resume {
+        crate::role::Resume {
             tick,
             state: teleop_model::robot::ResumeState {
                 x: [at(0), at(1)],
@@ -796,7 +801,7 @@ fn role(
         // Its failure shows in the summary (`memory_locked`, read from the role's VmLck).
         let _ = teleop_transport::sys::lock_memory();
     }
-    teleop::role::run(process, run_id, scenario, resume)?;
+    crate::role::run(process, run_id, scenario, resume)?;
     Ok(ExitCode::SUCCESS)
 }
 

@@ -4,7 +4,7 @@
 use assert_cmd::Command;
 use predicates::prelude::*;
 use std::path::Path;
-use teleop::trace::{HEADER, read_csv};
+use teleop_record::trace::{HEADER, read_csv};
 
 fn teleop() -> Command {
     Command::cargo_bin("teleop").unwrap()
@@ -29,7 +29,7 @@ fn sim_writes_a_complete_run_folder() {
     assert_eq!(rows[19_999].tick, 19_999);
     // Floats round-trip: writing the parsed rows again gives the same text.
     let mut again = Vec::new();
-    teleop::trace::write_csv(&rows, &mut again).unwrap();
+    teleop_record::trace::write_csv(&rows, &mut again).unwrap();
     assert_eq!(String::from_utf8(again).unwrap(), trace);
 
     let summary: serde_json::Value =

@@ -5,7 +5,7 @@
 use std::path::Path;
 use std::process::Stdio;
 
-use teleop::trace::read_csv;
+use teleop_record::trace::read_csv;
 
 use crate::common;
 use common::{assert_cleaned_up, teleop};

@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::time::Duration;
 
-use teleop::trace::{HEADER, read_csv};
+use teleop_record::trace::{HEADER, read_csv};
 use teleop_scenario::Channel;
 use teleop_transport::service::run_files;
 

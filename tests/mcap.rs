@@ -117,7 +117,7 @@ fn a_killed_supervisor_leaves_run_mcap_readable_to_its_last_chunk_and_recover_co
     wait_until(
         "the killed run's files to go",
         Duration::from_secs(60),
-        || teleop::interrupted::recover_stale_run(id) || run_files(id).is_empty(),
+        || teleop_rundir::recover::recover_stale_run(id) || run_files(id).is_empty(),
     );
 
     // Read from the start as far as it goes: whole chunks only, every message complete.

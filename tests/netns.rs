@@ -36,8 +36,7 @@ struct Relay {
 
 impl Drop for Relay {
     fn drop(&mut self) {
-        // SAFETY: kill(2) on our own child, not yet reaped.
-        unsafe { libc::kill(self.child.id() as i32, libc::SIGTERM) };
+        let _ = teleop_transport::sys::send_signal(self.child.id() as i32, libc::SIGTERM);
         let _ = self.child.wait();
     }
 }

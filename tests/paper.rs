@@ -1,8 +1,8 @@
 //! The paper's result, reproduced by the reference simulation (docs/model.md §6).
 
-use teleop::metrics::Metrics;
-use teleop::sim::Outcome;
-use teleop::trace::TraceRow;
+use teleop_record::metrics::Metrics;
+use teleop_record::outcome::Outcome;
+use teleop_record::trace::TraceRow;
 use teleop_scenario::Scenario;
 
 use crate::common;

@@ -4,8 +4,8 @@
 
 use std::path::Path;
 
-use teleop::metrics::DelayAccumulator;
-use teleop::sim::{Outcome, simulate_ticks};
+use teleop_record::metrics::DelayAccumulator;
+use teleop_reference::{Outcome, simulate_ticks};
 use teleop_scenario::Scenario;
 
 /// `scenario` (relative to the package) with `overrides`, `delay` ticks each way and a loss of

@@ -2,9 +2,9 @@
 //! the springs balance, and, unlike the proposed controller, it keeps running under a delay
 //! within its damping condition.
 
-use teleop::metrics::Metrics;
-use teleop::sim::Outcome;
-use teleop::trace::TraceRow;
+use teleop_record::metrics::Metrics;
+use teleop_record::outcome::Outcome;
+use teleop_record::trace::TraceRow;
 use teleop_scenario::Scenario;
 
 use crate::common;

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
-use teleop::trace::read_csv;
+use teleop_record::trace::read_csv;
 use teleop_transport::service::run_files;
 
 use crate::common;

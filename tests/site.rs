@@ -24,8 +24,7 @@ struct Started(Child);
 impl Drop for Started {
     fn drop(&mut self) {
         if matches!(self.0.try_wait(), Ok(None)) {
-            // SAFETY: kill(2) on our own child, not yet reaped.
-            unsafe { libc::kill(self.0.id() as i32, libc::SIGTERM) };
+            let _ = teleop_transport::sys::send_signal(self.0.id() as i32, libc::SIGTERM);
             let until = Instant::now() + Duration::from_secs(10);
             while matches!(self.0.try_wait(), Ok(None)) && Instant::now() < until {
                 std::thread::sleep(Duration::from_millis(20));
@@ -349,8 +348,7 @@ fn a_partition_drives_both_robots_safe() {
         );
         std::thread::sleep(Duration::from_millis(20));
     }
-    // SAFETY: kill(2) on our own child.
-    unsafe { libc::kill(relay.0.id() as i32, libc::SIGKILL) };
+    let _ = teleop_transport::sys::send_signal(relay.0.id() as i32, libc::SIGKILL);
     relay.wait("the relay");
     let (ms, ss) = (master.wait("the master site"), slave.wait("the slave site"));
     assert_eq!(ms.code(), Some(1));
@@ -382,11 +380,9 @@ fn with_safety_recover_both_robots_resume_when_a_partition_heals() {
     // watchdogs, then heals: what was held back arrives, and the robots take their partners'
     // samples again.
     let pid = relay.0.id() as i32;
-    // SAFETY: kill(2) on our own child, not yet reaped.
-    unsafe { libc::kill(pid, libc::SIGSTOP) };
+    let _ = teleop_transport::sys::send_signal(pid, libc::SIGSTOP);
     std::thread::sleep(Duration::from_secs(2));
-    // SAFETY: as above.
-    unsafe { libc::kill(pid, libc::SIGCONT) };
+    let _ = teleop_transport::sys::send_signal(pid, libc::SIGCONT);
     let (ms, ss) = (master.wait("the master site"), slave.wait("the slave site"));
     for (dir, status, robot) in [(&f.master, ms, "master"), (&f.slave, ss, "slave")] {
         let sum = summary(dir);
@@ -444,8 +440,7 @@ fn a_killed_link_is_restarted_and_both_sites_go_on() {
         .into_iter()
         .find(|(_, cmd)| cmd.contains(" link "))
         .expect("the slave site's link");
-    // SAFETY: kill(2) on a grandchild of this test, alive (just listed).
-    unsafe { libc::kill(link.0 as i32, libc::SIGKILL) };
+    let _ = teleop_transport::sys::send_signal(link.0 as i32, libc::SIGKILL);
     let (ms, ss) = (master.wait("the master site"), slave.wait("the slave site"));
     let (m, s) = (summary(&f.master), summary(&f.slave));
     assert!(ms.success() && ss.success(), "master {m}\nslave {s}");

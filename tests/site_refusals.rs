@@ -12,7 +12,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use teleop::net::credentials::HOW_TO_MAKE;
+use teleop_link::credentials::HOW_TO_MAKE;
 use teleop_transport::service::{remove_run_files, run_files};
 use teleop_transport::stale::{run_folder, runs_on_disk};
 
@@ -220,7 +220,9 @@ fn errors(stderr: &str) -> Vec<&str> {
 /// Rows of the run folder's trace (its header aside).
 fn trace_rows(dir: &Path) -> usize {
     std::fs::read_to_string(dir.join("trace.csv")).map_or(0, |t| {
-        t.lines().filter(|l| *l != teleop::trace::HEADER).count()
+        t.lines()
+            .filter(|l| *l != teleop_record::trace::HEADER)
+            .count()
     })
 }
 

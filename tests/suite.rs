@@ -21,6 +21,5 @@ mod run;
 mod site;
 mod site_refusals;
 mod sweep;
-mod tls;
 mod top;
 mod walls;

@@ -132,12 +132,8 @@ fn top_shows_a_live_run_in_tmux_and_quits_on_q() {
     // Its shell's command line names the run: gone before the run's processes are counted.
     drop(tmux);
     // Interrupted, the run ends as usual: top left nothing of its own in the run's files.
-    // SAFETY: `kill` only sends a signal to the child this test started (and still holds).
-    assert_eq!(
-        unsafe { libc::kill(run.0.id() as i32, libc::SIGINT) },
-        0,
-        "interrupting the run"
-    );
+    teleop_transport::sys::send_signal(run.0.id() as i32, libc::SIGINT)
+        .expect("interrupting the run");
     let status = run.0.wait().unwrap();
     let s = summary(&out);
     assert_eq!(s["outcome"], "interrupted", "{status:?}");

@@ -1,6 +1,8 @@
 //! The design's walls, checked from the manifests and the sources: the model and the roles
-//! know nothing of the transport, role crates meet only through channels, and every channel
-//! name is written in one source file, the topology.
+//! know nothing of the transport, role crates meet only through channels, the record, the
+//! reference and the sweep know nothing of processes, the supervisor nothing of the network,
+//! the terminal or figures, nothing reaches back up to the binary, and every channel name is
+//! written in one source file, the topology.
 
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
@@ -111,6 +113,88 @@ fn role_crates_do_not_import_each_other() {
         let reach = reachable(krate);
         for other in ROLES.iter().filter(|&&o| o != krate) {
             assert!(!reach.contains(*other), "{krate} reaches {other}");
+        }
+    }
+}
+
+#[test]
+fn the_record_the_reference_and_the_sweep_never_reach_the_transport() {
+    // They run inside a supervisor and inside `teleop sim` and `teleop sweep` alike: pure.
+    for krate in [
+        "teleop-record",
+        "teleop-reference",
+        "teleop-plots",
+        "teleop-sweep",
+    ] {
+        let reach = reachable(krate);
+        for forbidden in [
+            "iceoryx2",
+            "teleop-transport",
+            "teleop-tick",
+            "teleop-rundir",
+            "teleop-supervisor",
+            "zenoh",
+            "libc",
+            "nix",
+        ] {
+            assert!(
+                !reach.contains(forbidden),
+                "{krate} reaches {forbidden}: {reach:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn the_supervisor_never_reaches_the_network_the_terminal_or_figures() {
+    // A site's link is its own process and `teleop top` a viewer; figures are drawn after a run.
+    let reach = reachable("teleop-supervisor");
+    for forbidden in [
+        "zenoh",
+        "teleop-link",
+        "ratatui",
+        "teleop-top",
+        "plotters",
+        "teleop-plots",
+        "teleop-sweep",
+        "teleop-bench",
+        "clap",
+    ] {
+        assert!(
+            !reach.contains(forbidden),
+            "teleop-supervisor reaches {forbidden}: {reach:?}"
+        );
+    }
+}
+
+#[test]
+fn nothing_reaches_back_up_to_the_binary_or_a_command() {
+    // Commands sit on the libraries, never the other way: the binary is `teleop` alone, and no
+    // library reaches a command crate other than through the binary.
+    let commands = ["teleop-sweep", "teleop-bench", "teleop-top"];
+    for (krate, _) in members().iter().filter(|(n, _)| n != "teleop") {
+        let reach = reachable(krate);
+        assert!(!reach.contains("teleop"), "{krate} reaches the binary");
+        for command in commands.iter().filter(|&&c| c != krate) {
+            assert!(!reach.contains(*command), "{krate} reaches {command}");
+        }
+    }
+}
+
+#[test]
+fn zenoh_comes_in_through_the_link_alone() {
+    // One optional dependency of the binary (feature `net`) instead of cfg sites everywhere.
+    for (krate, dir) in members() {
+        let manifest = read_toml(&dir.join("Cargo.toml"));
+        let Some(deps) = manifest.get("dependencies").and_then(|d| d.as_table()) else {
+            continue;
+        };
+        let has_zenoh = deps.contains_key("zenoh");
+        let allowed = ["teleop-link", "teleop-bench", "teleop"].contains(&krate.as_str());
+        assert!(!has_zenoh || allowed, "{krate} depends on zenoh");
+        if has_zenoh && krate != "teleop-link" {
+            let optional = deps["zenoh"].get("optional").and_then(|o| o.as_bool());
+            assert_eq!(optional, Some(true), "{krate}: zenoh must be optional");
         }
     }
 }

@@ -4,7 +4,7 @@
 
 use std::ffi::OsStr;
 use std::net::Ipv4Addr;
-use std::os::fd::AsRawFd;
+use std::os::fd::AsFd;
 use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::sync::{Mutex, MutexGuard, OnceLock, PoisonError};
@@ -85,8 +85,7 @@ fn remove(name: &str) {
             break;
         }
         for pid in pids {
-            // SAFETY: kill(2) with a pid the kernel just listed; no memory is involved.
-            unsafe { libc::kill(pid, libc::SIGKILL) };
+            let _ = teleop_transport::sys::send_signal(pid, libc::SIGKILL);
         }
         std::thread::sleep(std::time::Duration::from_millis(5));
     }
@@ -99,8 +98,7 @@ pub fn available() -> Result<(), String> {
     static PROBE: OnceLock<Result<(), String>> = OnceLock::new();
     PROBE
         .get_or_init(|| {
-            // SAFETY: geteuid(2) has no preconditions.
-            if unsafe { libc::geteuid() } != 0 {
+            if !teleop_transport::sys::is_root() {
                 return Err("not root".into());
             }
             ip(&["-V"]).map_err(|e| format!("no ip command: {e}"))?;
@@ -243,9 +241,8 @@ impl Pair {
         // own thread stays where it was.
         std::thread::scope(|s| {
             s.spawn(|| {
-                // SAFETY: setns(2) on an open namespace file; it changes this thread only.
-                let rc = unsafe { libc::setns(ns.as_raw_fd(), libc::CLONE_NEWNET) };
-                assert_eq!(rc, 0, "setns {path}: {}", std::io::Error::last_os_error());
+                teleop_transport::sys::enter_network_namespace(ns.as_fd())
+                    .unwrap_or_else(|e| panic!("setns {path}: {e}"));
                 f()
             })
             .join()

@@ -3,8 +3,8 @@
 
 use std::path::Path;
 
-use teleop::sim::{Outcome, simulate};
-use teleop::trace::TraceRow;
+use teleop_record::trace::TraceRow;
+use teleop_reference::{Outcome, simulate};
 use teleop_scenario::Scenario;
 
 /// `scenarios/<name>.toml` of the package with `overrides` (`--set` syntax).

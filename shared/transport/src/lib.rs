@@ -5,14 +5,19 @@
 //! Only the process drivers use this; the model and the controllers know nothing of it.
 
 pub mod clock;
+#[allow(unsafe_code)] // the futex word shared between processes, as iceoryx2's event traits require
 pub mod futex_event;
 pub mod kind;
+#[allow(unsafe_code)]
+// iceoryx2's `type_name`, unsafe to implement, called as the derive declares it
 pub mod payload;
 pub mod pin;
+#[allow(unsafe_code)] // a loaned sample written in full before `assume_init`
 pub mod port;
 pub mod service;
 pub mod shutdown;
 pub mod stale;
+#[allow(unsafe_code)] // the system calls nix and rustix do not wrap, each with its SAFETY note
 pub mod sys;
 
 use std::fmt;

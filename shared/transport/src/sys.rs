@@ -512,6 +512,17 @@ pub fn raw(fd: &OwnedFd) -> RawFd {
     fd.as_raw_fd()
 }
 
+/// Whether this process runs as root (effective uid 0): what making network namespaces needs.
+pub fn is_root() -> bool {
+    nix::unistd::geteuid().is_root()
+}
+
+/// Moves the calling thread (only it) into the network namespace whose file is open at
+/// `namespace` (setns(2) with CLONE_NEWNET).
+pub fn enter_network_namespace(namespace: BorrowedFd<'_>) -> io::Result<()> {
+    nix::sched::setns(namespace, nix::sched::CloneFlags::CLONE_NEWNET).map_err(io::Error::from)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

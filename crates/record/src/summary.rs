@@ -1,0 +1,446 @@
+//! The run folder of docs/runtime.md §6: `scenario.toml`, `trace.csv`, `summary.json`, `plots/`.
+//! `summary.json` is typed here, every field of it, so that what the tests and the README read
+//! is written in one place.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::path::{Path, PathBuf};
+use std::time::SystemTime;
+
+use anyhow::{Context, Result};
+use serde::Serialize;
+use teleop_scenario::{Fault, Process, Scenario};
+
+use crate::latency::Percentiles;
+use crate::metrics::RunMetrics;
+use crate::outcome::Outcome;
+use crate::trace::{self, TraceRow};
+
+/// `summary.json` (docs/runtime.md §6). Its field names are read by the tests and the README.
+#[derive(Debug, Serialize)]
+pub struct Summary {
+    /// The scenario's name.
+    pub scenario: String,
+    /// `sim` (in-process reference) or `run` (four processes).
+    pub driver: &'static str,
+    /// Rows in the trace.
+    pub ticks: u64,
+    /// `completed`, `safe-stop`, `failed` or `interrupted`.
+    pub outcome: &'static str,
+    /// Why the run ended other than `completed`.
+    pub reason: Option<String>,
+    /// Tracking figures, and the delay figures beside them.
+    pub metrics: RunMetrics,
+    /// Per channel latency figures, by channel name (filled by the process runtime).
+    pub channels: BTreeMap<&'static str, ChannelFigures>,
+    /// Per process figures (filled by the process runtime).
+    pub processes: Processes,
+    /// The scenario's faults, then what was injected and detected, in order.
+    pub faults: Vec<FaultEntry>,
+    /// What only a run through processes has (`run_id`, `mode`, `reference`, pace).
+    #[serde(flatten)]
+    pub run: Option<RunFacts>,
+    /// `teleop site`: which site this record is of.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub site: Option<&'static str>,
+    /// `teleop site`: what the site's link saw of the network.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub link: Option<LinkFigures>,
+}
+
+/// `summary.json` `link`: the network between the two sites, as this site's link saw it.
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct LinkFigures {
+    /// The peer's clock minus this host's, µs (four-timestamp estimate, docs/sites.md §4).
+    pub offset_us: f64,
+    /// Its uncertainty: the true offset lies within `offset_us ±` this (half the width of the
+    /// pings' intersection, `teleop_wire::clock`), µs.
+    pub offset_uncertainty_us: f64,
+    /// Round trip of the pings, p50 and p99, µs.
+    pub round_trip_p50_us: f64,
+    /// See `round_trip_p50_us`.
+    pub round_trip_p99_us: f64,
+    /// Pings answered.
+    pub pings: u64,
+    /// Samples sent to the peer.
+    pub sent: u64,
+    /// Samples that arrived from the peer.
+    pub received: u64,
+    /// Sequence numbers the peer's samples skipped.
+    pub lost: u64,
+    /// Samples that arrived after a newer one of their stream (dropped).
+    pub reordered: u64,
+    /// Messages refused (another format, layout or stream).
+    pub rejected: u64,
+    /// The network hop of the bilateral sample this site received (the peer link's send to
+    /// this link's receipt, offset-corrected): `latency.hlog`'s `link/...` tag.
+    pub hop: Percentiles,
+}
+
+/// A channel's figures in `summary.json`.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct ChannelFigures {
+    /// Latency at the subscriber.
+    #[serde(flatten)]
+    pub latency: Percentiles,
+    /// Samples the recorder received.
+    pub received: u64,
+    /// Samples missing from the recorder's sequence.
+    pub lost: u64,
+    /// Inputs its consumer held as late (realtime).
+    pub late: u64,
+    /// Samples its consumer rejected by validation.
+    pub rejected: u64,
+    /// Samples rejected because their publisher was not the one announced for the channel (the
+    /// most any subscriber of it rejected: its consumer's count, or the recorder's).
+    pub foreign: u64,
+}
+
+/// `processes`: one entry per role by name, and the supervisor's own usage.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Processes {
+    /// The role processes, by name.
+    #[serde(flatten)]
+    pub roles: BTreeMap<&'static str, RoleFigures>,
+    /// The supervisor.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub supervisor: Option<Usage>,
+}
+
+/// A role process's figures (`cpu_s`, `max_rss_kib` and `exit` are null if it never ended).
+#[derive(Debug, Clone, Serialize)]
+pub struct RoleFigures {
+    /// User + system CPU time, s.
+    pub cpu_s: Option<f64>,
+    /// Peak resident set, KiB.
+    pub max_rss_kib: Option<u64>,
+    /// "exit status 0", "killed by signal 9".
+    pub exit: Option<String>,
+    /// Ticks that ended after the next deadline.
+    pub deadline_misses: u64,
+    /// Inputs held because they were late.
+    pub late_inputs: u64,
+    /// Wake-up lateness against the tick deadline.
+    pub wake_late: Percentiles,
+    /// Compute time per tick.
+    pub compute: Percentiles,
+    /// Whole-tick time.
+    pub tick: Percentiles,
+    /// Its scheduling and locked memory (a run through processes).
+    #[serde(flatten)]
+    pub scheduled: Option<Scheduled>,
+}
+
+/// A process's scheduling in `summary.json`, as the kernel reported it, not as `--rt` asked.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct Scheduled {
+    /// `fifo:PRIO` or `other` (`sched_getscheduler`, `sched_getparam`).
+    pub sched: String,
+    /// Why the priority `--rt` asked was not granted: the kernel's error, e.g.
+    /// `EPERM: Operation not permitted`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sched_reason: Option<String>,
+    /// Whether its memory was locked (`mlockall`): `VmLck` was above zero.
+    pub memory_locked: bool,
+}
+
+/// A process's resource usage.
+#[derive(Debug, Clone, Serialize)]
+pub struct Usage {
+    /// User + system CPU time, s.
+    pub cpu_s: f64,
+    /// Peak resident set, KiB.
+    pub max_rss_kib: u64,
+    /// Its scheduling and locked memory.
+    #[serde(flatten)]
+    pub scheduled: Option<Scheduled>,
+}
+
+/// The top-level fields of a run through processes.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunFacts {
+    /// The run id, 16 hex digits (names its iceoryx2 files).
+    pub run_id: String,
+    /// `lockstep` or `realtime`.
+    pub mode: &'static str,
+    /// The comparison with the in-process reference.
+    pub reference: Reference,
+    /// From tick 0's start to the last row recorded, s.
+    pub elapsed_s: f64,
+    /// Rows per second of `elapsed_s`, rounded.
+    pub ticks_per_s: f64,
+}
+
+/// The trace of a run against the reference's.
+#[derive(Debug, Clone, Serialize)]
+pub struct Reference {
+    /// Whether the rows are bit-for-bit the reference's.
+    pub equal: bool,
+    /// Rows compared (the run's).
+    pub compared_ticks: usize,
+    /// How the reference ended.
+    pub reference_outcome: &'static str,
+    /// Inputs the robots held as late (a realtime run differs from the reference where any were).
+    pub late_inputs: u64,
+}
+
+/// One entry of `faults`, tagged by `source`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "source", rename_all = "kebab-case")]
+pub enum FaultEntry {
+    /// A `[[fault]]` of the scenario.
+    Scenario(ScenarioFault),
+    /// What the supervisor did to a process.
+    Injected(Injected),
+    /// What the supervisor saw.
+    Detected(Detected),
+}
+
+impl FaultEntry {
+    /// Whether the entry is the scenario's plan rather than something that happened.
+    pub fn is_scenario(&self) -> bool {
+        matches!(self, FaultEntry::Scenario(_))
+    }
+}
+
+/// A scenario fault as written, with its tick window.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ScenarioFault {
+    /// The `[[fault]]` entry.
+    #[serde(flatten)]
+    pub fault: Fault,
+    /// Its first tick.
+    pub start_tick: u64,
+    /// The tick it ends at, if it ends.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub end_tick: Option<u64>,
+}
+
+/// A signal the supervisor sent (or, for `crash`, the tick it saw the role abort itself at).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Injected {
+    /// What was done.
+    pub kind: InjectedKind,
+    /// To which process.
+    pub process: Process,
+    /// The fault's tick (none for `continue`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tick: Option<u64>,
+    /// Complete rows when it was done.
+    pub recorded_tick: u64,
+}
+
+/// `kind` of an injected entry.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum InjectedKind {
+    /// SIGKILL.
+    Kill,
+    /// SIGSTOP.
+    Stop,
+    /// The role aborts itself.
+    Crash,
+    /// SIGCONT after a stop.
+    Continue,
+}
+
+/// Something the supervisor detected, tagged by `what`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "what")]
+pub enum Detected {
+    /// A role process ended other than cleanly.
+    #[serde(rename = "process ended")]
+    ProcessEnded(ProcessEnded),
+    /// A live process published nothing for `silent_ms`.
+    #[serde(rename = "process silent")]
+    Silent {
+        /// Which.
+        process: Process,
+        /// The first tick it has not completed.
+        tick: u64,
+        /// The silence that counts, ms.
+        silent_ms: u64,
+    },
+    /// A silent process published again.
+    #[serde(rename = "process heard again")]
+    HeardAgain {
+        /// Which.
+        process: Process,
+        /// The last tick it completed, if any.
+        tick: Option<u64>,
+    },
+    /// Rows the recorder gave up because samples `WINDOW` ticks newer came first (a process
+    /// stopped that long in realtime): they are missing from the trace.
+    #[serde(rename = "rows given up")]
+    RowsGivenUp {
+        /// How many.
+        ticks: u64,
+    },
+    /// The first tick a robot reported its safe state.
+    #[serde(rename = "first safe-state tick")]
+    FirstSafe {
+        /// `master` or `slave`.
+        process: Process,
+        /// The tick.
+        tick: u64,
+    },
+    /// A publisher other than the one announced for a channel: its first sample, or the
+    /// publisher itself found on the channel's service.
+    #[serde(rename = "intrusion")]
+    Intrusion(Intrusion),
+}
+
+/// A foreign publisher on a channel.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Intrusion {
+    /// The channel, or `supervisor/ready` for a forged ready word.
+    pub channel: &'static str,
+    /// A sample's: the tick it claims; a publisher's: complete rows when it was found.
+    pub tick: u64,
+    /// The process that created the publisher (iceoryx2's publisher ids hold its pid).
+    pub pid: u32,
+    /// Its iceoryx2 publisher id, hex.
+    pub publisher: String,
+    /// `sample` (one reached the recorder and was rejected), `publisher` (the supervisor found
+    /// it on the service) or `ready word` (it spoke for a role on `supervisor/ready`; not taken).
+    pub seen: &'static str,
+}
+
+/// A role process that ended other than cleanly, and what the supervisor did about it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ProcessEnded {
+    /// Which.
+    pub process: Process,
+    /// "killed by signal 9", "exit status 1".
+    pub how: String,
+    /// The first tick it had not completed.
+    pub tick: u64,
+    /// From the injected kill or crash to the supervisor reaping the process, ms.
+    pub detection_latency_ms: Option<f64>,
+    /// iceoryx2 nodes of dead processes removed then.
+    pub dead_nodes_cleaned: usize,
+    /// "restarted; resumes at tick N" or "stop the run".
+    pub reaction: String,
+    /// Restarts of this process within the window, this one included.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub restart: Option<usize>,
+}
+
+impl Summary {
+    /// The summary of a finished run of `ticks` rows, with the figures gathered while it ran.
+    pub fn new(
+        scenario: &Scenario,
+        name: &str,
+        driver: &'static str,
+        ticks: u64,
+        outcome: &Outcome,
+        metrics: RunMetrics,
+    ) -> Self {
+        let period_s = scenario.run.period_s();
+        let faults = scenario
+            .faults
+            .iter()
+            .map(|f| {
+                let (start, end) = f.tick_window(period_s);
+                FaultEntry::Scenario(ScenarioFault {
+                    fault: f.clone(),
+                    start_tick: start,
+                    end_tick: (end != u64::MAX).then_some(end),
+                })
+            })
+            .collect();
+        Summary {
+            scenario: name.to_string(),
+            driver,
+            ticks,
+            outcome: outcome.word(),
+            reason: outcome.reason(),
+            metrics,
+            channels: BTreeMap::new(),
+            processes: Processes::default(),
+            faults,
+            run: None,
+            site: None,
+            link: None,
+        }
+    }
+}
+
+/// `runs/<UTC timestamp>-<name>` under the current directory.
+pub fn default_run_dir(name: &str) -> PathBuf {
+    PathBuf::from("runs").join(format!("{}-{name}", utc_stamp(SystemTime::now())))
+}
+
+/// `YYYYMMDDTHHMMSSZ`, in UTC.
+fn utc_stamp(now: SystemTime) -> String {
+    // Only a clock outside the years -9999..=9999 fails to convert.
+    let now = jiff::Timestamp::try_from(now).unwrap_or(jiff::Timestamp::UNIX_EPOCH);
+    now.strftime("%Y%m%dT%H%M%SZ").to_string()
+}
+
+/// Creates the run folder and writes the resolved scenario into it.
+pub fn create_run_dir(dir: &Path, scenario: &Scenario) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    write_file(&dir.join("scenario.toml"), scenario.to_toml().as_bytes())
+}
+
+/// `trace.csv`, written a row at a time.
+pub struct TraceFile {
+    path: PathBuf,
+    writer: trace::TraceWriter<File>,
+}
+
+impl TraceFile {
+    /// Creates `dir/trace.csv` and writes its header.
+    pub fn create(dir: &Path) -> Result<Self> {
+        let path = dir.join("trace.csv");
+        let file = File::create(&path).with_context(|| format!("creating {}", path.display()))?;
+        let writer =
+            trace::TraceWriter::new(file).with_context(|| format!("writing {}", path.display()))?;
+        Ok(TraceFile { path, writer })
+    }
+
+    /// Writes the next row.
+    pub fn write(&mut self, row: &TraceRow) -> Result<()> {
+        self.writer
+            .write(row)
+            .with_context(|| format!("writing {}", self.path.display()))
+    }
+
+    /// Hands everything written to the file.
+    pub fn flush(&mut self) -> Result<()> {
+        self.writer
+            .flush()
+            .with_context(|| format!("writing {}", self.path.display()))
+    }
+
+    /// Flushes and closes the file.
+    pub fn finish(mut self) -> Result<()> {
+        self.flush()
+    }
+}
+
+/// Writes `summary.json`.
+pub fn write_summary(dir: &Path, summary: &Summary) -> Result<()> {
+    let text = serde_json::to_string_pretty(summary)?;
+    write_file(&dir.join("summary.json"), text.as_bytes())
+}
+
+fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
+    std::fs::write(path, bytes).with_context(|| format!("writing {}", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::time::{Duration, UNIX_EPOCH};
+
+    #[test]
+    fn utc_stamp_matches_known_dates() {
+        assert_eq!(utc_stamp(UNIX_EPOCH), "19700101T000000Z");
+        let t = UNIX_EPOCH + Duration::from_secs(1_796_900_000); // 2026-12-10T10:53:20Z
+        assert_eq!(utc_stamp(t), "20261210T105320Z");
+        let leap = UNIX_EPOCH + Duration::from_secs(951_782_400); // 2000-02-29
+        assert_eq!(utc_stamp(leap), "20000229T000000Z");
+    }
+}
