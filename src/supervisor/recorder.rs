@@ -412,6 +412,11 @@ impl Recorder {
         for (spec, inbox) in &mut subs.telemetry {
             while let Some((s, latency)) = inbox.try_receive()? {
                 self.log(spec.channel, &s)?;
+                // The inbox takes no sample whose health codes are unknown (it counts them,
+                // below): this never skips one.
+                let Some(telemetry) = s.telemetry() else {
+                    continue;
+                };
                 let Some(i) = self.book(spec, s.header(), now) else {
                     continue;
                 };
@@ -419,7 +424,6 @@ impl Recorder {
                     continue;
                 };
                 let partial = &mut self.window[i];
-                let telemetry = s.telemetry();
                 if r == 0 {
                     (partial.row.f_m, partial.row.theta_m) = (s.command, s.theta);
                     partial.master = telemetry.health;
@@ -454,6 +458,9 @@ impl Recorder {
                     [local, remote, spec.channel],
                 );
             }
+            // The recorder is the telemetry channels' consumer: what its inbox rejected (health
+            // codes this build does not know, another run's samples) is the channel's count.
+            self.rejected[spec.channel.index()] = inbox.invalid + inbox.other_run;
         }
         // Last: the other site reports a hop before this site's link republishes the sample that
         // answers it, so a row completed in this pass has its hop in by now.
@@ -570,7 +577,7 @@ impl Recorder {
         rejected[remote.index()] = rejected[remote.index()].max(s.remote_rejected);
         if s.health != 0 && first_safe.is_none_or(|t| s.header.tick < t) {
             *first_safe = Some(s.header.tick);
-            *first_unhealthy = Some(s.telemetry().health);
+            *first_unhealthy = s.health();
         }
     }
 

@@ -4,7 +4,7 @@
 use teleop_model::signals::Health;
 use teleop_scenario::Channel;
 use teleop_transport::payload::{
-    ChannelStatus, NEVER, STATE_ENDED, STATE_RUNNING, StatusSample, TelemetrySample, field_text,
+    ChannelStatus, NEVER, STATE_ENDED, STATE_RUNNING, StatusSample, field_text, health_of_codes,
 };
 
 /// Where the run is.
@@ -78,17 +78,14 @@ pub struct View {
     pub cost_s: f64,
 }
 
-/// A robot's health in words, decoded as the recorder decodes telemetry.
+/// A robot's health in words, decoded as the recorder decodes telemetry (codes it does not know
+/// are shown as such, never as nominal).
 fn health_words(health: u32, trip: u32) -> String {
-    let coded = TelemetrySample {
-        health,
-        trip,
-        ..TelemetrySample::default()
-    };
-    match coded.telemetry().health {
-        Health::Nominal => "nominal".into(),
-        Health::SafeState => "safe state".into(),
-        Health::Tripped(t) => format!("tripped: {}", format!("{t:?}").to_lowercase()),
+    match health_of_codes(health, trip) {
+        Some(Health::Nominal) => "nominal".into(),
+        Some(Health::SafeState) => "safe state".into(),
+        Some(Health::Tripped(t)) => format!("tripped: {}", format!("{t:?}").to_lowercase()),
+        None => format!("unknown code {health}/{trip}"),
     }
 }
 

@@ -61,10 +61,17 @@ pub trait Payload: Pod + Default + core::fmt::Debug + ZeroCopySend {
     fn header(&self) -> &Header;
     /// The header, to fill in.
     fn header_mut(&mut self) -> &mut Header;
+    /// Whether a received sample can be read at all: false when a field holds a code this build
+    /// does not know. `Inbox` rejects such a sample and counts it (`Inbox::invalid`); it never
+    /// reaches a reader, who would have to guess what it meant. Any bytes are a `Pod` value, so a
+    /// payload without codes is always readable.
+    fn is_valid(&self) -> bool {
+        true
+    }
 }
 
 macro_rules! payload {
-    ($ty:ty, $bytes:literal) => {
+    ($ty:ty, $bytes:literal $(, valid: |$s:ident| $valid:expr)?) => {
         impl Payload for $ty {
             fn header(&self) -> &Header {
                 &self.header
@@ -72,6 +79,12 @@ macro_rules! payload {
             fn header_mut(&mut self) -> &mut Header {
                 &mut self.header
             }
+            $(
+                fn is_valid(&self) -> bool {
+                    let $s = self;
+                    $valid
+                }
+            )?
         }
         layout!($ty, $bytes);
     };
@@ -154,10 +167,10 @@ pub struct TelemetrySample {
     pub command: [f64; 2],
     /// `θ̂(k)`.
     pub theta: [f64; 3],
-    /// 0 nominal, 1 safe state, 2 tripped.
+    /// 0 nominal, 1 safe state, 2 tripped (any other code: the sample is rejected).
     pub health: u32,
     /// The `Trip` when tripped (1 singularity, 2 divergence, 3 workspace, 4 non-finite,
-    /// 5 watchdog: `trip_code`).
+    /// 5 watchdog: `trip_code`); 0 otherwise (any other code: the sample is rejected).
     pub trip: u32,
     /// Latency of the local force input (`operator/force` or `environment/force`), ns.
     pub local_latency_ns: u64,
@@ -188,7 +201,9 @@ pub struct TelemetrySample {
     /// Position drift against the partner sample held, m.
     pub drift: f64,
 }
-payload!(TelemetrySample, 200);
+// A health or trip code this build does not know says nothing it could act on: not nominal, and
+// not which guard tripped. Such a sample is rejected like any other unusable one.
+payload!(TelemetrySample, 200, valid: |s| s.health().is_some());
 
 /// An iceoryx2 publisher id (`UniquePublisherId::value()`, a `u128`) as two words, low word
 /// first: a `u128` field would give the payloads 16-byte alignment and padding. `[0, 0]`: none
@@ -565,25 +580,40 @@ impl TelemetrySample {
         }
     }
 
-    /// The model's telemetry.
-    pub fn telemetry(&self) -> Telemetry {
-        let health = match (self.health, self.trip) {
-            // A tripped robot stops the run whatever the reason: an unknown code (a newer
-            // peer) still reads as a trip.
-            (2, code) => Health::Tripped(trip_of_code(code).unwrap_or(Trip::NonFinite)),
-            (1, _) => Health::SafeState,
-            _ => Health::Nominal,
-        };
-        Telemetry {
+    /// The health its codes stand for; `None` for codes this build does not know (the sample
+    /// is then invalid: `Payload::is_valid`).
+    pub fn health(&self) -> Option<Health> {
+        health_of_codes(self.health, self.trip)
+    }
+
+    /// The model's telemetry; `None` when its health codes are unknown (see `health`).
+    pub fn telemetry(&self) -> Option<Telemetry> {
+        Some(Telemetry {
             command: Vector2::from(self.command),
             theta: Vector3::from(self.theta),
-            health,
+            health: self.health()?,
             passivity: PassivityReport {
                 observed: self.energy_observed,
                 dissipated: self.energy_dissipated,
                 drift: self.drift,
             },
-        }
+        })
+    }
+}
+
+/// The `Health` of a `health` and `trip` code pair as `TelemetrySample::from_telemetry` writes
+/// them (also `RobotStatus`'s); `None` for any other pair: an unknown health, an unknown trip,
+/// or a trip code on a robot that is not tripped. Never a guess: an unknown code read as
+/// nominal would hide a stop, and read as some trip would name the wrong guard.
+pub const fn health_of_codes(health: u32, trip: u32) -> Option<Health> {
+    match (health, trip) {
+        (0, 0) => Some(Health::Nominal),
+        (1, 0) => Some(Health::SafeState),
+        (2, code) => match trip_of_code(code) {
+            Some(trip) => Some(Health::Tripped(trip)),
+            None => None,
+        },
+        _ => None,
     }
 }
 
@@ -637,11 +667,45 @@ mod tests {
                     drift: 0.01,
                 },
             };
-            assert_eq!(
-                TelemetrySample::from_telemetry(&t).telemetry(),
-                t,
-                "{health:?}"
-            );
+            let s = TelemetrySample::from_telemetry(&t);
+            assert!(s.is_valid(), "{health:?}");
+            assert_eq!(s.telemetry(), Some(t), "{health:?}");
         }
+    }
+
+    #[test]
+    fn an_unknown_health_or_trip_code_is_no_health_at_all() {
+        // What `from_telemetry` writes for every `Health`: these and no other pairs decode.
+        let written: Vec<(u32, u32)> = every_health()
+            .into_iter()
+            .map(|h| {
+                let s = TelemetrySample::from_telemetry(&Telemetry {
+                    command: Vector2::zeros(),
+                    theta: Vector3::zeros(),
+                    health: h,
+                    passivity: PassivityReport::default(),
+                });
+                (s.health, s.trip)
+            })
+            .collect();
+        for health in [0, 1, 2, 3, 4, 255, u32::MAX] {
+            for trip in [0, 1, 5, 6, 7, u32::MAX] {
+                let s = TelemetrySample {
+                    health,
+                    trip,
+                    ..TelemetrySample::default()
+                };
+                let known = written.contains(&(health, trip));
+                assert_eq!(s.is_valid(), known, "({health}, {trip})");
+                assert_eq!(s.health().is_some(), known, "({health}, {trip})");
+                assert_eq!(s.telemetry().is_some(), known, "({health}, {trip})");
+            }
+        }
+        // The defect this pins: health 3 read as nominal.
+        let three = TelemetrySample {
+            health: 3,
+            ..TelemetrySample::default()
+        };
+        assert_eq!(three.telemetry(), None);
     }
 }

@@ -3,7 +3,8 @@
 //! (optionally polling for a bounded time first). Neither allocates nor logs.
 //!
 //! An inbox may be pinned (`Inbox::pin`): it then takes samples from one publisher only, the one
-//! announced for its channel, and counts any other's as `foreign` without handing them on.
+//! announced for its channel, and counts any other's as `foreign` without handing them on. It
+//! never hands on a sample it cannot read either (`Payload::is_valid`), counting it `invalid`.
 
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
@@ -175,6 +176,9 @@ pub struct Inbox<T: Payload, S: Kind = Runtime> {
     /// Samples rejected because their header did not belong to this run (reported with the
     /// channel's rejected samples).
     pub other_run: u64,
+    /// Samples rejected because they could not be read (`Payload::is_valid`: a code this build
+    /// does not know; reported with the channel's rejected samples).
+    pub invalid: u64,
     /// Samples rejected because their publisher was not the one announced for the channel.
     pub foreign: u64,
     /// The first sample of the latest burst of those (a burst: samples of one foreign
@@ -198,6 +202,7 @@ impl<T: Payload, S: Kind> Inbox<T, S> {
             pending: None,
             pin: Pin::Any,
             other_run: 0,
+            invalid: 0,
             foreign: 0,
             last_foreign: None,
             last_origin: [0, 0],
@@ -213,6 +218,7 @@ impl<T: Payload, S: Kind> Inbox<T, S> {
             pending: None,
             pin: Pin::Any,
             other_run: 0,
+            invalid: 0,
             foreign: 0,
             last_foreign: None,
             last_origin: [0, 0],
@@ -301,6 +307,10 @@ impl<T: Payload, S: Kind> Inbox<T, S> {
                 self.other_run += 1;
                 continue;
             }
+            if !payload.is_valid() {
+                self.invalid += 1;
+                continue;
+            }
             self.last_origin = publisher_id(origin);
             return Ok(Some((payload, latency)));
         }
@@ -328,6 +338,10 @@ impl<T: Payload, S: Kind> Inbox<T, S> {
                 }
                 if payload.header().run_id != self.run_id {
                     self.other_run += 1;
+                    continue;
+                }
+                if !payload.is_valid() {
+                    self.invalid += 1;
                     continue;
                 }
                 self.last_origin = publisher_id(origin);
