@@ -12,19 +12,25 @@
 //! * `Mgmt` is a [`WakeWord`]: `pending` (0/1, the futex word) and `sleepers`;
 //! * the notifier sets `pending` to 1 and calls `FUTEX_WAKE` only when it turned 0 into 1 while a
 //!   listener sleeps (as glibc's `sem_post` skips the wake without waiters);
-//! * the listener takes `pending` (swap to 0) or sleeps in `FUTEX_WAIT_BITSET`, whose timeout is
-//!   an absolute CLOCK_MONOTONIC time: one system call per sleep, no timer to arm or disarm.
-//!   A signal handler installed without SA_RESTART ends the sleep with EINTR.
+//! * the listener takes `pending` (swap to 0) or sleeps in `futex_waitv` on two words, `pending`
+//!   and the process's count of termination requests (`sys::stop_word`), with an absolute
+//!   CLOCK_MONOTONIC timeout: one system call per sleep, no timer to arm or disarm. A stop request
+//!   changes the count and wakes it, so the wait ends however close to the sleep the request
+//!   landed and whichever thread took the signal (each listener's wait ends once per request).
+//!   A signal handler installed without SA_RESTART also ends the sleep with EINTR. On a kernel
+//!   without `futex_waitv` (before Linux 5.16) the sleep is `FUTEX_WAIT_BITSET` on `pending`
+//!   alone, cut into slices of `STOP_SLICE_NS` after each of which the count is looked at again.
 //!
-//! The word is a shared (not `FUTEX_PRIVATE_FLAG`) futex: notifier and listener live in
-//! different processes and map the segment at different addresses.
+//! The event's word is a shared (not `FUTEX_PRIVATE_FLAG`) futex: notifier and listener live in
+//! different processes and map the segment at different addresses. The count is private.
 
 use core::fmt::Debug;
 use core::marker::PhantomData;
 use core::mem::MaybeUninit;
 use core::num::NonZeroU32;
 use core::ptr::NonNull;
-use core::sync::atomic::Ordering::SeqCst;
+use core::sync::atomic::Ordering::{Relaxed, SeqCst};
+use core::sync::atomic::{AtomicBool, AtomicU32 as LocalU32};
 use core::time::Duration;
 
 use iceoryx2::prelude::ZeroCopySend;
@@ -42,6 +48,8 @@ use iceoryx2_cal::named_concept::{NamedConceptPathHintRemoveError, NamedConceptR
 use rustix::io::Errno;
 use rustix::thread::futex;
 use rustix::time::{ClockId, Timespec, clock_gettime};
+
+use super::sys;
 
 /// The event of `FutexIpc` (kind.rs): iceoryx2-cal's shared-memory event with the counting bit
 /// set of `SemaphoreShmCountingBitSet` and a futex trigger.
@@ -84,7 +92,26 @@ pub struct FutexNotifier<E, S> {
 #[derive(Debug)]
 pub struct FutexWaiter<E, S> {
     word: WordRef,
+    /// The count of termination requests (`sys::stop_word`) this listener's waits last saw: a
+    /// wait that finds it grown returns at once, interrupted, and takes the new count, so each
+    /// request ends one wait (not every wait after it).
+    stops_seen: LocalU32,
     _marker: PhantomData<fn() -> (E, S)>,
+}
+
+/// Whether `futex_waitv` (Linux 5.16) is there: cleared at its first ENOSYS.
+static WAITV: AtomicBool = AtomicBool::new(true);
+
+/// Without `futex_waitv`, how long one sleep lasts at most before the count of termination
+/// requests is looked at again, ns: how late, at worst, a request that lands just before a sleep
+/// is seen there. A sleeper wakes 20 times a second at most for it.
+pub const STOP_SLICE_NS: u64 = 50_000_000;
+
+/// Makes every later wait of this process sleep as on a kernel without `futex_waitv`: for the
+/// tests of that path.
+#[doc(hidden)]
+pub fn without_futex_waitv() {
+    WAITV.store(false, Relaxed);
 }
 
 /// The `WakeWord` in the management segment of the iceoryx2-cal `Handle` (notifier) or
@@ -171,6 +198,9 @@ impl<E: EventState, S: DynamicStorage<State<E, WakeWord>>> WaiterInterface<E, Wa
             // under construction (iceoryx2-cal event/common.rs, `WaiterBuilder::create`), which
             // will own this value.
             word: WordRef(NonNull::from(&*word)),
+            // None seen: a request that came before the listener ends its first wait (whose
+            // caller then finds the flag set).
+            stops_seen: LocalU32::new(0),
             _marker: PhantomData,
         })
     }
@@ -194,33 +224,88 @@ impl<E: EventState, S: DynamicStorage<State<E, WakeWord>>> WaiterInterface<E, Wa
     fn timed_wait(&self, timeout: Duration) -> Result<(), ListenerWaitError> {
         let deadline =
             monotonic_ns().saturating_add(timeout.as_nanos().min(u64::MAX as u128) as u64);
-        self.sleep(Some(timespec(deadline)))
+        self.sleep(Some(deadline))
     }
 }
 
 impl<E, S> FutexWaiter<E, S> {
-    /// Takes the notification or sleeps until one comes, CLOCK_MONOTONIC passes `deadline`
-    /// (`None`: never) or a signal handler runs. Ok on a notification and on the deadline alike
-    /// (iceoryx2 tells them apart by the number of events drained).
-    fn sleep(&self, deadline: Option<Timespec>) -> Result<(), ListenerWaitError> {
+    /// Takes the notification or sleeps until one comes, CLOCK_MONOTONIC passes `deadline_ns`
+    /// (`None`: never), a termination request this listener has not answered yet comes (or came)
+    /// or a signal handler runs. Ok on a notification and on the deadline alike (iceoryx2 tells
+    /// them apart by the number of events drained); `InterruptSignal` on the rest.
+    fn sleep(&self, deadline_ns: Option<u64>) -> Result<(), ListenerWaitError> {
         let w = self.word.get();
+        let stop = sys::stop_word();
         loop {
             if w.pending.swap(0, SeqCst) != 0 {
                 return Ok(());
             }
+            // A request since this listener's last interrupted wait, however close to the sleep
+            // it landed: the caller is to look at the flag.
+            let stops = stop.load(SeqCst);
+            if stops != self.stops_seen.swap(stops, Relaxed) {
+                return Err(ListenerWaitError::InterruptSignal);
+            }
             w.sleepers.fetch_add(1, SeqCst);
-            // Sleeps only while `pending` is still 0. FUTEX_WAIT_BITSET takes an absolute
-            // timeout, CLOCK_MONOTONIC without FUTEX_CLOCK_REALTIME.
-            let r = futex::wait_bitset(&w.pending, SHARED, 0, deadline.as_ref(), MATCH_ANY);
+            let r = sleep_on(&w.pending, stop, stops, deadline_ns);
             w.sleepers.fetch_sub(1, SeqCst);
             match r {
-                // Woken, or `pending` was already 1, or spuriously: look again.
+                // Woken (by a notification or a request), a word was no longer what the sleep
+                // expected, a slice ended, or spuriously: look again.
                 Ok(()) | Err(Errno::AGAIN) => continue,
                 Err(Errno::TIMEDOUT) => return Ok(()),
-                Err(Errno::INTR) => return Err(ListenerWaitError::InterruptSignal),
+                Err(Errno::INTR) => {
+                    self.stops_seen.store(stop.load(SeqCst), Relaxed);
+                    return Err(ListenerWaitError::InterruptSignal);
+                }
                 Err(_) => return Err(ListenerWaitError::InternalFailure),
             }
         }
+    }
+}
+
+/// One sleep while `pending` is 0 and `stop` is `stops`, until CLOCK_MONOTONIC `deadline_ns`
+/// (`None`: none). The kernel compares both words under its lock before it sleeps, so a
+/// notification or a termination request that changed either is never slept through (without
+/// `futex_waitv` it compares `pending` only, and the sleep lasts a slice at most). `TIMEDOUT`
+/// only once the deadline has passed.
+fn sleep_on(
+    pending: &AtomicU32,
+    stop: &LocalU32,
+    stops: u32,
+    deadline_ns: Option<u64>,
+) -> Result<(), Errno> {
+    if WAITV.load(Relaxed) {
+        let mut waits = [futex::Wait::new(), futex::Wait::new()];
+        waits[0].val = 0;
+        waits[0].uaddr = futex::WaitPtr::new(pending.as_ptr().cast());
+        waits[0].flags = futex::WaitFlags::SIZE_U32;
+        waits[1].val = u64::from(stops);
+        waits[1].uaddr = futex::WaitPtr::new(stop.as_ptr().cast());
+        waits[1].flags = futex::WaitFlags::SIZE_U32 | futex::WaitFlags::PRIVATE;
+        // The timeout is absolute, on the clock named.
+        let timeout = deadline_ns.map(timespec);
+        match futex::waitv(
+            &waits,
+            futex::WaitvFlags::empty(),
+            timeout.as_ref(),
+            ClockId::Monotonic,
+        ) {
+            Err(Errno::NOSYS) => WAITV.store(false, Relaxed),
+            r => return r.map(|_| ()),
+        }
+    }
+    // One word only: the sleep ends within a slice, and the caller looks at the count again.
+    let slice_end = monotonic_ns().saturating_add(STOP_SLICE_NS);
+    let (until, sliced) = match deadline_ns {
+        Some(d) if d <= slice_end => (d, false),
+        _ => (slice_end, true),
+    };
+    // FUTEX_WAIT_BITSET takes an absolute timeout, CLOCK_MONOTONIC without
+    // FUTEX_CLOCK_REALTIME.
+    match futex::wait_bitset(pending, SHARED, 0, Some(&timespec(until)), MATCH_ANY) {
+        Err(Errno::TIMEDOUT) if sliced => Ok(()),
+        r => r,
     }
 }
 

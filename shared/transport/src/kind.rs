@@ -3,9 +3,12 @@
 //! `Ipc` is iceoryx2's default: the event is a Unix datagram socket and a wait is iceoryx2's own
 //! (millisecond-coarse timeouts here); only `teleop bench` uses it, for comparison.
 //! `FutexIpc` is the same service with a futex word in the event's shared management segment
-//! (futex_event.rs): no descriptor; a bounded wait is one `FUTEX_WAIT_BITSET` system call with an
+//! (futex_event.rs): no descriptor; a bounded wait is one `futex_waitv` system call with an
 //! absolute CLOCK_MONOTONIC deadline (no timer to arm), an unbounded one the same call without a
-//! timeout. Both sleep in the kernel and return on a signal handled without SA_RESTART.
+//! timeout. Both sleep in the kernel and return on a signal handled without SA_RESTART; a futex
+//! wait also returns on every termination request (SIGINT, SIGTERM) it has not yet returned for,
+//! wherever it landed (just before the sleep, on another thread), which an unbounded wait needs.
+//! `Ipc`'s waits lack that, which only matters unbounded: `teleop bench` bounds every wait.
 
 use core::fmt::Debug;
 use core::time::Duration;
@@ -26,8 +29,10 @@ pub trait Kind: iceoryx2::service::Service + 'static {
     const NAME: &'static str;
 
     /// Blocks until `listener` is notified (and consumes the notification), CLOCK_MONOTONIC
-    /// reaches `deadline_ns` (`None`: never) or a signal handler runs. Sleeps in the kernel.
-    /// `Timeout` only once the deadline has passed.
+    /// reaches `deadline_ns` (`None`: never) or a signal handler runs; `FutexIpc` also returns
+    /// `Interrupted` for a termination request that came after this listener's last
+    /// `Interrupted`, even one that came before the call. Sleeps in the kernel. `Timeout` only
+    /// once the deadline has passed.
     fn wait_until(listener: &Listener<Self>, deadline_ns: Option<u64>) -> Readiness;
 
     /// As `wait_until`, `timeout_ns` from now.

@@ -1,13 +1,14 @@
 //! Every system call of the workspace, on `nix`: clocks and deadline sleeps, bounded waits on
 //! descriptors, the termination handler, CPU affinity, realtime scheduling and locked memory, and
 //! starting, signalling and reaping child processes. Nothing else calls `libc`; the few `unsafe`
-//! blocks nix cannot hide are here.
+//! blocks nix cannot hide are here. (The futex calls are `rustix`'s, here and in futex_event.rs:
+//! nix has none.)
 
 use std::io;
 use std::os::fd::{AsRawFd, BorrowedFd, FromRawFd, OwnedFd, RawFd};
 use std::os::unix::process::CommandExt;
 use std::process::{Child, Command};
-use std::sync::atomic::{AtomicI32, Ordering};
+use std::sync::atomic::{AtomicI32, AtomicU32, Ordering};
 
 use nix::errno::Errno;
 use nix::fcntl::{FcntlArg, FdFlag, OFlag, fcntl};
@@ -111,12 +112,32 @@ pub fn wait_readable(fds: &[RawFd], timeout_ns: Option<u64>) -> Readiness {
 
 static TERMINATION: AtomicI32 = AtomicI32::new(0);
 
+/// Termination requests so far, a (process-private) futex word: a listener's wait sleeps on it
+/// as well as on its own event (futex_event.rs), expecting the count it last saw. A request
+/// that lands at any moment, on any thread, then ends the wait: before the sleep the kernel finds
+/// the word changed and does not sleep; during it the handler's wake ends it. Flag and EINTR
+/// alone cannot do this: a request after the caller's last look at the flag but before the
+/// sleep, or one handled on another thread, left an unbounded wait asleep.
+static STOPS: AtomicU32 = AtomicU32::new(0);
+
 extern "C" fn record_termination(signal: libc::c_int) {
+    // The flag first: whoever sees the count change finds the flag set.
     TERMINATION.store(signal, Ordering::SeqCst);
+    STOPS.fetch_add(1, Ordering::SeqCst);
+    // Every sleeper (the count is an `int` to the kernel: not u32::MAX, which reads as -1 and
+    // wakes one). A raw system call on a static: nothing that could fail, allocate or lock.
+    let all = i32::MAX as u32;
+    let _ = rustix::thread::futex::wake(&STOPS, rustix::thread::futex::Flags::PRIVATE, all);
 }
 
-/// Makes SIGINT and SIGTERM only record themselves (see `termination_requested`). Without
-/// SA_RESTART, so that `ppoll` and `clock_nanosleep` return on them.
+/// The count of termination requests so far, and the futex word that holds it (see `STOPS`).
+pub fn stop_word() -> &'static AtomicU32 {
+    &STOPS
+}
+
+/// Makes SIGINT and SIGTERM only record themselves (see `termination_requested`) and wake the
+/// waits on channels (`stop_word`). Without SA_RESTART, so that `ppoll` and `clock_nanosleep`
+/// return on them too (those are bounded, and their callers look at the flag each time).
 pub fn catch_termination() {
     let action = SigAction::new(
         SigHandler::Handler(record_termination),
@@ -124,9 +145,10 @@ pub fn catch_termination() {
         SigSet::empty(),
     );
     for signal in [Signal::SIGINT, Signal::SIGTERM] {
-        // SAFETY: the handler does one atomic store, which is async-signal-safe, and touches
-        // nothing else; replacing the previous disposition breaks no handler of ours (iceoryx2's
-        // own handling is disabled on every node).
+        // SAFETY: the handler does two atomic operations on statics and one futex wake on one of
+        // them (a plain system call), all async-signal-safe, and touches nothing else; replacing
+        // the previous disposition breaks no handler of ours (iceoryx2's own handling is disabled
+        // on every node).
         let _ = unsafe { sigaction(signal, &action) };
     }
 }
