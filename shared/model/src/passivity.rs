@@ -235,6 +235,7 @@ mod tests {
     use crate::robot::tests::Plain;
     use crate::robot::{Robot, RobotSetup};
     use crate::safety::SafetyConfig;
+    use crate::signals::Health;
 
     const T: f64 = 0.001;
 
@@ -312,7 +313,7 @@ mod tests {
         assert!(s.observed >= 0.0);
     }
 
-    fn setup(side: Side) -> RobotSetup {
+    fn setup(side: Side, delay: usize) -> RobotSetup {
         let arm = ArmModel::PAPER;
         let q0 = Vector2::new(30f64.to_radians(), 135f64.to_radians());
         RobotSetup {
@@ -327,15 +328,21 @@ mod tests {
                 ..ControllerConfig::default()
             },
             safety: SafetyConfig::default(),
+            partner_delay_ticks: delay as u64,
         }
     }
 
     /// The paper's set-up in miniature (hand: sine, damper and spring; tissue: 1 kN/m spring and
     /// damper), with `delay` ticks each way and a seeded loss of `loss` per sample; calls
-    /// `check(k, master, slave)` after every tick.
-    fn run(ticks: u64, delay: usize, loss: f64, mut check: impl FnMut(u64, &Robot, &Robot)) {
-        let mut master = Robot::new(&setup(Side::Master));
-        let mut slave = Robot::new(&setup(Side::Slave));
+    /// `check(k, master, slave, health)` after every tick (`health`: the robots' of tick `k`).
+    fn run(
+        ticks: u64,
+        delay: usize,
+        loss: f64,
+        mut check: impl FnMut(u64, &Robot, &Robot, [Health; 2]),
+    ) {
+        let mut master = Robot::new(&setup(Side::Master, delay));
+        let mut slave = Robot::new(&setup(Side::Slave, delay));
         let (xm0, xs0) = (master.sense().x, slave.sense().x);
         // The shared link model, as both drivers use it (DISTANCE.md §1).
         let link = |stream| {
@@ -370,16 +377,16 @@ mod tests {
                 master.measure_force(Arrival::fresh(f_h), Vector2::zeros()),
                 slave.measure_force(Arrival::fresh(f_e), Vector2::zeros()),
             );
-            master.step(to_master.deliver(k, out_s), &mut Plain(1.0));
-            slave.step(to_slave.deliver(k, out_m), &mut Plain(-1.0));
-            check(k, &master, &slave);
+            let tm = master.step(to_master.deliver(k, out_s), &mut Plain(1.0));
+            let ts = slave.step(to_slave.deliver(k, out_m), &mut Plain(-1.0));
+            check(k, &master, &slave, [tm.health, ts.health]);
         }
     }
 
     #[test]
     fn the_channel_never_outputs_more_than_entered_it_over_a_delayed_lossy_run() {
         let mut acted = 0.0;
-        run(4000, 50, 0.05, |k, master, slave| {
+        run(4000, 50, 0.05, |k, master, slave, _| {
             let (m, s) = (master.passivity().unwrap(), slave.passivity().unwrap());
             let (pm, ps) = (m.port(), s.port());
             // What entered at one end and is not yet known at the other is in transit.
@@ -397,9 +404,21 @@ mod tests {
         assert!(acted > 0.0);
     }
 
+    /// Both robots check divergence under the layer too (the master's hand runs ahead of the
+    /// slave sample it holds by the round trip; against its own tip of the sample's tick it does
+    /// not): 10 s at 100 and 500 ms each way with 5 % loss stop neither.
+    #[test]
+    fn with_the_layer_a_long_delay_trips_neither_robot() {
+        for delay in [100, 500] {
+            run(10_000, delay, 0.05, |k, _, _, health| {
+                assert_eq!(health, [Health::Nominal; 2], "{delay} ticks, tick {k}");
+            });
+        }
+    }
+
     #[test]
     fn at_zero_delay_the_reported_observed_energy_never_goes_negative() {
-        run(6000, 0, 0.0, |k, master, slave| {
+        run(6000, 0, 0.0, |k, master, slave, _| {
             for robot in [master, slave] {
                 let report = robot.passivity().unwrap().report();
                 assert!(report.observed >= -1e-9, "tick {k}: {report:?}");

@@ -34,6 +34,10 @@ pub struct RobotSetup {
     pub controller: ControllerConfig,
     /// Guard, watchdog and safe states.
     pub safety: SafetyConfig,
+    /// The bound of the delay on the channel from the partner, ticks
+    /// (`Scenario::delay_bound_ticks`): how far back the guard keeps this robot's own tip, to
+    /// compare the partner's samples with where this robot was when they were published.
+    pub partner_delay_ticks: u64,
 }
 
 /// What a restarted robot process resumes from.
@@ -103,12 +107,9 @@ impl Robot {
         let start = plant.sense().x;
         Robot {
             controller: Controller::new(&setup.controller, setup.side, setup.period_s),
-            guard: match (setup.side, setup.controller.passivity) {
-                (Side::Master, Passivity::Tdpa) => {
-                    Guard::new(&setup.safety, start).without_divergence()
-                }
-                _ => Guard::new(&setup.safety, start),
-            },
+            // Both robots, with or without the passivity layer: each compares the partner's
+            // sample with its own tip of the sample's tick, which a delay does not set apart.
+            guard: Guard::new(&setup.safety, start, setup.partner_delay_ticks),
             watchdog_ticks: u64::from(setup.safety.watchdog_ticks),
             safe_damping: setup.safety.safe_damping,
             remote: Bilateral {
@@ -233,9 +234,10 @@ impl Robot {
         }
         let index = rules.index(&self.remote);
         if self.tripped.is_none() {
-            self.tripped = self
-                .guard
-                .check(&q, &local, &(self.remote.kinematics.x + index));
+            // The sample held, at its age: what the controller is fed (before any passivity
+            // layer), aligned with this robot's own tip of then.
+            let partner_x = self.remote.kinematics.x + index;
+            self.tripped = self.guard.check(&q, &local, &partner_x, age);
         }
         let theta = self.controller.theta();
         // A partner in its safe state is not tracked either.
@@ -302,7 +304,7 @@ impl Robot {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::gains::ControllerConfig;
+    use crate::gains::{ControllerConfig, ControllerKind, Passivity};
 
     /// The simplest side: damping-only safe state, no re-indexing; the plant feels the local
     /// force times the sign (`+f_h` at a master, `−f_e` at a slave). Other modules' tests use it.
@@ -344,6 +346,7 @@ pub(crate) mod tests {
             substeps: 4,
             controller: ControllerConfig::default(),
             safety: SafetyConfig::default(),
+            partner_delay_ticks: 0,
         }
     }
 
@@ -359,6 +362,135 @@ pub(crate) mod tests {
             assert!(t.command.iter().all(|f| f.is_finite()), "{t:?}");
             assert_eq!(t.health, Health::Tripped(Trip::NonFinite));
         }
+    }
+
+    #[test]
+    fn both_robots_check_divergence_with_and_without_the_passivity_layer() {
+        for side in [Side::Master, Side::Slave] {
+            for passivity in [Passivity::Off, Passivity::Tdpa] {
+                for kind in [
+                    ControllerKind::Proposed,
+                    ControllerKind::Baseline,
+                    ControllerKind::Pd,
+                ] {
+                    let mut setup = setup();
+                    setup.side = side;
+                    setup.controller.passivity = passivity;
+                    setup.controller.kind = kind;
+                    let mut robot = Robot::new(&setup);
+                    // A fresh partner sample farther than allowed.
+                    let off = Vector2::new(0.0, 1.5 * setup.safety.max_position_error);
+                    let far = Bilateral {
+                        kinematics: Kinematics {
+                            x: robot.sense().x + off,
+                            ..Kinematics::default()
+                        },
+                        ..Bilateral::default()
+                    };
+                    robot.measure_force(Arrival::fresh(Vector2::zeros()), Vector2::zeros());
+                    let health = robot.step(Arrival::fresh(far), &mut Plain(1.0)).health;
+                    assert_eq!(
+                        health,
+                        Health::Tripped(Trip::Divergence),
+                        "{side:?}, {passivity:?}, {kind:?}"
+                    );
+                }
+            }
+        }
+    }
+
+    /// Runs a P+d robot pushed by `push` for `ticks` ticks against a partner that is always
+    /// where this robot was (plus `offset`), its samples `delay` ticks old; returns the health of
+    /// the last tick (the first that was not nominal).
+    fn against_its_own_past(
+        setup: &RobotSetup,
+        delay: u64,
+        offset: Vector2<f64>,
+        push: Vector2<f64>,
+        ticks: u64,
+    ) -> (u64, Health) {
+        let mut robot = Robot::new(setup);
+        let mut past = Vec::new();
+        for k in 0..ticks {
+            past.push(robot.sense());
+            robot.measure_force(Arrival::fresh(push), Vector2::zeros());
+            let published = k.saturating_sub(delay);
+            let then = past[published as usize];
+            let held = Bilateral {
+                kinematics: Kinematics {
+                    x: then.x + offset,
+                    ..then
+                },
+                ..Bilateral::default()
+            };
+            let arrival = Arrival {
+                sample: Some(held),
+                age: k - published,
+                overdue: 0,
+            };
+            let health = robot.step(arrival, &mut Plain(1.0)).health;
+            if health != Health::Nominal {
+                return (k, health);
+            }
+        }
+        (ticks, Health::Nominal)
+    }
+
+    /// A P+d robot soft enough that a push moves it some 9 cm/s against a partner that
+    /// follows it exactly, and a divergence limit of 5 mm.
+    fn pd_setup(delay_ticks: u64) -> RobotSetup {
+        let mut setup = setup();
+        setup.controller.kind = ControllerKind::Pd;
+        (setup.controller.pd_kp, setup.controller.pd_damping) = (100.0, 100.0);
+        setup.safety.max_position_error = 0.005;
+        setup.partner_delay_ticks = delay_ticks;
+        setup
+    }
+
+    #[test]
+    fn a_delay_alone_does_not_trip_the_divergence_check() {
+        let setup = pd_setup(100);
+        let push = Vector2::new(10.0, 0.0);
+        // The robot moves well over 5 mm in 100 ms, so its tip now is far from the sample it
+        // holds; but the partner was exactly where the robot was when it sent it.
+        let (k, health) = against_its_own_past(&setup, 100, Vector2::zeros(), push, 1000);
+        assert_eq!((k, health), (1000, Health::Nominal));
+    }
+
+    #[test]
+    fn under_delay_a_partner_away_from_where_this_robot_was_trips_the_divergence_check() {
+        let setup = pd_setup(100);
+        let off = Vector2::new(0.0, 0.006);
+        let (_, health) = against_its_own_past(&setup, 100, off, Vector2::zeros(), 1000);
+        assert_eq!(health, Health::Tripped(Trip::Divergence));
+    }
+
+    #[test]
+    fn a_silent_partner_leaves_the_robot_in_its_safe_state_not_tripped_as_diverged() {
+        let mut setup = setup();
+        setup.safety.max_position_error = 0.005;
+        let mut robot = Robot::new(&setup);
+        let mut health = Health::Nominal;
+        for k in 0..500u64 {
+            robot.measure_force(Arrival::fresh(Vector2::new(2.0, 0.0)), Vector2::zeros());
+            let arrival = if k == 0 {
+                Arrival::fresh(Bilateral {
+                    kinematics: robot.sense(),
+                    ..Bilateral::default()
+                })
+            } else {
+                Arrival {
+                    sample: None,
+                    age: k,
+                    overdue: k,
+                }
+            };
+            health = robot.step(arrival, &mut Plain(1.0)).health;
+        }
+        // The hand moved on while its partner was silent: the watchdog's business, not a
+        // divergence (recovery re-indexes from wherever the robots are then).
+        assert!((robot.sense().x - setup.partner_start).norm() > 0.005);
+        assert_eq!(health, Health::SafeState);
     }
 
     #[test]

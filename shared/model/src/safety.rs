@@ -44,45 +44,57 @@ impl Default for SafetyConfig {
 }
 
 /// The guard of one robot.
-#[derive(Debug, Clone, Copy)]
+///
+/// Its divergence check compares the partner's sample the robot holds with where this robot's
+/// own tip was at the tick that sample was published (its age back), not with where it is now:
+/// both are then positions of one instant, and their distance is the true `|x_m - x_s|` of that
+/// tick whatever the delay. Against the tip now, a delay alone would look like divergence: the
+/// tip moves on while the sample ages (by `v · age`, the round trip at the master).
+#[derive(Debug, Clone)]
 pub struct Guard {
     min_abs_sin_q2: f64,
     max_position_error: f64,
     workspace_radius: f64,
     start: Vector2<f64>,
-    /// Whether this robot checks the divergence from its partner.
-    divergence: bool,
+    /// This robot's own tip at its last `track.len()` checks, tick `k` in slot
+    /// `k % track.len()`.
+    track: Vec<Vector2<f64>>,
+    /// Checks so far: the tick of the next one.
+    ticks: u64,
 }
 
 impl Guard {
-    /// The guard for a robot whose tip starts at `start`.
-    pub fn new(config: &SafetyConfig, start: Vector2<f64>) -> Self {
+    /// The guard for a robot whose tip starts at `start`, whose partner's samples may be up to
+    /// `delay_bound_ticks` late (its channel's configured delay bound). It keeps its own tip for
+    /// that long plus `watchdog_ticks`: a sample held longer has put the robot in the watchdog's
+    /// safe state (allocates once, here).
+    pub fn new(config: &SafetyConfig, start: Vector2<f64>, delay_bound_ticks: u64) -> Self {
+        let len = delay_bound_ticks
+            .saturating_add(u64::from(config.watchdog_ticks))
+            .saturating_add(1);
         Guard {
             min_abs_sin_q2: config.min_abs_sin_q2,
             max_position_error: config.max_position_error,
             workspace_radius: config.workspace_radius,
             start,
-            divergence: true,
+            track: vec![start; len as usize],
+            ticks: 0,
         }
     }
 
-    /// The same guard without the divergence check: for the master under a delay-tolerant
-    /// layer, whose hand is legitimately ahead of the old slave sample it holds; the slave
-    /// still checks itself against the master sample it holds (DISTANCE.md §2).
-    pub fn without_divergence(self) -> Self {
-        Guard {
-            divergence: false,
-            ..self
-        }
-    }
-
-    /// The first violated limit for the robot's state at this tick, if any.
+    /// The first violated limit for the robot's state at this tick, if any; to be called once a
+    /// tick, until it trips. `partner_x` is the partner's position in the sample held (with this
+    /// robot's re-indexing offset added), published `age` ticks ago.
     pub fn check(
-        &self,
+        &mut self,
         q: &Vector2<f64>,
         local: &Kinematics,
-        remote_x: &Vector2<f64>,
+        partner_x: &Vector2<f64>,
+        age: u64,
     ) -> Option<Trip> {
+        let len = self.track.len() as u64;
+        self.track[(self.ticks % len) as usize] = local.x;
+        self.ticks += 1;
         let finite = q
             .iter()
             .chain(local.x.iter())
@@ -97,11 +109,79 @@ impl Guard {
         if (local.x - self.start).norm() > self.workspace_radius {
             return Some(Trip::Workspace);
         }
-        // A NaN distance (a non-finite remote sample) counts as divergence too.
-        let distance = (local.x - remote_x).norm();
-        if self.divergence && (distance.is_nan() || distance > self.max_position_error) {
-            return Some(Trip::Divergence);
+        // This robot's tip when the partner's sample was published. None for a sample older
+        // than the track (or than this robot: one held from before a restart): a partner that
+        // silent is the watchdog's, which holds the robot in its safe state by then.
+        let then = (age < len && age < self.ticks)
+            .then(|| self.track[((self.ticks - 1 - age) % len) as usize]);
+        if let Some(then) = then {
+            // A NaN distance (a non-finite remote sample) counts as divergence too.
+            let distance = (then - partner_x).norm();
+            if distance.is_nan() || distance > self.max_position_error {
+                return Some(Trip::Divergence);
+            }
         }
         None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Joint angles well away from the singularity.
+    const Q: Vector2<f64> = Vector2::new(0.5, 2.3);
+
+    fn tip(x1: f64) -> Kinematics {
+        Kinematics {
+            x: Vector2::new(x1, 0.4),
+            ..Kinematics::default()
+        }
+    }
+
+    fn config() -> SafetyConfig {
+        SafetyConfig {
+            max_position_error: 0.01,
+            ..SafetyConfig::default()
+        }
+    }
+
+    #[test]
+    fn the_partner_is_compared_with_this_robot_s_tip_of_its_sample_s_tick() {
+        let mut guard = Guard::new(&config(), Vector2::new(0.0, 0.4), 10);
+        // The tip moves 5 mm a tick; the partner's sample is 4 ticks old (fewer at first) and
+        // was where the tip was then: 2 cm behind the tip now, never diverged.
+        let x = |k: u64| 0.005 * k as f64;
+        for k in 0..30 {
+            let age = k.min(4);
+            let partner = tip(x(k - age)).x;
+            assert_eq!(guard.check(&Q, &tip(x(k)), &partner, age), None, "tick {k}");
+        }
+        // Where the tip is now, but 2 cm from where it was at the sample's tick: diverged.
+        let partner = tip(x(30)).x;
+        assert_eq!(
+            guard.check(&Q, &tip(x(30)), &partner, 4),
+            Some(Trip::Divergence)
+        );
+    }
+
+    #[test]
+    fn a_sample_older_than_the_track_is_left_to_the_watchdog() {
+        let config = config();
+        let start = Vector2::new(0.0, 0.4);
+        let far = Vector2::new(0.1, 0.4);
+        // No delay: the track is the watchdog's 20 ticks and this one.
+        let mut guard = Guard::new(&config, start, 0);
+        for _ in 0..30 {
+            assert_eq!(guard.check(&Q, &tip(0.0), &start, 0), None);
+        }
+        assert_eq!(guard.check(&Q, &tip(0.0), &far, 21), None);
+        assert_eq!(guard.check(&Q, &tip(0.0), &far, 20), Some(Trip::Divergence));
+        // Nor older than the robot (a sample held from before a restart).
+        let mut fresh = Guard::new(&config, start, 0);
+        assert_eq!(fresh.check(&Q, &tip(0.0), &far, 1), None);
+        // A non-finite partner position counts as divergence.
+        let nan = Vector2::new(f64::NAN, 0.4);
+        assert_eq!(fresh.check(&Q, &tip(0.0), &nan, 0), Some(Trip::Divergence));
     }
 }

@@ -387,6 +387,10 @@ impl Scenario {
             substeps: self.run.substeps,
             controller: self.controller.clone(),
             safety: self.safety.clone(),
+            partner_delay_ticks: self.delay_bound_ticks(match side {
+                Side::Master => Channel::SlaveToMaster,
+                Side::Slave => Channel::MasterToSlave,
+            }),
         }
     }
 
