@@ -1,7 +1,8 @@
-//! The files of a run folder that carry the transport's payloads: `run.mcap` (every sample as it
-//! came, for Foxglove and Lichtblick), `run.json` (for outside clients), and the recovery of a
-//! run whose supervisor was killed, from what its files hold.
+//! A run folder's files: `run.mcap` (every sample as it came, for Foxglove and Lichtblick),
+//! `run.json` (for outside clients), the recovery of a run whose supervisor was killed, from what
+//! its files hold, and `teleop sim`'s in-process run recorded into its folder.
 
 pub mod mcap_file;
 pub mod recover;
 pub mod run_info;
+pub mod sim;
