@@ -2,6 +2,7 @@
 //! role crate's step function through the run's channels; it never calls another role.
 
 use std::path::Path;
+use std::process::ExitCode;
 
 use anyhow::{Context, Result};
 use teleop_environment::Environment;
@@ -14,6 +15,52 @@ use teleop_tick::{RobotChannels, RoleExit};
 use teleop_transport::clock::tighten_timer_slack;
 use teleop_transport::service::Session;
 use teleop_transport::shutdown;
+
+use crate::args::RoleArgs;
+
+/// `teleop role`: the role process `args` name, from the start or from where the run recorded
+/// it, with its memory locked if asked.
+pub fn main(args: RoleArgs) -> Result<ExitCode> {
+    let resume_state = args
+        .resume_state
+        .map(|s| parse_state(&s))
+        .transpose()
+        .map_err(anyhow::Error::msg)?;
+    let resume = args.resume_tick.map(|tick| {
+        let s = resume_state.unwrap_or_default();
+        let at = |i: usize| s.get(i).copied().unwrap_or(0.0);
+        Resume {
+            tick,
+            state: ResumeState {
+                x: [at(0), at(1)],
+                v: [at(2), at(3)],
+                theta: [at(4), at(5), at(6)],
+            },
+        }
+    });
+    if args.lock_memory {
+        // Its failure shows in the summary (`memory_locked`, read from the role's VmLck).
+        let _ = teleop_transport::sys::lock_memory();
+    }
+    run(args.process.into(), args.run_id, &args.scenario, resume)?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `x1,x2,v1,v2,θ1,θ2,θ3`.
+fn parse_state(s: &str) -> Result<Vec<f64>, String> {
+    let values: Vec<f64> = s
+        .split(',')
+        .map(|v| v.trim().parse::<f64>().map_err(|e| format!("`{v}`: {e}")))
+        .collect::<Result<_, _>>()?;
+    if values.len() == 7 {
+        Ok(values)
+    } else {
+        Err(format!(
+            "expected 7 values x1,x2,v1,v2,θ1,θ2,θ3, got {}",
+            values.len()
+        ))
+    }
+}
 
 /// Where a restarted role process picks up.
 #[derive(Debug, Clone, Copy, Default)]
