@@ -141,14 +141,12 @@ pub fn options(
     })
 }
 
-/// The hash both sites compare: FNV-1a over the resolved scenario as written to the run folder.
+/// The hash both sites compare in the handshake: FNV-1a (a stable hash, the same on every host
+/// and build) over the resolved scenario as written to the run folder.
 fn scenario_hash(scenario: &Scenario) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in scenario.to_toml().bytes() {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x0100_0000_01b3);
-    }
-    h
+    teleop_wire::layout::Fnv1a::new()
+        .bytes(scenario.to_toml().as_bytes())
+        .finish()
 }
 
 #[cfg(feature = "net")]
