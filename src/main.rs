@@ -3,6 +3,7 @@
 
 mod args;
 mod error;
+mod logging;
 mod report;
 mod role;
 mod site;
@@ -26,6 +27,10 @@ use error::Error;
     about = "Bilateral teleoperation: Liu & Tavakoli's adaptive 4-channel controller"
 )]
 struct Cli {
+    /// Log more on stderr: -v what the supervisor and the link do, -vv debug (RUST_LOG, if
+    /// set, decides instead).
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    verbose: u8,
     #[command(subcommand)]
     command: Command,
 }
@@ -70,7 +75,10 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    match run(Cli::parse()) {
+    let cli = Cli::parse();
+    let log_filter = logging::filter(cli.verbose);
+    logging::init(&log_filter);
+    match run(cli.command, log_filter) {
         Ok(code) => code,
         Err(e) => {
             eprintln!("error: {e}");
@@ -79,11 +87,12 @@ fn main() -> ExitCode {
     }
 }
 
-fn run(cli: Cli) -> Result<ExitCode, Error> {
-    match cli.command {
+/// Runs `command`; `log_filter`: the filter this process logs with, for those it starts.
+fn run(command: Command, log_filter: String) -> Result<ExitCode, Error> {
+    match command {
         Command::Sim(args) => sim(args),
-        Command::Run(args) => run_set(args),
-        Command::Site(args) => run_site(args),
+        Command::Run(args) => run_set(args, log_filter),
+        Command::Site(args) => run_site(args, log_filter),
         Command::CleanRun(args) => Ok(site::clean_run(args.run_id)),
         Command::Link(args) => Ok(site::link(args)?),
         Command::Recover(args) => recover(args),
@@ -106,7 +115,7 @@ fn sim(args: ScenarioArgs) -> Result<ExitCode, Error> {
 }
 
 /// `teleop run`.
-fn run_set(args: RunArgs) -> Result<ExitCode, Error> {
+fn run_set(args: RunArgs, log_filter: String) -> Result<ExitCode, Error> {
     let scenario = args.scenario.load_in(args.mode)?;
     let role_cpu = teleop_transport::sys::parse_pin(&args.pin).map_err(|reason| ScenarioError {
         origin: "--pin".into(),
@@ -120,6 +129,7 @@ fn run_set(args: RunArgs) -> Result<ExitCode, Error> {
         site: None,
         rt: args.rt,
         mcap: !args.scenario.no_mcap,
+        log_filter: Some(log_filter),
     };
     let result = supervisor::run(&scenario, &name, &dir, &options)?;
     Ok(report::run(
@@ -132,11 +142,11 @@ fn run_set(args: RunArgs) -> Result<ExitCode, Error> {
 
 /// `teleop site`: one site's supervisor, with the link's arguments checked before anything
 /// starts.
-fn run_site(args: SiteArgs) -> Result<ExitCode, Error> {
+fn run_site(args: SiteArgs, log_filter: String) -> Result<ExitCode, Error> {
     let scenario = args.scenario.load_in(args.mode)?;
     let endpoint = site::check(&args, &scenario)?;
     let (name, dir) = args.scenario.run_dir(&scenario)?;
-    let options = site::options(&args, &scenario, &dir, endpoint)?;
+    let options = site::options(&args, &scenario, &dir, endpoint, log_filter)?;
     let result = supervisor::run(&scenario, &name, &dir, &options)?;
     Ok(report::run(
         result,

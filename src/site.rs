@@ -91,12 +91,13 @@ pub fn check(args: &SiteArgs, scenario: &Scenario) -> Result<Endpoint, ScenarioE
 
 /// The supervisor's options for the site `args` name, whose run folder `dir` holds the
 /// resolved `scenario`: its two roles here, the other two through a link started with
-/// `endpoint`.
+/// `endpoint`, all logging with `log_filter`.
 pub fn options(
     args: &SiteArgs,
     scenario: &Scenario,
     dir: &Path,
     endpoint: Endpoint,
+    log_filter: String,
 ) -> Result<RunOptions> {
     let site = args.site;
     let mut link_args = vec![
@@ -138,6 +139,7 @@ pub fn options(
         }),
         rt: args.rt,
         mcap: !args.scenario.no_mcap,
+        log_filter: Some(log_filter),
     })
 }
 
@@ -187,10 +189,6 @@ pub fn link(args: LinkArgs) -> Result<ExitCode> {
         // Its failure shows in the summary (`memory_locked`, read from the link's VmLck).
         let _ = teleop_transport::sys::lock_memory();
     }
-    // A refused TLS handshake (a peer with the wrong certificate) is seen only by the listening
-    // site's zenoh, which logs it: that line reaches the user, and zenoh's errors; its other
-    // warnings (one per connect retry) do not. RUST_LOG overrides.
-    teleop_link::init_log();
     let endpoint = match (args.listen, args.connect) {
         (Some(l), _) => Endpoint::Listen(l),
         (None, Some(c)) => Endpoint::Connect(c),

@@ -270,3 +270,61 @@ fn a_cpu_this_process_may_not_use_is_refused_by_run_and_bench() {
         assert!(!dir.path().join("run").join("summary.json").exists());
     }
 }
+
+/// `teleop [FLAGS] sim` of 0.1 s into `dir/out`, with `RUST_LOG` as given (unset: `None`).
+fn quick_sim(
+    dir: &Path,
+    out: &str,
+    flags: &[&str],
+    rust_log: Option<&str>,
+) -> std::process::Output {
+    let mut command = teleop();
+    command.env_remove("RUST_LOG");
+    if let Some(filter) = rust_log {
+        command.env("RUST_LOG", filter);
+    }
+    command
+        .args(flags)
+        .args([
+            "sim",
+            "--set",
+            "run.duration_s=0.1",
+            "--no-plots",
+            "--no-mcap",
+            "--out",
+        ])
+        .arg(dir.join(out))
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn v_logs_at_info_on_stderr_and_without_it_nothing_is_logged() {
+    let dir = tempfile::tempdir().unwrap();
+    let loud = quick_sim(dir.path(), "loud", &["-v"], None);
+    let stderr = String::from_utf8_lossy(&loud.stderr);
+    assert!(loud.status.success(), "{stderr}");
+    assert!(
+        stderr
+            .lines()
+            .any(|l| l.contains(" INFO ") && l.contains("simulation ended")),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("DEBUG"), "{stderr}");
+    // The log is on stderr only: stdout keeps the tables.
+    let stdout = String::from_utf8_lossy(&loud.stdout);
+    assert!(
+        !stdout.contains("INFO") && stdout.contains("completed"),
+        "{stdout}"
+    );
+
+    let quiet = quick_sim(dir.path(), "quiet", &[], None);
+    assert!(quiet.status.success());
+    assert_eq!(String::from_utf8_lossy(&quiet.stderr), "");
+
+    // RUST_LOG decides, whatever -v says.
+    let filtered = quick_sim(dir.path(), "filtered", &["-v"], Some("warn"));
+    assert_eq!(String::from_utf8_lossy(&filtered.stderr), "");
+    let opened = quick_sim(dir.path(), "opened", &[], Some("teleop_rundir=info"));
+    assert!(String::from_utf8_lossy(&opened.stderr).contains("simulation ended"));
+}

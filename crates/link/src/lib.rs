@@ -9,12 +9,6 @@ pub mod link;
 
 use teleop_scenario::Process;
 
-/// Sends zenoh's log to stderr: its errors, and the TLS link's warnings (a refused handshake is
-/// seen only there); `RUST_LOG` overrides.
-pub fn init_log() {
-    zenoh::init_log_from_env_or("error,zenoh_link_tls::unicast=warn");
-}
-
 /// One of the two sites of `teleop site`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 #[repr(u8)]

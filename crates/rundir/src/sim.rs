@@ -28,6 +28,7 @@ pub struct SimResult {
 /// Runs `scenario` (named `name`) in this process, recording into `dir`, which holds its
 /// `scenario.toml`; `mcap`: whether to write `run.mcap` too.
 pub fn run(scenario: &Scenario, name: &str, dir: &Path, mcap: bool) -> Result<SimResult> {
+    tracing::info!(dir = %dir.display(), ticks = scenario.run.ticks(), "simulating");
     let mut trace = TraceFile::create(dir)?;
     let mut figure_rows = ThinnedRows::for_ticks(scenario.run.ticks());
     let mut metrics = RunAccumulator::for_scenario(scenario);
@@ -52,6 +53,8 @@ pub fn run(scenario: &Scenario, name: &str, dir: &Path, mcap: bool) -> Result<Si
     let ticks = metrics.rows();
     let summary = Summary::new(scenario, name, "sim", ticks, &outcome, metrics.finish());
     summary::write_summary(dir, &summary)?;
+    let reason = outcome.reason();
+    tracing::info!(ticks, outcome = outcome.word(), reason, "simulation ended");
     Ok(SimResult {
         figure_rows,
         outcome,

@@ -28,13 +28,16 @@ pub struct RoleProcess {
     pub locked_kib: u64,
 }
 
-/// Where and how the roles run: a CPU to pin them to, a realtime priority (`--rt`).
-#[derive(Debug, Clone, Copy, Default)]
+/// Where and how the roles run: a CPU to pin them to, a realtime priority (`--rt`), what they
+/// log.
+#[derive(Debug, Clone, Default)]
 pub struct Placement {
     /// Pin to this CPU.
     pub cpu: Option<usize>,
     /// SCHED_FIFO at this priority, memory locked.
     pub rt: Option<i32>,
+    /// Their `RUST_LOG` (`None`: the supervisor's environment's).
+    pub log_filter: Option<String>,
 }
 
 impl Placement {
@@ -44,6 +47,13 @@ impl Placement {
             cpu: self.cpu,
             fifo_priority: self.rt,
             ..sys::ChildSetup::default()
+        }
+    }
+
+    /// The child's environment: its log filter.
+    fn environment(&self, command: &mut Command) {
+        if let Some(filter) = &self.log_filter {
+            command.env("RUST_LOG", filter);
         }
     }
 
@@ -117,7 +127,7 @@ pub fn spawn(
     process: Process,
     run_id: u64,
     scenario: &Path,
-    placement: Placement,
+    placement: &Placement,
     extra: &[String],
 ) -> Result<RoleProcess> {
     let exe = std::env::current_exe().context("locating the teleop executable")?;
@@ -134,6 +144,7 @@ pub fn spawn(
         .args(placement.lock_flag())
         .args(extra)
         .stdin(Stdio::null());
+    placement.environment(&mut command);
     let child =
         sys::spawn(&mut command, &placement.setup()).with_context(|| match placement.cpu {
             Some(cpu) => format!("starting the {} process on CPU {cpu}", process.name()),
@@ -149,14 +160,17 @@ pub fn spawn(
 }
 
 /// Starts a site's `link` process (`teleop link ARGS`) of run `run_id`, which speaks for
-/// `remote`, at realtime priority `rt` if given.
+/// `remote`, placed as the roles are but on no particular CPU.
 pub fn spawn_link(
     args: &[String],
     remote: [Process; 2],
     run_id: u64,
-    rt: Option<i32>,
+    placement: &Placement,
 ) -> Result<RoleProcess> {
-    let placement = Placement { cpu: None, rt };
+    let placement = Placement {
+        cpu: None,
+        ..placement.clone()
+    };
     let exe = std::env::current_exe().context("locating the teleop executable")?;
     let mut command = Command::new(exe);
     command
@@ -165,6 +179,7 @@ pub fn spawn_link(
         .args(placement.lock_flag())
         .args(args)
         .stdin(Stdio::null());
+    placement.environment(&mut command);
     // SIGTERM, not SIGKILL, when the supervisor dies: the link then removes what the run left
     // on this host once the roles (SIGKILLed) are gone.
     let setup = sys::ChildSetup {
@@ -173,7 +188,12 @@ pub fn spawn_link(
     };
     let child = sys::spawn(&mut command, &setup).context("starting the link process")?;
     super::reaper::children_changed();
-    Ok(RoleProcess::started(remote[0], remote.to_vec(), child, rt))
+    Ok(RoleProcess::started(
+        remote[0],
+        remote.to_vec(),
+        child,
+        placement.rt,
+    ))
 }
 
 impl RoleProcess {

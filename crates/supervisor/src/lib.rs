@@ -69,6 +69,9 @@ pub struct RunOptions {
     pub rt: Option<i32>,
     /// Write run.mcap (`--no-mcap` turns it off).
     pub mcap: bool,
+    /// The log filter of the processes it starts (their `RUST_LOG`): this process's, so that
+    /// `-v` reaches the roles and the link too. `None`: they inherit the environment.
+    pub log_filter: Option<String>,
 }
 
 /// What a site's supervisor does differently (`teleop site`, docs/sites.md).
@@ -205,12 +208,17 @@ fn supervise(
         status: status::Status::new(&services.status, scenario, name, monotonic_ns())?,
     };
     let scenario_path = dir.join("scenario.toml");
+    let placement = Placement {
+        cpu: options.role_cpu,
+        rt: options.rt,
+        log_filter: options.log_filter.clone(),
+    };
     let mut children = Vec::new();
     let local = match &options.site {
         Some(site) => {
             // The link first: nothing else starts until the peer has answered with the same
             // scenario.
-            let link = launch::spawn_link(&site.link_args, site.remote, run_id, options.rt)?;
+            let link = launch::spawn_link(&site.link_args, site.remote, run_id, &placement)?;
             children.push(link);
             if let Err(e) = meet_the_peer(site, &mut children[0], &mut control) {
                 stop_all(&mut children, Duration::from_secs(2));
@@ -220,12 +228,8 @@ fn supervise(
         }
         None => Process::ALL.to_vec(),
     };
-    let placement = Placement {
-        cpu: options.role_cpu,
-        rt: options.rt,
-    };
     for process in local {
-        match spawn(process, run_id, &scenario_path, placement, &[]) {
+        match spawn(process, run_id, &scenario_path, &placement, &[]) {
             Ok(child) => children.push(child),
             Err(e) => {
                 stop_all(&mut children, Duration::from_secs(2));

@@ -327,7 +327,7 @@ fn carry_out(
             }
             let spawned = match &respawn.link {
                 Some((args, remote)) if children[slot].is_link() => {
-                    spawn_link(args, *remote, respawn.run_id, respawn.placement.rt)
+                    spawn_link(args, *remote, respawn.run_id, &respawn.placement)
                 }
                 _ => {
                     let args = resume_args(process, from_tick, recorder);
@@ -335,7 +335,7 @@ fn carry_out(
                         process,
                         respawn.run_id,
                         &respawn.scenario,
-                        respawn.placement,
+                        &respawn.placement,
                         &args,
                     )
                 }
