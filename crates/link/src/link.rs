@@ -29,6 +29,7 @@ use teleop_transport::service::{RECORDER_BUFFER, Session};
 use teleop_transport::shutdown;
 use teleop_wire::clock::{ClockEstimator, Ping, Timestamps};
 use teleop_wire::{Received, Receiver, Sender, Stream};
+use tracing::{debug, error, info, warn};
 use zenoh::Wait;
 use zenoh::handlers::FifoChannelHandler;
 use zenoh::sample::Sample;
@@ -125,8 +126,8 @@ pub fn run(args: &LinkArgs) -> Result<i32> {
                 Endpoint::Connect(_) => EXIT_NO_PEER,
                 Endpoint::Listen(_) => 1,
             };
-            eprintln!(
-                "teleop link: {} {}: {e}",
+            error!(
+                "{} {}: {e}",
                 match &args.endpoint {
                     Endpoint::Connect(_) => "no peer answered at",
                     Endpoint::Listen(_) => "cannot listen at",
@@ -136,6 +137,7 @@ pub fn run(args: &LinkArgs) -> Result<i32> {
             return Ok(code);
         }
     };
+    debug!(endpoint = args.endpoint.locator(), "zenoh session open");
     let from_peer = session
         .declare_subscriber(key(args.site.other(), "**"))
         .with(zenoh::handlers::FifoChannel::new(QUEUE))
@@ -144,6 +146,7 @@ pub fn run(args: &LinkArgs) -> Result<i32> {
     if let Err(code) = handshake(&session, &from_peer, args) {
         return Ok(code);
     }
+    info!("handshake: the peer runs the same scenario and build");
     let iox = Session::new(args.run_id, "link")?;
     let stop = Arc::new(AtomicBool::new(false));
     let started = Arc::new(AtomicBool::new(false));
@@ -179,7 +182,9 @@ pub fn run(args: &LinkArgs) -> Result<i32> {
         .join()
         .map_err(|_| anyhow!("the inbound thread panicked"))?;
     // Says goodbye so the peer need not wait out its silence to know.
-    let _ = put(&session, &key(args.site, "bye"), &[0]);
+    if put(&session, &key(args.site, "bye"), &[0]).is_ok() {
+        info!("said bye to the peer");
+    }
     let _ = session.close().wait();
     result?;
     inbound?;
@@ -195,6 +200,12 @@ fn handshake(
 ) -> Result<(), i32> {
     let until = std::time::Instant::now() + Duration::from_secs_f64(args.wait_s);
     let mut heard = false;
+    info!(
+        site = args.site.name(),
+        endpoint = args.endpoint.locator(),
+        wait_s = args.wait_s,
+        "handshake: saying hello until the peer answers"
+    );
     loop {
         say_hello(session, args, if heard { HEARD } else { NOT_HEARD });
         match from_peer.recv_timeout(HELLO_EVERY) {
@@ -202,8 +213,8 @@ fn handshake(
                 let bytes = sample.payload().to_bytes();
                 // zenoh's buffer need not be aligned for `Hello`: read it by copy.
                 let Ok(peer) = bytemuck::try_pod_read_unaligned::<Hello>(&bytes) else {
-                    eprintln!(
-                        "teleop link: the peer's hello is not this build's ({} bytes)",
+                    error!(
+                        "the peer's hello is not this build's ({} bytes)",
                         bytes.len()
                     );
                     return Err(EXIT_MISMATCH);
@@ -212,8 +223,8 @@ fn handshake(
                     || peer.version != teleop_wire::FORMAT_VERSION
                     || peer.layouts != LAYOUTS
                 {
-                    eprintln!(
-                        "teleop link: the peer at {} runs another wire format (version {}, layouts {:016x}; ours {}, {:016x})",
+                    error!(
+                        "the peer at {} runs another wire format (version {}, layouts {:016x}; ours {}, {:016x})",
                         args.endpoint.locator(),
                         peer.version,
                         peer.layouts,
@@ -223,8 +234,8 @@ fn handshake(
                     return Err(EXIT_MISMATCH);
                 }
                 if peer.scenario != args.scenario_hash {
-                    eprintln!(
-                        "teleop link: the peer at {} runs another scenario (its hash {:016x}, ours {:016x})",
+                    error!(
+                        "the peer at {} runs another scenario (its hash {:016x}, ours {:016x})",
                         args.endpoint.locator(),
                         peer.scenario,
                         args.scenario_hash
@@ -234,8 +245,8 @@ fn handshake(
                     return Err(EXIT_MISMATCH);
                 }
                 if peer.site == args.site as u8 {
-                    eprintln!(
-                        "teleop link: the peer at {} is a {} site too",
+                    error!(
+                        "the peer at {} is a {} site too",
                         args.endpoint.locator(),
                         args.site.name()
                     );
@@ -247,14 +258,17 @@ fn handshake(
                     say_hello(session, args, HEARD);
                     return Ok(());
                 }
+                if !heard {
+                    info!("handshake: heard the peer's hello, answering");
+                }
                 heard = true;
             }
             Ok(_) => {}
             Err(_) => return Err(1),
         }
         if std::time::Instant::now() >= until {
-            eprintln!(
-                "teleop link: no peer answered at {} within {} s",
+            error!(
+                "no peer answered at {} within {} s",
                 args.endpoint.locator(),
                 args.wait_s
             );
@@ -349,13 +363,23 @@ fn outbound(
     let t0_ns = loop {
         if !ours_ready && matches!(site_ready.try_receive(), Ok(Some(_))) {
             ours_ready = true;
+            info!("ready: this site's roles are ready");
         }
         if ours_ready && args.site == Site::Slave {
             put(session, &key(args.site, "ready"), &[1])?;
         }
         match from_inbound.recv_timeout(Duration::from_millis(20)) {
-            Ok(Told::PeerReady) if args.site == Site::Master => break 0,
-            Ok(Told::StartAt(t0)) if args.site == Site::Slave => break t0,
+            Ok(Told::PeerReady) if args.site == Site::Master => {
+                info!("ready: the other site's roles are ready");
+                break 0;
+            }
+            Ok(Told::StartAt(t0)) if args.site == Site::Slave => {
+                info!(
+                    t0_ns = t0,
+                    "ready: the master site's start time, in this host's clock"
+                );
+                break t0;
+            }
             Ok(_) => {}
             Err(mpsc::RecvTimeoutError::Timeout) => {}
             Err(mpsc::RecvTimeoutError::Disconnected) => {
@@ -387,6 +411,7 @@ fn outbound(
         }
     };
     drop(ready);
+    info!(t0_ns = start.t0_ns, "start: carrying the run's channels");
     out.pin(&start.pins);
     started.store(true, Ordering::SeqCst);
     if args.site == Site::Master {
@@ -814,6 +839,9 @@ fn inbound(
     let _ = to_main.send(Told::Outputs(incoming.outputs()));
     let mut clock = ClockEstimator::with_window(PING_WINDOW);
     let mut told_start = false;
+    // Whether the peer's link is in a handshake again (restarted): said once per restart.
+    let mut peer_restarting = false;
+    let mut estimated = false;
     let mut figures = LinkSample::default();
     let mut next_figures = monotonic_ns() + 1_000_000_000;
     let other = args.site.other();
@@ -883,13 +911,18 @@ fn inbound(
                     if heard == NOT_HEARD {
                         // A peer link starting again (restarted): its streams number from 0.
                         incoming.restart();
+                        if !peer_restarting {
+                            warn!("the peer's link started again: its streams number from 0");
+                        }
                     }
+                    peer_restarting = heard == NOT_HEARD;
                     if heard != ANSWER {
                         say_hello(session, args, ANSWER);
                     }
                 } else if what == "bye" {
                     // The peer ended its run: what it sent has all arrived (one session, in
                     // order). Silence from now on is the robots' watchdogs' to act on.
+                    info!("the peer said bye");
                 }
             }
             Ok(None) => {}
@@ -907,9 +940,38 @@ fn inbound(
             figures.pings = clock.accepted();
             figures_out.publish(0, figures, 0)?;
             next_figures = now + 1_000_000_000;
-            if stop.load(Ordering::SeqCst) {
+            let stopping = stop.load(Ordering::SeqCst);
+            if !estimated && figures.pings > 0 {
+                estimated = true;
+                clock_said(&figures, "clock estimate: the first");
+            } else if stopping {
+                clock_said(&figures, "clock estimate: the last");
+            } else {
+                debug!(
+                    offset_us = figures.offset_ns as f64 / 1e3,
+                    uncertainty_us = figures.uncertainty_ns as f64 / 1e3,
+                    pings = figures.pings,
+                    sent = figures.sent,
+                    received = figures.received,
+                    lost = figures.lost,
+                    "link figures"
+                );
+            }
+            if stopping {
                 return Ok(());
             }
         }
     }
+}
+
+/// Logs the clock estimate of `f` at info.
+fn clock_said(f: &LinkSample, what: &str) {
+    info!(
+        offset_us = f.offset_ns as f64 / 1e3,
+        uncertainty_us = f.uncertainty_ns as f64 / 1e3,
+        round_trip_p50_us = f.round_trip_p50_ns as f64 / 1e3,
+        round_trip_p99_us = f.round_trip_p99_ns as f64 / 1e3,
+        pings = f.pings,
+        "{what}"
+    );
 }
