@@ -28,6 +28,7 @@ use teleop_transport::payload::{
 };
 use teleop_transport::service::{ChannelService, Service, Session, remove_run_files};
 use teleop_transport::shutdown;
+use tracing::info;
 
 use launch::{Placement, RoleProcess, spawn, stop_all};
 use recorder::Recorder;
@@ -176,6 +177,12 @@ fn supervise(
     options: &RunOptions,
     run_id: u64,
 ) -> Result<RunResult> {
+    info!(
+        run_id = format!("{run_id:016x}"),
+        dir = %dir.display(),
+        site = options.site.as_ref().map(|s| s.name),
+        "supervising"
+    );
     let session = Session::new(run_id, "supervisor")?;
     // Where a later run finds this run's folder if this supervisor is killed.
     teleop_rundir::recover::register(run_id, dir)?;
@@ -224,6 +231,7 @@ fn supervise(
                 stop_all(&mut children, Duration::from_secs(2));
                 return Err(e);
             }
+            info!("the link met its peer: starting this site's roles");
             site.local.to_vec()
         }
         None => Process::ALL.to_vec(),
@@ -337,6 +345,14 @@ fn supervise(
         .map(|(i, c)| (c.name(), Percentiles::of(&recorder.latency.total(i))))
         .collect();
     summary::write_summary(dir, &summary)?;
+    info!(
+        ticks = summary.ticks,
+        outcome = summary.outcome,
+        reason = summary.reason.as_deref(),
+        rows_given_up = recorder.overrun,
+        equal_to_the_reference = summary.run.as_ref().map(|r| r.reference.equal),
+        "run ended; summary written"
+    );
     // Viewers learn the outcome here; the summary is on disk already.
     let reason = summary.reason.as_deref();
     control

@@ -17,11 +17,12 @@ use teleop_transport::pin::publisher_pid;
 use teleop_transport::port::{Inbox, Outbox};
 use teleop_transport::service::{ChannelService, Session};
 use teleop_transport::shutdown;
+use tracing::{debug, error, info, warn};
 
 use super::decide::{Action, Event, Progress, Rules, Signal, Supervision};
 use super::launch::{RoleProcess, spawn, spawn_link};
 use super::recorder::Recorder;
-use super::status::Status;
+use super::status::{Status, fault_line};
 use teleop_record::outcome::Outcome;
 use teleop_record::summary::{Detected, FaultEntry, Intrusion};
 
@@ -149,9 +150,8 @@ pub fn watch(
             if said == Said::Forged && !intruders.contains(&(READY, origin, READY_WORD)) {
                 intruders.push((READY, origin, READY_WORD));
                 let recorded = recorder.complete_rows() as u64;
-                watched
-                    .log
-                    .push(intrusion(READY, recorded, origin, READY_WORD));
+                let entry = intrusion(READY, recorded, origin, READY_WORD);
+                report(&mut watched.log, entry);
             }
             if said == Said::Taken {
                 let own = respawn
@@ -173,6 +173,7 @@ pub fn watch(
                 for c in outputs(process) {
                     control.pins[c.index()] = word.outputs[c.index()];
                 }
+                debug!(process = process.name(), pid = word.pid, "ready");
                 events.push_back(Event::Ready {
                     process,
                     pid: word.pid,
@@ -231,6 +232,14 @@ pub fn watch(
             if let Some(tick) = recorder.first_safe[r]
                 && told_safe[r] != Some(tick)
             {
+                if told_safe[r].is_none() {
+                    warn!(
+                        robot = robot.name(),
+                        tick,
+                        "the {} reported its safe state",
+                        robot.name()
+                    );
+                }
                 told_safe[r] = Some(tick);
                 events.push_back(Event::RobotSafe { robot, tick });
             }
@@ -299,6 +308,7 @@ fn carry_out(
 ) -> Result<Option<Event>> {
     match action {
         Action::Start { t0_ns } => {
+            info!(t0_ns, "every role is ready: the run starts");
             watched.t0_ns = Some(t0_ns);
             let sample = StartSample {
                 t0_ns,
@@ -307,12 +317,21 @@ fn carry_out(
             };
             control.start.publish(0, sample, 0)?;
         }
-        Action::Signal { process, signal } => child(children, process).signal(match signal {
-            Signal::Kill => libc::SIGKILL,
-            Signal::Stop => libc::SIGSTOP,
-            Signal::Continue => libc::SIGCONT,
-        }),
+        Action::Signal { process, signal } => {
+            debug!(process = process.name(), ?signal, "signalling");
+            child(children, process).signal(match signal {
+                Signal::Kill => libc::SIGKILL,
+                Signal::Stop => libc::SIGSTOP,
+                Signal::Continue => libc::SIGCONT,
+            })
+        }
         Action::Restart { process, from_tick } => {
+            warn!(
+                process = process.name(),
+                from_tick,
+                "restarting the {}",
+                process.name()
+            );
             let slot = children
                 .iter()
                 .position(|c| c.is(process))
@@ -343,6 +362,7 @@ fn carry_out(
             let event = match spawned {
                 Ok(new) => {
                     let pid = new.pid() as u32;
+                    debug!(process = process.name(), pid, "restarted");
                     children[slot] = new;
                     Event::Spawned {
                         process,
@@ -350,19 +370,31 @@ fn carry_out(
                         at: monotonic_ns(),
                     }
                 }
-                Err(e) => Event::SpawnFailed {
-                    process,
-                    error: format!("{e:#}"),
-                },
+                Err(e) => {
+                    let e = format!("{e:#}");
+                    error!(
+                        process = process.name(),
+                        "restarting the {}: {e}",
+                        process.name()
+                    );
+                    Event::SpawnFailed { process, error: e }
+                }
             };
             return Ok(Some(event));
         }
         Action::Resume {
+            process,
             pid,
             from_tick,
             tick,
-            ..
         } => {
+            info!(
+                process = process.name(),
+                pid,
+                lost = tick - from_tick,
+                "the restarted {} resumes at tick {tick}",
+                process.name()
+            );
             recorder.skip(from_tick, tick);
             // The roles already running take the restarted one's new publishers from it too.
             let sample = StartSample {
@@ -374,10 +406,44 @@ fn carry_out(
             };
             control.start.publish(0, sample, 0)?;
         }
-        Action::Log(entry) => watched.log.push(entry),
-        Action::Stop(outcome) => watched.outcome = outcome,
+        Action::Log(entry) => report(&mut watched.log, entry),
+        Action::Stop(outcome) => {
+            match outcome.reason() {
+                None => info!(
+                    outcome = outcome.word(),
+                    "ending the run: every tick is recorded"
+                ),
+                Some(reason) => warn!(outcome = outcome.word(), "ending the run: {reason}"),
+            }
+            watched.outcome = outcome;
+        }
     }
     Ok(None)
+}
+
+/// Adds `entry` to the fault report `log`, and says it: what the supervisor saw as a warning
+/// (a robot's safe state was said when it came), what it did as information.
+fn report(log: &mut Vec<FaultEntry>, entry: FaultEntry) {
+    let line = fault_line(&entry);
+    match &entry {
+        FaultEntry::Scenario(_) | FaultEntry::Detected(Detected::FirstSafe { .. }) => {
+            debug!("fault report: {line}")
+        }
+        FaultEntry::Injected(_) => info!("injected: {line}"),
+        FaultEntry::Detected(Detected::HeardAgain { .. }) => info!("detected: {line}"),
+        FaultEntry::Detected(Detected::ProcessEnded(e)) => warn!(
+            detection_latency_ms = e.detection_latency_ms,
+            reaction = e.reaction.as_str(),
+            "detected: {line}"
+        ),
+        FaultEntry::Detected(Detected::Intrusion(i)) => warn!(
+            seen = i.seen,
+            publisher = i.publisher.as_str(),
+            "detected: {line}"
+        ),
+        FaultEntry::Detected(_) => warn!("detected: {line}"),
+    }
+    log.push(entry);
 }
 
 /// A foreign publisher in the report: the service, the publisher, how it was seen (each is
@@ -480,7 +546,7 @@ fn foreign_samples(recorder: &Recorder, intruders: &mut Vec<Intruder>, log: &mut
             continue;
         }
         intruders.push((c.name(), f.publisher, SAMPLE));
-        log.push(intrusion(c.name(), f.tick, f.publisher, SAMPLE));
+        report(log, intrusion(c.name(), f.tick, f.publisher, SAMPLE));
     }
 }
 
@@ -506,7 +572,7 @@ fn foreign_publishers(
                 continue;
             }
             intruders.push((c.name(), id, PUBLISHER));
-            log.push(intrusion(c.name(), recorded, id, PUBLISHER));
+            report(log, intrusion(c.name(), recorded, id, PUBLISHER));
         }
     }
 }
