@@ -18,6 +18,7 @@ use teleop_transport::payload::{
 };
 use teleop_transport::port::{Foreign, Inbox};
 use teleop_transport::service::{RECORDER_BUFFER, Session};
+use tracing::warn;
 
 use teleop_record::latency::{self, IntervalLog, Percentiles};
 use teleop_record::metrics::RunAccumulator;
@@ -246,7 +247,26 @@ pub struct Recorder {
     pub last_row: TraceRow,
     /// run.mcap, unless the run was asked not to write it.
     mcap: Option<McapFile>,
+    /// What the log has been told.
+    told: Told,
 }
+
+/// What the recorder has said in the log: each give-up and refusal once, when it first happens
+/// (rows given up again at most once a second), never per sample.
+#[derive(Debug, Clone, Copy, Default)]
+struct Told {
+    /// `overrun` when last said.
+    given_up: u64,
+    /// When that was (CLOCK_MONOTONIC ns).
+    given_up_at: u64,
+    /// Per channel in `Channel::ALL` order: its consumer's validation rejections were said.
+    rejected: [bool; 8],
+    /// Per channel: its foreign samples were said.
+    foreign: [bool; 8],
+}
+
+/// Rows given up again are said at most this often, ns.
+const GIVEN_UP_EVERY_NS: u64 = 1_000_000_000;
 
 /// `latency.hlog`'s tags of the network hop on a site (after the channels').
 pub const LINK_TAGS: [&str; 2] = ["link/master-to-slave", "link/slave-to-master"];
@@ -317,6 +337,7 @@ impl Recorder {
             health: [(0, 0); 2],
             last_row: TraceRow::default(),
             mcap: None,
+            told: Told::default(),
         })
     }
 
@@ -358,7 +379,46 @@ impl Recorder {
         let read = self.take_in(&mut subs);
         self.subs = subs;
         read?;
-        self.write_complete_rows()
+        self.write_complete_rows()?;
+        self.tell();
+        Ok(())
+    }
+
+    /// Says in the log what has newly gone wrong since the last drain: rows given up (at most
+    /// once a second), a channel's first samples rejected by its consumer, or foreign.
+    fn tell(&mut self) {
+        if self.overrun > self.told.given_up {
+            let now = monotonic_ns();
+            if self.told.given_up == 0 || now >= self.told.given_up_at + GIVEN_UP_EVERY_NS {
+                warn!(
+                    rows = self.overrun - self.told.given_up,
+                    total = self.overrun,
+                    "rows given up, missing from the trace: their samples never came (a process stopped past the recorder's window, or the link lost them)"
+                );
+                (self.told.given_up, self.told.given_up_at) = (self.overrun, now);
+            }
+        }
+        let foreign = self.foreign_samples();
+        for (i, c) in Channel::ALL.into_iter().enumerate() {
+            if self.rejected[i] > 0 && !self.told.rejected[i] {
+                self.told.rejected[i] = true;
+                warn!(
+                    channel = c.name(),
+                    rejected = self.rejected[i],
+                    "samples on {} rejected by its consumer's validation",
+                    c.name()
+                );
+            }
+            if foreign[i].0 > 0 && !self.told.foreign[i] {
+                self.told.foreign[i] = true;
+                warn!(
+                    channel = c.name(),
+                    rejected = foreign[i].0,
+                    "samples on {} from a publisher other than its producer's, rejected",
+                    c.name()
+                );
+            }
+        }
     }
 
     fn take_in(&mut self, subs: &mut Subscriptions) -> Result<()> {
@@ -525,7 +585,15 @@ impl Recorder {
     /// At the end of a site's run: the rows still incomplete (the other site's samples that a
     /// lossy link lost) are given up, and counted in `overrun`.
     pub fn give_up_the_rest(&mut self) {
+        let before = self.overrun;
         self.give_up_to(self.ticks);
+        if self.overrun > before {
+            warn!(
+                rows = self.overrun - before,
+                total = self.overrun,
+                "rows given up at the end: the other site's samples for them never came"
+            );
+        }
     }
 
     fn give_up_to(&mut self, to: u64) {
