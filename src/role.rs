@@ -42,7 +42,15 @@ pub fn main(args: RoleArgs) -> Result<ExitCode> {
         // Its failure shows in the summary (`memory_locked`, read from the role's VmLck).
         let _ = teleop_transport::sys::lock_memory();
     }
-    run(args.process.into(), args.run_id, &args.scenario, resume)?;
+    let process: Process = args.process.into();
+    tracing::debug!(
+        process = process.name(),
+        run_id = format!("{:016x}", args.run_id),
+        from_tick = resume.map_or(0, |r| r.tick),
+        "role starting"
+    );
+    let exit = run(process, args.run_id, &args.scenario, resume)?;
+    tracing::debug!(process = process.name(), ?exit, "role ended");
     Ok(ExitCode::SUCCESS)
 }
 

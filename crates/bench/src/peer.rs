@@ -271,7 +271,7 @@ impl PeerProcess {
             }
             if std::time::Instant::now() > until {
                 // Said aloud: a peer that does not end by itself (a zenoh thread, say) is a bug.
-                eprintln!("teleop bench: the bench peer did not quit within 2 s; killing it");
+                tracing::warn!("the bench peer did not quit within 2 s; killing it");
                 let _ = sys::send_signal(pid, libc::SIGKILL);
                 break sys::reap(pid, true);
             }
