@@ -328,3 +328,39 @@ fn v_logs_at_info_on_stderr_and_without_it_nothing_is_logged() {
     let opened = quick_sim(dir.path(), "opened", &[], Some("teleop_rundir=info"));
     assert!(String::from_utf8_lossy(&opened.stderr).contains("simulation ended"));
 }
+
+#[test]
+fn v_reaches_the_processes_a_run_starts() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = teleop()
+        .env_remove("RUST_LOG")
+        .args([
+            "-vv",
+            "run",
+            "--mode",
+            "lockstep",
+            "--set",
+            "run.duration_s=0.1",
+        ])
+        .args(["--no-plots", "--no-mcap", "--out"])
+        .arg(dir.path().join("run"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let said = |level: &str, target: &str, what: &str| {
+        stderr
+            .lines()
+            .any(|l| l.contains(level) && l.contains(target) && l.contains(what))
+    };
+    assert!(
+        said(" INFO ", "teleop_supervisor", "the run starts"),
+        "{stderr}"
+    );
+    assert!(said(" INFO ", "teleop_supervisor", "run ended"), "{stderr}");
+    // Each role is a process of its own, started with the supervisor's filter.
+    for role in ["operator", "master", "slave", "environment"] {
+        let named = format!("process=\"{role}\"");
+        assert!(said("DEBUG", "role ended", &named), "{role}: {stderr}");
+    }
+}
