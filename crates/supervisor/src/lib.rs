@@ -28,6 +28,7 @@ use teleop_transport::payload::{
 };
 use teleop_transport::service::{ChannelService, Service, Session, remove_run_files};
 use teleop_transport::shutdown;
+use tracing::info;
 
 use launch::{Placement, RoleProcess, spawn, stop_all};
 use recorder::Recorder;
@@ -69,6 +70,9 @@ pub struct RunOptions {
     pub rt: Option<i32>,
     /// Write run.mcap (`--no-mcap` turns it off).
     pub mcap: bool,
+    /// The log filter of the processes it starts (their `RUST_LOG`): this process's, so that
+    /// `-v` reaches the roles and the link too. `None`: they inherit the environment.
+    pub log_filter: Option<String>,
 }
 
 /// What a site's supervisor does differently (`teleop site`, docs/sites.md).
@@ -173,6 +177,12 @@ fn supervise(
     options: &RunOptions,
     run_id: u64,
 ) -> Result<RunResult> {
+    info!(
+        run_id = format!("{run_id:016x}"),
+        dir = %dir.display(),
+        site = options.site.as_ref().map(|s| s.name),
+        "supervising"
+    );
     let session = Session::new(run_id, "supervisor")?;
     // Where a later run finds this run's folder if this supervisor is killed.
     teleop_rundir::recover::register(run_id, dir)?;
@@ -205,27 +215,29 @@ fn supervise(
         status: status::Status::new(&services.status, scenario, name, monotonic_ns())?,
     };
     let scenario_path = dir.join("scenario.toml");
+    let placement = Placement {
+        cpu: options.role_cpu,
+        rt: options.rt,
+        log_filter: options.log_filter.clone(),
+    };
     let mut children = Vec::new();
     let local = match &options.site {
         Some(site) => {
             // The link first: nothing else starts until the peer has answered with the same
             // scenario.
-            let link = launch::spawn_link(&site.link_args, site.remote, run_id, options.rt)?;
+            let link = launch::spawn_link(&site.link_args, site.remote, run_id, &placement)?;
             children.push(link);
             if let Err(e) = meet_the_peer(site, &mut children[0], &mut control) {
                 stop_all(&mut children, Duration::from_secs(2));
                 return Err(e);
             }
+            info!("the link met its peer: starting this site's roles");
             site.local.to_vec()
         }
         None => Process::ALL.to_vec(),
     };
-    let placement = Placement {
-        cpu: options.role_cpu,
-        rt: options.rt,
-    };
     for process in local {
-        match spawn(process, run_id, &scenario_path, placement, &[]) {
+        match spawn(process, run_id, &scenario_path, &placement, &[]) {
             Ok(child) => children.push(child),
             Err(e) => {
                 stop_all(&mut children, Duration::from_secs(2));
@@ -333,6 +345,14 @@ fn supervise(
         .map(|(i, c)| (c.name(), Percentiles::of(&recorder.latency.total(i))))
         .collect();
     summary::write_summary(dir, &summary)?;
+    info!(
+        ticks = summary.ticks,
+        outcome = summary.outcome,
+        reason = summary.reason.as_deref(),
+        rows_given_up = recorder.overrun,
+        equal_to_the_reference = summary.run.as_ref().map(|r| r.reference.equal),
+        "run ended; summary written"
+    );
     // Viewers learn the outcome here; the summary is on disk already.
     let reason = summary.reason.as_deref();
     control
