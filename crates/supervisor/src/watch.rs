@@ -222,12 +222,10 @@ pub fn watch(
         }
         let (t0, log) = (watched.t0_ns, &watched.log);
         control.status.publish_due(now, recorder, t0, log)?;
-        events.push_back(Event::Progress(Progress {
-            at: now,
-            recorded: done,
-            last_heard: recorder.last_heard,
-            next_tick: Process::ALL.map(|p| recorder.first_missing_tick(p)),
-        }));
+        // A robot's safe state before the progress of the same drain: a survivor that went safe
+        // and then ran on past its reaction tick, both in one batch of telemetry, is judged safe
+        // (the progress alone would end the run without it: a loaded test run saw "master never
+        // safe" in faults::killing_each_process_is_detected_and_the_survivors_go_safe).
         for (r, robot) in [Process::Master, Process::Slave].into_iter().enumerate() {
             if let Some(tick) = recorder.first_safe[r]
                 && told_safe[r] != Some(tick)
@@ -244,6 +242,12 @@ pub fn watch(
                 events.push_back(Event::RobotSafe { robot, tick });
             }
         }
+        events.push_back(Event::Progress(Progress {
+            at: now,
+            recorded: done,
+            last_heard: recorder.last_heard,
+            next_tick: Process::ALL.map(|p| recorder.first_missing_tick(p)),
+        }));
         // A site whose link is silent completes no row, so the reference's rule above never
         // sees its robot's safe state: the robot's own word and the other site's silence do.
         if recorder.safe_stop.is_none()
