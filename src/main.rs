@@ -183,11 +183,15 @@ enum SiteArg {
 }
 
 impl SiteArg {
-    fn name(self) -> &'static str {
+    fn site(self) -> summary::Site {
         match self {
-            SiteArg::Master => "master",
-            SiteArg::Slave => "slave",
+            SiteArg::Master => summary::Site::Master,
+            SiteArg::Slave => summary::Site::Slave,
         }
+    }
+
+    fn name(self) -> &'static str {
+        self.site().name()
     }
 }
 
@@ -444,7 +448,7 @@ fn sim(args: ScenarioArgs) -> Result<ExitCode> {
     let summary = Summary::new(
         &scenario,
         &name,
-        "sim",
+        summary::Driver::Sim,
         metrics.rows(),
         &outcome,
         metrics.finish(),
@@ -591,7 +595,7 @@ fn run_site(
         progress: std::io::stderr().is_terminal(),
         role_cpu: None,
         site: Some(supervisor::SiteRun {
-            name: site.name(),
+            name: site.site(),
             local,
             remote,
             link_args,
@@ -740,11 +744,7 @@ fn supervise_and_report(
     if !happened.is_empty() {
         println!("{}", table::faults_table(&happened));
     }
-    let equal = result
-        .summary
-        .run
-        .as_ref()
-        .is_some_and(|r| r.reference.equal);
+    let equal = result.summary.reference().is_some_and(|r| r.equal);
     println!(
         "{} ticks, outcome: {}{}; trace equals the reference: {}",
         result.summary.ticks,

@@ -32,7 +32,12 @@ fn run(scenario: &Scenario) -> (Outcome, f64, f64) {
         metrics.push(row, &m.passivity, &s.passivity)
     });
     let m = metrics.finish();
-    (outcome, m.min_observed_energy, m.dissipated_energy)
+    let known = "a run's accumulator has the passivity reports";
+    (
+        outcome,
+        m.min_observed_energy.expect(known),
+        m.dissipated_energy.expect(known),
+    )
 }
 
 #[test]

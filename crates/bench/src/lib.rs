@@ -483,11 +483,14 @@ struct PipelineSummary<'a> {
     /// The run's folder.
     folder: &'a std::path::Path,
     /// How it ended.
-    outcome: &'static str,
+    outcome: teleop_record::outcome::OutcomeKind,
     /// Ticks recorded.
     ticks: u64,
     /// Per channel latency and counts, as in the run's own summary.
-    channels: &'a std::collections::BTreeMap<&'static str, teleop_record::summary::ChannelFigures>,
+    channels: &'a std::collections::BTreeMap<
+        teleop_scenario::Channel,
+        teleop_record::summary::ChannelFigures,
+    >,
     /// Per process figures, as in the run's own summary.
     processes: &'a teleop_record::summary::Processes,
 }

@@ -11,7 +11,7 @@ use hdrhistogram::Histogram;
 use hdrhistogram::serialization::V2DeflateSerializer;
 use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
 use schemars::JsonSchema;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Highest recordable value: 60 s in ns; larger values saturate.
 const MAX_NS: u64 = 60_000_000_000;
@@ -27,7 +27,7 @@ pub fn record(h: &mut Histogram<u64>, ns: u64) {
 }
 
 /// The percentiles of a histogram, as `summary.json` (and run.mcap's `/latency`) gives them.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, JsonSchema, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema, Default)]
 pub struct Percentiles {
     /// Samples recorded.
     pub count: u64,

@@ -3,7 +3,7 @@
 
 pub mod delay;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use teleop_model::signals::PassivityReport;
 use teleop_scenario::Scenario;
 
@@ -12,7 +12,7 @@ pub use delay::{DelayAccumulator, DelayMetrics};
 
 /// `summary.json`'s `metrics`: the tracking figures of docs/runtime.md §6 and, beside them (new
 /// keys, the old ones unchanged), the delay figures of docs/passivity.md §1.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
 pub struct RunMetrics {
     /// Unaligned tracking errors.
     #[serde(flatten)]
@@ -60,7 +60,7 @@ impl RunAccumulator {
 }
 
 /// Per-axis figures, SI units.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
 pub struct Metrics {
     /// RMS of `x_m - x_s`, m.
     pub position_error_rms: [f64; 2],

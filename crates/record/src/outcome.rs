@@ -1,7 +1,42 @@
 //! How a run ended: the one outcome that `summary.json`, the exit code, the sweep and the
 //! recovery of a cut run all report.
 
+use std::fmt;
+
+use serde::{Deserialize, Serialize};
 use teleop_model::signals::Trip;
+
+/// Which way a run ended: `summary.json`'s `outcome` word.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum OutcomeKind {
+    /// `completed`.
+    Completed,
+    /// `safe-stop`.
+    SafeStop,
+    /// `interrupted`.
+    Interrupted,
+    /// `failed`.
+    Failed,
+}
+
+impl OutcomeKind {
+    /// The word, as `summary.json`, `run.json` and the terminal spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            OutcomeKind::Completed => "completed",
+            OutcomeKind::SafeStop => "safe-stop",
+            OutcomeKind::Interrupted => "interrupted",
+            OutcomeKind::Failed => "failed",
+        }
+    }
+}
+
+impl fmt::Display for OutcomeKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
 
 /// How a run ended.
 #[derive(Debug, Clone, PartialEq)]
@@ -30,14 +65,19 @@ pub enum Outcome {
 }
 
 impl Outcome {
+    /// Which way it ended: `summary.json`'s `outcome`.
+    pub fn kind(&self) -> OutcomeKind {
+        match self {
+            Outcome::Completed => OutcomeKind::Completed,
+            Outcome::SafeStop { .. } => OutcomeKind::SafeStop,
+            Outcome::Interrupted { .. } => OutcomeKind::Interrupted,
+            Outcome::Failed { .. } => OutcomeKind::Failed,
+        }
+    }
+
     /// The word of `summary.json`'s `outcome`.
     pub fn word(&self) -> &'static str {
-        match self {
-            Outcome::Completed => "completed",
-            Outcome::SafeStop { .. } => "safe-stop",
-            Outcome::Interrupted { .. } => "interrupted",
-            Outcome::Failed { .. } => "failed",
-        }
+        self.kind().name()
     }
 
     /// `summary.json`'s `reason`.

@@ -3,36 +3,40 @@
 //! is written in one place.
 
 use std::collections::BTreeMap;
+use std::fmt;
 use std::fs::File;
+use std::ops::Index;
 use std::path::{Path, PathBuf};
 use std::time::SystemTime;
 
 use anyhow::{Context, Result};
-use serde::Serialize;
-use teleop_scenario::{Fault, Process, Scenario};
+use serde::{Deserialize, Serialize};
+use teleop_scenario::{Channel, Fault, Mode, Process, Scenario};
 
 use crate::latency::Percentiles;
 use crate::metrics::RunMetrics;
-use crate::outcome::Outcome;
+use crate::outcome::{Outcome, OutcomeKind};
 use crate::trace::{self, TraceRow};
 
-/// `summary.json` (docs/runtime.md §6). Its field names are read by the tests and the README.
-#[derive(Debug, Serialize)]
+/// `summary.json` (docs/runtime.md §6). Its field names are read by the tests and the README;
+/// it reads back as it was written (`teleop recover` writes one too, with null where the files
+/// of a cut run do not hold a figure: the `Option`s below that a finished run always fills).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
-    /// The scenario's name.
-    pub scenario: String,
+    /// The scenario's name (null when recovered from a folder named with `--out`).
+    pub scenario: Option<String>,
     /// `sim` (in-process reference) or `run` (four processes).
-    pub driver: &'static str,
+    pub driver: Driver,
     /// Rows in the trace.
     pub ticks: u64,
     /// `completed`, `safe-stop`, `failed` or `interrupted`.
-    pub outcome: &'static str,
+    pub outcome: OutcomeKind,
     /// Why the run ended other than `completed`.
     pub reason: Option<String>,
     /// Tracking figures, and the delay figures beside them.
     pub metrics: RunMetrics,
     /// Per channel latency figures, by channel name (filled by the process runtime).
-    pub channels: BTreeMap<&'static str, ChannelFigures>,
+    pub channels: BTreeMap<Channel, ChannelFigures>,
     /// Per process figures (filled by the process runtime).
     pub processes: Processes,
     /// The scenario's faults, then what was injected and detected, in order.
@@ -42,14 +46,54 @@ pub struct Summary {
     pub run: Option<RunFacts>,
     /// `teleop site`: which site this record is of.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub site: Option<&'static str>,
+    pub site: Option<Site>,
     /// `teleop site`: what the site's link saw of the network.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub link: Option<LinkFigures>,
 }
 
+/// `driver`: what ran the scenario.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Driver {
+    /// `teleop sim`: the in-process reference.
+    Sim,
+    /// `teleop run` or `teleop site`: the role processes.
+    Run,
+}
+
+impl Driver {
+    /// Its word in `summary.json` (and run.mcap's `driver`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Driver::Sim => "sim",
+            Driver::Run => "run",
+        }
+    }
+}
+
+/// `site`: which of the two sites of `teleop site`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Site {
+    /// The operator and the master.
+    Master,
+    /// The slave and the environment.
+    Slave,
+}
+
+impl Site {
+    /// Its name on the command line and in `summary.json`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Site::Master => "master",
+            Site::Slave => "slave",
+        }
+    }
+}
+
 /// `summary.json` `link`: the network between the two sites, as this site's link saw it.
-#[derive(Debug, Clone, Copy, Default, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct LinkFigures {
     /// The peer's clock minus this host's, µs (four-timestamp estimate, docs/sites.md §4).
     pub offset_us: f64,
@@ -77,38 +121,101 @@ pub struct LinkFigures {
     pub hop: Percentiles,
 }
 
-/// A channel's figures in `summary.json`.
-#[derive(Debug, Clone, Copy, Serialize)]
+/// A channel's figures in `summary.json`. The counts are kept in memory only: null in the
+/// summary of a cut run, whose latency figures come from `latency.hlog`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ChannelFigures {
     /// Latency at the subscriber.
     #[serde(flatten)]
     pub latency: Percentiles,
     /// Samples the recorder received.
-    pub received: u64,
+    pub received: Option<u64>,
     /// Samples missing from the recorder's sequence.
-    pub lost: u64,
+    pub lost: Option<u64>,
     /// Inputs its consumer held as late (realtime).
-    pub late: u64,
+    pub late: Option<u64>,
     /// Samples its consumer rejected by validation.
-    pub rejected: u64,
+    pub rejected: Option<u64>,
     /// Samples rejected because their publisher was not the one announced for the channel (the
     /// most any subscriber of it rejected: its consumer's count, or the recorder's).
-    pub foreign: u64,
+    pub foreign: Option<u64>,
 }
 
-/// `processes`: one entry per role by name, and the supervisor's own usage.
-#[derive(Debug, Clone, Default, Serialize)]
+/// `processes`: one entry per role by name (and a site's link), and the supervisor's own usage.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Processes {
-    /// The role processes, by name.
+    /// The role processes (and a site's link), by name.
     #[serde(flatten)]
-    pub roles: BTreeMap<&'static str, RoleFigures>,
+    pub roles: BTreeMap<ProcessName, RoleFigures>,
     /// The supervisor.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub supervisor: Option<Usage>,
 }
 
+/// The figures of a role process; panics if there are none (a `teleop sim` or recovered
+/// summary has none).
+impl Index<Process> for Processes {
+    type Output = RoleFigures;
+
+    fn index(&self, process: Process) -> &RoleFigures {
+        &self[ProcessName::from(process)]
+    }
+}
+
+/// The figures of a process by its key; panics if there are none.
+impl Index<ProcessName> for Processes {
+    type Output = RoleFigures;
+
+    fn index(&self, name: ProcessName) -> &RoleFigures {
+        self.roles
+            .get(&name)
+            .unwrap_or_else(|| panic!("no figures of the {} process", name.name()))
+    }
+}
+
+/// A key of `processes`: a role, or a site's link. In name order, the order `summary.json`
+/// lists them in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ProcessName {
+    /// The environment role.
+    Environment,
+    /// A site's link to the other site (`teleop site`).
+    Link,
+    /// The master role.
+    Master,
+    /// The operator role.
+    Operator,
+    /// The slave role.
+    Slave,
+}
+
+impl ProcessName {
+    /// The key as `summary.json` spells it.
+    pub fn name(self) -> &'static str {
+        match self {
+            ProcessName::Link => "link",
+            ProcessName::Environment => Process::Environment.name(),
+            ProcessName::Master => Process::Master.name(),
+            ProcessName::Operator => Process::Operator.name(),
+            ProcessName::Slave => Process::Slave.name(),
+        }
+    }
+}
+
+impl From<Process> for ProcessName {
+    fn from(p: Process) -> Self {
+        match p {
+            Process::Operator => ProcessName::Operator,
+            Process::Master => ProcessName::Master,
+            Process::Slave => ProcessName::Slave,
+            Process::Environment => ProcessName::Environment,
+        }
+    }
+}
+
 /// A role process's figures (`cpu_s`, `max_rss_kib` and `exit` are null if it never ended).
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RoleFigures {
     /// User + system CPU time, s.
     pub cpu_s: Option<f64>,
@@ -132,7 +239,7 @@ pub struct RoleFigures {
 }
 
 /// A process's scheduling in `summary.json`, as the kernel reported it, not as `--rt` asked.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Scheduled {
     /// `fifo:PRIO` or `other` (`sched_getscheduler`, `sched_getparam`).
     pub sched: String,
@@ -145,7 +252,7 @@ pub struct Scheduled {
 }
 
 /// A process's resource usage.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Usage {
     /// User + system CPU time, s.
     pub cpu_s: f64,
@@ -156,36 +263,38 @@ pub struct Usage {
     pub scheduled: Option<Scheduled>,
 }
 
-/// The top-level fields of a run through processes.
-#[derive(Debug, Clone, Serialize)]
+/// The top-level fields of a run through processes. Only `mode` is always known: the rest is
+/// null in the summary of a cut run (the supervisor compares and measures at the end, and the
+/// run id is known only when the run was found stale).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunFacts {
     /// The run id, 16 hex digits (names its iceoryx2 files).
-    pub run_id: String,
+    pub run_id: Option<String>,
     /// `lockstep` or `realtime`.
-    pub mode: &'static str,
+    pub mode: Mode,
     /// The comparison with the in-process reference.
-    pub reference: Reference,
+    pub reference: Option<Reference>,
     /// From tick 0's start to the last row recorded, s.
-    pub elapsed_s: f64,
+    pub elapsed_s: Option<f64>,
     /// Rows per second of `elapsed_s`, rounded.
-    pub ticks_per_s: f64,
+    pub ticks_per_s: Option<f64>,
 }
 
 /// The trace of a run against the reference's.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Reference {
     /// Whether the rows are bit-for-bit the reference's.
     pub equal: bool,
     /// Rows compared (the run's).
     pub compared_ticks: usize,
     /// How the reference ended.
-    pub reference_outcome: &'static str,
+    pub reference_outcome: OutcomeKind,
     /// Inputs the robots held as late (a realtime run differs from the reference where any were).
     pub late_inputs: u64,
 }
 
 /// One entry of `faults`, tagged by `source`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "source", rename_all = "kebab-case")]
 pub enum FaultEntry {
     /// A `[[fault]]` of the scenario.
@@ -204,7 +313,7 @@ impl FaultEntry {
 }
 
 /// A scenario fault as written, with its tick window.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ScenarioFault {
     /// The `[[fault]]` entry.
     #[serde(flatten)]
@@ -217,7 +326,7 @@ pub struct ScenarioFault {
 }
 
 /// A signal the supervisor sent (or, for `crash`, the tick it saw the role abort itself at).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Injected {
     /// What was done.
     pub kind: InjectedKind,
@@ -231,7 +340,7 @@ pub struct Injected {
 }
 
 /// `kind` of an injected entry.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum InjectedKind {
     /// SIGKILL.
@@ -245,7 +354,7 @@ pub enum InjectedKind {
 }
 
 /// Something the supervisor detected, tagged by `what`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "what")]
 pub enum Detected {
     /// A role process ended other than cleanly.
@@ -291,10 +400,10 @@ pub enum Detected {
 }
 
 /// A foreign publisher on a channel.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Intrusion {
-    /// The channel, or `supervisor/ready` for a forged ready word.
-    pub channel: &'static str,
+    /// The channel's service, or `supervisor/ready` for a forged ready word.
+    pub channel: String,
     /// A sample's: the tick it claims; a publisher's: complete rows when it was found.
     pub tick: u64,
     /// The process that created the publisher (iceoryx2's publisher ids hold its pid).
@@ -303,11 +412,36 @@ pub struct Intrusion {
     pub publisher: String,
     /// `sample` (one reached the recorder and was rejected), `publisher` (the supervisor found
     /// it on the service) or `ready word` (it spoke for a role on `supervisor/ready`; not taken).
-    pub seen: &'static str,
+    pub seen: Seen,
+}
+
+/// `seen` of an intrusion: how the foreign publisher showed itself.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Seen {
+    /// One of its samples reached the recorder and was rejected.
+    #[serde(rename = "sample")]
+    Sample,
+    /// The supervisor found it on the channel's service.
+    #[serde(rename = "publisher")]
+    Publisher,
+    /// It spoke for a role on `supervisor/ready` (not taken).
+    #[serde(rename = "ready word")]
+    ReadyWord,
+}
+
+impl Seen {
+    /// Its word in `summary.json`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Seen::Sample => "sample",
+            Seen::Publisher => "publisher",
+            Seen::ReadyWord => "ready word",
+        }
+    }
 }
 
 /// A role process that ended other than cleanly, and what the supervisor did about it.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ProcessEnded {
     /// Which.
     pub process: Process,
@@ -331,7 +465,7 @@ impl Summary {
     pub fn new(
         scenario: &Scenario,
         name: &str,
-        driver: &'static str,
+        driver: Driver,
         ticks: u64,
         outcome: &Outcome,
         metrics: RunMetrics,
@@ -350,10 +484,10 @@ impl Summary {
             })
             .collect();
         Summary {
-            scenario: name.to_string(),
+            scenario: Some(name.to_string()),
             driver,
             ticks,
-            outcome: outcome.word(),
+            outcome: outcome.kind(),
             reason: outcome.reason(),
             metrics,
             channels: BTreeMap::new(),
@@ -363,6 +497,47 @@ impl Summary {
             site: None,
             link: None,
         }
+    }
+
+    /// Reads `dir/summary.json`.
+    pub fn read(dir: &Path) -> Result<Summary> {
+        let path = dir.join("summary.json");
+        let bytes = std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
+        serde_json::from_slice(&bytes).with_context(|| format!("reading {}", path.display()))
+    }
+
+    /// The run id (a run through processes whose id is known).
+    pub fn run_id(&self) -> Option<&str> {
+        self.run.as_ref()?.run_id.as_deref()
+    }
+
+    /// The comparison with the reference (a run through processes that ended).
+    pub fn reference(&self) -> Option<&Reference> {
+        self.run.as_ref()?.reference.as_ref()
+    }
+
+    /// What was injected, in order.
+    pub fn injected(&self) -> impl Iterator<Item = &Injected> {
+        self.faults.iter().filter_map(|f| match f {
+            FaultEntry::Injected(i) => Some(i),
+            _ => None,
+        })
+    }
+
+    /// What was detected, in order.
+    pub fn detected(&self) -> impl Iterator<Item = &Detected> {
+        self.faults.iter().filter_map(|f| match f {
+            FaultEntry::Detected(d) => Some(d),
+            _ => None,
+        })
+    }
+}
+
+/// The JSON of `summary.json`, on one line.
+impl fmt::Display for Summary {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let text = serde_json::to_string(self).map_err(|_| fmt::Error)?;
+        f.write_str(&text)
     }
 }
 

@@ -18,6 +18,8 @@ pub fn metrics_table(metrics: &RunMetrics) -> Table {
     };
     let axes = |v: [f64; 2]| v.map(Some);
     let whole = |v: f64| [Some(v), None];
+    // Unknown (a cut run's passivity figures): an empty row.
+    let known = |v: Option<f64>| [v, None];
     row(
         "position error RMS".into(),
         axes(m.position_error_rms),
@@ -56,25 +58,25 @@ pub fn metrics_table(metrics: &RunMetrics) -> Table {
     );
     row(
         "passivity: min observed energy".into(),
-        whole(d.min_observed_energy),
+        known(d.min_observed_energy),
         1.0,
         "J",
     );
     row(
         "passivity: dissipated energy, both robots".into(),
-        whole(d.dissipated_energy),
+        known(d.dissipated_energy),
         1.0,
         "J",
     );
     row(
         "drift at end, master".into(),
-        whole(d.drift_at_end.master),
+        known(d.drift_at_end.map(|d| d.master)),
         1e3,
         "mm",
     );
     row(
         "drift at end, slave".into(),
-        whole(d.drift_at_end.slave),
+        known(d.drift_at_end.map(|d| d.slave)),
         1e3,
         "mm",
     );
@@ -173,7 +175,12 @@ pub fn faults_table(faults: &[&FaultEntry]) -> Table {
                         "intrusion",
                         format!("pid {}", i.pid),
                         Some(i.tick),
-                        format!("{}: a {} of publisher {}", i.channel, i.seen, i.publisher),
+                        format!(
+                            "{}: a {} of publisher {}",
+                            i.channel,
+                            i.seen.name(),
+                            i.publisher
+                        ),
                     ),
                 };
                 ["detected".into(), what.into(), who, tick(k), detail]

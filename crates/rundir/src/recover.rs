@@ -6,7 +6,8 @@
 //! `teleop recover RUN_DIR` for one folder.
 //!
 //! What the files do not hold stays null in the summary (the roles' figures, channel counts,
-//! the passivity energies, the comparison with the reference, the pace): nothing is made up.
+//! the passivity energies, the comparison with the reference, the pace): the typed `Summary`
+//! has an `Option` for each, and recovery leaves it `None`; nothing is made up.
 
 use std::collections::BTreeMap;
 use std::fmt;
@@ -21,7 +22,7 @@ use hdrhistogram::Histogram;
 use hdrhistogram::serialization::Deserializer;
 use hdrhistogram::serialization::interval_log::{IntervalLogIterator, LogEntry};
 use teleop_model::signals::PassivityReport;
-use teleop_scenario::{Channel, Mode, Scenario};
+use teleop_scenario::{Channel, Scenario};
 use teleop_transport::service::remove_run_files;
 use teleop_transport::stale;
 
@@ -29,7 +30,7 @@ use crate::mcap_file::{self, Clock};
 use teleop_record::latency::{self, Percentiles};
 use teleop_record::metrics::RunAccumulator;
 use teleop_record::outcome::Outcome;
-use teleop_record::summary::{ChannelFigures, Reference, RunFacts, Summary};
+use teleop_record::summary::{ChannelFigures, Driver, RunFacts, Summary};
 use teleop_record::trace::{HEADER, TraceReader};
 
 /// A folder `recover` will not touch, and why (`teleop recover` exits 2 on it).
@@ -61,7 +62,7 @@ pub struct Recovered {
     /// The messages kept in `run.mcap`, rewritten complete (`None`: no file, or whole already).
     pub mcap_messages: Option<u64>,
     /// What was written to `summary.json`.
-    pub summary: serde_json::Value,
+    pub summary: Summary,
 }
 
 impl Recovered {
@@ -204,98 +205,69 @@ pub fn recover(dir: &Path, run_id: Option<u64>) -> Result<Recovered> {
         ));
     }
     // Only `teleop run`'s recorder writes a latency log; `teleop sim` writes none.
-    let driver = if hlog.exists() { "run" } else { "sim" };
-    let metrics = metrics.finish();
-    let name = scenario_name(dir).unwrap_or_default();
+    let driver = if hlog.exists() {
+        Driver::Run
+    } else {
+        Driver::Sim
+    };
+    let mut metrics = metrics.finish();
+    // Reported by the robots' passivity layers in telemetry, never written to a file.
+    metrics.delay.min_observed_energy = None;
+    metrics.delay.dissipated_energy = None;
+    metrics.delay.drift_at_end = None;
     let outcome = Outcome::Interrupted { ticks };
-    let mut summary = Summary::new(&scenario, &name, driver, ticks, &outcome, metrics);
+    let mut summary = Summary::new(&scenario, "", driver, ticks, &outcome, metrics);
+    summary.scenario = scenario_name(dir);
     summary.reason = Some(reason);
+    // The latency figures are in the log; the counts were kept by the recorder and the roles in
+    // memory only.
     summary.channels = channels
         .iter()
-        .map(|(&name, h)| {
+        .map(|(&channel, h)| {
             let figures = ChannelFigures {
                 latency: Percentiles::of(h),
-                received: 0,
-                lost: 0,
-                late: 0,
-                rejected: 0,
-                foreign: 0,
+                received: None,
+                lost: None,
+                late: None,
+                rejected: None,
+                foreign: None,
             };
-            (name, figures)
+            (channel, figures)
         })
         .collect();
-    summary.run = hlog.exists().then(|| RunFacts {
-        run_id: run_id.map(|id| format!("{id:016x}")).unwrap_or_default(),
-        mode: match scenario.run.mode {
-            Mode::Lockstep => "lockstep",
-            Mode::Realtime => "realtime",
-        },
-        reference: Reference {
-            equal: false,
-            compared_ticks: 0,
-            reference_outcome: "",
-            late_inputs: 0,
-        },
-        elapsed_s: 0.0,
-        ticks_per_s: 0.0,
+    // The supervisor compares with the reference and measures the pace at the end.
+    summary.run = (driver == Driver::Run).then(|| RunFacts {
+        run_id: run_id.map(|id| format!("{id:016x}")),
+        mode: scenario.run.mode,
+        reference: None,
+        elapsed_s: None,
+        ticks_per_s: None,
     });
-    let mut value = serde_json::to_value(&summary)?;
-    unknown_to_null(&mut value, run_id.is_none(), scenario_name(dir).is_none());
     // Before the summary: a folder with a summary is never recovered again.
     let clock = match driver {
-        "sim" => Clock::Simulated,
-        _ => Clock::Monotonic,
+        Driver::Sim => Clock::Simulated,
+        Driver::Run => Clock::Monotonic,
     };
-    let mcap_messages = mcap_file::finish_torn(dir, &scenario, driver, clock)
+    let mcap_messages = mcap_file::finish_torn(dir, &scenario, driver.name(), clock)
         .with_context(|| format!("finishing {}", dir.join(mcap_file::FILE).display()))?;
-    write_new_summary(dir, &value)?;
+    write_new_summary(dir, &summary)?;
     // A client watching run.json learns that the run is over.
-    crate::run_info::conclude(dir, summary.outcome)?;
+    crate::run_info::conclude(dir, summary.outcome.name())?;
     Ok(Recovered {
         dir: dir.to_path_buf(),
         ticks,
         torn_bytes: cut.torn_bytes,
         mcap_messages,
-        summary: value,
+        summary,
     })
-}
-
-/// Sets to null what `Summary` has a value for but the files do not hold: the typed summary has
-/// no "unknown", and a zero there would read as a measurement.
-fn unknown_to_null(value: &mut serde_json::Value, no_run_id: bool, no_name: bool) {
-    use serde_json::Value::Null;
-    // Reported by the robots' passivity layers in telemetry, never written to a file.
-    for key in ["min_observed_energy", "dissipated_energy", "drift_at_end"] {
-        value["metrics"][key] = Null;
-    }
-    // Counted by the recorder and the roles in memory only.
-    if let Some(channels) = value["channels"].as_object_mut() {
-        for figures in channels.values_mut() {
-            for key in ["received", "lost", "late", "rejected", "foreign"] {
-                figures[key] = Null;
-            }
-        }
-    }
-    // The supervisor compares with the reference and measures the pace at the end.
-    if value.get("mode").is_some() {
-        for key in ["reference", "elapsed_s", "ticks_per_s"] {
-            value[key] = Null;
-        }
-        if no_run_id {
-            value["run_id"] = Null;
-        }
-    }
-    if no_name {
-        value["scenario"] = Null;
-    }
 }
 
 /// Writes `summary.json` whole or not at all, and only if no other process has meanwhile (two
 /// supervisors, or `teleop recover`, may recover one folder at once): written aside, then
 /// linked in, which fails if the name exists.
-fn write_new_summary(dir: &Path, value: &serde_json::Value) -> Result<()> {
+fn write_new_summary(dir: &Path, summary: &Summary) -> Result<()> {
     let aside = dir.join(format!("{SUMMARY}.{}", std::process::id()));
-    std::fs::write(&aside, serde_json::to_string_pretty(value)?)
+    std::fs::write(&aside, serde_json::to_string_pretty(summary)?)
         .with_context(|| format!("writing {}", aside.display()))?;
     let linked = std::fs::hard_link(&aside, dir.join(SUMMARY));
     let _ = std::fs::remove_file(&aside);
@@ -402,7 +374,7 @@ fn end_of_last_line(file: &mut File, len: u64) -> std::io::Result<u64> {
 
 /// The tracking and delay figures of the trace's rows, one row at a time (an hour's trace is
 /// 3.6 M rows: it is never held). The passivity reports are not in the trace: the delay figures
-/// that come from them are nulled by `unknown_to_null`.
+/// that come from them are left unknown by `recover`.
 fn stream_trace(path: &Path, scenario: &Scenario) -> Result<RunAccumulator> {
     let mut trace = TraceReader::new(BufReader::new(File::open(path)?)).map_err(|e| anyhow!(e))?;
     let mut metrics = RunAccumulator::for_scenario(scenario);
@@ -415,7 +387,7 @@ fn stream_trace(path: &Path, scenario: &Scenario) -> Result<RunAccumulator> {
 
 /// Per channel, the sum of its intervals in the interval log, read a line at a time. A last
 /// line without its `'\n'` is one the supervisor was killed while writing: left out.
-fn read_latency(path: &Path) -> Result<BTreeMap<&'static str, Histogram<u64>>> {
+fn read_latency(path: &Path) -> Result<BTreeMap<Channel, Histogram<u64>>> {
     let mut reader = BufReader::new(File::open(path)?);
     let mut deserializer = Deserializer::new();
     let mut channels = BTreeMap::new();
@@ -446,7 +418,7 @@ fn read_latency(path: &Path) -> Result<BTreeMap<&'static str, Histogram<u64>>> {
             .deserialize(&mut bytes.as_slice())
             .map_err(|e| bad(&format!("a histogram that does not decode: {e:?}")))?;
         channels
-            .entry(channel.name())
+            .entry(channel)
             .or_insert_with(latency::histogram)
             .add(&h)
             .map_err(|e| bad(&format!("a histogram out of range: {e:?}")))?;

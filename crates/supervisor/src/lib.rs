@@ -20,7 +20,7 @@ use anyhow::Result;
 use teleop_scenario::topology::{
     LINK_FIGURES, LINK_HOPS, READY, RECORDED, SITE_READY, START, STATUS,
 };
-use teleop_scenario::{Channel, Mode, Process, Scenario};
+use teleop_scenario::{Channel, Process, Scenario};
 use teleop_transport::clock::monotonic_ns;
 use teleop_transport::payload::{
     HopSample, LinkSample, PublisherId, READY_LINK, ReadySample, RecordedSample, StartSample,
@@ -34,7 +34,8 @@ use recorder::Recorder;
 use teleop_record::latency::{self, Percentiles};
 use teleop_record::outcome::Outcome;
 use teleop_record::summary::{
-    self, ChannelFigures, Detected, FaultEntry, Reference, RoleFigures, RunFacts, Summary, Usage,
+    self, ChannelFigures, Detected, Driver, FaultEntry, ProcessName, Reference, RoleFigures,
+    RunFacts, Site, Summary, Usage,
 };
 use teleop_record::thinned::ThinnedRows;
 use teleop_rundir::mcap_file::{Clock, McapFile};
@@ -75,7 +76,7 @@ pub struct RunOptions {
 #[derive(Debug, Clone)]
 pub struct SiteRun {
     /// `master` or `slave`.
-    pub name: &'static str,
+    pub name: Site,
     /// The roles that run here.
     pub local: [Process; 2],
     /// The roles of the other site, which the link speaks for.
@@ -161,7 +162,9 @@ pub fn run(scenario: &Scenario, name: &str, dir: &Path, options: &RunOptions) ->
     let result = supervise(scenario, name, dir, options, run_id);
     // Whatever happened, the run's iceoryx2 files go (every child has been reaped by now).
     remove_run_files(run_id);
-    let state = result.as_ref().map_or("failed", |r| r.summary.outcome);
+    let state = result
+        .as_ref()
+        .map_or("failed", |r| r.summary.outcome.name());
     run_info::conclude(dir, state)?;
     result
 }
@@ -183,7 +186,7 @@ fn supervise(
         let driver = options
             .site
             .as_ref()
-            .map_or("run".into(), |s| format!("site {}", s.name));
+            .map_or("run".into(), |s| format!("site {}", s.name.name()));
         let file = McapFile::create(dir, scenario, &driver, Clock::Monotonic)?;
         recorder.write_mcap(file);
     }
@@ -318,14 +321,11 @@ fn supervise(
     // From tick 0's start to the last row recorded: the run's own pace.
     let rate = recorder.rows_written() as f64 / elapsed_s.max(1e-9);
     summary.run = Some(RunFacts {
-        run_id: format!("{run_id:016x}"),
-        mode: match scenario.run.mode {
-            Mode::Lockstep => "lockstep",
-            Mode::Realtime => "realtime",
-        },
-        reference,
-        elapsed_s,
-        ticks_per_s: rate.round(),
+        run_id: Some(format!("{run_id:016x}")),
+        mode: scenario.run.mode,
+        reference: Some(reference),
+        elapsed_s: Some(elapsed_s),
+        ticks_per_s: Some(rate.round()),
     });
     let channels = Channel::ALL
         .iter()
@@ -337,7 +337,7 @@ fn supervise(
     let reason = summary.reason.as_deref();
     control
         .status
-        .publish_end(&recorder, &summary.faults, summary.outcome, reason)?;
+        .publish_end(&recorder, &summary.faults, summary.outcome.name(), reason)?;
     let latency_curves = Channel::ALL
         .iter()
         .enumerate()
@@ -467,17 +467,17 @@ fn summarise(
 ) -> Summary {
     let metrics = recorder.metrics.finish();
     let ticks = recorder.rows_written();
-    let mut summary = Summary::new(scenario, name, "run", ticks, outcome, metrics);
+    let mut summary = Summary::new(scenario, name, Driver::Run, ticks, outcome, metrics);
     for (i, channel) in Channel::ALL.iter().enumerate() {
         let figures = ChannelFigures {
             latency: Percentiles::of(&recorder.latency.total(i)),
-            received: recorder.counts[i].received,
-            lost: recorder.counts[i].lost,
-            late: recorder.late[i],
-            rejected: recorder.rejected[i],
-            foreign: recorder.foreign_samples()[i].0,
+            received: Some(recorder.counts[i].received),
+            lost: Some(recorder.counts[i].lost),
+            late: Some(recorder.late[i]),
+            rejected: Some(recorder.rejected[i]),
+            foreign: Some(recorder.foreign_samples()[i].0),
         };
-        summary.channels.insert(channel.name(), figures);
+        summary.channels.insert(*channel, figures);
     }
     for (i, process) in Process::ALL.iter().enumerate() {
         let f = &recorder.processes[i];
@@ -497,7 +497,7 @@ fn summarise(
             tick: Percentiles::of(&f.tick),
             scheduled: child.map(realtime::of_child),
         };
-        summary.processes.roles.insert(process.name(), figures);
+        summary.processes.roles.insert((*process).into(), figures);
     }
     if let Some(link) = children.iter().find(|c| c.is_link()) {
         let end = link.exit;
@@ -512,7 +512,7 @@ fn summarise(
             tick: Percentiles::default(),
             scheduled: Some(realtime::of_child(link)),
         };
-        summary.processes.roles.insert("link", figures);
+        summary.processes.roles.insert(ProcessName::Link, figures);
     }
     summary.processes.supervisor = Some(Usage {
         scheduled: Some(own.scheduled()),
@@ -526,7 +526,7 @@ fn reference(recorder: &mut Recorder) -> Reference {
     Reference {
         equal: recorder.equal,
         compared_ticks: recorder.rows_written() as usize,
-        reference_outcome: recorder.reference_outcome().word(),
+        reference_outcome: recorder.reference_outcome().kind(),
         late_inputs: recorder.processes.iter().map(|p| p.late_inputs).sum(),
     }
 }

@@ -23,7 +23,7 @@ use super::launch::{RoleProcess, spawn, spawn_link};
 use super::recorder::Recorder;
 use super::status::Status;
 use teleop_record::outcome::Outcome;
-use teleop_record::summary::{Detected, FaultEntry, Intrusion};
+use teleop_record::summary::{Detected, FaultEntry, Intrusion, Seen};
 
 /// How often the loop drains the recorder when nothing wakes it sooner: no channel wakes the
 /// supervisor per sample (a robot's publish would wake another CPU for the record), so this is
@@ -382,13 +382,13 @@ fn carry_out(
 
 /// A foreign publisher in the report: the service, the publisher, how it was seen (each is
 /// reported once).
-type Intruder = (&'static str, PublisherId, &'static str);
+type Intruder = (&'static str, PublisherId, Seen);
 /// `seen` of an intrusion: a sample reached the recorder.
-const SAMPLE: &str = "sample";
+const SAMPLE: Seen = Seen::Sample;
 /// `seen`: found on the service.
-const PUBLISHER: &str = "publisher";
+const PUBLISHER: Seen = Seen::Publisher;
 /// `seen`: a ready word spoke for a role.
-const READY_WORD: &str = "ready word";
+const READY_WORD: Seen = Seen::ReadyWord;
 
 /// On a site: its robot, safe (or tripped) as it reported, while every process of the other site
 /// has been silent past `SILENT_AFTER`: the link is down, and the run ends as the robot's
@@ -512,14 +512,9 @@ fn foreign_publishers(
 }
 
 /// An intrusion entry: `publisher` on the service `channel` (a channel's name, or `READY`).
-fn intrusion(
-    channel: &'static str,
-    tick: u64,
-    publisher: PublisherId,
-    seen: &'static str,
-) -> FaultEntry {
+fn intrusion(channel: &'static str, tick: u64, publisher: PublisherId, seen: Seen) -> FaultEntry {
     FaultEntry::Detected(Detected::Intrusion(Intrusion {
-        channel,
+        channel: channel.to_string(),
         tick,
         pid: publisher_pid(publisher),
         publisher: format!("{:032x}", publisher_id_value(publisher)),

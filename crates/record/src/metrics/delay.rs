@@ -4,7 +4,7 @@
 //! An aligned RMS has a term for every row, the first `D` against the tick-0 sample, and divides
 //! by all of them (docs/passivity.md §3, Settled (h)).
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use teleop_model::signals::PassivityReport;
 use teleop_scenario::{Channel, Scenario};
 
@@ -118,7 +118,7 @@ impl SquareSum {
 }
 
 /// A figure of each robot.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct PerRobot {
     /// The master's.
     pub master: f64,
@@ -127,7 +127,7 @@ pub struct PerRobot {
 }
 
 /// The delay metrics of `summary.json` (`metrics`, next to the tracking figures), SI units.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct DelayMetrics {
     /// `D` of positions: the delay faults' `ticks` on `master/to-slave`, summed.
     pub position_delay_ticks: u64,
@@ -140,11 +140,13 @@ pub struct DelayMetrics {
     /// `max |f_e|` (Euclidean norm), N.
     pub peak_contact_force: f64,
     /// The passivity layer's lowest observed energy `E_obs`, over ticks and both robots, J.
-    pub min_observed_energy: f64,
+    /// The passivity figures come from the robots' reports, which no file keeps: null in the
+    /// summary of a cut run (`teleop recover`).
+    pub min_observed_energy: Option<f64>,
     /// Energy both passivity controllers dissipated over the run, J.
-    pub dissipated_energy: f64,
+    pub dissipated_energy: Option<f64>,
     /// Each robot's position drift at the last tick, m.
-    pub drift_at_end: PerRobot,
+    pub drift_at_end: Option<PerRobot>,
 }
 
 /// Builds `DelayMetrics` tick by tick, from rows in tick order.
@@ -212,12 +214,12 @@ impl DelayAccumulator {
             position_error_rms_aligned: self.position.rms(),
             force_error_rms_aligned: self.force.rms(),
             peak_contact_force: self.peak_force,
-            min_observed_energy: self.min_observed.unwrap_or(0.0),
-            dissipated_energy: master.dissipated + slave.dissipated,
-            drift_at_end: PerRobot {
+            min_observed_energy: Some(self.min_observed.unwrap_or(0.0)),
+            dissipated_energy: Some(master.dissipated + slave.dissipated),
+            drift_at_end: Some(PerRobot {
                 master: master.drift,
                 slave: slave.drift,
-            },
+            }),
         }
     }
 }
@@ -338,14 +340,14 @@ mod tests {
         );
         let m = acc.finish();
         assert_eq!(m.peak_contact_force, 5.0);
-        assert_eq!(m.min_observed_energy, -0.7);
-        assert_eq!(m.dissipated_energy, 0.4 + 0.25);
+        assert_eq!(m.min_observed_energy, Some(-0.7));
+        assert_eq!(m.dissipated_energy, Some(0.4 + 0.25));
         assert_eq!(
             m.drift_at_end,
-            PerRobot {
+            Some(PerRobot {
                 master: 0.05,
                 slave: -0.04
-            }
+            })
         );
     }
 
@@ -361,6 +363,9 @@ mod tests {
             metrics(&[], 3, 0),
             DelayMetrics {
                 position_delay_ticks: 3,
+                min_observed_energy: Some(0.0),
+                dissipated_energy: Some(0.0),
+                drift_at_end: Some(PerRobot::default()),
                 ..DelayMetrics::default()
             }
         );
