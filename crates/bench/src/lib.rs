@@ -23,7 +23,7 @@ use std::process::ExitCode;
 use anyhow::{Result, bail};
 use hdrhistogram::Histogram;
 use indicatif::{ProgressBar, ProgressStyle};
-use teleop_scenario::{PAPER_FIG4, Scenario, ScenarioError};
+use teleop_scenario::{PAPER_FIG4, Process, Scenario, ScenarioError};
 use teleop_transport::clock::{monotonic_ns, sleep_until, tighten_timer_slack};
 use teleop_transport::service::remove_run_files;
 use teleop_transport::{shutdown, sys};
@@ -477,24 +477,6 @@ fn floor_round(log: &mut IntervalLog, cell: &mut Cell, plan: &Plan) {
     }
 }
 
-/// What `summary.json` says of the four-process run beside the benchmark (`--pipeline`).
-#[derive(serde::Serialize)]
-struct PipelineSummary<'a> {
-    /// The run's folder.
-    folder: &'a std::path::Path,
-    /// How it ended.
-    outcome: teleop_record::outcome::OutcomeKind,
-    /// Ticks recorded.
-    ticks: u64,
-    /// Per channel latency and counts, as in the run's own summary.
-    channels: &'a std::collections::BTreeMap<
-        teleop_scenario::Channel,
-        teleop_record::summary::ChannelFigures,
-    >,
-    /// Per process figures, as in the run's own summary.
-    processes: &'a teleop_record::summary::Processes,
-}
-
 /// The four-process set in realtime, `seconds` long, in `dir`: its per-channel and whole-tick
 /// latency rows and its summary.
 pub fn pipeline(
@@ -503,7 +485,7 @@ pub fn pipeline(
     dir: &Path,
 ) -> Result<(
     Vec<(String, teleop_record::latency::Percentiles)>,
-    serde_json::Value,
+    report::Pipeline,
 )> {
     let scenario = Scenario::parse(
         PAPER_FIG4,
@@ -526,25 +508,20 @@ pub fn pipeline(
         .iter()
         .map(|(name, p)| (name.to_string(), *p))
         .collect();
-    let processes = serde_json::to_value(&result.summary.processes)?;
-    for process in ["master", "slave"] {
+    let processes = &result.summary.processes;
+    for process in [Process::Master, Process::Slave] {
         let p = &processes[process];
-        rows.push((
-            format!("{process} whole tick"),
-            report::percentiles_from_json(&p["tick"]),
-        ));
-        rows.push((
-            format!("{process} wake-up lateness"),
-            report::percentiles_from_json(&p["wake_late"]),
-        ));
+        let name = process.name();
+        rows.push((format!("{name} whole tick"), p.tick));
+        rows.push((format!("{name} wake-up lateness"), p.wake_late));
     }
-    let summary = serde_json::to_value(PipelineSummary {
-        folder: dir,
+    let summary = report::Pipeline {
+        folder: dir.to_path_buf(),
         outcome: result.summary.outcome,
         ticks: result.summary.ticks,
-        channels: &result.summary.channels,
-        processes: &result.summary.processes,
-    })?;
+        channels: result.summary.channels,
+        processes: result.summary.processes,
+    };
     Ok((rows, summary))
 }
 

@@ -2,12 +2,14 @@
 //! plots (`latency.hlog` is written while the rounds run).
 
 use std::collections::BTreeMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use comfy_table::{Table, presets};
-use serde::Serialize;
-use serde_json::Value;
+use serde::{Deserialize, Serialize};
+use teleop_record::outcome::OutcomeKind;
+use teleop_record::summary::{ChannelFigures, Processes};
+use teleop_scenario::Channel;
 
 use super::Measured;
 use super::payload::Size;
@@ -168,12 +170,11 @@ impl Figures {
     /// `summary.json`: `transports` → name → payload → `one_way` / `round_trip` → `p50_ns` …;
     /// `cpu_s`; the ratios; and the run's settings, machine load and floor.
     pub fn summary(&self, m: &Measured) -> Summary {
-        let mut transports: BTreeMap<&'static str, BTreeMap<&'static str, TransportEntry>> =
-            BTreeMap::new();
+        let mut transports: BTreeMap<String, BTreeMap<String, TransportEntry>> = BTreeMap::new();
         for r in &self.rows {
             let vs_best_socket = RATIOS
                 .iter()
-                .map(|&(name, figure)| (name, self.ratio(r, figure)))
+                .map(|&(name, figure)| (name.to_string(), self.ratio(r, figure)))
                 .collect();
             let entry = TransportEntry {
                 one_way: r.one_way,
@@ -189,14 +190,16 @@ impl Figures {
                 sent: r.sent,
                 answered: r.answered,
                 clock_disorder: r.disorder,
-                best_socket: self.best_socket(r.size, RATIOS[0].1).map(|(_, w)| w.name()),
+                best_socket: self
+                    .best_socket(r.size, RATIOS[0].1)
+                    .map(|(_, w)| w.name().to_string()),
                 vs_best_socket,
                 bytes: r.size.bytes(),
             };
             transports
-                .entry(r.which.name())
+                .entry(r.which.name().to_string())
                 .or_default()
-                .insert(r.size.name(), entry);
+                .insert(r.size.name().to_string(), entry);
         }
         let plan = &m.plan;
         Summary {
@@ -205,7 +208,7 @@ impl Figures {
                 seconds_per_cell: plan.per_cell_ns as f64 / 1e9,
                 round_ms: plan.round_ns as f64 / 1e6,
                 rounds_per_cell: plan.passes(),
-                round_order: "shuffled every pass",
+                round_order: "shuffled every pass".into(),
                 warmup_pings_per_round: super::WARMUP_PINGS,
                 rate_hz: match plan.pace {
                     super::Pace::Period(p) => Some(1e9 / p as f64),
@@ -213,13 +216,17 @@ impl Figures {
                 },
                 pin: plan.cpu,
                 spin_us: plan.spin_ns as f64 / 1e3,
-                payloads: plan.sizes.iter().map(|s| s.name()).collect(),
-                transports: plan.transports.iter().map(|w| w.name()).collect(),
+                payloads: plan.sizes.iter().map(|s| s.name().to_string()).collect(),
+                transports: plan
+                    .transports
+                    .iter()
+                    .map(|w| w.name().to_string())
+                    .collect(),
             },
             machine: Machine {
                 cpus: std::thread::available_parallelism().map_or(0, |n| n.get()),
-                loadavg_before: m.loadavg[0],
-                loadavg_after: m.loadavg[1],
+                loadavg_before: m.loadavg[0].map(known),
+                loadavg_after: m.loadavg[1].map(known),
             },
             elapsed_s: m.elapsed_s,
             peer_process_cpu_s: m.peer_cpu_s,
@@ -232,8 +239,13 @@ impl Figures {
     }
 }
 
-/// `summary.json` of `teleop bench`.
-#[derive(Debug, Serialize)]
+/// A figure that is not NaN (what `/proc/loadavg` did not give).
+fn known(v: f64) -> Option<f64> {
+    (!v.is_nan()).then_some(v)
+}
+
+/// `summary.json` of `teleop bench`; it reads back as it was written.
+#[derive(Debug, Serialize, Deserialize)]
 pub struct Summary {
     /// The run id of the iceoryx2 services, 16 hex digits.
     pub run_id: String,
@@ -248,14 +260,30 @@ pub struct Summary {
     /// The machine's own floor.
     pub floor: Floor,
     /// Figures by transport name, then by payload name.
-    pub transports: BTreeMap<&'static str, BTreeMap<&'static str, TransportEntry>>,
+    pub transports: BTreeMap<String, BTreeMap<String, TransportEntry>>,
     /// The four-process set's figures (`--pipeline` only; absent otherwise).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub pipeline: Option<Value>,
+    pub pipeline: Option<Pipeline>,
+}
+
+/// `pipeline`: what `summary.json` says of the four-process run beside the benchmark, from that
+/// run's own summary (`pipeline/summary.json`).
+#[derive(Debug, Serialize, Deserialize)]
+pub struct Pipeline {
+    /// The run's folder.
+    pub folder: PathBuf,
+    /// How it ended.
+    pub outcome: OutcomeKind,
+    /// Ticks recorded.
+    pub ticks: u64,
+    /// Per channel latency and counts, as in the run's own summary.
+    pub channels: BTreeMap<Channel, ChannelFigures>,
+    /// Per process figures, as in the run's own summary.
+    pub processes: Processes,
 }
 
 /// `settings`: what the run was asked to do.
-#[derive(Debug, Serialize)]
+#[derive(Debug, Serialize, Deserialize)]
 pub struct Settings {
     /// Measuring time per transport and payload, s.
     pub seconds_per_cell: f64,
@@ -264,7 +292,7 @@ pub struct Settings {
     /// Rounds every transport and payload gets, count.
     pub rounds_per_cell: u64,
     /// How the rounds are ordered within a pass (text).
-    pub round_order: &'static str,
+    pub round_order: String,
     /// Unrecorded pings at the start of every round, count.
     pub warmup_pings_per_round: u64,
     /// Ping rate, Hz (null when unpaced).
@@ -274,31 +302,31 @@ pub struct Settings {
     /// How long `iceoryx2-spin` polls before it blocks, µs.
     pub spin_us: f64,
     /// Payload names, smallest first.
-    pub payloads: Vec<&'static str>,
+    pub payloads: Vec<String>,
     /// Transport names, in report order.
-    pub transports: Vec<&'static str>,
+    pub transports: Vec<String>,
 }
 
 /// `machine`: where the run ran.
-#[derive(Debug, Serialize)]
+#[derive(Debug, Serialize, Deserialize)]
 pub struct Machine {
     /// CPUs available to this process, count (0 if unknown).
     pub cpus: usize,
     /// 1, 5 and 15 minute load averages before the run (null if unreadable).
-    pub loadavg_before: [f64; 3],
+    pub loadavg_before: [Option<f64>; 3],
     /// 1, 5 and 15 minute load averages after the run (null if unreadable).
-    pub loadavg_after: [f64; 3],
+    pub loadavg_after: [Option<f64>; 3],
 }
 
 /// `floor`: the bare 1 kHz absolute-deadline loop.
-#[derive(Debug, Serialize)]
+#[derive(Debug, Serialize, Deserialize)]
 pub struct Floor {
     /// How late it woke, ns.
     pub wake_late: Percentiles,
 }
 
 /// One transport at one payload in `summary.json`.
-#[derive(Debug, Serialize)]
+#[derive(Debug, Serialize, Deserialize)]
 pub struct TransportEntry {
     /// Ping sent → ping arrived, ns.
     pub one_way: Percentiles,
@@ -315,15 +343,15 @@ pub struct TransportEntry {
     /// Pongs with stamps out of order, count.
     pub clock_disorder: u64,
     /// The socket transport with the lowest one-way p50 at this payload (null if none ran).
-    pub best_socket: Option<&'static str>,
+    pub best_socket: Option<String>,
     /// Figure over the best socket baseline's, by figure name, ratio (null without a baseline).
-    pub vs_best_socket: BTreeMap<&'static str, Option<f64>>,
+    pub vs_best_socket: BTreeMap<String, Option<f64>>,
     /// Message size, bytes.
     pub bytes: usize,
 }
 
 /// A figure for each side of a transport, in the unit of the field holding it.
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 pub struct PingerPonger {
     /// The pinger's (this process's) thread.
     pub pinger: f64,
@@ -399,19 +427,6 @@ pub fn write_plots(dir: &Path, m: &Measured) -> Result<()> {
         )?;
     }
     Ok(())
-}
-
-/// Percentiles read back from their `summary.json` form.
-pub fn percentiles_from_json(v: &Value) -> Percentiles {
-    let n = |k: &str| v[k].as_u64().unwrap_or(0);
-    Percentiles {
-        count: n("count"),
-        p50_ns: n("p50_ns"),
-        p90_ns: n("p90_ns"),
-        p99_ns: n("p99_ns"),
-        p999_ns: n("p999_ns"),
-        max_ns: n("max_ns"),
-    }
 }
 
 #[cfg(test)]
@@ -511,6 +526,7 @@ mod tests {
     #[test]
     fn percentiles_read_back_from_json() {
         let p = Percentiles::of(&known());
-        assert_eq!(percentiles_from_json(&serde_json::to_value(p).unwrap()), p);
+        let text = serde_json::to_string(&p).unwrap();
+        assert_eq!(serde_json::from_str::<Percentiles>(&text).unwrap(), p);
     }
 }
