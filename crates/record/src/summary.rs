@@ -610,6 +610,324 @@ mod tests {
     use super::*;
     use std::time::{Duration, UNIX_EPOCH};
 
+    use crate::metrics::delay::PerRobot;
+
+    fn percentiles(base: u64) -> Percentiles {
+        Percentiles {
+            count: 1000 + base,
+            p50_ns: base,
+            p90_ns: 2 * base,
+            p99_ns: 3 * base,
+            p999_ns: 4 * base,
+            max_ns: 5 * base,
+        }
+    }
+
+    fn role(base: u64, scheduled: Option<Scheduled>) -> RoleFigures {
+        RoleFigures {
+            cpu_s: Some(0.25 + base as f64 / 7.0),
+            max_rss_kib: Some(4000 + base),
+            exit: Some("exit status 0".into()),
+            deadline_misses: base,
+            late_inputs: base / 2,
+            wake_late: percentiles(base),
+            compute: percentiles(base + 1),
+            tick: percentiles(base + 2),
+            scheduled,
+        }
+    }
+
+    /// The summary of one site of a run through processes with a fault of each kind in its log,
+    /// every figure filled in, as the supervisor writes it.
+    fn site_run() -> Summary {
+        let scenario = Scenario::parse(
+            "[[fault]]\nkind = \"kill\"\nprocess = \"slave\"\nat_s = 0.5\n\
+             [[fault]]\nkind = \"delay\"\nchannel = \"master/to-slave\"\nticks = 5\n\
+             duration_s = 0.25\n",
+            "t.toml",
+            Path::new("."),
+            &[],
+        )
+        .unwrap();
+        let metrics = RunMetrics {
+            tracking: crate::metrics::Metrics {
+                position_error_rms: [1.8734047210403289e-16, 0.1],
+                f_h_rms: [59.04639376232293, 1.0 / 3.0],
+                ..Default::default()
+            },
+            delay: crate::metrics::DelayMetrics {
+                position_delay_ticks: 5,
+                min_observed_energy: Some(-1e-12),
+                dissipated_energy: Some(0.7),
+                drift_at_end: Some(PerRobot {
+                    master: 1e-3,
+                    slave: -2e-3,
+                }),
+                ..Default::default()
+            },
+        };
+        let outcome = Outcome::Failed {
+            reason: "slave: killed by signal 9".into(),
+        };
+        let mut s = Summary::new(
+            &scenario,
+            "paper-fig4",
+            Driver::Run,
+            1234,
+            &outcome,
+            metrics,
+        );
+        for (i, c) in Channel::ALL.into_iter().enumerate() {
+            let n = i as u64;
+            let figures = ChannelFigures {
+                latency: percentiles(100 + n),
+                received: Some(1234 - n),
+                lost: Some(n),
+                late: Some(n * 2),
+                rejected: Some(n % 2),
+                foreign: Some(0),
+            };
+            s.channels.insert(c, figures);
+        }
+        let fifo = Scheduled {
+            sched: "fifo:10".into(),
+            sched_reason: None,
+            memory_locked: true,
+        };
+        let refused = Scheduled {
+            sched: "other".into(),
+            sched_reason: Some("EPERM: Operation not permitted".into()),
+            memory_locked: false,
+        };
+        s.processes
+            .roles
+            .insert(ProcessName::Operator, role(1, Some(fifo.clone())));
+        s.processes
+            .roles
+            .insert(ProcessName::Master, role(2, Some(refused)));
+        // The other site's roles: no child here.
+        let mut remote = role(3, None);
+        (remote.cpu_s, remote.max_rss_kib, remote.exit) = (None, None, None);
+        s.processes.roles.insert(ProcessName::Slave, remote.clone());
+        s.processes.roles.insert(ProcessName::Environment, remote);
+        s.processes
+            .roles
+            .insert(ProcessName::Link, role(4, Some(fifo.clone())));
+        s.processes.supervisor = Some(Usage {
+            cpu_s: 1.5,
+            max_rss_kib: 9000,
+            scheduled: Some(fifo),
+        });
+        s.faults.extend([
+            FaultEntry::Injected(Injected {
+                kind: InjectedKind::Stop,
+                process: Process::Operator,
+                tick: Some(500),
+                recorded_tick: 499,
+            }),
+            FaultEntry::Injected(Injected {
+                kind: InjectedKind::Continue,
+                process: Process::Operator,
+                tick: None,
+                recorded_tick: 700,
+            }),
+            FaultEntry::Detected(Detected::ProcessEnded(ProcessEnded {
+                process: Process::Slave,
+                how: "killed by signal 9".into(),
+                tick: 500,
+                detection_latency_ms: Some(1.25),
+                dead_nodes_cleaned: 1,
+                reaction: "restarted; resumes at tick 612".into(),
+                restart: Some(1),
+            })),
+            FaultEntry::Detected(Detected::ProcessEnded(ProcessEnded {
+                process: Process::Slave,
+                how: "exit status 1".into(),
+                tick: 900,
+                detection_latency_ms: None,
+                dead_nodes_cleaned: 0,
+                reaction: "stop the run".into(),
+                restart: None,
+            })),
+            FaultEntry::Detected(Detected::Silent {
+                process: Process::Master,
+                tick: 510,
+                silent_ms: 20,
+            }),
+            FaultEntry::Detected(Detected::HeardAgain {
+                process: Process::Master,
+                tick: None,
+            }),
+            FaultEntry::Detected(Detected::RowsGivenUp { ticks: 3 }),
+            FaultEntry::Detected(Detected::FirstSafe {
+                process: Process::Master,
+                tick: 530,
+            }),
+            FaultEntry::Detected(Detected::Intrusion(Intrusion {
+                channel: teleop_scenario::topology::READY.into(),
+                tick: 12,
+                pid: 4242,
+                publisher: format!("{:032x}", 0xabcdu128),
+                seen: Seen::ReadyWord,
+            })),
+        ]);
+        s.run = Some(RunFacts {
+            run_id: Some("0123456789abcdef".into()),
+            mode: Mode::Realtime,
+            reference: Some(Reference {
+                equal: false,
+                compared_ticks: 1234,
+                reference_outcome: OutcomeKind::Completed,
+                late_inputs: 17,
+            }),
+            elapsed_s: Some(1.2345678901234567),
+            ticks_per_s: Some(1000.0),
+        });
+        s.site = Some(Site::Slave);
+        s.link = Some(LinkFigures {
+            offset_us: -0.1,
+            offset_uncertainty_us: 12.5,
+            round_trip_p50_us: 80.0,
+            round_trip_p99_us: 160.0,
+            pings: 10,
+            sent: 4000,
+            received: 3999,
+            lost: 1,
+            reordered: 0,
+            rejected: 0,
+            hop: percentiles(40),
+        });
+        assert_eq!(s.faults.len(), 2 + 9, "the scenario's two, then the log");
+        s
+    }
+
+    /// `summary.json` as `write_summary` writes it: read back, it is the summary it was written
+    /// from, and written again the same JSON, value for value and byte for byte.
+    fn assert_round_trips(summary: &Summary, name: &str) {
+        let dir =
+            std::env::temp_dir().join(format!("teleop-summary-{}-{name}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        write_summary(&dir, summary).unwrap();
+        let text = std::fs::read_to_string(dir.join("summary.json")).unwrap();
+        let read = Summary::read(&dir).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert_eq!(&read, summary, "{name}");
+        let value: serde_json::Value = serde_json::from_str(&text).unwrap();
+        assert_eq!(serde_json::to_value(&read).unwrap(), value, "{name}");
+        assert_eq!(serde_json::to_string_pretty(&read).unwrap(), text, "{name}");
+    }
+
+    #[test]
+    fn a_summary_reads_back_as_it_was_written() {
+        let run = site_run();
+        assert_round_trips(&run, "site");
+        // `teleop run`: no site, no link, nothing scheduled, the faults the scenario's only.
+        let mut plain = run.clone();
+        (plain.site, plain.link) = (None, None);
+        plain.processes.roles.remove(&ProcessName::Link);
+        plain.processes.supervisor = None;
+        for figures in plain.processes.roles.values_mut() {
+            figures.scheduled = None;
+        }
+        plain.faults.retain(FaultEntry::is_scenario);
+        plain.outcome = OutcomeKind::Completed;
+        plain.reason = None;
+        assert_round_trips(&plain, "run");
+        // `teleop sim`: none of what only processes have.
+        let mut sim = plain.clone();
+        sim.driver = Driver::Sim;
+        sim.channels.clear();
+        sim.processes = Processes::default();
+        sim.run = None;
+        assert_round_trips(&sim, "sim");
+        // A cut run, recovered: null wherever the files do not hold the figure.
+        let mut cut = run;
+        (cut.site, cut.link, cut.scenario) = (None, None, None);
+        cut.processes = Processes::default();
+        cut.outcome = OutcomeKind::Interrupted;
+        cut.metrics.delay.min_observed_energy = None;
+        cut.metrics.delay.dissipated_energy = None;
+        cut.metrics.delay.drift_at_end = None;
+        for figures in cut.channels.values_mut() {
+            (figures.received, figures.lost, figures.late) = (None, None, None);
+            (figures.rejected, figures.foreign) = (None, None);
+        }
+        cut.run = Some(RunFacts {
+            run_id: None,
+            mode: Mode::Lockstep,
+            reference: None,
+            elapsed_s: None,
+            ticks_per_s: None,
+        });
+        assert_round_trips(&cut, "recovered");
+        let value = serde_json::to_value(&cut).unwrap();
+        for key in [
+            "scenario",
+            "run_id",
+            "reference",
+            "elapsed_s",
+            "ticks_per_s",
+        ] {
+            assert!(value[key].is_null(), "{key}: {value}");
+        }
+        let channel = Channel::MasterToSlave.name();
+        assert!(value["channels"][channel]["received"].is_null());
+        assert!(value["metrics"]["drift_at_end"].is_null());
+    }
+
+    #[test]
+    fn the_keys_keep_their_names_and_order() {
+        let value = serde_json::to_value(site_run()).unwrap();
+        let keys = |v: &serde_json::Value| -> Vec<String> {
+            v.as_object().unwrap().keys().cloned().collect()
+        };
+        // serde_json's map is sorted without `preserve_order`: the text's order is checked
+        // through the text.
+        let text = serde_json::to_string(&site_run()).unwrap();
+        let at = |key: &str| text.find(&format!("\"{key}\":")).unwrap();
+        let channels: Vec<usize> = [
+            Channel::EnvironmentForce,
+            Channel::MasterHandle,
+            Channel::SlaveTool,
+        ]
+        .map(|c| at(c.name()))
+        .to_vec();
+        assert!(channels.is_sorted(), "channels by name");
+        let processes: Vec<usize> = ["environment", "link", "master", "operator", "slave"]
+            .map(|p| text.find(&format!("\"{p}\":{{\"cpu_s\"")).unwrap())
+            .to_vec();
+        assert!(processes.is_sorted(), "processes by name");
+        assert_eq!(
+            keys(&value["processes"]),
+            [
+                "environment",
+                "link",
+                "master",
+                "operator",
+                "slave",
+                "supervisor"
+            ]
+        );
+        assert_eq!(value["outcome"], "failed");
+        assert_eq!(value["driver"], "run");
+        assert_eq!(value["site"], "slave");
+        assert_eq!(value["mode"], "realtime");
+        assert_eq!(value["reference"]["reference_outcome"], "completed");
+        assert_eq!(
+            value["processes"]["master"]["sched_reason"],
+            "EPERM: Operation not permitted"
+        );
+        assert!(value["processes"]["slave"].get("sched").is_none());
+        let seen: Vec<&serde_json::Value> = value["faults"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|f| &f["seen"])
+            .filter(|s| !s.is_null())
+            .collect();
+        assert_eq!(seen, ["ready word"]);
+    }
+
     #[test]
     fn utc_stamp_matches_known_dates() {
         assert_eq!(utc_stamp(UNIX_EPOCH), "19700101T000000Z");
