@@ -5,8 +5,13 @@
 use std::path::Path;
 use std::process::Stdio;
 
+use teleop_bench::report::Summary;
+use teleop_record::latency::Percentiles;
+use teleop_record::outcome::OutcomeKind;
+use teleop_scenario::{Channel, Process};
+
 use crate::common;
-use common::{assert_cleaned_up, hlog_counts, teleop};
+use common::{assert_run_cleaned_up, hlog_counts, teleop};
 
 const TRANSPORTS: [&str; 8] = [
     "iceoryx2",
@@ -19,12 +24,13 @@ const TRANSPORTS: [&str; 8] = [
     "threads",
 ];
 
-fn bench(dir: &Path, args: &[&str]) -> serde_json::Value {
+fn bench(dir: &Path, args: &[&str]) -> Summary {
     bench_and_stderr(dir, args).0
 }
 
-/// The summary and what the run wrote to stderr.
-fn bench_and_stderr(dir: &Path, args: &[&str]) -> (serde_json::Value, String) {
+/// The summary (typed, and checked to read back as it was written) and what the run wrote to
+/// stderr.
+fn bench_and_stderr(dir: &Path, args: &[&str]) -> (Summary, String) {
     let out = teleop()
         .arg("bench")
         .args(args)
@@ -38,21 +44,17 @@ fn bench_and_stderr(dir: &Path, args: &[&str]) -> (serde_json::Value, String) {
         "teleop bench {args:?} failed: {}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let summary =
-        serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
+    let text = std::fs::read_to_string(dir.join("summary.json")).unwrap();
+    let summary: Summary = serde_json::from_str(&text).unwrap();
+    let value: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(serde_json::to_value(&summary).unwrap(), value, "{text}");
     (summary, String::from_utf8_lossy(&out.stderr).into_owned())
 }
 
-fn assert_percentiles_ordered(p: &serde_json::Value, what: &str) {
-    let v: Vec<u64> = ["p50_ns", "p90_ns", "p99_ns", "p999_ns", "max_ns"]
-        .iter()
-        .map(|k| {
-            p[k].as_u64()
-                .unwrap_or_else(|| panic!("{what}: no {k} in {p}"))
-        })
-        .collect();
-    assert!(v.windows(2).all(|w| w[0] <= w[1]), "{what}: {p}");
-    assert!(v[0] > 0, "{what}: {p}");
+fn assert_percentiles_ordered(p: &Percentiles, what: &str) {
+    let v = [p.p50_ns, p.p90_ns, p.p99_ns, p.p999_ns, p.max_ns];
+    assert!(v.windows(2).all(|w| w[0] <= w[1]), "{what}: {p:?}");
+    assert!(v[0] > 0, "{what}: {p:?}");
 }
 
 #[test]
@@ -60,7 +62,7 @@ fn every_transport_answers_every_ping_and_every_count_agrees() {
     let dir = tempfile::tempdir().unwrap();
     let s = bench(dir.path(), &["--seconds", "0.2", "--round-ms", "50"]);
     let hlog = hlog_counts(dir.path());
-    let transports = s["transports"].as_object().unwrap();
+    let transports = &s.transports;
     assert_eq!(
         transports.keys().collect::<Vec<_>>().len(),
         TRANSPORTS.len(),
@@ -70,37 +72,34 @@ fn every_transport_answers_every_ping_and_every_count_agrees() {
         for payload in ["4ch-128B", "4KiB", "64KiB"] {
             let what = format!("{name} {payload}");
             let t = &transports[name][payload];
-            let sent = t["sent"].as_u64().unwrap();
+            let sent = t.sent;
             // Paced at 1 kHz: 4 rounds of 50 ms, 50 pings each (the warm-up not counted).
-            assert_eq!(sent, 200, "{what}: {t}");
-            assert_eq!(t["answered"], sent, "{what}: {t}");
-            assert_eq!(t["one_way"]["count"], sent, "{what}: {t}");
-            assert_eq!(t["round_trip"]["count"], sent, "{what}: {t}");
-            assert_eq!(t["clock_disorder"], 0, "{what}: stamps out of order");
+            assert_eq!(sent, 200, "{what}: {t:?}");
+            assert_eq!(t.answered, sent, "{what}: {t:?}");
+            assert_eq!(t.one_way.count, sent, "{what}: {t:?}");
+            assert_eq!(t.round_trip.count, sent, "{what}: {t:?}");
+            assert_eq!(t.clock_disorder, 0, "{what}: stamps out of order");
             assert_eq!(hlog[&format!("{name}/{payload}/one-way")], sent, "{what}");
             assert_eq!(
                 hlog[&format!("{name}/{payload}/round-trip")],
                 sent,
                 "{what}"
             );
-            assert_percentiles_ordered(&t["one_way"], &what);
-            assert_percentiles_ordered(&t["round_trip"], &what);
+            assert_percentiles_ordered(&t.one_way, &what);
+            assert_percentiles_ordered(&t.round_trip, &what);
             // A round trip contains its one-way hop.
-            assert!(
-                t["round_trip"]["p50_ns"].as_u64() >= t["one_way"]["p50_ns"].as_u64(),
-                "{what}: {t}"
-            );
-            assert!(t["cpu_s"]["pinger"].as_f64().unwrap() > 0.0, "{what}: {t}");
-            assert!(t["cpu_s"]["ponger"].as_f64().unwrap() > 0.0, "{what}: {t}");
-            let ratio = &t["vs_best_socket"]["one_way_p50"];
-            assert!(ratio.as_f64().unwrap() > 0.0, "{what}: {t}");
+            assert!(t.round_trip.p50_ns >= t.one_way.p50_ns, "{what}: {t:?}");
+            assert!(t.cpu_s.pinger > 0.0, "{what}: {t:?}");
+            assert!(t.cpu_s.ponger > 0.0, "{what}: {t:?}");
+            let ratio = t.vs_best_socket["one_way_p50"];
+            assert!(ratio.unwrap() > 0.0, "{what}: {t:?}");
         }
     }
-    assert_eq!(s["floor"]["wake_late"]["count"], 200);
+    assert_eq!(s.floor.wake_late.count, 200);
     assert_eq!(hlog["floor/wake-late"], 200);
     assert!(dir.path().join("plots/latency.png").exists());
     assert!(dir.path().join("plots/round-trip.png").exists());
-    assert_cleaned_up(&s);
+    assert_run_cleaned_up(&s.run_id);
 }
 
 #[test]
@@ -127,18 +126,18 @@ fn unpaced_counts_equal_the_pings_sent() {
     let hlog = hlog_counts(dir.path());
     for name in ["iceoryx2", "iceoryx2-zc", "unix", "threads"] {
         for payload in ["4ch-128B", "64KiB"] {
-            let t = &s["transports"][name][payload];
-            let sent = t["sent"].as_u64().unwrap();
-            assert!(sent >= 5, "{name} {payload}: {t}");
-            assert_eq!(t["answered"], sent, "{name} {payload}: {t}");
-            assert_eq!(t["one_way"]["count"], sent, "{name} {payload}: {t}");
+            let t = &s.transports[name][payload];
+            let sent = t.sent;
+            assert!(sent >= 5, "{name} {payload}: {t:?}");
+            assert_eq!(t.answered, sent, "{name} {payload}: {t:?}");
+            assert_eq!(t.one_way.count, sent, "{name} {payload}: {t:?}");
             assert_eq!(hlog[&format!("{name}/{payload}/one-way")], sent);
-            assert_eq!(t["clock_disorder"], 0, "{name} {payload}");
+            assert_eq!(t.clock_disorder, 0, "{name} {payload}");
         }
     }
-    assert!(s["transports"].get("udp").is_none());
+    assert!(!s.transports.contains_key("udp"));
     assert!(!dir.path().join("plots").exists());
-    assert_cleaned_up(&s);
+    assert_run_cleaned_up(&s.run_id);
 }
 
 #[test]
@@ -157,13 +156,20 @@ fn the_pipeline_reports_beside_the_transports() {
             "--no-plots",
         ],
     );
-    let p = &s["pipeline"];
-    assert_eq!(p["ticks"], 500, "{p}");
-    for channel in ["master/to-slave", "slave/to-master", "master/handle"] {
-        assert!(p["channels"][channel]["count"].as_u64().unwrap() > 0, "{p}");
+    let p = s.pipeline.as_ref().expect("the pipeline's figures");
+    assert_eq!(p.ticks, 500, "{p:?}");
+    assert_eq!(p.outcome, OutcomeKind::Completed, "{p:?}");
+    for channel in [
+        Channel::MasterToSlave,
+        Channel::SlaveToMaster,
+        Channel::MasterHandle,
+    ] {
+        assert!(p.channels[&channel].latency.count > 0, "{p:?}");
     }
-    assert!(p["processes"]["master"]["tick"]["count"].as_u64().unwrap() > 0);
-    assert!(dir.path().join("pipeline/summary.json").exists());
+    assert!(p.processes[Process::Master].tick.count > 0);
+    // The figures are the run's own summary's.
+    let run = common::summary(&dir.path().join("pipeline"));
+    assert_eq!((&p.channels, &p.processes), (&run.channels, &run.processes));
 }
 
 #[test]
@@ -209,21 +215,21 @@ fn zenoh_answers_every_ping_and_its_peer_ends_by_itself() {
     );
     let hlog = hlog_counts(dir.path());
     for name in ["zenoh-tcp", "zenoh-udp"] {
-        let t = &s["transports"][name]["4ch-128B"];
-        let sent = t["sent"].as_u64().unwrap();
+        let t = &s.transports[name]["4ch-128B"];
+        let sent = t.sent;
         // Paced at 1 kHz: 5 rounds of 100 ms, 100 pings each (the warm-up not counted).
-        assert_eq!(sent, 500, "{name}: {t}");
-        assert_eq!(t["answered"], sent, "{name}: {t}");
-        assert_eq!(t["one_way"]["count"], sent, "{name}: {t}");
-        assert_eq!(t["round_trip"]["count"], sent, "{name}: {t}");
-        assert_eq!(t["clock_disorder"], 0, "{name}: stamps out of order");
+        assert_eq!(sent, 500, "{name}: {t:?}");
+        assert_eq!(t.answered, sent, "{name}: {t:?}");
+        assert_eq!(t.one_way.count, sent, "{name}: {t:?}");
+        assert_eq!(t.round_trip.count, sent, "{name}: {t:?}");
+        assert_eq!(t.clock_disorder, 0, "{name}: stamps out of order");
         assert_eq!(hlog[&format!("{name}/4ch-128B/one-way")], sent, "{name}");
-        assert_percentiles_ordered(&t["one_way"], name);
-        assert_percentiles_ordered(&t["round_trip"], name);
+        assert_percentiles_ordered(&t.one_way, name);
+        assert_percentiles_ordered(&t.round_trip, name);
     }
     // The pinger kills a peer that has not quit within 2 s, and says so.
     assert!(!stderr.contains("did not quit"), "{stderr}");
-    assert_cleaned_up(&s);
+    assert_run_cleaned_up(&s.run_id);
 }
 
 /// A build without `net` names what is missing instead of calling zenoh unknown.

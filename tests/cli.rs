@@ -4,7 +4,10 @@
 use assert_cmd::Command;
 use predicates::prelude::*;
 use std::path::Path;
+use teleop_record::outcome::OutcomeKind;
 use teleop_record::trace::{HEADER, read_csv};
+
+use crate::common::summary;
 
 fn teleop() -> Command {
     Command::cargo_bin("teleop").unwrap()
@@ -32,22 +35,12 @@ fn sim_writes_a_complete_run_folder() {
     teleop_record::trace::write_csv(&rows, &mut again).unwrap();
     assert_eq!(String::from_utf8(again).unwrap(), trace);
 
-    let summary: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
-    assert_eq!(summary["ticks"], 20_000);
-    assert_eq!(summary["outcome"], "completed");
-    for key in [
-        "position_error_rms",
-        "position_error_max",
-        "force_error_rms",
-        "force_error_max",
-    ] {
-        assert_eq!(
-            summary["metrics"][key].as_array().map(Vec::len),
-            Some(2),
-            "{key}"
-        );
-    }
+    // Typed: the per-axis figures read as two numbers each.
+    let summary = summary(&out);
+    assert_eq!(summary.ticks, 20_000);
+    assert_eq!(summary.outcome, OutcomeKind::Completed);
+    let m = &summary.metrics.tracking;
+    assert!(m.position_error_rms.iter().all(|e| e.is_finite()), "{m:?}");
     let resolved = std::fs::read_to_string(out.join("scenario.toml")).unwrap();
     assert!(resolved.contains("kind = \"proposed\""));
     for plot in [
@@ -109,10 +102,9 @@ fn a_safe_stop_exits_1_with_its_reason() {
         .stdout(
             predicate::str::contains("safe-stop").and(predicate::str::contains("safety guard")),
         );
-    let summary: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.path().join("summary.json")).unwrap()).unwrap();
-    assert_eq!(summary["outcome"], "safe-stop");
-    assert!(summary["reason"].as_str().unwrap().contains("tick"));
+    let summary = summary(dir.path());
+    assert_eq!(summary.outcome, OutcomeKind::SafeStop);
+    assert!(summary.reason.unwrap().contains("tick"));
 }
 
 /// Each bad scenario: its text, the key the message must name, a phrase of the reason.

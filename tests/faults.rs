@@ -5,10 +5,13 @@
 use std::path::Path;
 use std::process::Stdio;
 
+use teleop_record::outcome::OutcomeKind;
+use teleop_record::summary::{Detected, Summary};
 use teleop_record::trace::read_csv;
+use teleop_scenario::{Channel, Process};
 
 use crate::common;
-use common::{assert_cleaned_up, teleop};
+use common::{assert_cleaned_up, ended, first_safe_tick, intrusions, summary, teleop};
 
 /// The default watchdog, as the lockstep tests use it.
 const WATCHDOG_TICKS: u64 = 20;
@@ -18,7 +21,7 @@ const RT_WATCHDOG_TICKS: u64 = 100;
 const RT_WATCHDOG: &str = "safety.watchdog_ticks=100";
 
 /// Runs `teleop <args> --out dir`; returns its exit code and summary.
-fn run(dir: &Path, args: &[&str]) -> (i32, serde_json::Value) {
+fn run(dir: &Path, args: &[&str]) -> (i32, Summary) {
     let status = teleop()
         .args(args)
         .args(["--no-plots", "--out"])
@@ -26,44 +29,26 @@ fn run(dir: &Path, args: &[&str]) -> (i32, serde_json::Value) {
         .stdout(Stdio::null())
         .status()
         .unwrap();
-    let summary =
-        serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
-    (status.code().unwrap_or(-1), summary)
+    (status.code().unwrap_or(-1), summary(dir))
 }
 
 /// Runs a realtime fault scenario whose fault acts at `fault_tick`, again (at most three times
 /// in all) when a robot went safe before that tick: the VM stalled for longer than the
 /// watchdog, so the run shows nothing about the fault, neither right nor wrong.
-fn run_past(args: &[&str], fault_tick: u64) -> (tempfile::TempDir, i32, serde_json::Value) {
+fn run_past(args: &[&str], fault_tick: u64) -> (tempfile::TempDir, i32, Summary) {
     let mut attempt = 0;
     loop {
         attempt += 1;
         let dir = tempfile::tempdir().unwrap();
         let (code, s) = run(dir.path(), args);
-        let spoiled = ["master", "slave"]
-            .iter()
+        let spoiled = [Process::Master, Process::Slave]
+            .into_iter()
             .any(|robot| first_safe_tick(&s, robot).is_some_and(|t| t < fault_tick));
         if !spoiled || attempt == 3 {
             return (dir, code, s);
         }
         eprintln!("a robot went safe before tick {fault_tick} (machine stall): run again");
     }
-}
-
-fn detected<'a>(summary: &'a serde_json::Value, what: &str) -> Vec<&'a serde_json::Value> {
-    summary["faults"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .filter(|f| f["source"] == "detected" && f["what"] == what)
-        .collect()
-}
-
-fn first_safe_tick(summary: &serde_json::Value, robot: &str) -> Option<u64> {
-    detected(summary, "first safe-state tick")
-        .into_iter()
-        .find(|f| f["process"] == robot)
-        .and_then(|f| f["tick"].as_u64())
 }
 
 fn trace_rows(dir: &Path) -> usize {
@@ -78,14 +63,15 @@ fn trace_rows(dir: &Path) -> usize {
 #[test]
 fn killing_each_process_is_detected_and_the_survivors_go_safe() {
     // Which robots must reach their safe state when each process dies.
+    use Process::{Environment, Master, Operator, Slave};
     let cases = [
-        ("operator", &["master", "slave"][..]),
-        ("master", &["slave"][..]),
-        ("slave", &["master"][..]),
-        ("environment", &["slave", "master"][..]),
+        (Operator, &[Master, Slave][..]),
+        (Master, &[Slave][..]),
+        (Slave, &[Master][..]),
+        (Environment, &[Slave, Master][..]),
     ];
     for (victim, survivors) in cases {
-        let fault = format!("kind=kill,process={victim},at_s=0.5");
+        let fault = format!("kind=kill,process={},at_s=0.5", victim.name());
         let (dir, code, s) = run_past(
             &[
                 "run",
@@ -98,36 +84,36 @@ fn killing_each_process_is_detected_and_the_survivors_go_safe() {
             ],
             500,
         );
-        assert_eq!(code, 1, "{victim}: {s}");
-        assert_eq!(s["outcome"], "failed", "{victim}");
-        let death = detected(&s, "process ended");
-        assert_eq!(death.len(), 1, "{victim}: {death:?}");
-        assert_eq!(death[0]["process"], victim);
-        assert_eq!(death[0]["how"], "killed by signal 9");
+        assert_eq!(code, 1, "{victim:?}: {s}");
+        assert_eq!(s.outcome, OutcomeKind::Failed, "{victim:?}");
+        let death = ended(&s);
+        assert_eq!(death.len(), 1, "{victim:?}: {death:?}");
+        assert_eq!(death[0].process, victim);
+        assert_eq!(death[0].how, "killed by signal 9");
         assert!(
-            death[0]["detection_latency_ms"].as_f64().is_some(),
-            "{victim}: no detection latency"
+            death[0].detection_latency_ms.is_some(),
+            "{victim:?}: no detection latency"
         );
-        let fault_tick = death[0]["tick"].as_u64().unwrap();
+        let fault_tick = death[0].tick;
         assert!(
             fault_tick >= 500,
-            "{victim}: died at tick {fault_tick}, before the fault"
+            "{victim:?}: died at tick {fault_tick}, before the fault"
         );
-        for robot in survivors {
+        for &robot in survivors {
             let safe = first_safe_tick(&s, robot)
-                .unwrap_or_else(|| panic!("{victim} killed: {robot} never safe"));
+                .unwrap_or_else(|| panic!("{victim:?} killed: {robot:?} never safe"));
             assert!(
                 safe < fault_tick + RT_WATCHDOG_TICKS + 2,
-                "{victim} killed at tick {fault_tick}: {robot} safe only at {safe}"
+                "{victim:?} killed at tick {fault_tick}: {robot:?} safe only at {safe}"
             );
         }
         // Every tick up to the fault is in the trace.
         let rows = trace_rows(dir.path());
         assert!(
             rows as u64 >= 500 && rows as u64 <= fault_tick,
-            "{victim}: {rows} rows, fault at {fault_tick}"
+            "{victim:?}: {rows} rows, fault at {fault_tick}"
         );
-        assert_eq!(s["ticks"], rows as u64);
+        assert_eq!(s.ticks, rows as u64);
         assert_cleaned_up(&s);
     }
 }
@@ -149,19 +135,16 @@ fn a_stopped_slave_puts_the_master_in_its_safe_state_then_the_policy_decides() {
         500,
     );
     assert_eq!(code, 1);
-    assert_eq!(s["outcome"], "safe-stop");
-    assert!(
-        s["reason"].as_str().unwrap().contains("watchdog"),
-        "{}",
-        s["reason"]
-    );
-    let safe = first_safe_tick(&s, "master").expect("the master went safe");
+    assert_eq!(s.outcome, OutcomeKind::SafeStop);
+    let reason = s.reason.as_deref().unwrap();
+    assert!(reason.contains("watchdog"), "{reason}");
+    let safe = first_safe_tick(&s, Process::Master).expect("the master went safe");
     assert!(
         (500..500 + RT_WATCHDOG_TICKS + 2 + 20).contains(&safe),
         "master safe at {safe}"
     );
     assert!(
-        !detected(&s, "process silent").is_empty(),
+        s.detected().any(|d| matches!(d, Detected::Silent { .. })),
         "the stop was not detected"
     );
     assert_cleaned_up(&s);
@@ -184,10 +167,10 @@ fn a_stopped_slave_puts_the_master_in_its_safe_state_then_the_policy_decides() {
         ],
         500,
     );
-    assert_eq!(s["outcome"], "completed", "{}", s["reason"]);
+    assert_eq!(s.outcome, OutcomeKind::Completed, "{:?}", s.reason);
     assert_eq!(code, 0);
     assert!(
-        first_safe_tick(&s, "master").is_some(),
+        first_safe_tick(&s, Process::Master).is_some(),
         "the master never went safe"
     );
     assert_eq!(trace_rows(dir.path()), 2000);
@@ -209,22 +192,22 @@ fn a_crashing_role_is_reported() {
         300,
     );
     assert_eq!(code, 1);
-    assert_eq!(s["outcome"], "failed");
-    let death = detected(&s, "process ended");
-    assert_eq!(death[0]["process"], "environment");
-    assert_eq!(death[0]["how"], "killed by signal 6");
-    assert_eq!(death[0]["tick"], 300);
+    assert_eq!(s.outcome, OutcomeKind::Failed);
+    let death = ended(&s);
+    assert_eq!(death[0].process, Process::Environment);
+    assert_eq!(death[0].how, "killed by signal 6");
+    assert_eq!(death[0].tick, 300);
     assert_eq!(trace_rows(dir.path()), 300);
     assert_cleaned_up(&s);
 }
 
 /// `teleop sim` and `teleop run --mode lockstep` with the same faults: identical traces.
-fn assert_lockstep_equals_sim(faults: &[&str]) -> serde_json::Value {
+fn assert_lockstep_equals_sim(faults: &[&str]) -> Summary {
     assert_lockstep_equals_sim_of(&[], faults)
 }
 
 /// As `assert_lockstep_equals_sim`, with `extra` arguments (a scenario file, `--set`s) too.
-fn assert_lockstep_equals_sim_of(extra: &[&str], faults: &[&str]) -> serde_json::Value {
+fn assert_lockstep_equals_sim_of(extra: &[&str], faults: &[&str]) -> Summary {
     let dir = tempfile::tempdir().unwrap();
     let mut args = vec!["--set", "run.duration_s=2"];
     args.extend(extra);
@@ -237,15 +220,15 @@ fn assert_lockstep_equals_sim_of(extra: &[&str], faults: &[&str]) -> serde_json:
         &proc_,
         &[&["run", "--mode", "lockstep"][..], &args].concat(),
     );
-    assert_eq!(s["outcome"], sim_summary["outcome"], "{faults:?}");
+    assert_eq!(s.outcome, sim_summary.outcome, "{faults:?}");
     let (a, b) = (
         std::fs::read(sim.join("trace.csv")).unwrap(),
         std::fs::read(proc_.join("trace.csv")).unwrap(),
     );
     assert!(a == b, "{faults:?}: the traces differ");
-    assert_eq!(s["reference"]["equal"], true);
+    assert!(s.reference().unwrap().equal);
     // The delay metrics come from the recorder's rows and telemetry: the same as the reference's.
-    assert_eq!(s["metrics"], sim_summary["metrics"], "{faults:?}");
+    assert_eq!(s.metrics, sim_summary.metrics, "{faults:?}");
     assert_cleaned_up(&s);
     s
 }
@@ -256,8 +239,8 @@ fn delays_and_drops_on_the_bilateral_channels_equal_the_reference() {
         let a = format!("kind=delay,channel=master/to-slave,ticks={ticks}");
         let b = format!("kind=delay,channel=slave/to-master,ticks={ticks}");
         let s = assert_lockstep_equals_sim(&[&a, &b]);
-        assert_eq!(s["metrics"]["position_delay_ticks"], ticks);
-        assert_eq!(s["metrics"]["force_delay_ticks"], ticks);
+        assert_eq!(s.metrics.delay.position_delay_ticks, ticks);
+        assert_eq!(s.metrics.delay.force_delay_ticks, ticks);
     }
     assert_lockstep_equals_sim(&[
         "kind=drop,channel=master/to-slave,probability=0.2",
@@ -284,21 +267,21 @@ fn jitter_bursts_and_delay_windows_equal_the_reference() {
 #[test]
 fn the_passivity_layer_across_processes_equals_the_reference() {
     let s = assert_lockstep_equals_sim_of(&["scenarios/delay-100ms.toml"], &[]);
-    assert_eq!(s["outcome"], "completed");
-    let m = &s["metrics"];
-    assert!(m["min_observed_energy"].as_f64().unwrap() >= -1e-9, "{m}");
-    assert!(m["dissipated_energy"].as_f64().unwrap() > 0.0, "{m}");
+    assert_eq!(s.outcome, OutcomeKind::Completed);
+    let m = &s.metrics.delay;
+    assert!(m.min_observed_energy.unwrap() >= -1e-9, "{m:?}");
+    assert!(m.dissipated_energy.unwrap() > 0.0, "{m:?}");
 }
 
 #[test]
 fn corrupt_samples_on_every_channel_are_rejected_and_counted() {
     let channels = [
-        "master/handle",
-        "slave/tool",
-        "operator/force",
-        "environment/force",
-        "master/to-slave",
-        "slave/to-master",
+        Channel::MasterHandle,
+        Channel::SlaveTool,
+        Channel::OperatorForce,
+        Channel::EnvironmentForce,
+        Channel::MasterToSlave,
+        Channel::SlaveToMaster,
     ];
     for (i, value) in ["nan", "inf", "huge"].iter().enumerate() {
         // A short burst (below the watchdog) on every channel: counted, and the run completes.
@@ -306,24 +289,25 @@ fn corrupt_samples_on_every_channel_are_rejected_and_counted() {
             .iter()
             .map(|c| {
                 format!(
-                    "kind=corrupt,channel={c},at_s=0.{},duration_s=0.005,value={value}",
+                    "kind=corrupt,channel={},at_s=0.{},duration_s=0.005,value={value}",
+                    c.name(),
                     i + 2
                 )
             })
             .collect();
         let short: Vec<&str> = short.iter().map(String::as_str).collect();
         let s = assert_lockstep_equals_sim(&short);
-        assert_eq!(s["outcome"], "completed", "{value}");
+        assert_eq!(s.outcome, OutcomeKind::Completed, "{value}");
         for c in channels {
-            assert_eq!(s["channels"][c]["rejected"], 5, "{value} on {c}");
+            assert_eq!(s.channels[&c].rejected, Some(5), "{value} on {c:?}");
         }
     }
     // A long one: the watchdog puts the slave in its safe state and the run stops there.
     let s = assert_lockstep_equals_sim(&[
         "kind=corrupt,channel=master/to-slave,at_s=0.5,duration_s=0.5,value=nan",
     ]);
-    assert_eq!(s["outcome"], "safe-stop");
-    assert_eq!(s["ticks"], 500 + WATCHDOG_TICKS);
+    assert_eq!(s.outcome, OutcomeKind::SafeStop);
+    assert_eq!(s.ticks, 500 + WATCHDOG_TICKS);
 }
 
 /// A restart-on-failure scenario with a hand gentle enough for the damped master (see above).
@@ -350,11 +334,11 @@ fn a_slave_killed_once_is_restarted_and_the_run_completes() {
     ]
     .concat();
     let (code, s) = run(dir.path(), &args);
-    assert_eq!(s["outcome"], "completed", "{}", s["reason"]);
+    assert_eq!(s.outcome, OutcomeKind::Completed, "{:?}", s.reason);
     assert_eq!(code, 0);
-    let death = detected(&s, "process ended");
+    let death = ended(&s);
     assert_eq!(death.len(), 1, "{death:?}");
-    let reaction = death[0]["reaction"].as_str().unwrap();
+    let reaction = death[0].reaction.as_str();
     assert!(
         reaction.starts_with("restarted; resumes at tick"),
         "{reaction}"
@@ -362,7 +346,7 @@ fn a_slave_killed_once_is_restarted_and_the_run_completes() {
     let resumed: u64 = reaction.rsplit(' ').next().unwrap().parse().unwrap();
     // The ticks the slave was down are left out, every other tick is there.
     let rows = read_csv(&std::fs::read_to_string(dir.path().join("trace.csv")).unwrap()).unwrap();
-    let fault = death[0]["tick"].as_u64().unwrap();
+    let fault = death[0].tick;
     assert_eq!(rows.len() as u64, 3000 - (resumed - fault));
     assert!(rows.iter().all(|r| r.tick < fault || r.tick >= resumed));
     // The restarted slave resumes where it was: no jump to where the master went.
@@ -372,10 +356,10 @@ fn a_slave_killed_once_is_restarted_and_the_run_completes() {
         ((after.x_s[0] - before.x_s[0]).powi(2) + (after.x_s[1] - before.x_s[1]).powi(2)).sqrt();
     assert!(jump < 0.005, "the slave jumped {jump} m across its restart");
     // Its new publishers were announced and taken: not one of its samples counted as foreign.
-    for (name, c) in s["channels"].as_object().unwrap() {
-        assert_eq!(c["foreign"], 0, "{name}: {c}");
+    for (channel, c) in &s.channels {
+        assert_eq!(c.foreign, Some(0), "{channel:?}: {c:?}");
     }
-    assert!(detected(&s, "intrusion").is_empty(), "{}", s["faults"]);
+    assert!(intrusions(&s).is_empty(), "{:?}", s.faults);
     assert_cleaned_up(&s);
 }
 
@@ -397,15 +381,9 @@ fn more_failures_than_the_policy_allows_stop_the_run() {
     .concat();
     let (code, s) = run(dir.path(), &args);
     assert_eq!(code, 1);
-    assert_eq!(s["outcome"], "failed");
-    assert!(
-        s["reason"]
-            .as_str()
-            .unwrap()
-            .contains("supervisor.max_restarts = 1"),
-        "{}",
-        s["reason"]
-    );
-    assert_eq!(detected(&s, "process ended").len(), 2);
+    assert_eq!(s.outcome, OutcomeKind::Failed);
+    let reason = s.reason.as_deref().unwrap();
+    assert!(reason.contains("supervisor.max_restarts = 1"), "{reason}");
+    assert_eq!(ended(&s).len(), 2);
     assert_cleaned_up(&s);
 }

@@ -10,13 +10,16 @@ use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::time::Duration;
 
+use teleop_record::outcome::OutcomeKind;
+use teleop_record::summary::{Driver, Summary};
 use teleop_record::trace::{HEADER, read_csv};
-use teleop_scenario::Channel;
+use teleop_scenario::{Channel, Mode};
 use teleop_transport::service::run_files;
 
 use crate::common;
 use common::{
-    long_run, processes_of, run_writing, summary, teleop, wait_for_intervals, wait_until,
+    long_run, processes_of, run_writing, summary, summary_json, teleop, wait_for_intervals,
+    wait_until,
 };
 
 /// The bytes of `path` up to and with the last `'\n'`: what a killed writer had completed.
@@ -39,16 +42,10 @@ fn assert_interrupted(dir: &Path) -> u64 {
     let s = summary(dir);
     let rows = read_csv(&std::fs::read_to_string(dir.join("trace.csv")).unwrap())
         .expect("after recovery the trace holds complete rows only");
-    assert_eq!(s["outcome"], "interrupted");
-    assert_eq!(s["ticks"].as_u64(), Some(rows.len() as u64));
-    assert!(
-        s["reason"]
-            .as_str()
-            .unwrap()
-            .contains("supervisor was killed"),
-        "{}",
-        s["reason"]
-    );
+    assert_eq!(s.outcome, OutcomeKind::Interrupted);
+    assert_eq!(s.ticks, rows.len() as u64);
+    let reason = s.reason.as_deref().unwrap();
+    assert!(reason.contains("supervisor was killed"), "{reason}");
     // A run's folder (not a sim's) tells outside clients that the run is over.
     if let Ok(bytes) = std::fs::read(dir.join("run.json")) {
         let info: serde_json::Value = serde_json::from_slice(&bytes).unwrap();
@@ -123,14 +120,28 @@ fn a_killed_supervisor_leaves_a_folder_the_next_run_completes() {
     assert_eq!(assert_interrupted(&copy), rows.len() as u64);
     let s = summary(&copy);
     for (tag, count) in hlog_counts_of(&torn_log[..last]) {
-        assert_eq!(s["channels"][&tag]["count"].as_u64(), Some(count), "{tag}");
-        assert!(s["channels"][&tag]["received"].is_null(), "{tag}");
+        let c = &s.channels[&Channel::from_name(&tag).unwrap()];
+        assert_eq!(c.latency.count, count, "{tag}");
+        assert_eq!(c.received, None, "{tag}");
     }
     assert_eq!(
-        (s["driver"].as_str(), s["mode"].as_str()),
-        (Some("run"), Some("realtime"))
+        (s.driver, s.run.as_ref().map(|r| r.mode)),
+        (Driver::Run, Some(Mode::Realtime))
     );
-    assert!(s["metrics"]["dissipated_energy"].is_null());
+    assert_eq!(s.metrics.delay.dissipated_energy, None);
+    // Unknown is null in the file, not a zero that would read as a measurement.
+    let json = summary_json(&copy);
+    let first = s
+        .channels
+        .keys()
+        .next()
+        .expect("a channel in the latency log");
+    assert!(
+        json["channels"][first.name()]["received"].is_null(),
+        "{json}"
+    );
+    assert!(json["metrics"]["dissipated_energy"].is_null(), "{json}");
+    assert!(json["reference"].is_null(), "{json}");
     let again = teleop().arg("recover").arg(&copy).output().unwrap();
     assert_eq!(again.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&again.stderr).contains("already has a summary.json"));
@@ -171,7 +182,7 @@ fn a_killed_supervisor_leaves_a_folder_the_next_run_completes() {
 }
 
 /// A `teleop sim` folder whose summary is taken away: the recovered figures are the sim's own.
-fn sim_folder(dir: &Path) -> (PathBuf, serde_json::Value) {
+fn sim_folder(dir: &Path) -> (PathBuf, Summary) {
     let out = dir.join("sim");
     let status = teleop()
         .args(["sim", "--no-plots", "--set", "run.duration_s=0.2", "--out"])
@@ -199,24 +210,20 @@ fn recovery_streams_the_trace_to_the_same_figures_and_cuts_a_torn_row() {
         whole,
         "the torn row is cut off"
     );
-    assert_eq!(assert_interrupted(&out), sim["ticks"].as_u64().unwrap());
+    assert_eq!(assert_interrupted(&out), sim.ticks);
     let s = summary(&out);
-    assert_eq!(s["driver"], "sim");
+    assert_eq!(s.driver, Driver::Sim);
     // Streamed in tick order, as the sim summed them: bit for bit.
-    for key in [
-        "position_error_rms",
-        "position_error_max",
-        "force_error_rms",
-        "force_error_max",
-        "f_h_rms",
-        "position_error_rms_aligned",
-        "force_error_rms_aligned",
-        "peak_contact_force",
-    ] {
-        assert_eq!(s["metrics"][key], sim["metrics"][key], "{key}");
-    }
+    assert_eq!(s.metrics.tracking, sim.metrics.tracking);
+    let (d, sim_d) = (&s.metrics.delay, &sim.metrics.delay);
+    assert_eq!(
+        d.position_error_rms_aligned,
+        sim_d.position_error_rms_aligned
+    );
+    assert_eq!(d.force_error_rms_aligned, sim_d.force_error_rms_aligned);
+    assert_eq!(d.peak_contact_force, sim_d.peak_contact_force);
     // The passivity energies are not in the trace.
-    assert!(s["metrics"]["min_observed_energy"].is_null());
+    assert_eq!(d.min_observed_energy, None);
 }
 
 #[test]

@@ -23,8 +23,11 @@ use teleop_transport::payload::{BilateralSample, Header, Pins, ReadySample};
 use teleop_transport::pin::publisher_pid;
 use teleop_transport::service::{Session, Settings, remove_run_files};
 
+use teleop_record::outcome::OutcomeKind;
+use teleop_record::summary::Seen;
+
 use crate::common;
-use common::{assert_cleaned_up, children_of, summary, teleop, wait_until};
+use common::{assert_cleaned_up, children_of, intrusions, summary, teleop, wait_until};
 
 /// The intruder's run id, hex, when this binary runs as the intruder.
 const INTRUDER: &str = "TELEOP_INTRUDER_RUN";
@@ -336,8 +339,8 @@ fn a_foreign_publisher_on_a_live_run_is_refused_and_the_run_equals_the_reference
         "the intruder failed: {report:?}"
     );
     let s = summary(&out);
-    assert_eq!(s["outcome"], "completed");
-    assert_eq!(s["reference"]["equal"], true);
+    assert_eq!(s.outcome, OutcomeKind::Completed);
+    assert!(s.reference().unwrap().equal);
     // And byte for byte `teleop sim`'s.
     let sim = dir.path().join("sim");
     let sim_status = teleop()
@@ -355,22 +358,17 @@ fn a_foreign_publisher_on_a_live_run_is_refused_and_the_run_equals_the_reference
         "trace.csv of the attacked run differs from teleop sim's"
     );
     for channel in Channel::ALL {
-        let c = &s["channels"][channel.name()];
-        assert_eq!(c["foreign"], 0, "{}: {c}", channel.name());
-        assert_eq!(c["rejected"], 0, "{}: {c}", channel.name());
+        let c = &s.channels[&channel];
+        assert_eq!(c.foreign, Some(0), "{}: {c:?}", channel.name());
+        assert_eq!(c.rejected, Some(0), "{}: {c:?}", channel.name());
     }
     // Nothing got into a channel; the forged ready word was not taken, and reported.
-    let intrusions: Vec<&serde_json::Value> = s["faults"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .filter(|f| f["what"] == "intrusion")
-        .collect();
+    let intrusions = intrusions(&s);
     assert_eq!(intrusions.len(), 1, "{intrusions:?}");
     let i = intrusions[0];
-    assert_eq!(i["channel"], READY, "{i}");
-    assert_eq!(i["seen"], "ready word", "{i}");
-    assert_eq!(i["pid"], intruder_pid, "{i}");
+    assert_eq!(i.channel, READY, "{i:?}");
+    assert_eq!(i.seen, Seen::ReadyWord, "{i:?}");
+    assert_eq!(i.pid, intruder_pid, "{i:?}");
     assert_cleaned_up(&s);
 }
 
@@ -445,27 +443,19 @@ fn a_process_squatting_a_dead_producers_slot_is_detected_and_reported() {
     assert_eq!(status.code(), Some(1));
     let s = summary(&out);
     // Denied its slot, the slave cannot come back: the run does not complete.
-    assert_ne!(s["outcome"], "completed", "{}", s["reason"]);
-    let intrusions: Vec<&serde_json::Value> = s["faults"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .filter(|f| f["what"] == "intrusion")
-        .collect();
-    let tool = Channel::SlaveTool.name();
-    let seen = |how: &str| {
+    assert_ne!(s.outcome, OutcomeKind::Completed, "{:?}", s.reason);
+    let intrusions = intrusions(&s);
+    let tool = Channel::SlaveTool;
+    let seen = |how: Seen| {
         intrusions
             .iter()
-            .any(|i| i["channel"] == tool && i["seen"] == how && i["pid"] == squatter_pid)
+            .any(|i| i.channel == tool.name() && i.seen == how && i.pid == squatter_pid)
     };
-    assert!(seen("publisher"), "{intrusions:?}");
-    assert!(seen("sample"), "{intrusions:?}");
+    assert!(seen(Seen::Publisher), "{intrusions:?}");
+    assert!(seen(Seen::Sample), "{intrusions:?}");
     // Every forged sample rejected, by the recorder at least (the environment's count travels
     // in its force samples, and it publishes none without a valid tip).
-    assert_eq!(
-        s["channels"][tool]["foreign"], 100,
-        "{}",
-        s["channels"][tool]
-    );
+    let c = &s.channels[&tool];
+    assert_eq!(c.foreign, Some(100), "{c:?}");
     assert_cleaned_up(&s);
 }

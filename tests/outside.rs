@@ -13,6 +13,7 @@ use std::time::Duration;
 
 use common::layouts::rust_layouts;
 use common::{assert_cleaned_up, summary, teleop, wait_until};
+use teleop_record::outcome::OutcomeKind;
 
 const TAP: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/python/tap.py");
 
@@ -156,16 +157,16 @@ fn tap_reads_a_live_runs_slave_positions_as_the_trace_records_them() {
     }
 
     let s = summary(&out);
-    assert_eq!(s["outcome"], "completed");
-    for (name, channel) in s["channels"].as_object().unwrap() {
-        assert_eq!(channel["foreign"], 0, "{name}: {channel}");
-        assert_eq!(channel["rejected"], 0, "{name}: {channel}");
-        assert_eq!(channel["lost"], 0, "{name}: {channel}");
+    assert_eq!(s.outcome, OutcomeKind::Completed);
+    for (name, channel) in &s.channels {
+        assert_eq!(channel.foreign, Some(0), "{name:?}: {channel:?}");
+        assert_eq!(channel.rejected, Some(0), "{name:?}: {channel:?}");
+        assert_eq!(channel.lost, Some(0), "{name:?}: {channel:?}");
     }
     let info: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("run.json")).unwrap()).unwrap();
     assert_eq!(info["state"], "completed");
-    assert_eq!(info["run_id"], s["run_id"]);
+    assert_eq!(info["run_id"].as_str(), s.run_id());
     assert_cleaned_up(&s);
 }
 

@@ -7,10 +7,10 @@ use crate::common;
 use std::path::Path;
 use std::process::{Command, Output};
 
-use common::{assert_cleaned_up, summary, teleop};
+use common::{assert_cleaned_up, summary, summary_json, teleop};
+use teleop_record::outcome::OutcomeKind;
+use teleop_scenario::Process;
 use teleop_transport::sys::{self, ChildSetup, Scheduling};
-
-const ROLES: [&str; 4] = ["operator", "master", "slave", "environment"];
 
 /// Whether this test process may hand out SCHED_FIFO at all (root here; not on every CI box).
 fn fifo_permitted() -> bool {
@@ -56,16 +56,24 @@ fn every_role_is_granted_fifo_at_the_priority_and_the_supervisor_one_below() {
         "nothing refused, nothing said: {stderr}"
     );
     let s = summary(&out);
-    assert_eq!(s["outcome"], "completed");
-    for role in ROLES {
-        let p = &s["processes"][role];
-        assert_eq!(p["sched"], "fifo:10", "{role}: {p}");
-        assert!(p.get("sched_reason").is_none(), "{role}: {p}");
-        assert_eq!(p["memory_locked"], true, "{role}: {p}");
+    assert_eq!(s.outcome, OutcomeKind::Completed);
+    let json = summary_json(&out);
+    for role in Process::ALL {
+        let p = s.processes[role]
+            .scheduled
+            .as_ref()
+            .expect("its scheduling");
+        assert_eq!(p.sched, "fifo:10", "{role:?}: {p:?}");
+        assert_eq!(p.sched_reason, None, "{role:?}: {p:?}");
+        // Nothing refused, nothing said: not even a null.
+        let entry = &json["processes"][role.name()];
+        assert!(entry.get("sched_reason").is_none(), "{entry}");
+        assert!(p.memory_locked, "{role:?}: {p:?}");
     }
-    let supervisor = &s["processes"]["supervisor"];
-    assert_eq!(supervisor["sched"], "fifo:9", "{supervisor}");
-    assert_eq!(supervisor["memory_locked"], true, "{supervisor}");
+    let supervisor = s.processes.supervisor.as_ref().unwrap().scheduled.as_ref();
+    let supervisor = supervisor.expect("the supervisor's scheduling");
+    assert_eq!(supervisor.sched, "fifo:9", "{supervisor:?}");
+    assert!(supervisor.memory_locked, "{supervisor:?}");
     assert_cleaned_up(&s);
 }
 
@@ -103,16 +111,22 @@ fn without_the_capability_the_run_goes_on_and_says_so_once() {
     assert!(said[0].contains("EPERM"), "{}", said[0]);
     assert!(said[0].contains("no CAP_IPC_LOCK"), "{}", said[0]);
     let s = summary(&out);
-    assert_eq!(s["outcome"], "completed");
-    assert_eq!(s["ticks"], 1000);
-    for process in ROLES.iter().chain(&["supervisor"]) {
-        let p = &s["processes"][process];
-        assert_eq!(p["sched"], "other", "{process}: {p}");
+    assert_eq!(s.outcome, OutcomeKind::Completed);
+    assert_eq!(s.ticks, 1000);
+    let supervisor = s.processes.supervisor.as_ref().unwrap();
+    let scheduled = Process::ALL
+        .map(|p| (p.name(), s.processes[p].scheduled.as_ref()))
+        .into_iter()
+        .chain([("supervisor", supervisor.scheduled.as_ref())]);
+    for (process, p) in scheduled {
+        let p = p.unwrap_or_else(|| panic!("{process}: no scheduling"));
+        assert_eq!(p.sched, "other", "{process}: {p:?}");
         assert_eq!(
-            p["sched_reason"], "EPERM: Operation not permitted",
+            p.sched_reason.as_deref(),
+            Some("EPERM: Operation not permitted"),
             "{process}"
         );
-        assert_eq!(p["memory_locked"], false, "{process}: {p}");
+        assert!(!p.memory_locked, "{process}: {p:?}");
     }
     assert_cleaned_up(&s);
 }

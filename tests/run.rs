@@ -10,7 +10,8 @@ use teleop_transport::service::run_files;
 
 use crate::common;
 use common::{assert_cleaned_up, children_of, hlog_counts, processes_of, run_id, summary, teleop};
-use teleop_scenario::Channel;
+use teleop_record::outcome::OutcomeKind;
+use teleop_scenario::{Channel, Process};
 
 /// `teleop sim` and `teleop run --mode lockstep` on the same arguments; returns both folders.
 fn sim_and_run(dir: &Path, args: &[&str]) -> (PathBuf, PathBuf, i32) {
@@ -46,26 +47,37 @@ fn lockstep_run_equals_the_reference_byte_for_byte() {
     );
     assert!(a == b, "trace.csv of teleop run differs from teleop sim's");
     let s = summary(&run);
-    assert_eq!(s["outcome"], "completed");
-    assert_eq!(s["ticks"], 3000);
-    assert_eq!(s["reference"]["equal"], true);
+    assert_eq!(s.outcome, OutcomeKind::Completed);
+    assert_eq!(s.ticks, 3000);
+    assert!(s.reference().unwrap().equal);
     for channel in Channel::ALL {
-        let c = &s["channels"][channel.name()];
-        assert_eq!(c["count"], 3000, "{}: {c}", channel.name());
-        assert_eq!(c["received"], 3000, "{}: {c}", channel.name());
-        assert_eq!(c["lost"], 0, "{}: {c}", channel.name());
+        let c = &s.channels[&channel];
+        assert_eq!(c.latency.count, 3000, "{}: {c:?}", channel.name());
+        assert_eq!(c.received, Some(3000), "{}: {c:?}", channel.name());
+        assert_eq!(c.lost, Some(0), "{}: {c:?}", channel.name());
     }
-    for process in ["operator", "master", "slave", "environment"] {
-        let p = &s["processes"][process];
-        assert_eq!(p["exit"], "exit status 0", "{process}: {p}");
-        assert!(p["cpu_s"].as_f64().unwrap() > 0.0);
-        assert!(p["max_rss_kib"].as_u64().unwrap() > 0);
+    for process in Process::ALL {
+        let p = &s.processes[process];
+        assert_eq!(
+            p.exit.as_deref(),
+            Some("exit status 0"),
+            "{process:?}: {p:?}"
+        );
+        assert!(p.cpu_s.unwrap() > 0.0);
+        assert!(p.max_rss_kib.unwrap() > 0);
     }
     // Each role's own peak since exec, not the supervisor's image at fork (once the same
     // figure for all four): a robot maps five channels, the operator two.
-    let rss = |p: &str| s["processes"][p]["max_rss_kib"].as_u64().unwrap();
-    assert!(rss("operator") < rss("master"), "{}", s["processes"]);
-    assert!(rss("environment") < rss("slave"), "{}", s["processes"]);
+    let rss = |p: Process| s.processes[p].max_rss_kib.unwrap();
+    let processes = &s.processes;
+    assert!(
+        rss(Process::Operator) < rss(Process::Master),
+        "{processes:?}"
+    );
+    assert!(
+        rss(Process::Environment) < rss(Process::Slave),
+        "{processes:?}"
+    );
     assert!(run.join("plots/latency.png").exists());
     assert!(run.join("plots/position-x1.png").exists());
     assert_cleaned_up(&s);
@@ -78,8 +90,8 @@ fn a_safe_stop_through_processes_equals_the_reference() {
         sim_and_run(dir.path(), &["--set", "controller.theta0=[5.06,2.53,5.06]"]);
     assert_eq!(code, 1);
     let s = summary(&run);
-    assert_eq!(s["outcome"], "safe-stop");
-    assert_eq!(s["reason"], summary(&sim)["reason"]);
+    assert_eq!(s.outcome, OutcomeKind::SafeStop);
+    assert_eq!(s.reason, summary(&sim).reason);
     assert_eq!(
         std::fs::read(sim.join("trace.csv")).unwrap(),
         std::fs::read(run.join("trace.csv")).unwrap()
@@ -117,7 +129,7 @@ fn two_runs_at_once_do_not_interfere() {
     let (sa, sb) = (summary(&a), summary(&b));
     assert_ne!(run_id(&sa), run_id(&sb));
     for s in [&sa, &sb] {
-        assert_eq!(s["reference"]["equal"], true, "{}", s["scenario"]);
+        assert!(s.reference().unwrap().equal, "{:?}", s.scenario);
         assert_cleaned_up(s);
     }
     assert_ne!(
@@ -153,9 +165,9 @@ fn ctrl_c_leaves_a_complete_readable_run_folder() {
     let status = child.wait().unwrap();
     assert_eq!(status.code(), Some(1));
     let s = summary(&out);
-    assert_eq!(s["outcome"], "interrupted");
+    assert_eq!(s.outcome, OutcomeKind::Interrupted);
     let rows = read_csv(&std::fs::read_to_string(out.join("trace.csv")).unwrap()).unwrap();
-    let ticks = s["ticks"].as_u64().unwrap();
+    let ticks = s.ticks;
     assert!(ticks > 0 && ticks < 20_000, "{ticks} ticks");
     assert_eq!(rows.len() as u64, ticks);
     assert!(

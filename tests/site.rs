@@ -15,7 +15,10 @@ use crate::common;
 
 use common::mcap::{assert_complete, has_python, python, read};
 use common::netns::{Hosts, Side};
-use common::{hlog_counts, summary, teleop};
+use common::{ended, first_safe_tick, hlog_counts, summary, teleop};
+use teleop_record::outcome::OutcomeKind;
+use teleop_record::summary::{ProcessName, Site, Summary};
+use teleop_scenario::{Channel, Process};
 
 /// A process the test started (a site or the relay): SIGTERMed, then killed, and reaped when
 /// dropped, so that a failing test leaves none.
@@ -216,14 +219,26 @@ fn trace(dir: &Path) -> Vec<u8> {
 
 /// What the link reported: sent, received, lost, and the offset within its own uncertainty
 /// (on one machine the clocks are one: the estimate's error bound must contain zero).
-fn assert_link_is_sound(summary: &serde_json::Value) {
-    let link = &summary["link"];
-    let offset = link["offset_us"].as_f64().unwrap();
-    let uncertainty = link["offset_uncertainty_us"].as_f64().unwrap();
-    assert!(link["pings"].as_u64().unwrap() > 0, "{link}");
+fn assert_link_is_sound(summary: &Summary) {
+    let link = summary
+        .link
+        .as_ref()
+        .expect("a site's summary has its link's figures");
+    assert!(link.pings > 0, "{link:?}");
     // One host, one clock: the true offset 0 lies within the estimate's ±RTT/2 (rounding: 1 µs).
-    assert!(offset.abs() <= uncertainty + 1.0, "{link}");
-    assert_eq!(link["rejected"], 0, "{link}");
+    assert!(
+        link.offset_us.abs() <= link.offset_uncertainty_us + 1.0,
+        "{link:?}"
+    );
+    assert_eq!(link.rejected, 0, "{link:?}");
+}
+
+/// A site's link figures.
+fn link(summary: &Summary) -> &teleop_record::summary::LinkFigures {
+    summary
+        .link
+        .as_ref()
+        .expect("a site's summary has its link's figures")
 }
 
 #[test]
@@ -259,18 +274,18 @@ fn lockstep_on_two_sites_equals_the_reference_on_both_with_tick_delays() {
     assert_eq!(trace(&f.master), expected, "the master site's trace");
     assert_eq!(trace(&f.slave), expected, "the slave site's trace");
     let (m, s) = (summary(&f.master), summary(&f.slave));
-    for (sum, site) in [(&m, "master"), (&s, "slave")] {
-        assert_eq!(sum["outcome"], "completed");
-        assert_eq!(sum["site"], site);
-        assert_eq!(sum["reference"]["equal"], true);
+    for (sum, site) in [(&m, Site::Master), (&s, Site::Slave)] {
+        assert_eq!(sum.outcome, OutcomeKind::Completed);
+        assert_eq!(sum.site, Some(site));
+        assert!(sum.reference().unwrap().equal);
         assert_link_is_sound(sum);
-        assert_eq!(sum["link"]["lost"], 0);
-        assert_eq!(sum["link"]["reordered"], 0);
+        assert_eq!(link(sum).lost, 0);
+        assert_eq!(link(sum).reordered, 0);
     }
     // Every sample one site sent reached the other (four channels, every tick).
-    assert_eq!(m["link"]["sent"], s["link"]["received"]);
-    assert_eq!(s["link"]["sent"], m["link"]["received"]);
-    assert_eq!(m["link"]["sent"].as_u64(), Some(4 * 1500));
+    assert_eq!(link(&m).sent, link(&s).received);
+    assert_eq!(link(&s).sent, link(&m).received);
+    assert_eq!(link(&m).sent, 4 * 1500);
     // Each site measured the hop of the bilateral sample it received, once per tick, and has
     // the other site's report of the hop of each it sent.
     for dir in [&f.master, &f.slave] {
@@ -304,23 +319,19 @@ fn realtime_through_a_relay_with_delay_and_jitter_completes_with_tdpa() {
     let (_relay, mut master, mut slave, f) = through_relay(&hosts, "tcp", &delay, &run);
     let (ms, ss) = (master.wait("the master site"), slave.wait("the slave site"));
     let (m, s) = (summary(&f.master), summary(&f.slave));
-    let said =
-        |s: &serde_json::Value| format!("{} ({}), {}", s["outcome"], s["reason"], s["faults"]);
+    let said = |s: &Summary| format!("{} ({:?}), {:?}", s.outcome, s.reason, s.faults);
     assert!(ms.success(), "master: {}\nslave: {}", said(&m), said(&s));
     assert!(ss.success(), "slave: {}\nmaster: {}", said(&s), said(&m));
     for sum in [&m, &s] {
-        assert_eq!(sum["outcome"], "completed");
-        assert_eq!(sum["ticks"], 3000);
+        assert_eq!(sum.outcome, OutcomeKind::Completed);
+        assert_eq!(sum.ticks, 3000);
         assert_link_is_sound(sum);
         // The relay holds every segment at least 8 ms each way.
-        assert!(
-            sum["link"]["round_trip_p50_us"].as_f64().unwrap() >= 16_000.0,
-            "{}",
-            sum["link"]
-        );
+        let link = link(sum);
+        assert!(link.round_trip_p50_us >= 16_000.0, "{link:?}");
     }
     // A real 10 ms hop: the robots get older samples than their tick's, and say so.
-    assert!(m["channels"]["slave/to-master"]["late"].as_u64().unwrap() > 0);
+    assert!(m.channels[&Channel::SlaveToMaster].late.unwrap() > 0);
     assert_eq!(hlog_counts(&f.master)["link/slave-to-master"], 3000);
 }
 
@@ -355,9 +366,9 @@ fn a_partition_drives_both_robots_safe() {
     assert_eq!(ss.code(), Some(1));
     for (dir, robot) in [(&f.master, "master"), (&f.slave, "slave")] {
         let sum = summary(dir);
-        assert_eq!(sum["outcome"], "safe-stop", "{sum}");
+        assert_eq!(sum.outcome, OutcomeKind::SafeStop, "{sum}");
         // The robot of each site went safe through its own watchdog: the silence of the other.
-        let reason = sum["reason"].as_str().unwrap();
+        let reason = sum.reason.as_deref().unwrap();
         assert!(
             reason.contains(robot) && reason.contains("watchdog"),
             "{reason}"
@@ -384,19 +395,18 @@ fn with_safety_recover_both_robots_resume_when_a_partition_heals() {
     std::thread::sleep(Duration::from_secs(2));
     let _ = teleop_transport::sys::send_signal(pid, libc::SIGCONT);
     let (ms, ss) = (master.wait("the master site"), slave.wait("the slave site"));
-    for (dir, status, robot) in [(&f.master, ms, "master"), (&f.slave, ss, "slave")] {
+    for (dir, status, robot) in [
+        (&f.master, ms, Process::Master),
+        (&f.slave, ss, Process::Slave),
+    ] {
         let sum = summary(dir);
-        assert_eq!(sum["outcome"], "completed", "{robot} site: {sum}");
-        assert_eq!(status.code(), Some(0), "{robot} site");
+        assert_eq!(sum.outcome, OutcomeKind::Completed, "{robot:?} site: {sum}");
+        assert_eq!(status.code(), Some(0), "{robot:?} site");
         // The robot of each site went safe in the stall (its watchdog: the other site's silence),
         // and the run went on to its last tick.
-        let safe = sum["faults"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .find(|e| e["what"] == "first safe-state tick" && e["process"] == robot)
-            .unwrap_or_else(|| panic!("the {robot} never went safe: {}", sum["faults"]));
-        assert!(safe["tick"].as_u64().unwrap() < ticks - 2_000, "{safe}");
+        let safe = first_safe_tick(&sum, robot)
+            .unwrap_or_else(|| panic!("the {robot:?} never went safe: {:?}", sum.faults));
+        assert!(safe < ticks - 2_000, "{robot:?} safe at {safe}");
         let csv = String::from_utf8(trace(dir)).unwrap();
         let last: u64 = csv
             .lines()
@@ -407,9 +417,9 @@ fn with_safety_recover_both_robots_resume_when_a_partition_heals() {
             .unwrap()
             .parse()
             .unwrap();
-        assert_eq!(last, ticks - 1, "{robot} site's trace ends early");
+        assert_eq!(last, ticks - 1, "{robot:?} site's trace ends early");
         // TCP held back what it could not deliver, and delivered it.
-        assert_eq!(sum["link"]["lost"], 0, "{}", sum["link"]);
+        assert_eq!(link(&sum).lost, 0, "{:?}", link(&sum));
         assert_link_is_sound(&sum);
     }
 }
@@ -445,23 +455,15 @@ fn a_killed_link_is_restarted_and_both_sites_go_on() {
     let (m, s) = (summary(&f.master), summary(&f.slave));
     assert!(ms.success() && ss.success(), "master {m}\nslave {s}");
     for sum in [&m, &s] {
-        assert_eq!(sum["outcome"], "completed", "{sum}");
+        assert_eq!(sum.outcome, OutcomeKind::Completed, "{sum}");
     }
     // The slave site restarted the link (the two roles it speaks for resumed at a later tick).
-    let restarted: Vec<&serde_json::Value> = s["faults"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .filter(|e| e["what"] == "process ended")
-        .collect();
-    assert_eq!(restarted.len(), 2, "{}", s["faults"]);
+    let restarted = ended(&s);
+    assert_eq!(restarted.len(), 2, "{:?}", s.faults);
     for e in restarted {
         assert!(
-            e["reaction"]
-                .as_str()
-                .unwrap()
-                .starts_with("restarted; resumes at tick"),
-            "{e}"
+            e.reaction.starts_with("restarted; resumes at tick"),
+            "{e:?}"
         );
     }
     // Both sites recorded rows to the run's last tick (a row needs both sites' samples): the
@@ -494,25 +496,18 @@ fn realtime_over_lossy_udp_completes_and_counts_the_loss() {
     let (m, s) = (summary(&f.master), summary(&f.slave));
     assert!(ms.success() && ss.success(), "master {m}\nslave {s}");
     for sum in [&m, &s] {
-        assert_eq!(sum["outcome"], "completed", "{sum}");
+        assert_eq!(sum.outcome, OutcomeKind::Completed, "{sum}");
         assert_link_is_sound(sum);
-        let link = &sum["link"];
+        let link = link(sum);
         // What was lost is counted, and the rest arrived: received + lost = what the other
         // site sent (zenoh batches several samples a datagram, so a lost datagram is several).
-        let (received, lost) = (
-            link["received"].as_u64().unwrap(),
-            link["lost"].as_u64().unwrap(),
-        );
-        assert!(lost > 0, "{link}");
-        assert!(received > 0, "{link}");
+        assert!(link.lost > 0, "{link:?}");
+        assert!(link.received > 0, "{link:?}");
     }
-    let sent_by_slave = s["link"]["sent"].as_u64().unwrap();
-    let m_link = &m["link"];
+    let sent_by_slave = link(&s).sent;
+    let m_link = link(&m);
     // Loss is counted by sequence numbers up to the last that arrived.
-    assert!(
-        m_link["received"].as_u64().unwrap() + m_link["lost"].as_u64().unwrap() <= sent_by_slave,
-        "{m_link}"
-    );
+    assert!(m_link.received + m_link.lost <= sent_by_slave, "{m_link:?}");
 }
 
 #[test]
@@ -553,18 +548,21 @@ fn rt_on_two_sites_grants_fifo_to_each_sites_roles_and_link() {
     let (mut master, mut slave, f) = two_sites(&hosts, &run, &endpoint, &endpoint);
     assert!(master.wait("the master site").success());
     assert!(slave.wait("the slave site").success());
-    for (dir, roles) in [
-        (&f.master, ["operator", "master"]),
-        (&f.slave, ["slave", "environment"]),
+    use ProcessName::{Environment, Link, Master, Operator, Slave};
+    for (dir, processes) in [
+        (&f.master, [Operator, Master, Link]),
+        (&f.slave, [Slave, Environment, Link]),
     ] {
         let s = summary(dir);
-        assert_eq!(s["outcome"], "completed");
-        for process in roles.iter().chain(&["link"]) {
-            let p = &s["processes"][process];
-            assert_eq!(p["sched"], "fifo:10", "{process}: {p}");
-            assert_eq!(p["memory_locked"], true, "{process}: {p}");
+        assert_eq!(s.outcome, OutcomeKind::Completed);
+        for process in processes {
+            let p = s.processes[process].scheduled.as_ref();
+            let p = p.unwrap_or_else(|| panic!("{process:?}: no scheduling"));
+            assert_eq!(p.sched, "fifo:10", "{process:?}: {p:?}");
+            assert!(p.memory_locked, "{process:?}: {p:?}");
         }
-        assert_eq!(s["processes"]["supervisor"]["sched"], "fifo:9");
+        let supervisor = s.processes.supervisor.as_ref().unwrap().scheduled.as_ref();
+        assert_eq!(supervisor.unwrap().sched, "fifo:9");
         let info: serde_json::Value =
             serde_json::from_slice(&std::fs::read(dir.join("run.json")).unwrap()).unwrap();
         assert_eq!(info["state"], "completed");

@@ -19,6 +19,7 @@ use teleop_transport::stale::{run_folder, runs_on_disk};
 use crate::common;
 use common::netns::{Hosts, Side};
 use common::{children_of, processes_of, summary, wait_until};
+use teleop_record::outcome::OutcomeKind;
 
 /// A hang guard for a site that should end by itself: far beyond any expected time, so that a
 /// slow shared machine never fails a test (these bound nothing about speed).
@@ -430,7 +431,7 @@ fn tls_runs_equal_the_reference_and_refuses_another_ca_or_half_a_configuration()
             "{}: trace differs from teleop sim's",
             site.out.display()
         );
-        assert_eq!(summary(&site.out)["outcome"], "completed");
+        assert_eq!(summary(&site.out).outcome, OutcomeKind::Completed);
     }
 
     // The slave site under another CA: the handshakes fail, which the connecting end reads as
@@ -555,12 +556,9 @@ fn a_killed_slave_site_supervisor_takes_its_site_down_and_the_master_site_ends_s
 
     let (code, stderr) = t.end(&master);
     let s = summary(&master.out);
-    eprintln!(
-        "master site: outcome {}, reason {}",
-        s["outcome"], s["reason"]
-    );
+    eprintln!("master site: outcome {}, reason {:?}", s.outcome, s.reason);
     assert_eq!(code, 1, "{stderr}");
-    assert_ne!(s["outcome"], "completed");
-    assert!(s["reason"].as_str().is_some_and(|r| !r.is_empty()), "{s}");
+    assert_ne!(s.outcome, OutcomeKind::Completed);
+    assert!(s.reason.as_ref().is_some_and(|r| !r.is_empty()), "{s}");
     t.assert_nothing_left();
 }

@@ -184,27 +184,26 @@ fn a_row_equals_teleop_sim_of_its_set_up() {
             .stdout(std::process::Stdio::null())
             .status()
             .unwrap();
-        let s = json(&run.join("summary.json"));
-        assert_eq!(s["outcome"], row["outcome"].as_str(), "{command}");
+        let s = crate::common::summary(&run);
+        assert_eq!(s.outcome.name(), row["outcome"], "{command}");
         assert_eq!(
             status.code(),
             Some(if row["outcome"] == "completed" { 0 } else { 1 })
         );
-        assert_eq!(s["ticks"].to_string(), row["ticks"], "{command}");
-        let m = &s["metrics"];
-        for (column, key) in [
-            ("position_error_rms", "position_error_rms_aligned"),
-            ("force_error_rms", "force_error_rms_aligned"),
+        assert_eq!(s.ticks.to_string(), row["ticks"], "{command}");
+        let m = &s.metrics.delay;
+        for (column, sim) in [
+            ("position_error_rms", m.position_error_rms_aligned[0]),
+            ("force_error_rms", m.force_error_rms_aligned[0]),
         ] {
             let csv: f64 = row[column].parse().unwrap();
-            let sim = m[key][0].as_f64().unwrap();
             assert!(
                 (csv - sim).abs() <= 1e-12 * sim.abs().max(1.0),
                 "{column}: {csv} vs {sim}"
             );
         }
         let peak: f64 = row["peak_force"].parse().unwrap();
-        assert!((peak - m["peak_contact_force"].as_f64().unwrap()).abs() < 1e-9);
+        assert!((peak - m.peak_contact_force).abs() < 1e-9);
     }
 }
 

@@ -10,6 +10,7 @@ use teleop_scenario::topology::CHANNELS;
 
 use crate::common;
 use common::{assert_cleaned_up, long_run, run_writing, summary, teleop, wait_until};
+use teleop_record::outcome::OutcomeKind;
 
 /// A tmux server of this test alone (its own socket): killed, with its sessions, at the end.
 struct Tmux {
@@ -136,7 +137,7 @@ fn top_shows_a_live_run_in_tmux_and_quits_on_q() {
         .expect("interrupting the run");
     let status = run.0.wait().unwrap();
     let s = summary(&out);
-    assert_eq!(s["outcome"], "interrupted", "{status:?}");
+    assert_eq!(s.outcome, OutcomeKind::Interrupted, "{status:?}");
     assert_cleaned_up(&s);
 }
 

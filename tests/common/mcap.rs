@@ -61,7 +61,8 @@ pub fn topics() -> Vec<String> {
 /// What both drivers' files share: every topic with a message per tick (`/latency` aside),
 /// each message valid against its schema, the resolved scenario as metadata.
 pub fn assert_complete(report: &Value, dir: &Path, driver: &str) -> u64 {
-    let ticks = summary(dir)["ticks"].as_u64().unwrap();
+    let summary = summary(dir);
+    let ticks = summary.ticks;
     assert!(ticks > 0);
     let found = report["topics"].as_object().unwrap();
     let mut names: Vec<&String> = found.keys().collect();
@@ -88,10 +89,7 @@ pub fn assert_complete(report: &Value, dir: &Path, driver: &str) -> u64 {
     );
     assert!(report["metadata"]["clock"]["log_time"].is_string());
     // The run's id, once (no message repeats it); `teleop sim` has none, and writes 0.
-    let run_id = summary(dir)["run_id"]
-        .as_str()
-        .unwrap_or("0000000000000000")
-        .to_string();
+    let run_id = summary.run_id().unwrap_or("0000000000000000").to_string();
     assert_eq!(report["metadata"]["run"]["run_id"].as_str(), Some(&*run_id));
     ticks
 }

@@ -1,6 +1,6 @@
 //! Helpers the process tests share: start `teleop` (a long realtime run in the background too),
-//! read a run's summary, wait for its latency log, check that a run left no process and no
-//! iceoryx2 file behind.
+//! read a run's summary (typed, and checked to read back as it was written), wait for its
+//! latency log, check that a run left no process and no iceoryx2 file behind.
 // Each test binary uses its own subset of these.
 #![allow(dead_code)]
 
@@ -13,6 +13,8 @@ use base64::Engine;
 use base64::engine::general_purpose::STANDARD;
 use hdrhistogram::serialization::Deserializer;
 use hdrhistogram::serialization::interval_log::{IntervalLogIterator, LogEntry};
+use teleop_record::summary::{Detected, Intrusion, ProcessEnded, Summary};
+use teleop_scenario::Process;
 use teleop_transport::service::run_files;
 
 pub mod layouts;
@@ -80,14 +82,61 @@ pub fn wait_for_intervals(hlog: &Path, n: usize) {
     );
 }
 
-/// A run folder's `summary.json`.
-pub fn summary(dir: &Path) -> serde_json::Value {
+/// A run folder's `summary.json`, typed. Every summary a test reads is checked on the way: it
+/// reads into `Summary` and writes back to the same JSON, value for value.
+pub fn summary(dir: &Path) -> Summary {
+    let text = std::fs::read_to_string(dir.join("summary.json")).unwrap();
+    let typed: Summary = serde_json::from_str(&text)
+        .unwrap_or_else(|e| panic!("{}/summary.json: {e}\n{text}", dir.display()));
+    let value: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(
+        serde_json::to_value(&typed).unwrap(),
+        value,
+        "{}/summary.json does not read back as it was written",
+        dir.display()
+    );
+    typed
+}
+
+/// A run folder's `summary.json` as JSON, for what a test checks of the text itself (a key's
+/// name, a null).
+pub fn summary_json(dir: &Path) -> serde_json::Value {
     serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap()
 }
 
 /// The run id a summary names.
-pub fn run_id(summary: &serde_json::Value) -> String {
-    summary["run_id"].as_str().unwrap().to_string()
+pub fn run_id(summary: &Summary) -> String {
+    summary.run_id().expect("a run id").to_string()
+}
+
+/// The summary's `process ended` entries, in order.
+pub fn ended(summary: &Summary) -> Vec<&ProcessEnded> {
+    summary
+        .detected()
+        .filter_map(|d| match d {
+            Detected::ProcessEnded(e) => Some(e),
+            _ => None,
+        })
+        .collect()
+}
+
+/// The summary's `intrusion` entries, in order.
+pub fn intrusions(summary: &Summary) -> Vec<&Intrusion> {
+    summary
+        .detected()
+        .filter_map(|d| match d {
+            Detected::Intrusion(i) => Some(i),
+            _ => None,
+        })
+        .collect()
+}
+
+/// The tick `robot` first reported its safe state at, if it did.
+pub fn first_safe_tick(summary: &Summary, robot: Process) -> Option<u64> {
+    summary.detected().find_map(|d| match d {
+        Detected::FirstSafe { process, tick } if *process == robot => Some(*tick),
+        _ => None,
+    })
 }
 
 /// Pids of live processes whose command line names run `run_id`.
@@ -135,14 +184,18 @@ pub fn wait_until(what: &str, limit: Duration, mut done: impl FnMut() -> bool) {
 }
 
 /// No process and no iceoryx2 file of the summary's run is left.
-pub fn assert_cleaned_up(summary: &serde_json::Value) {
-    let id = run_id(summary);
+pub fn assert_cleaned_up(summary: &Summary) {
+    assert_run_cleaned_up(&run_id(summary));
+}
+
+/// No process and no iceoryx2 file of run `id` (16 hex digits) is left.
+pub fn assert_run_cleaned_up(id: &str) {
     assert_eq!(
-        processes_of(&id),
+        processes_of(id),
         Vec::<u32>::new(),
         "processes of run {id} left"
     );
-    let files = run_files(u64::from_str_radix(&id, 16).unwrap());
+    let files = run_files(u64::from_str_radix(id, 16).unwrap());
     assert!(
         files.is_empty(),
         "iceoryx2 files of run {id} left: {files:?}"
