@@ -226,12 +226,17 @@ pub enum SiteArg {
 }
 
 impl SiteArg {
+    /// The site as the run record names it.
+    pub fn site(self) -> teleop_record::summary::Site {
+        match self {
+            SiteArg::Master => teleop_record::summary::Site::Master,
+            SiteArg::Slave => teleop_record::summary::Site::Slave,
+        }
+    }
+
     /// Its name on the command line.
     pub fn name(self) -> &'static str {
-        match self {
-            SiteArg::Master => "master",
-            SiteArg::Slave => "slave",
-        }
+        self.site().name()
     }
 }
 

@@ -42,7 +42,7 @@ pub fn run(result: RunResult, scenario: &Scenario, dir: &Path, plots: bool) -> R
     if !happened.is_empty() {
         println!("{}", table::faults_table(&happened));
     }
-    let equal = summary.run.as_ref().is_some_and(|r| r.reference.equal);
+    let equal = summary.reference().is_some_and(|r| r.equal);
     println!(
         "{} ticks, outcome: {}{}; trace equals the reference: {}",
         summary.ticks,

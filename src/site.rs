@@ -130,7 +130,7 @@ pub fn options(
         progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
         role_cpu: None,
         site: Some(SiteRun {
-            name: site.name(),
+            name: site.site(),
             local,
             remote,
             link_args,

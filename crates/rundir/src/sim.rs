@@ -51,7 +51,14 @@ pub fn run(scenario: &Scenario, name: &str, dir: &Path, mcap: bool) -> Result<Si
     }
     let outcome = simulation.finish();
     let ticks = metrics.rows();
-    let summary = Summary::new(scenario, name, "sim", ticks, &outcome, metrics.finish());
+    let summary = Summary::new(
+        scenario,
+        name,
+        summary::Driver::Sim,
+        ticks,
+        &outcome,
+        metrics.finish(),
+    );
     summary::write_summary(dir, &summary)?;
     let reason = outcome.reason();
     tracing::info!(ticks, outcome = outcome.word(), reason, "simulation ended");
