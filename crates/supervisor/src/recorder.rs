@@ -520,7 +520,7 @@ impl Recorder {
             }
             // The recorder is the telemetry channels' consumer: what its inbox rejected (health
             // codes this build does not know, another run's samples) is the channel's count.
-            self.rejected[spec.channel.index()] = inbox.invalid + inbox.other_run;
+            self.rejected[spec.channel.index()] = inbox.rejected();
         }
         // Last: the other site reports a hop before this site's link republishes the sample that
         // answers it, so a row completed in this pass has its hop in by now.

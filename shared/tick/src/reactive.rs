@@ -54,7 +54,7 @@ pub fn run_reactive(
             f: f.into(),
             input_latency_ns,
             compute_ns: monotonic_ns() - start,
-            input_rejected: link.invalid + tip_in.other_run + tip_in.invalid,
+            input_rejected: link.invalid + tip_in.rejected(),
             input_foreign: tip_in.foreign,
             ..ForceSample::default()
         };

@@ -154,8 +154,8 @@ pub fn run_robot(
             tick_ns: end - start,
             late_inputs,
             deadline_misses,
-            local_rejected: local_link.invalid + local_in.other_run + local_in.invalid,
-            remote_rejected: remote_link.invalid + remote_in.other_run + remote_in.invalid,
+            local_rejected: local_link.invalid + local_in.rejected(),
+            remote_rejected: remote_link.invalid + remote_in.rejected(),
             local_foreign: local_in.foreign,
             remote_foreign: remote_in.foreign,
             ..TelemetrySample::from_telemetry(&telemetry)

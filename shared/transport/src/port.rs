@@ -189,6 +189,12 @@ pub struct Inbox<T: Payload, S: Kind = Runtime> {
 }
 
 impl<T: Payload, S: Kind> Inbox<T, S> {
+    /// Samples this inbox refused before any reader saw them: another run's (`other_run`) and
+    /// unreadable ones (`invalid`); a channel reports them as its consumer's rejections.
+    pub fn rejected(&self) -> u64 {
+        self.other_run + self.invalid
+    }
+
     pub(super) fn new(
         subscriber: Subscriber<S, T, ()>,
         listener: Listener<S>,
