@@ -339,10 +339,14 @@ fn supervise(
         elapsed_s: Some(elapsed_s),
         ticks_per_s: Some(rate.round()),
     });
+    // Each channel's whole-run histogram, merged once for the table and the figure.
+    let totals: Vec<_> = (0..Channel::ALL.len())
+        .map(|i| recorder.latency.total(i))
+        .collect();
     let channels = Channel::ALL
         .iter()
-        .enumerate()
-        .map(|(i, c)| (c.name(), Percentiles::of(&recorder.latency.total(i))))
+        .zip(&totals)
+        .map(|(c, h)| (c.name(), Percentiles::of(h)))
         .collect();
     summary::write_summary(dir, &summary)?;
     info!(
@@ -360,11 +364,8 @@ fn supervise(
         .publish_end(&recorder, &summary.faults, summary.outcome.name(), reason)?;
     let latency_curves = Channel::ALL
         .iter()
-        .enumerate()
-        .map(|(i, c)| {
-            let curve = latency::percentile_curve(&recorder.latency.total(i));
-            (c.name().to_string(), curve)
-        })
+        .zip(&totals)
+        .map(|(c, h)| (c.name().to_string(), latency::percentile_curve(h)))
         .collect();
     Ok(RunResult {
         figure_rows: recorder.figure_rows,
