@@ -17,20 +17,9 @@ use teleop_record::outcome::OutcomeKind;
 
 const TAP: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/python/tap.py");
 
-/// The Python to run tap.py with: `TELEOP_PYTHON`, else `python3`. It must have iceoryx2: the
-/// tests that call this are ignored where build.rs found none (never under CI).
-fn python() -> String {
-    let python = std::env::var("TELEOP_PYTHON").unwrap_or_else(|_| "python3".into());
-    let check = Command::new(&python)
-        .args(["-c", "import iceoryx2"])
-        .output()
-        .unwrap_or_else(|e| panic!("{python}: {e}"));
-    assert!(
-        check.status.success(),
-        "{python} has no iceoryx2 module: {}",
-        String::from_utf8_lossy(&check.stderr)
-    );
-    python
+/// The Python to run tap.py with: one with iceoryx2's bindings (`common::python_with`).
+fn python() -> PathBuf {
+    common::python_with("iceoryx2")
 }
 
 /// A child that is stopped when the test ends, passed or failed: SIGINT (a supervisor then

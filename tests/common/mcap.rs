@@ -2,29 +2,17 @@
 //! its report of a file, and what every complete file must hold.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::Command;
 
 use serde_json::Value;
 use teleop_scenario::topology::CHANNELS;
 
 use super::summary;
 
-/// The Python to read with: `TELEOP_PYTHON`, else `python3`. It must have `mcap` and
-/// `jsonschema`: the tests that need them are ignored where build.rs found neither (never under
-/// CI), and a test that only checks run.mcap in passing asks `has_python()` first.
+/// The Python to read with (`common::python_with`); a test that only checks run.mcap in passing
+/// asks `has_python()` first.
 pub fn python() -> PathBuf {
-    let python = std::env::var_os("TELEOP_PYTHON").map_or_else(|| "python3".into(), PathBuf::from);
-    let has_modules = Command::new(&python)
-        .args(["-c", "import mcap, jsonschema"])
-        .stderr(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success());
-    assert!(
-        has_modules,
-        "{} lacks the modules `mcap` and `jsonschema` (.ci/python-requirements.txt)",
-        python.display()
-    );
-    python
+    super::python_with("mcap, jsonschema")
 }
 
 /// Whether build.rs found a Python that reads MCAP (always so under CI, where a missing one then

@@ -22,6 +22,25 @@ pub mod mcap;
 pub mod netns;
 pub mod reference;
 
+/// The Python the tests check teleop's files and services with: `TELEOP_PYTHON`, else `python3`.
+/// It must import `modules` (e.g. `"mcap, jsonschema"`): the tests that call this are ignored
+/// where build.rs found no such Python (never under CI, where a missing module fails here).
+pub fn python_with(modules: &str) -> std::path::PathBuf {
+    let python = std::env::var_os("TELEOP_PYTHON")
+        .map_or_else(|| "python3".into(), std::path::PathBuf::from);
+    let check = Command::new(&python)
+        .args(["-c", &format!("import {modules}")])
+        .output()
+        .unwrap_or_else(|e| panic!("{}: {e}", python.display()));
+    assert!(
+        check.status.success(),
+        "{} cannot import {modules} (.ci/python-requirements.txt): {}",
+        python.display(),
+        String::from_utf8_lossy(&check.stderr)
+    );
+    python
+}
+
 /// The `teleop` binary under test.
 pub fn teleop() -> Command {
     Command::new(env!("CARGO_BIN_EXE_teleop"))
