@@ -190,7 +190,7 @@ fn zenoh_comes_in_through_the_link_alone() {
             continue;
         };
         let has_zenoh = deps.contains_key("zenoh");
-        let allowed = ["teleop-link", "teleop-bench", "teleop"].contains(&krate.as_str());
+        let allowed = ["teleop-link", "teleop-bench"].contains(&krate.as_str());
         assert!(!has_zenoh || allowed, "{krate} depends on zenoh");
         if has_zenoh && krate != "teleop-link" {
             let optional = deps["zenoh"].get("optional").and_then(|o| o.as_bool());
