@@ -120,7 +120,8 @@ pub fn rust_layouts() -> Vec<Layout> {
             lost,
             reordered,
             rejected,
-            last_heard_ns
+            last_heard_ns,
+            dropped_local
         }),
         layout!(HopSample {
             header,

@@ -310,8 +310,13 @@ pub struct LinkSample {
     pub rejected: u64,
     /// CLOCK_MONOTONIC when the peer was last heard, ns.
     pub last_heard_ns: u64,
+    /// Samples of this site's channels that the link's own subscriber buffer dropped before it
+    /// could send them (gaps in their sequence numbers): loss on this side of the network, which
+    /// the peer's `lost` cannot see (the wire numbers only what the link sent). Last, so the
+    /// fields before it keep their offsets.
+    pub dropped_local: u64,
 }
-payload!(LinkSample, 128);
+payload!(LinkSample, 136);
 
 /// `link/hops`: the network hop of one bilateral sample this site sent, as the other site's link
 /// measured it on receipt and reported it back (the header's tick is the sample's), so that each
