@@ -7,7 +7,12 @@
 //! Two threads, each with its own iceoryx2 node: the outbound one sleeps on the local robot's
 //! bilateral channel (the one whose consumer is across the network) and sends; the inbound one
 //! sleeps on zenoh's queue and republishes. The link's own code on the sample path neither
-//! allocates nor locks; zenoh copies each message into a buffer of its own.
+//! allocates nor locks (but to warn of dropped samples, at most once a second); zenoh copies
+//! each message into a buffer of its own.
+//!
+//! The outbound side counts what its own subscribers' buffers dropped before it could send it
+//! (`Drops`, from the gaps in each publisher's sequence numbers), for `LinkSample::dropped_local`:
+//! the peer cannot see that loss, since the wire numbers only what the link sent.
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -60,8 +65,8 @@ const HELLO_EVERY: Duration = Duration::from_millis(50);
 const HELD_MAX: usize = 8 * 8192;
 /// Samples of a local channel the outbound side may have unread: as much slack as the
 /// recorder's. iceoryx2 drops the oldest of a full buffer before the link numbers them, so a
-/// 64-sample buffer lost ticks unseen (sent < 4 per tick, lost 0) whenever a loaded machine
-/// kept the link from running for 64 ms.
+/// 64-sample buffer lost ticks (sent < 4 per tick, the peer's lost 0) whenever a loaded machine
+/// kept the link from running for 64 ms; such drops are counted now (`Drops`), but not undone.
 const OUTGOING_BUFFER: usize = RECORDER_BUFFER;
 /// Samples zenoh queues for the inbound thread: 8 channels for more than 100 ticks.
 const QUEUE: usize = 1024;
@@ -151,12 +156,13 @@ pub fn run(args: &LinkArgs) -> Result<i32> {
     let stop = Arc::new(AtomicBool::new(false));
     let started = Arc::new(AtomicBool::new(false));
     let sent = Arc::new(AtomicU64::new(0));
+    let dropped = Arc::new(AtomicU64::new(0));
     let t0 = Arc::new(AtomicU64::new(0));
     let (to_main, from_inbound) = mpsc::channel();
     let inbound = {
         let (session, stop, sent, args) =
             (session.clone(), stop.clone(), sent.clone(), args.clone());
-        let (started, t0) = (started.clone(), t0.clone());
+        let (started, dropped, t0) = (started.clone(), dropped.clone(), t0.clone());
         std::thread::Builder::new()
             .name("link-in".into())
             .spawn(move || {
@@ -164,6 +170,7 @@ pub fn run(args: &LinkArgs) -> Result<i32> {
                     stop: &stop,
                     started: &started,
                     sent: &sent,
+                    dropped: &dropped,
                     t0: &t0,
                 };
                 inbound(&args, &session, from_peer, flags, to_main)
@@ -174,6 +181,7 @@ pub fn run(args: &LinkArgs) -> Result<i32> {
         stop: &stop,
         started: &started,
         sent: &sent,
+        dropped: &dropped,
         t0: &t0,
     };
     let result = outbound(args, &iox, &session, &from_inbound, flags);
@@ -309,6 +317,9 @@ struct Flags<'a> {
     started: &'a AtomicBool,
     /// Samples sent to the peer.
     sent: &'a AtomicU64,
+    /// Samples of this site's channels that the outbound side's subscribers dropped
+    /// (`LinkSample::dropped_local`).
+    dropped: &'a AtomicU64,
     /// On the master site, tick 0's time once its supervisor has said it (0 before): the
     /// inbound thread sends it with its pings.
     t0: &'a AtomicU64,
@@ -336,12 +347,13 @@ fn outbound(
         stop,
         started,
         sent,
+        dropped,
         t0,
     } = flags;
     let mut start_in = iox.open::<StartSample>(START)?.subscriber(4)?;
     let mut site_ready = iox.open::<ReadySample>(SITE_READY)?.quiet_subscriber(2)?;
     let mut ready = iox.open::<ReadySample>(READY)?.publisher()?;
-    let mut out = Outgoing::open(iox, session, args.site)?;
+    let mut out = Outgoing::open(iox, session, args.site, OUTGOING_BUFFER)?;
     let pid = std::process::id();
     ready.publish(
         0,
@@ -420,25 +432,115 @@ fn outbound(
     loop {
         out.wait(DRAIN_EVERY_NS);
         let stopping = shutdown::requested().is_some();
-        out.send_all(sent)?;
+        out.send_all(sent, dropped)?;
         if stopping || stop.load(Ordering::SeqCst) {
+            // Drops seen within a second of the last warning have not been said yet.
+            out.warn_drops(monotonic_ns(), true);
             return Ok(());
         }
     }
 }
 
-/// The local channels the link sends, each with its wire sender.
+/// One local channel the link sends: its subscriber, its wire sender, and the count of what the
+/// subscriber's buffer dropped.
+struct Local<T: Payload> {
+    channel: Channel,
+    inbox: Inbox<T>,
+    sender: Sender<T>,
+    drops: Drops,
+}
+
+impl<T: Payload> Local<T> {
+    fn new(channel: Channel, inbox: Inbox<T>, layout: u64) -> Self {
+        Local {
+            channel,
+            inbox,
+            sender: Sender::new(stream(channel, layout)),
+            drops: Drops::default(),
+        }
+    }
+
+    /// Sends everything that has arrived on `wire`; returns the samples sent and the samples the
+    /// buffer dropped before them.
+    fn send(&mut self, wire: &Wire, buf: &mut [u8]) -> Result<(u64, u64)> {
+        let (mut sent, mut dropped) = (0, 0);
+        while let Some((sample, _)) = self.inbox.try_receive()? {
+            dropped += self.drops.took(
+                self.inbox.last_origin,
+                sample.header().seq,
+                self.inbox.rejected(),
+            );
+            let len = self.sender.encode(&sample, monotonic_ns(), buf)?;
+            send(wire, &buf[..len])?;
+            sent += 1;
+        }
+        Ok((sent, dropped))
+    }
+}
+
+/// Samples a subscriber's buffer dropped, counted from the sequence numbers of the samples
+/// taken from it. iceoryx2 drops the oldest sample of a full buffer (safe overflow) without a
+/// word to either end, so a link that fell behind would otherwise lose this site's samples
+/// unseen: the wire numbers only what the link sent, so the peer counts none of them lost.
+#[derive(Debug, Clone, Copy, Default)]
+struct Drops {
+    /// The publisher and sequence number of the last sample taken; `None` before the first.
+    last: Option<(PublisherId, u64)>,
+    /// The inbox's `rejected()` when that sample was taken.
+    rejected: u64,
+    /// Samples dropped so far.
+    dropped: u64,
+}
+
+impl Drops {
+    /// Books the sample numbered `seq` taken from publisher `origin`, the inbox having rejected
+    /// `rejected` samples so far; returns how many were dropped just before it.
+    fn took(&mut self, origin: PublisherId, seq: u64, rejected: u64) -> u64 {
+        let dropped = match self.last {
+            // A sample the inbox read and refused (unreadable, another run's) used a number of
+            // the publisher's too: it left the buffer, it was not dropped from it. A pinned inbox
+            // refuses another publisher's before that check, so those are this publisher's.
+            Some((from, last)) if from == origin => {
+                skipped(last, seq).saturating_sub(rejected.saturating_sub(self.rejected))
+            }
+            // The first sample (a restarted link finds the roles' numbering well under way), or
+            // another publisher's (a restarted role, pinned anew): a new stream.
+            _ => 0,
+        };
+        self.last = Some((origin, seq));
+        self.rejected = rejected;
+        self.dropped += dropped;
+        dropped
+    }
+}
+
+/// The numbers skipped between a publisher's sample `last` and the next one taken of it, `seq`:
+/// `Outbox` numbers each publisher's samples 0, 1, 2, … with no gap of its own, so every number
+/// skipped is a sample that never reached the taker. A number that does not go forward is a new
+/// stream (a restarted publisher numbers from 0 again), not a drop.
+fn skipped(last: u64, seq: u64) -> u64 {
+    seq.saturating_sub(last).saturating_sub(1)
+}
+
+/// At most one warning of dropped samples this often.
+const WARN_DROPS_EVERY_NS: u64 = 1_000_000_000;
+
+/// The local channels the link sends.
 struct Outgoing {
     /// The channel whose consumer is across the network: the link sleeps on it.
-    hot: Inbox<BilateralSample>,
-    hot_sender: Sender<BilateralSample>,
-    hot_channel: Channel,
-    kinematics: Vec<(Channel, Inbox<KinematicsSample>, Sender<KinematicsSample>)>,
-    forces: Vec<(Channel, Inbox<ForceSample>, Sender<ForceSample>)>,
-    telemetry: Vec<(Channel, Inbox<TelemetrySample>, Sender<TelemetrySample>)>,
+    hot: Local<BilateralSample>,
+    kinematics: Vec<Local<KinematicsSample>>,
+    forces: Vec<Local<ForceSample>>,
+    telemetry: Vec<Local<TelemetrySample>>,
     /// Per channel (`Channel::ALL` order), the publisher of its samples from this site.
     wires: Vec<Wire>,
     buf: [u8; 512],
+    /// Samples the subscribers dropped, all channels, so far.
+    dropped: u64,
+    /// `dropped` when the last warning said it.
+    warned: u64,
+    /// When the last warning was, CLOCK_MONOTONIC ns (0: none yet).
+    warned_ns: u64,
 }
 
 /// The wire stream of `channel`, carrying `T` of layout `layout`.
@@ -447,7 +549,9 @@ fn stream<T: Pod>(channel: Channel, layout: u64) -> Stream<T> {
 }
 
 impl Outgoing {
-    fn open(iox: &Session, session: &zenoh::Session, site: Site) -> Result<Self> {
+    /// Subscribes to each of `site`'s channels with room for `buffer` unread samples, and
+    /// declares the wires.
+    fn open(iox: &Session, session: &zenoh::Session, site: Site, buffer: usize) -> Result<Self> {
         let local = |c: &Channel| site.processes().contains(&c.spec().producer);
         let mut hot = None;
         let (mut kinematics, mut forces, mut telemetry) = (Vec::new(), Vec::new(), Vec::new());
@@ -455,33 +559,28 @@ impl Outgoing {
             let c = *c;
             match c.spec().carries {
                 Carries::Bilateral => {
-                    let inbox = iox
-                        .open_channel::<BilateralSample>(c)?
-                        .subscriber(OUTGOING_BUFFER)?;
-                    hot = Some((c, inbox));
+                    let inbox = iox.open_channel(c)?.subscriber(buffer)?;
+                    hot = Some(Local::new(c, inbox, layouts::BILATERAL));
                 }
-                Carries::Kinematics => kinematics.push((
+                Carries::Kinematics => kinematics.push(Local::new(
                     c,
-                    iox.open_channel(c)?.quiet_subscriber(OUTGOING_BUFFER)?,
-                    Sender::new(stream(c, layouts::KINEMATICS)),
+                    iox.open_channel(c)?.quiet_subscriber(buffer)?,
+                    layouts::KINEMATICS,
                 )),
-                Carries::Force => forces.push((
+                Carries::Force => forces.push(Local::new(
                     c,
-                    iox.open_channel(c)?.quiet_subscriber(OUTGOING_BUFFER)?,
-                    Sender::new(stream(c, layouts::FORCE)),
+                    iox.open_channel(c)?.quiet_subscriber(buffer)?,
+                    layouts::FORCE,
                 )),
-                Carries::Telemetry => telemetry.push((
+                Carries::Telemetry => telemetry.push(Local::new(
                     c,
-                    iox.open_channel(c)?.quiet_subscriber(OUTGOING_BUFFER)?,
-                    Sender::new(stream(c, layouts::TELEMETRY)),
+                    iox.open_channel(c)?.quiet_subscriber(buffer)?,
+                    layouts::TELEMETRY,
                 )),
             }
         }
-        let (hot_channel, hot) = hot.ok_or_else(|| anyhow!("a site without a robot"))?;
         Ok(Outgoing {
-            hot,
-            hot_sender: Sender::new(stream(hot_channel, layouts::BILATERAL)),
-            hot_channel,
+            hot: hot.ok_or_else(|| anyhow!("a site without a robot"))?,
             kinematics,
             forces,
             telemetry,
@@ -490,46 +589,87 @@ impl Outgoing {
                 .map(|c| declare(session, data_key(site, c)))
                 .collect::<Result<_>>()?,
             buf: [0; 512],
+            dropped: 0,
+            warned: 0,
+            warned_ns: 0,
         })
     }
 
     /// Takes samples from the producers the start sample announced only.
     fn pin(&mut self, pins: &Pins) {
-        let pin = |c: Channel| -> PublisherId { pins[c.index()] };
-        self.hot.pin(pin(self.hot_channel));
-        for (c, inbox, _) in &mut self.kinematics {
-            inbox.pin(pin(*c));
+        fn pin<T: Payload>(local: &mut Local<T>, pins: &Pins) {
+            local.inbox.pin(pins[local.channel.index()]);
         }
-        for (c, inbox, _) in &mut self.forces {
-            inbox.pin(pin(*c));
-        }
-        for (c, inbox, _) in &mut self.telemetry {
-            inbox.pin(pin(*c));
-        }
+        pin(&mut self.hot, pins);
+        self.kinematics.iter_mut().for_each(|l| pin(l, pins));
+        self.forces.iter_mut().for_each(|l| pin(l, pins));
+        self.telemetry.iter_mut().for_each(|l| pin(l, pins));
     }
 
     fn wait(&self, timeout_ns: u64) {
-        let _ = self.hot.wait_wakeup(Some(timeout_ns));
+        let _ = self.hot.inbox.wait_wakeup(Some(timeout_ns));
     }
 
-    /// Sends everything that has arrived, the bilateral sample first.
-    fn send_all(&mut self, sent: &AtomicU64) -> Result<()> {
-        let mut n = 0;
-        let wires = &self.wires;
-        let wire = |c: Channel| &wires[c.index()];
-        let hot = wire(self.hot_channel);
-        n += send_from(&mut self.hot, &mut self.hot_sender, hot, &mut self.buf)?;
-        for (c, inbox, sender) in &mut self.kinematics {
-            n += send_from(inbox, sender, wire(*c), &mut self.buf)?;
+    /// Sends everything that has arrived, the bilateral sample first; adds what it sent to
+    /// `sent` and what the subscribers had dropped to `dropped`.
+    fn send_all(&mut self, sent: &AtomicU64, dropped: &AtomicU64) -> Result<()> {
+        let (mut n, mut lost) = (0, 0);
+        let (wires, buf) = (&self.wires, &mut self.buf);
+        let mut add = |(s, d): (u64, u64)| {
+            n += s;
+            lost += d;
+        };
+        add(self.hot.send(&wires[self.hot.channel.index()], buf)?);
+        for l in &mut self.kinematics {
+            add(l.send(&wires[l.channel.index()], buf)?);
         }
-        for (c, inbox, sender) in &mut self.forces {
-            n += send_from(inbox, sender, wire(*c), &mut self.buf)?;
+        for l in &mut self.forces {
+            add(l.send(&wires[l.channel.index()], buf)?);
         }
-        for (c, inbox, sender) in &mut self.telemetry {
-            n += send_from(inbox, sender, wire(*c), &mut self.buf)?;
+        for l in &mut self.telemetry {
+            add(l.send(&wires[l.channel.index()], buf)?);
         }
         sent.fetch_add(n, Ordering::Relaxed);
+        if lost > 0 {
+            dropped.fetch_add(lost, Ordering::Relaxed);
+            self.dropped += lost;
+            self.warn_drops(monotonic_ns(), false);
+        }
         Ok(())
+    }
+
+    /// Warns of the drops not yet said, unless a warning was less than a second ago (`last`:
+    /// the link is ending, say them now): a link behind by a buffer drops every sample until it
+    /// catches up, and a warning each would make the link further behind.
+    fn warn_drops(&mut self, now: u64, last: bool) {
+        if self.dropped == self.warned
+            || (!last && self.warned_ns != 0 && now < self.warned_ns + WARN_DROPS_EVERY_NS)
+        {
+            return;
+        }
+        // Once a second at most: the list may allocate.
+        let mut channels = Vec::new();
+        let mut name = |c: Channel, d: &Drops| {
+            if d.dropped > 0 {
+                channels.push(format!("{} {}", c.name(), d.dropped));
+            }
+        };
+        name(self.hot.channel, &self.hot.drops);
+        self.kinematics
+            .iter()
+            .for_each(|l| name(l.channel, &l.drops));
+        self.forces.iter().for_each(|l| name(l.channel, &l.drops));
+        self.telemetry
+            .iter()
+            .for_each(|l| name(l.channel, &l.drops));
+        warn!(
+            dropped = self.dropped - self.warned,
+            total = self.dropped,
+            channels = channels.join(", "),
+            "the link fell behind: its subscribers' buffers dropped samples of this site's \
+             channels before it could send them"
+        );
+        (self.warned, self.warned_ns) = (self.dropped, now);
     }
 }
 
@@ -610,21 +750,6 @@ fn send(wire: &Wire, bytes: &[u8]) -> Result<()> {
     wire.put(bytes.to_vec())
         .wait()
         .map_err(|e| anyhow!("sending on {}: {e}", wire.key_expr()))
-}
-
-fn send_from<T: Payload>(
-    inbox: &mut Inbox<T>,
-    sender: &mut Sender<T>,
-    wire: &Wire,
-    buf: &mut [u8],
-) -> Result<u64> {
-    let mut n = 0;
-    while let Some((sample, _)) = inbox.try_receive()? {
-        let len = sender.encode(&sample, monotonic_ns(), buf)?;
-        send(wire, &buf[..len])?;
-        n += 1;
-    }
-    Ok(n)
 }
 
 /// The key of `channel`'s samples from `site`.
@@ -815,6 +940,7 @@ fn inbound(
         stop,
         started,
         sent,
+        dropped,
         t0,
     } = flags;
     let mut pinger = Pinger::new(session, args.site)?;
@@ -931,6 +1057,7 @@ fn inbound(
         if now >= next_figures || stop.load(Ordering::SeqCst) {
             incoming.figures(&mut figures);
             figures.sent = sent.load(Ordering::Relaxed);
+            figures.dropped_local = dropped.load(Ordering::Relaxed);
             if let Some(e) = clock.estimate() {
                 figures.offset_ns = e.offset_ns;
                 figures.uncertainty_ns = e.uncertainty_ns;
@@ -954,6 +1081,7 @@ fn inbound(
                     sent = figures.sent,
                     received = figures.received,
                     lost = figures.lost,
+                    dropped_local = figures.dropped_local,
                     "link figures"
                 );
             }
@@ -974,4 +1102,198 @@ fn clock_said(f: &LinkSample, what: &str) {
         pings = f.pings,
         "{what}"
     );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use teleop_transport::service::remove_run_files;
+
+    const A: PublisherId = [1, 0];
+    const B: PublisherId = [2, 0];
+
+    /// What `Drops` counts over samples taken as (publisher, seq, the inbox's rejections so far):
+    /// the drops before each, and the total.
+    fn drops(taken: &[(PublisherId, u64, u64)]) -> (Vec<u64>, u64) {
+        let mut d = Drops::default();
+        let each = taken
+            .iter()
+            .map(|&(origin, seq, rejected)| d.took(origin, seq, rejected))
+            .collect();
+        (each, d.dropped)
+    }
+
+    #[test]
+    fn numbers_skipped_between_two_samples() {
+        assert_eq!(skipped(4, 5), 0, "consecutive");
+        assert_eq!(skipped(4, 9), 4, "5..=8 never taken");
+        assert_eq!(skipped(4, 4), 0, "the same number again");
+        assert_eq!(skipped(4, 0), 0, "backwards: a new stream");
+        assert_eq!(skipped(u64::MAX, 0), 0);
+        assert_eq!(skipped(0, u64::MAX), u64::MAX - 1);
+    }
+
+    #[test]
+    fn gaps_in_one_publisher_s_numbers_are_drops() {
+        let consecutive: Vec<_> = (0..5).map(|s| (A, s, 0)).collect();
+        assert_eq!(drops(&consecutive), (vec![0; 5], 0));
+        assert_eq!(
+            drops(&[(A, 0, 0), (A, 1, 0), (A, 5, 0), (A, 6, 0), (A, 16, 0)]),
+            (vec![0, 0, 3, 0, 9], 12)
+        );
+    }
+
+    #[test]
+    fn a_restarted_publisher_starts_a_new_stream_not_a_drop() {
+        // Numbers going backwards: the publisher numbers from 0 again; a gap after counts.
+        assert_eq!(
+            drops(&[(A, 7, 0), (A, 8, 0), (A, 0, 0), (A, 1, 0), (A, 3, 0)]),
+            (vec![0, 0, 0, 0, 1], 1)
+        );
+        // Another publisher (pinned anew), even numbering ahead of the first's.
+        assert_eq!(
+            drops(&[(A, 7, 0), (B, 20, 0), (B, 21, 0), (A, 9, 0)]),
+            (vec![0, 0, 0, 0], 0)
+        );
+    }
+
+    #[test]
+    fn the_first_sample_counts_nothing_before_it() {
+        // A restarted link meets the roles' numbering well under way.
+        assert_eq!(drops(&[(A, 50_000, 0), (A, 50_001, 0)]), (vec![0, 0], 0));
+    }
+
+    #[test]
+    fn a_sample_the_inbox_refused_is_not_a_drop() {
+        // 2 was read and refused (unreadable): the gap 1 → 3 is no drop; of 4, 5 and 6 one more
+        // was refused and two dropped.
+        assert_eq!(
+            drops(&[(A, 0, 0), (A, 1, 0), (A, 3, 1), (A, 7, 2)]),
+            (vec![0, 0, 0, 2], 2)
+        );
+        // Refusals counted before the first sample are not taken off a later gap.
+        assert_eq!(drops(&[(A, 0, 5), (A, 3, 5)]), (vec![0, 2], 2));
+    }
+
+    /// Removes the run's files however the test ends.
+    struct Cleanup(u64);
+
+    impl Drop for Cleanup {
+        fn drop(&mut self) {
+            remove_run_files(self.0);
+        }
+    }
+
+    /// A zenoh session that meets nobody: its subscribers get its own puts only.
+    fn alone() -> zenoh::Session {
+        let mut config = zenoh::Config::default();
+        for (key, value) in [
+            ("mode", "\"peer\""),
+            ("scouting/multicast/enabled", "false"),
+            ("scouting/gossip/enabled", "false"),
+            ("listen/endpoints", "[]"),
+            ("connect/endpoints", "[]"),
+        ] {
+            config.insert_json5(key, value).unwrap();
+        }
+        zenoh::open(config).wait().unwrap()
+    }
+
+    /// The link's outbound side over the run's real services, a master site's, with subscriber
+    /// buffers of four: samples published faster than it drains are dropped by iceoryx2 and
+    /// counted, the rest sent, and a restarted role's new numbering is no drop.
+    #[test]
+    fn an_overfilled_subscriber_s_drops_are_counted_and_the_rest_sent() {
+        let run_id = monotonic_ns() ^ (u64::from(std::process::id()) << 40);
+        let _cleanup = Cleanup(run_id);
+        let supervisor = Session::new(run_id, "supervisor").unwrap();
+        let _services: Vec<_> = Channel::ALL
+            .into_iter()
+            .map(|c| supervisor.create_channel(c).unwrap())
+            .collect();
+        let zenoh = alone();
+        let on_wire = zenoh
+            .declare_subscriber(key(Site::Master, "data/**"))
+            .with(zenoh::handlers::FifoChannel::new(64))
+            .wait()
+            .unwrap();
+        let link = Session::new(run_id, "link").unwrap();
+        let mut out = Outgoing::open(&link, &zenoh, Site::Master, 4).unwrap();
+        let roles = Session::new(run_id, "roles").unwrap();
+        let (hot, handle) = (Channel::MasterToSlave, Channel::MasterHandle);
+        let mut to_slave = roles
+            .open_channel::<BilateralSample>(hot)
+            .unwrap()
+            .publisher()
+            .unwrap();
+        let open_handle = || {
+            roles
+                .open_channel::<KinematicsSample>(handle)
+                .unwrap()
+                .publisher()
+                .unwrap()
+        };
+        let mut x = open_handle();
+        let mut pins = Pins::default();
+        (pins[hot.index()], pins[handle.index()]) = (to_slave.id(), x.id());
+        out.pin(&pins);
+        let (sent, dropped) = (AtomicU64::new(0), AtomicU64::new(0));
+        let publish = |to_slave: &mut Outbox<BilateralSample>,
+                       x: &mut Outbox<KinematicsSample>,
+                       ticks: std::ops::Range<u64>| {
+            for k in ticks {
+                to_slave.publish(k, BilateralSample::default(), 0).unwrap();
+                x.publish(k, KinematicsSample::default(), 0).unwrap();
+            }
+        };
+        let counts = |sent: &AtomicU64, dropped: &AtomicU64| {
+            (
+                sent.load(Ordering::Relaxed),
+                dropped.load(Ordering::Relaxed),
+            )
+        };
+        // Tick 0, taken as it comes: where each publisher's numbering starts.
+        publish(&mut to_slave, &mut x, 0..1);
+        out.send_all(&sent, &dropped).unwrap();
+        assert_eq!(counts(&sent, &dropped), (2, 0));
+        // Ten ticks into buffers of four before the link drains: iceoryx2 keeps the newest four
+        // of each channel and drops the oldest six.
+        publish(&mut to_slave, &mut x, 1..11);
+        out.send_all(&sent, &dropped).unwrap();
+        assert_eq!(counts(&sent, &dropped), (2 + 2 * 4, 2 * 6));
+        assert_eq!(
+            (out.hot.drops.dropped, out.kinematics[0].drops.dropped),
+            (6, 6)
+        );
+        // The handle's role restarted: its new publisher numbers from 0 and is pinned anew.
+        drop(x);
+        let mut x = open_handle();
+        pins[handle.index()] = x.id();
+        out.pin(&pins);
+        publish(&mut to_slave, &mut x, 11..13);
+        out.send_all(&sent, &dropped).unwrap();
+        assert_eq!(counts(&sent, &dropped), (10 + 2 * 2, 12));
+        assert_eq!(out.dropped, 12);
+        // What was sent went out on the wire: the newest four of the overfilled ticks.
+        let mut peer = Receiver::new(stream::<BilateralSample>(hot, layouts::BILATERAL));
+        let mut ticks = Vec::new();
+        while let Ok(Some(sample)) = on_wire.try_recv() {
+            if sample.key_expr().as_str().ends_with(hot.name())
+                && let Received::Deliver { frame, .. } = peer.receive(&sample.payload().to_bytes())
+            {
+                ticks.push(frame.payload.header.tick);
+            }
+        }
+        assert_eq!(ticks, [0, 7, 8, 9, 10, 11, 12]);
+        // The drops were said at once; more within the second wait for it, or for the end.
+        assert_eq!(out.warned, 12);
+        out.dropped += 1;
+        out.warn_drops(out.warned_ns + WARN_DROPS_EVERY_NS - 1, false);
+        assert_eq!(out.warned, 12, "within a second of the last warning");
+        out.warn_drops(out.warned_ns + WARN_DROPS_EVERY_NS, false);
+        assert_eq!(out.warned, 13, "a second later");
+        out.dropped += 1;
+        out.warn_drops(out.warned_ns + 1, true);
+        assert_eq!(out.warned, 14, "at the end, whenever it comes");
+    }
 }
