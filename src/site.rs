@@ -16,7 +16,8 @@ const SITE_HELP: &str = "\
 The master site runs the operator and the master, the slave site the slave and the environment;
 both record the whole run (each site's link republishes the other site's channels), and the
 master site's run folder holds trace.csv, summary.json (with `link`: clock offset, round trip,
-samples sent, received, lost, reordered, rejected) and latency.hlog (with the network hop it
+samples sent, received, lost, reordered, rejected, and dropped by the link before it could send
+them) and latency.hlog (with the network hop it
 received as link/slave-to-master; the slave site's has link/master-to-slave). Either site may
 listen; both must run the same scenario (a hash of the resolved scenario is compared in the
 handshake: exit 2 on both sides if they differ). No peer within --wait-s: exit 1.

@@ -281,6 +281,8 @@ fn lockstep_on_two_sites_equals_the_reference_on_both_with_tick_delays() {
         assert_link_is_sound(sum);
         assert_eq!(link(sum).lost, 0);
         assert_eq!(link(sum).reordered, 0);
+        // In lockstep a robot waits for the link, which so never falls a buffer behind.
+        assert_eq!(link(sum).dropped_local, 0);
     }
     // Every sample one site sent reached the other (four channels, every tick).
     assert_eq!(link(&m).sent, link(&s).received);
@@ -446,11 +448,11 @@ fn a_killed_link_is_restarted_and_both_sites_go_on() {
     // resume, as with a partition that heals.
     run.extend(strings(&RESUMING));
     let (mut master, mut slave, f) = both_ticking(&hosts, &run);
-    let link = common::children_of(slave.0.id())
+    let (pid, _) = common::children_of(slave.0.id())
         .into_iter()
         .find(|(_, cmd)| cmd.contains(" link "))
         .expect("the slave site's link");
-    let _ = teleop_transport::sys::send_signal(link.0 as i32, libc::SIGKILL);
+    let _ = teleop_transport::sys::send_signal(pid as i32, libc::SIGKILL);
     let (ms, ss) = (master.wait("the master site"), slave.wait("the slave site"));
     let (m, s) = (summary(&f.master), summary(&f.slave));
     assert!(ms.success() && ss.success(), "master {m}\nslave {s}");
@@ -466,6 +468,8 @@ fn a_killed_link_is_restarted_and_both_sites_go_on() {
             "{e:?}"
         );
     }
+    // The new link met the site's roles numbering well under way: a new stream, no drop.
+    assert_eq!(link(&s).dropped_local, 0, "{:?}", link(&s));
     // Both sites recorded rows to the run's last tick (a row needs both sites' samples): the
     // new link carried both ways. The gap while it met its peer is rows given up.
     for dir in [&f.master, &f.slave] {

@@ -116,6 +116,11 @@ pub struct LinkFigures {
     pub reordered: u64,
     /// Messages refused (another format, layout or stream).
     pub rejected: u64,
+    /// Samples of this site's channels that the link's own subscriber buffers dropped before it
+    /// could send them (gaps in their sequence numbers): lost before the network, so the peer's
+    /// `lost` does not count them. 0 in a summary written before the link counted them.
+    #[serde(default)]
+    pub dropped_local: u64,
     /// The network hop of the bilateral sample this site received (the peer link's send to
     /// this link's receipt, offset-corrected): `latency.hlog`'s `link/...` tag.
     pub hop: Percentiles,
@@ -795,6 +800,7 @@ mod tests {
             lost: 1,
             reordered: 0,
             rejected: 0,
+            dropped_local: 2,
             hop: percentiles(40),
         });
         assert_eq!(s.faults.len(), 2 + 9, "the scenario's two, then the log");

@@ -474,6 +474,7 @@ fn link_figures(f: &LinkSample) -> summary::LinkFigures {
         lost: f.lost,
         reordered: f.reordered,
         rejected: f.rejected,
+        dropped_local: f.dropped_local,
         hop: Percentiles::default(),
     }
 }
