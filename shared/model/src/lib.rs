@@ -1,4 +1,5 @@
-//! The model and controllers of teleop: the 2-link arm and its task-space dynamics, the plant
+//! The model and controllers of teleop: the 2-link arm and its task-space dynamics, any serial
+//! arm as a rigid-body chain (kinematics, dynamics and regressor, `chain`), the plant
 //! and its integrator, the operator and contact models, the proposed and baseline controllers
 //! and the P+d comparison, the safety guard and watchdog, and what a channel delivers under
 //! injected faults.
@@ -8,6 +9,7 @@
 
 pub mod arm;
 pub mod baseline;
+pub mod chain;
 pub mod contact;
 pub mod controller;
 pub mod gains;

@@ -1,0 +1,82 @@
+//! Kinematics of a `Chain`: the joint frames and the tip in the root frame, the tip's Jacobian
+//! and its velocity-product acceleration `J̇ q̇` (docs/model.md §8.2).
+//!
+//! The Jacobian is Pinocchio's `LOCAL_WORLD_ALIGNED` one at the tip frame, rows `(linear,
+//! angular)`: `J q̇ = (ṗ_tip, ω_tip)` in root-frame axes.
+
+use nalgebra::{Matrix6xX, Vector3, Vector6};
+
+use super::data::ChainData;
+use super::model::{Chain, JointKind};
+use super::spatial::{Motion, Pose};
+
+impl Chain {
+    /// `ⁱ⁻¹M_i(q)` of every joint into `data`: the one pass every algorithm starts with.
+    pub(crate) fn local_poses(&self, data: &mut ChainData, q: &[f64]) {
+        for ((joint, local), &qi) in self.joints().iter().zip(&mut data.local).zip(q) {
+            *local = joint.local_pose(qi);
+        }
+    }
+
+    /// Forward kinematics: `⁰M_i = ⁰M_{i−1} ⁱ⁻¹M_i(q_i)` for every joint frame and
+    /// `⁰M_tip = ⁰M_n ⁿM_tip`. Returns the tip; `data.joint_poses()` has the joint frames.
+    pub fn forward_kinematics<'d>(&self, data: &'d mut ChainData, q: &[f64]) -> &'d Pose {
+        super::check(self, data, &[q]);
+        self.local_poses(data, q);
+        let mut parent = Pose::IDENTITY;
+        for (local, world) in data.local.iter().zip(&mut data.world) {
+            parent = parent.compose(local);
+            *world = parent;
+        }
+        data.tip = parent.compose(self.tip());
+        &data.tip
+    }
+
+    /// The tip Jacobian (6 × n, `LOCAL_WORLD_ALIGNED`, rows `(linear, angular)`), after forward
+    /// kinematics. With `z_j = ⁰R_j a_j` the joint axis and `p_j` its frame's origin in the root
+    /// frame, column `j` is `(z_j × (p_tip − p_j), z_j)` for a revolute joint and `(z_j, 0)` for
+    /// a prismatic one (Siciliano et al., "Robotics", eq. 3.30).
+    pub fn jacobian<'d>(&self, data: &'d mut ChainData, q: &[f64]) -> &'d Matrix6xX<f64> {
+        self.forward_kinematics(data, q);
+        let tip = data.tip.translation;
+        for (j, (joint, frame)) in self.joints().iter().zip(&data.world).enumerate() {
+            let z = frame.rotation * joint.axis;
+            let (linear, angular) = match joint.kind {
+                JointKind::Revolute => (z.cross(&(tip - frame.translation)), z),
+                JointKind::Prismatic => (z, Vector3::zeros()),
+            };
+            let mut column = data.jacobian.column_mut(j);
+            column.fixed_rows_mut::<3>(0).copy_from(&linear);
+            column.fixed_rows_mut::<3>(3).copy_from(&angular);
+        }
+        &data.jacobian
+    }
+
+    /// `J̇ q̇`: the tip's classical acceleration `(p̈_tip, ω̇_tip)` in root-frame axes when
+    /// `q̈ = 0`, so that `(p̈, ω̇) = J q̈ + J̇ q̇`. From the velocity recursion
+    /// `v_i = ⁱX_{i−1} v_{i−1} + S_i q̇_i`, `a_i = ⁱX_{i−1} a_{i−1} + v_i × S_i q̇_i`
+    /// (Featherstone eq. 5.7, without gravity), carried to the tip, whose spatial acceleration
+    /// becomes classical by `p̈ = a + ω × v`.
+    pub fn jdot_qdot<'d>(
+        &self,
+        data: &'d mut ChainData,
+        q: &[f64],
+        qd: &[f64],
+    ) -> &'d Vector6<f64> {
+        super::check(self, data, &[qd]);
+        self.forward_kinematics(data, q);
+        let (mut v, mut a) = (Motion::ZERO, Motion::ZERO);
+        for ((joint, local), &qdi) in self.joints().iter().zip(&data.local).zip(qd) {
+            let vj = joint.subspace().scaled(qdi);
+            v = local.inv_act_motion(&v).add(&vj);
+            a = local.inv_act_motion(&a).add(&v.cross_motion(&vj));
+        }
+        let (v, a) = (self.tip().inv_act_motion(&v), self.tip().inv_act_motion(&a));
+        let r = &data.tip.rotation;
+        let linear = r * (a.linear + v.angular.cross(&v.linear));
+        let angular = r * a.angular;
+        data.jdot_qdot.fixed_rows_mut::<3>(0).copy_from(&linear);
+        data.jdot_qdot.fixed_rows_mut::<3>(3).copy_from(&angular);
+        &data.jdot_qdot
+    }
+}
