@@ -1,8 +1,8 @@
 //! The design's walls, checked from the manifests and the sources: the model and the roles
-//! know nothing of the transport, role crates meet only through channels, the record, the
-//! reference and the sweep know nothing of processes, the supervisor nothing of the network,
-//! the terminal or figures, nothing reaches back up to the binary, and every channel name is
-//! written in one source file, the topology.
+//! know nothing of the transport, the model nothing of files or URDF, role crates meet only
+//! through channels, the record, the reference and the sweep know nothing of processes, the
+//! supervisor nothing of the network, the terminal or figures, nothing reaches back up to the
+//! binary, and every channel name is written in one source file, the topology.
 
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
@@ -80,6 +80,26 @@ const ROLES: [&str; 4] = [
 fn the_model_depends_on_nalgebra_alone() {
     let dir = Path::new(ROOT).join("shared/model");
     assert_eq!(dependencies(&dir), BTreeSet::from(["nalgebra".to_string()]));
+}
+
+#[test]
+fn the_model_never_reads_urdf() {
+    // The model knows nothing of files: a robot description becomes a `Chain` in teleop-urdf,
+    // the one crate that depends on urdf-rs (and its XML readers).
+    let reach = reachable("teleop-model");
+    for forbidden in ["urdf-rs", "teleop-urdf"] {
+        assert!(
+            !reach.contains(forbidden),
+            "teleop-model reaches {forbidden}: {reach:?}"
+        );
+    }
+    for (krate, dir) in members() {
+        let urdf = dependencies(&dir).contains("urdf-rs");
+        assert!(
+            !urdf || krate == "teleop-urdf",
+            "{krate} depends on urdf-rs"
+        );
+    }
 }
 
 #[test]

@@ -217,7 +217,7 @@ proptest! {
 
     /// `B(v, a) π = I a + v ×* I v` for any body and motion.
     #[test]
-    fn the_body_regressor_is_the_newton_euler_force(seed in any::<u64>()) {
+    fn the_chain_body_regressor_is_the_newton_euler_force(seed in any::<u64>()) {
         let mut rng = Rng(seed);
         let inertia = random_inertia(&mut rng);
         let v = Motion { linear: rng.vec3(2.0), angular: rng.vec3(2.0) };
@@ -294,14 +294,14 @@ fn a_chain_refuses_what_is_not_a_rigid_body_chain() {
 
 #[test]
 #[should_panic(expected = "a joint vector of 3 entries for 2 joints")]
-fn a_joint_vector_of_the_wrong_length_is_a_programming_error() {
+fn a_chain_joint_vector_of_the_wrong_length_is_a_programming_error() {
     let chain = planar(&ArmModel::PAPER);
     let mut data = ChainData::new(&chain);
     chain.forward_kinematics(&mut data, &[0.0; 3]);
 }
 
 #[test]
-fn the_per_tick_algorithms_allocate_nothing() {
+fn the_chain_per_tick_algorithms_allocate_nothing() {
     let mut rng = Rng(7);
     let chain = random_chain(&mut rng, 7);
     let mut data = ChainData::new(&chain);
