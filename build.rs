@@ -1,6 +1,7 @@
 //! Probes, once per build, what some integration tests need from the machine (tmux, Python with
-//! iceoryx2 or mcap, SCHED_FIFO, setpriv, network namespaces), so that a test that cannot check
-//! what it names is *ignored with its reason* rather than passing without checking anything.
+//! iceoryx2, mcap or Pinocchio, SCHED_FIFO, setpriv, network namespaces), so that a test that
+//! cannot check what it names is *ignored with its reason* rather than passing without checking
+//! anything.
 //! Under CI (`CI` set) nothing is ignored: a missing tool fails the test that needs it.
 
 use std::process::{Command, Stdio};
@@ -8,7 +9,7 @@ use std::process::{Command, Stdio};
 /// A capability: the cfg set when it is missing, and how to probe for it.
 type Probe = (&'static str, fn() -> bool);
 
-const PROBES: [Probe; 6] = [
+const PROBES: [Probe; 7] = [
     ("teleop_no_tmux", || succeeds("tmux", &["-V"])),
     ("teleop_no_fifo", || succeeds("chrt", &["-f", "10", "true"])),
     ("teleop_no_setpriv", || succeeds("setpriv", &["--version"])),
@@ -18,6 +19,9 @@ const PROBES: [Probe; 6] = [
     }),
     ("teleop_no_python_iceoryx2", || python_has("iceoryx2")),
     ("teleop_no_python_mcap", || python_has("mcap, jsonschema")),
+    ("teleop_no_python_pinocchio", || {
+        python_has("pinocchio, numpy")
+    }),
 ];
 
 fn main() {

@@ -16,6 +16,7 @@ mod outside;
 mod paper;
 mod passivity;
 mod pd;
+mod pinocchio;
 mod realtime;
 mod run;
 mod site;
