@@ -184,7 +184,16 @@ pub enum Event {
         at: Nanos,
         /// How it ended.
         status: RoleEnd,
-        /// Dead iceoryx2 nodes removed after it (the loop cleans before reporting).
+    },
+    /// What an unclean `ChildExited` left in iceoryx2 was removed (off the watch loop: it takes
+    /// tens of ms). Every such exit is answered once, after it: a restart of the role waits for
+    /// this, since the new process's ports would meet the dead one's.
+    DeadNodesCleaned {
+        /// Which.
+        process: Process,
+        /// The dead process's pid.
+        pid: u32,
+        /// Dead iceoryx2 nodes removed.
         cleaned: usize,
     },
     /// SIGINT or SIGTERM reached the supervisor.
@@ -262,6 +271,9 @@ enum Phase {
         react_by: u64,
         until: Nanos,
     },
+    /// The run is to end with `outcome` once the dead nodes being removed are (their counts go
+    /// in the report); nothing else is taken in.
+    Stopping { outcome: Outcome },
     /// `Stop` was given: nothing more happens.
     Done,
 }
@@ -283,6 +295,17 @@ enum State {
 struct Pending {
     entry: ProcessEnded,
     from_tick: u64,
+    /// `Restart` was given (it waits for the dead nodes to be removed).
+    restarted: bool,
+}
+
+/// A dead incarnation whose iceoryx2 nodes are being removed (`Event::DeadNodesCleaned`).
+#[derive(Debug, Clone, PartialEq)]
+struct Cleaning {
+    pid: u32,
+    /// The entry of a death that stops the run, reported with the count; `None`: a restart waits
+    /// (its entry is in `Child::pending`).
+    report: Option<ProcessEnded>,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -295,6 +318,8 @@ struct Child {
     pending: Option<Pending>,
     /// When it was restarted, within the window.
     restarts: Vec<Nanos>,
+    /// Its last death's nodes being removed, which its restart or report entry waits for.
+    cleaning: Option<Cleaning>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -342,6 +367,7 @@ impl Supervision {
                 silent: false,
                 pending: None,
                 restarts: Vec::new(),
+                cleaning: None,
             }),
             faults,
             seen: Progress {
@@ -363,6 +389,12 @@ impl Supervision {
         if self.is_done() {
             // Whatever a process does once the run has ended (a role exiting as it is stopped,
             // or as it finishes) is not a failure.
+            return;
+        }
+        if matches!(self.phase, Phase::Stopping { .. })
+            && !matches!(event, Event::DeadNodesCleaned { .. })
+        {
+            // The outcome is decided: only the report's counts are awaited.
             return;
         }
         match event {
@@ -412,8 +444,12 @@ impl Supervision {
                 pid,
                 at,
                 status,
+            } => self.exited(process, pid, at, status, out),
+            Event::DeadNodesCleaned {
+                process,
+                pid,
                 cleaned,
-            } => self.exited(process, pid, at, status, cleaned, out),
+            } => self.cleaned(process, pid, cleaned, out),
             Event::Interrupted => {
                 let outcome = match &self.phase {
                     Phase::Starting => Outcome::Failed {
@@ -424,7 +460,7 @@ impl Supervision {
                     },
                     // The failure that was already ending the run is what happened.
                     Phase::Ending { outcome, .. } => outcome.clone(),
-                    Phase::Done => return,
+                    Phase::Stopping { .. } | Phase::Done => return,
                 };
                 self.stop(outcome, out);
             }
@@ -465,7 +501,7 @@ impl Supervision {
                 return;
             }
             Phase::Running { t0 } | Phase::Ending { t0, .. } => t0,
-            Phase::Done => return,
+            Phase::Stopping { .. } | Phase::Done => return,
         };
         let Some(p) = self.children[i].pending.take() else {
             return;
@@ -639,7 +675,6 @@ impl Supervision {
         pid: u32,
         at: Nanos,
         status: RoleEnd,
-        cleaned: usize,
         out: &mut Vec<Action>,
     ) {
         let i = process.index();
@@ -683,7 +718,8 @@ impl Supervision {
             how: status.describe(),
             tick: fault_tick,
             detection_latency_ms: self.detection_latency(process, at),
-            dead_nodes_cleaned: cleaned,
+            // Known once `DeadNodesCleaned` answers.
+            dead_nodes_cleaned: 0,
             reaction: String::new(),
             restart: None,
         };
@@ -701,11 +737,10 @@ impl Supervision {
             child.pending = Some(Pending {
                 entry,
                 from_tick: fault_tick,
+                restarted: false,
             });
-            out.push(Action::Restart {
-                process,
-                from_tick: fault_tick,
-            });
+            // `Restart` once the dead nodes are removed (`cleaned`).
+            child.cleaning = Some(Cleaning { pid, report: None });
             return;
         }
         let how = status.describe();
@@ -728,7 +763,12 @@ impl Supervision {
             )
         };
         entry.reaction = "stop the run".into();
-        out.push(Action::Log(detected(Detected::ProcessEnded(entry))));
+        // Reported with its count once the dead nodes are removed (`cleaned`); the run is
+        // decided now, before any later telemetry (a survivor's safe stop) is taken in.
+        child.cleaning = Some(Cleaning {
+            pid,
+            report: Some(entry),
+        });
         if let Phase::Running { t0 } = self.phase {
             self.phase = Phase::Ending {
                 t0,
@@ -739,6 +779,41 @@ impl Supervision {
         }
         self.check_all_down(out);
         self.check_ending(out);
+    }
+
+    /// The dead nodes of `process`'s incarnation `pid` are removed: its report entry goes out with
+    /// the count, or its restart is given; an ending run waiting for the last of them ends.
+    fn cleaned(&mut self, process: Process, pid: u32, cleaned: usize, out: &mut Vec<Action>) {
+        let child = &mut self.children[process.index()];
+        let Some(cleaning) = child.cleaning.take_if(|c| c.pid == pid) else {
+            return; // not a death this machine waits on (before the start, or already ended)
+        };
+        match cleaning.report {
+            Some(entry) => {
+                let entry = ProcessEnded {
+                    dead_nodes_cleaned: cleaned,
+                    ..entry
+                };
+                out.push(Action::Log(detected(Detected::ProcessEnded(entry))));
+            }
+            None => {
+                if let Some(p) = &mut child.pending {
+                    p.entry.dead_nodes_cleaned = cleaned;
+                    let waiting = matches!(child.state, State::Waiting { pid: None, .. });
+                    if waiting && !matches!(self.phase, Phase::Stopping { .. }) {
+                        p.restarted = true;
+                        out.push(Action::Restart {
+                            process,
+                            from_tick: p.from_tick,
+                        });
+                    }
+                }
+            }
+        }
+        if let Phase::Stopping { outcome } = &self.phase {
+            let outcome = outcome.clone();
+            self.stop(outcome, out);
+        }
     }
 
     /// From the injection of the kill or crash this death answers to, ms.
@@ -801,12 +876,23 @@ impl Supervision {
         }
     }
 
+    /// Ends the run with `outcome`, once no dead node is still being removed (the report holds
+    /// each death's count).
     fn stop(&mut self, outcome: Outcome, out: &mut Vec<Action>) {
+        if self.children.iter().any(|c| c.cleaning.is_some()) {
+            self.phase = Phase::Stopping { outcome };
+            return;
+        }
         self.phase = Phase::Done;
         for (i, c) in self.children.iter_mut().enumerate() {
             if let Some(p) = c.pending.take() {
+                let reaction = if p.restarted {
+                    "restarted; the run ended before it resumed"
+                } else {
+                    "to be restarted; the run ended first"
+                };
                 let entry = ProcessEnded {
-                    reaction: "restarted; the run ended before it resumed".into(),
+                    reaction: reaction.into(),
                     restart: Some(c.restarts.len()),
                     ..p.entry
                 };
@@ -906,7 +992,6 @@ mod tests {
                     cpu_s: 0.0,
                 };
                 let at = 3000 * MS;
-                let cleaned = 0;
                 feed(
                     &mut m,
                     Event::ChildExited {
@@ -914,7 +999,6 @@ mod tests {
                         pid,
                         at,
                         status,
-                        cleaned,
                     },
                 );
             }
@@ -1025,8 +1109,23 @@ mod tests {
             pid,
             at,
             status,
-            cleaned: 1,
         }
+    }
+
+    /// The answer to an unclean exit of `pid`: `cleaned` dead nodes removed.
+    fn cleaned(process: Process, pid: u32, cleaned: usize) -> Event {
+        Event::DeadNodesCleaned {
+            process,
+            pid,
+            cleaned,
+        }
+    }
+
+    /// `process` (`pid`) killed at `at`, and its one dead node removed: what both gave.
+    fn died(m: &mut Supervision, process: Process, pid: u32, at: Nanos) -> Vec<Action> {
+        let mut out = feed(m, exited(process, pid, at, killed()));
+        out.extend(feed(m, cleaned(process, pid, 1)));
+        out
     }
 
     fn stopped(out: &[Action]) -> Option<&Outcome> {
@@ -1121,10 +1220,7 @@ mod tests {
                 signal: Signal::Kill
             }
         );
-        let out = feed(
-            &mut m,
-            exited(Process::Slave, SLAVE, kill_at + 2 * MS, killed()),
-        );
+        let out = died(&mut m, Process::Slave, SLAVE, kill_at + 2 * MS);
         assert_eq!(
             out,
             vec![Action::Restart {
@@ -1168,10 +1264,132 @@ mod tests {
         assert_eq!(entry.tick, 1000);
         assert_eq!(entry.how, "killed by signal 9");
         assert_eq!(entry.detection_latency_ms, Some(2.0));
+        assert_eq!(entry.dead_nodes_cleaned, 1);
         // The new process is watched from its resumption; the old pid's news is stale.
         assert!(feed(&mut m, exited(Process::Slave, SLAVE, ready_at, killed())).is_empty());
         let out = feed(&mut m, progress(T0 + 3000 * MS, 3000));
         assert_eq!(stopped(&out), Some(&Outcome::Completed));
+    }
+
+    #[test]
+    fn a_restart_is_given_only_once_the_dead_nodes_are_removed() {
+        let mut m = started(rules());
+        let at = T0 + 500 * MS;
+        feed(&mut m, progress(at, 500));
+        // The death is taken in at once, its restart held: the new slave's ports would meet the
+        // dead one's.
+        assert!(feed(&mut m, exited(Process::Slave, SLAVE, at, killed())).is_empty());
+        // While the removal goes on the run is still watched: the master falls silent, and it
+        // is reported.
+        let mut p = Progress {
+            at: at + 150 * MS,
+            recorded: 500,
+            last_heard: [at + 150 * MS; 4],
+            next_tick: [500; 4],
+        };
+        p.last_heard[1] = at;
+        let out = feed(&mut m, Event::Progress(p));
+        assert!(
+            matches!(
+                out[..],
+                [Action::Log(FaultEntry::Detected(Detected::Silent {
+                    process: Process::Master,
+                    ..
+                }))]
+            ),
+            "{out:?}"
+        );
+        // Another incarnation's answer, or another role's, is not this death's.
+        assert!(feed(&mut m, cleaned(Process::Slave, 77, 5)).is_empty());
+        assert!(feed(&mut m, cleaned(Process::Master, SLAVE, 5)).is_empty());
+        let out = feed(&mut m, cleaned(Process::Slave, SLAVE, 3));
+        assert_eq!(
+            out,
+            vec![Action::Restart {
+                process: Process::Slave,
+                from_tick: 500
+            }]
+        );
+        // Answered once: a repeat gives nothing more.
+        assert!(feed(&mut m, cleaned(Process::Slave, SLAVE, 3)).is_empty());
+        feed(
+            &mut m,
+            Event::Spawned {
+                process: Process::Slave,
+                pid: 99,
+                at: at + 160 * MS,
+            },
+        );
+        let out = feed(
+            &mut m,
+            Event::Ready {
+                process: Process::Slave,
+                pid: 99,
+                at: at + 300 * MS,
+            },
+        );
+        assert!(matches!(out[0], Action::Resume { pid: 99, .. }), "{out:?}");
+        assert_eq!(ended(&out)[0].dead_nodes_cleaned, 3);
+    }
+
+    #[test]
+    fn a_run_that_ends_while_dead_nodes_are_removed_stops_once_their_count_is_reported() {
+        let mut r = rules();
+        r.restart = false;
+        let mut m = started(r);
+        let at = T0 + 700 * MS;
+        feed(&mut m, progress(at, 700));
+        // The operator's death decides the run's end; its entry waits for the count.
+        assert!(feed(&mut m, exited(Process::Operator, PIDS[0], at, killed())).is_empty());
+        let safe = |robot, tick| Event::RobotSafe { robot, tick };
+        assert!(feed(&mut m, safe(Process::Master, 710)).is_empty());
+        // Both robots safe: the run is over, but stops only once the count is in the report,
+        // taking nothing else in meanwhile.
+        assert!(feed(&mut m, safe(Process::Slave, 712)).is_empty());
+        assert!(!m.is_done());
+        assert!(feed(&mut m, Event::Interrupted).is_empty());
+        let out = feed(&mut m, cleaned(Process::Operator, PIDS[0], 2));
+        assert!(m.is_done());
+        let entry = ended(&out);
+        assert_eq!(entry.len(), 1, "{out:?}");
+        assert_eq!(entry[0].dead_nodes_cleaned, 2);
+        assert_eq!(entry[0].reaction, "stop the run");
+        assert_eq!(
+            reason(&out),
+            "the operator process ended (killed by signal 9) at tick 700"
+        );
+        // In the report's order: the death, then the safe states, then the end.
+        assert!(
+            matches!(
+                out[..],
+                [
+                    Action::Log(FaultEntry::Detected(Detected::ProcessEnded(_))),
+                    Action::Log(FaultEntry::Detected(Detected::FirstSafe { .. })),
+                    Action::Log(FaultEntry::Detected(Detected::FirstSafe { .. })),
+                    Action::Stop(_)
+                ]
+            ),
+            "{out:?}"
+        );
+
+        // A restart still held when the run ends is never given, and is reported as such.
+        let mut m = started(rules());
+        feed(&mut m, progress(at, 700));
+        assert!(feed(&mut m, exited(Process::Slave, SLAVE, at, killed())).is_empty());
+        let stop = Event::SafeStop {
+            robot: "master",
+            tick: 720,
+            trip: Trip::Watchdog,
+        };
+        assert!(feed(&mut m, stop).is_empty());
+        let out = feed(&mut m, cleaned(Process::Slave, SLAVE, 1));
+        assert!(!out.iter().any(|a| matches!(a, Action::Restart { .. })));
+        assert_eq!(
+            ended(&out)[0].reaction,
+            "to be restarted; the run ended first"
+        );
+        assert_eq!(ended(&out)[0].dead_nodes_cleaned, 1);
+        assert!(matches!(stopped(&out), Some(Outcome::SafeStop { .. })));
     }
 
     #[test]
@@ -1181,7 +1399,7 @@ mod tests {
         let mut m = started(r);
         let first = T0 + 500 * MS;
         feed(&mut m, progress(first, 500));
-        feed(&mut m, exited(Process::Slave, SLAVE, first, killed()));
+        died(&mut m, Process::Slave, SLAVE, first);
         feed(
             &mut m,
             Event::Spawned {
@@ -1200,7 +1418,7 @@ mod tests {
         );
         let second = T0 + 1500 * MS;
         feed(&mut m, progress(second, 1500));
-        let out = feed(&mut m, exited(Process::Slave, 99, second, killed()));
+        let out = died(&mut m, Process::Slave, 99, second);
         assert!(!out.iter().any(|a| matches!(a, Action::Restart { .. })));
         assert_eq!(ended(&out)[0].reaction, "stop the run");
         // The run goes on for the master's watchdog to show, and ends once it is safe.
@@ -1235,7 +1453,7 @@ mod tests {
         for (n, k) in [1000u64, 2500, 4000].into_iter().enumerate() {
             let at = T0 + k * MS;
             feed(&mut m, progress(at, k));
-            let out = feed(&mut m, exited(Process::Slave, pid, at, killed()));
+            let out = died(&mut m, Process::Slave, pid, at);
             assert!(
                 matches!(out[..], [Action::Restart { .. }]),
                 "restart {n}: {out:?}"
@@ -1268,7 +1486,7 @@ mod tests {
         let mut m = started(r);
         let at = T0 + 700 * MS;
         feed(&mut m, progress(at, 700));
-        let out = feed(&mut m, exited(Process::Operator, PIDS[0], at, killed()));
+        let out = died(&mut m, Process::Operator, PIDS[0], at);
         (m, at, out)
     }
 
@@ -1505,7 +1723,7 @@ mod tests {
         let mut m = started(rules());
         let at = T0 + 500 * MS;
         feed(&mut m, progress(at, 500));
-        feed(&mut m, exited(Process::Slave, SLAVE, at, killed()));
+        died(&mut m, Process::Slave, SLAVE, at);
         let out = feed(
             &mut m,
             Event::SpawnFailed {
@@ -1518,7 +1736,7 @@ mod tests {
 
         let mut m = started(rules());
         feed(&mut m, progress(at, 500));
-        feed(&mut m, exited(Process::Slave, SLAVE, at, killed()));
+        died(&mut m, Process::Slave, SLAVE, at);
         feed(
             &mut m,
             Event::Spawned {

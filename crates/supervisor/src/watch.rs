@@ -269,19 +269,21 @@ pub fn watch(
         }
         for (process, pid, end) in exited {
             let Some(status) = end else { continue };
-            // What a killed process left stays until someone removes it (milliseconds).
-            let cleaned = if status.clean() {
-                0
-            } else {
-                session.clean_dead_nodes()
-            };
             events.push_back(Event::ChildExited {
                 process,
                 pid,
                 at: now,
                 status,
-                cleaned,
             });
+            // What a killed process left stays until someone removes it (milliseconds).
+            if !status.clean() {
+                let cleaned = session.clean_dead_nodes();
+                events.push_back(Event::DeadNodesCleaned {
+                    process,
+                    pid,
+                    cleaned,
+                });
+            }
         }
         if shutdown::requested().is_some() {
             events.push_back(Event::Interrupted);
