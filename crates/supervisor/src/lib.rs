@@ -5,6 +5,7 @@
 //! It talks to the roles only through channels and process control. What it decides is in
 //! `decide` (pure); `watch` carries it out.
 
+mod cleaner;
 mod decide;
 mod launch;
 mod realtime;
@@ -248,6 +249,15 @@ fn supervise(
             }
         }
     }
+    // Before the supervisor takes SCHED_FIFO: a removal of dead nodes (tens of ms) must never
+    // hold up the watch loop, which it could at the same FIFO priority on the same CPU.
+    let mut cleaner = match cleaner::start(run_id) {
+        Ok(c) => c,
+        Err(e) => {
+            stop_all(&mut children, Duration::from_secs(2));
+            return Err(e);
+        }
+    };
     // Before the reaper starts, so that its thread inherits the policy.
     let own = realtime::supervisor(options.rt);
     realtime::say_if_refused(options.rt, &own, &children);
@@ -272,6 +282,7 @@ fn supervise(
         scenario,
         rules_of(scenario, options.site.as_ref()),
         &session,
+        &mut cleaner,
         &mut recorder,
         &mut children,
         &respawn,

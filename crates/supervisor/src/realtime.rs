@@ -9,7 +9,8 @@ use teleop_record::summary::Scheduled;
 
 /// What the supervisor itself was granted.
 pub struct Own {
-    /// Its main thread's scheduling (the reaper thread, started after, inherits it).
+    /// Its main thread's scheduling (the reaper thread, started after, inherits it; the cleaner
+    /// thread, started before, does not).
     granted: Granted,
     /// Why `mlockall` failed, if it was asked and failed.
     lock_refusal: Option<String>,

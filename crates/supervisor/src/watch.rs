@@ -19,6 +19,7 @@ use teleop_transport::service::{ChannelService, Session};
 use teleop_transport::shutdown;
 use tracing::{debug, error, info, warn};
 
+use super::cleaner::{Cleaner, Death};
 use super::decide::{Action, Event, Progress, Rules, Signal, Supervision};
 use super::launch::{RoleProcess, spawn, spawn_link};
 use super::recorder::Recorder;
@@ -78,12 +79,14 @@ pub struct Watched {
 }
 
 /// Watches the run from the four freshly spawned `children` until it ends; `channels` are the
-/// run's channel services, in `Channel::ALL` order, looked at for foreign publishers.
+/// run's channel services, in `Channel::ALL` order, looked at for foreign publishers; `cleaner`
+/// removes what each unclean death left in iceoryx2.
 #[allow(clippy::too_many_arguments)] // one call, from `supervise`
 pub fn watch(
     scenario: &Scenario,
     rules: Rules,
     session: &Session,
+    cleaner: &mut Cleaner,
     recorder: &mut Recorder,
     children: &mut [RoleProcess],
     respawn: &Respawn,
@@ -112,8 +115,8 @@ pub fn watch(
     let started = Instant::now();
     let mut next_interval = Duration::from_secs(1);
     while !machine.is_done() {
-        // Woken by a ready word or the reaper (both notify the inbox event), a signal, or the
-        // recorder's pace.
+        // Woken by a ready word, the reaper or the cleaner (all notify the inbox event), a
+        // signal, or the recorder's pace.
         control.ready.wait_wakeup(Some(DRAIN_EVERY_NS));
         let now = monotonic_ns();
         // Reaped before the drain: whatever a dead child published is read below.
@@ -267,23 +270,35 @@ pub fn watch(
                 trip: s.trip,
             });
         }
+        // Taken before this wake-up's deaths are handed over: each answer follows its exit.
+        for (death, cleaned) in cleaner.answers() {
+            let cleaned = cleaned.unwrap_or_else(|| {
+                // A restart must still not meet the dead node's ports.
+                warn!(
+                    process = death.process.name(),
+                    "the cleaner thread has ended: removing the dead nodes on the watch"
+                );
+                session.clean_dead_nodes()
+            });
+            events.push_back(Event::DeadNodesCleaned {
+                process: death.process,
+                pid: death.pid,
+                cleaned,
+            });
+        }
         for (process, pid, end) in exited {
             let Some(status) = end else { continue };
+            // What a killed process left stays until someone removes it: tens of ms, which
+            // this loop does not wait for (the machine holds a restart until the answer).
+            if !status.clean() {
+                cleaner.hand(Death { process, pid });
+            }
             events.push_back(Event::ChildExited {
                 process,
                 pid,
                 at: now,
                 status,
             });
-            // What a killed process left stays until someone removes it (milliseconds).
-            if !status.clean() {
-                let cleaned = session.clean_dead_nodes();
-                events.push_back(Event::DeadNodesCleaned {
-                    process,
-                    pid,
-                    cleaned,
-                });
-            }
         }
         if shutdown::requested().is_some() {
             events.push_back(Event::Interrupted);

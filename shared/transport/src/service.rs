@@ -87,7 +87,7 @@ pub fn remove_run_files(run_id: u64) {
 }
 
 /// Notifiers of a shared event (`SUPERVISOR_INBOX`): every role saying it is ready and the
-/// supervisor's reaper.
+/// supervisor's reaper and cleaner.
 const INBOX_NOTIFIERS: usize = 16;
 /// Listeners of a shared event.
 const INBOX_LISTENERS: usize = 6;
