@@ -307,6 +307,7 @@ fn the_chain_per_tick_algorithms_allocate_nothing() {
     let mut data = ChainData::new(&chain);
     let (q, qd, qdd) = (rng.vector(7, 2.0), rng.vector(7, 2.0), rng.vector(7, 4.0));
     let (q, qd, qdd) = (q.as_slice(), qd.as_slice(), qdd.as_slice());
+    let pi = chain.parameters();
     let counted = allocation_counter::measure(|| {
         chain.forward_kinematics(&mut data, q);
         chain.jacobian(&mut data, q);
@@ -316,6 +317,78 @@ fn the_chain_per_tick_algorithms_allocate_nothing() {
         chain.gravity_torques(&mut data, q);
         chain.crba(&mut data, q);
         chain.regressor(&mut data, q, qd, qdd);
+        chain.regressor_split(&mut data, q, qd, qdd, qd);
+        chain.jdot_times(&mut data, q, qd, qdd);
+        chain.rnea_with(&mut data, &pi, q, qd, qdd);
+        chain.nonlinear_effects_with(&mut data, &pi, q, qd);
+        chain.gravity_torques_with(&mut data, &pi, q);
+        chain.crba_with(&mut data, &pi, q);
     });
     assert_eq!(counted.count_total, 0, "{counted:?}");
+}
+
+/// `∂M/∂q_k` by central differences, for each `k`.
+fn mass_derivatives(chain: &Chain, q: &DVector<f64>) -> Vec<nalgebra::DMatrix<f64>> {
+    let (n, h) = (chain.dof(), 1e-6);
+    let mut data = ChainData::new(chain);
+    (0..n)
+        .map(|k| {
+            let mut plus = q.clone();
+            plus[k] += h;
+            let mut minus = q.clone();
+            minus[k] -= h;
+            let mp = chain.crba(&mut data, plus.as_slice()).clone();
+            let mm = chain.crba(&mut data, minus.as_slice()).clone();
+            (mp - mm) / (2.0 * h)
+        })
+        .collect()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(32))]
+
+    /// The split regressor is the Christoffel factorisation: `Y(q, q̇, q̇_r, q̈_r) π − M q̈_r − g`
+    /// equals `Σ Γ_ijk q̇_k q̇_r,j` with `Γ` from finite differences of `M`, so `Ṁ − 2C` is
+    /// skew-symmetric; `q̇_r = q̇` is the plain regressor; and `J̇ u` matches differences of `J`.
+    #[test]
+    fn the_split_regressor_is_christoffel_and_jdot_times_differentiates_j(
+        seed in any::<u64>(), n in 1usize..8,
+    ) {
+        let mut rng = Rng(seed);
+        let chain = random_chain(&mut rng, n);
+        let mut data = ChainData::new(&chain);
+        let pi = DVector::from_vec(chain.parameters());
+        let (q, qd) = (rng.vector(n, 2.0), rng.vector(n, 2.0));
+        let (qdr, qddr) = (rng.vector(n, 2.0), rng.vector(n, 4.0));
+        let tau = chain.regressor_split(&mut data, q.as_slice(), qd.as_slice(), qdr.as_slice(), qddr.as_slice()) * &pi;
+        let m = chain.crba(&mut data, q.as_slice()).clone();
+        let g = chain.gravity_torques(&mut data, q.as_slice()).clone();
+        let c_qdr = &tau - &m * &qddr - &g;
+        let d = mass_derivatives(&chain, &q);
+        let mdot = |x: &DVector<f64>| d.iter().zip(x.iter()).fold(nalgebra::DMatrix::zeros(n, n), |acc, (dk, xk)| acc + dk * *xk);
+        let third = DVector::from_fn(n, |i, _| qdr.dot(&(&d[i] * &qd)));
+        let christoffel = (mdot(&qd) * &qdr + mdot(&qdr) * &qd - third) * 0.5;
+        let scale = 1.0 + christoffel.amax();
+        prop_assert!((&c_qdr - &christoffel).amax() < 1e-6 * scale, "{c_qdr} vs {christoffel}");
+
+        let same = chain.regressor_split(&mut data, q.as_slice(), qd.as_slice(), qd.as_slice(), qddr.as_slice()).clone();
+        let plain = chain.regressor(&mut data, q.as_slice(), qd.as_slice(), qddr.as_slice()).clone();
+        prop_assert!((same - plain).amax() < 1e-10);
+
+        let crba = chain.crba_with(&mut data, &chain.parameters(), q.as_slice()).clone();
+        prop_assert_eq!(crba, m);
+        let rnea = chain.rnea_with(&mut data, &chain.parameters(), q.as_slice(), qd.as_slice(), qddr.as_slice()).clone();
+        let own = chain.rnea(&mut data, q.as_slice(), qd.as_slice(), qddr.as_slice()).clone();
+        prop_assert_eq!(rnea, own);
+
+        let h = 1e-6;
+        let jp = chain.jacobian(&mut data, (&q + &qd * h).as_slice()).clone();
+        let jm = chain.jacobian(&mut data, (&q - &qd * h).as_slice()).clone();
+        let by_differences = (jp - jm) / (2.0 * h) * &qdr;
+        let jdu = chain.jdot_times(&mut data, q.as_slice(), qd.as_slice(), qdr.as_slice());
+        prop_assert!((DVector::from_column_slice(jdu.as_slice()) - by_differences).amax() < 1e-6 * (1.0 + jdu.amax()));
+        let jdqd = *chain.jdot_qdot(&mut data, q.as_slice(), qd.as_slice());
+        let jdu_qd = chain.jdot_times(&mut data, q.as_slice(), qd.as_slice(), qd.as_slice());
+        prop_assert!((jdqd - jdu_qd).amax() < 1e-12 * (1.0 + jdqd.amax()));
+    }
 }

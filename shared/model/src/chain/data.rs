@@ -19,6 +19,9 @@ pub struct ChainData {
     pub(crate) tip: Pose,
     /// Body velocities `v_i`, in joint frame `i`.
     pub(crate) velocity: Vec<Motion>,
+    /// Body reference velocities `w_i` from a reference joint velocity `q̇_r`, in joint frame
+    /// `i` (`regressor_split`).
+    pub(crate) reference_velocity: Vec<Motion>,
     /// Body accelerations `a_i`, in joint frame `i` (gravity's included where an algorithm
     /// says so).
     pub(crate) acceleration: Vec<Motion>,
@@ -49,6 +52,7 @@ impl ChainData {
             world: vec![Pose::IDENTITY; n],
             tip: Pose::IDENTITY,
             velocity: vec![Motion::ZERO; n],
+            reference_velocity: vec![Motion::ZERO; n],
             acceleration: vec![Motion::ZERO; n],
             force: vec![Force::ZERO; n],
             composite: vec![Inertia::ZERO; n],

@@ -3,18 +3,55 @@
 //! joint-space inertia `M(q)` by the composite-rigid-body algorithm.
 //!
 //! Both are Featherstone's (RBDA, §5.3 and §6.2) in body coordinates, as Pinocchio computes them.
+//! The `_with` variants run the same arithmetic on other inertial parameters than the chain's own
+//! (an adaptive controller's estimates `π̂`, docs/model.md §9), so that `M̂` and `ĉ` need no
+//! second `Chain`.
 
 use nalgebra::{DMatrix, DVector, Vector3};
 
 use super::data::ChainData;
 use super::model::Chain;
-use super::spatial::Motion;
+use super::spatial::{Inertia, Motion};
 
 /// Where RNEA's torques go.
 #[derive(Clone, Copy)]
 enum Out {
     Tau,
     Gravity,
+}
+
+/// Whose inertias an algorithm uses: the chain's own, or a parameter vector in
+/// `Chain::parameters()`'s order (10 per body).
+#[derive(Clone, Copy)]
+enum Bodies<'p> {
+    Own,
+    Parameters(&'p [f64]),
+}
+
+impl Bodies<'_> {
+    /// Body `i`'s inertia.
+    fn inertia(&self, chain: &Chain, i: usize) -> Inertia {
+        match self {
+            Bodies::Own => chain.joints()[i].inertia,
+            Bodies::Parameters(pi) => {
+                let body: &[f64; 10] = pi[10 * i..10 * i + 10]
+                    .try_into()
+                    .expect("ten parameters per body");
+                Inertia::from_parameters(body)
+            }
+        }
+    }
+}
+
+/// Panics unless `pi` has ten parameters per joint of `chain`: a programming error.
+fn check_parameters(chain: &Chain, pi: &[f64]) {
+    assert_eq!(
+        pi.len(),
+        10 * chain.dof(),
+        "{} inertial parameters for {} joints",
+        pi.len(),
+        chain.dof()
+    );
 }
 
 impl Chain {
@@ -60,11 +97,13 @@ impl Chain {
         qd: Option<&[f64]>,
         qdd: Option<&[f64]>,
         out: Out,
+        bodies: Bodies,
     ) {
         self.local_poses(data, q);
         self.motions(data, qd, qdd);
-        for (i, joint) in self.joints().iter().enumerate() {
-            let (v, a, inertia) = (&data.velocity[i], &data.acceleration[i], &joint.inertia);
+        for i in 0..self.dof() {
+            let inertia = &bodies.inertia(self, i);
+            let (v, a) = (&data.velocity[i], &data.acceleration[i]);
             let f = inertia.mul_motion(a);
             data.force[i] = match qd {
                 Some(_) => f.add(&v.cross_force(&inertia.mul_motion(v))),
@@ -93,7 +132,7 @@ impl Chain {
         qdd: &[f64],
     ) -> &'d DVector<f64> {
         super::check(self, data, &[q, qd, qdd]);
-        self.newton_euler(data, q, Some(qd), Some(qdd), Out::Tau);
+        self.newton_euler(data, q, Some(qd), Some(qdd), Out::Tau, Bodies::Own);
         &data.tau
     }
 
@@ -105,14 +144,14 @@ impl Chain {
         qd: &[f64],
     ) -> &'d DVector<f64> {
         super::check(self, data, &[q, qd]);
-        self.newton_euler(data, q, Some(qd), None, Out::Tau);
+        self.newton_euler(data, q, Some(qd), None, Out::Tau, Bodies::Own);
         &data.tau
     }
 
     /// `g(q)`: RNEA at `q̇ = q̈ = 0` (Pinocchio's `computeGeneralizedGravity`).
     pub fn gravity_torques<'d>(&self, data: &'d mut ChainData, q: &[f64]) -> &'d DVector<f64> {
         super::check(self, data, &[q]);
-        self.newton_euler(data, q, None, None, Out::Gravity);
+        self.newton_euler(data, q, None, None, Out::Gravity, Bodies::Own);
         &data.gravity
     }
 
@@ -122,10 +161,82 @@ impl Chain {
     /// `F ← ʲ⁻¹X*_j F`, `M_ij = M_ji = S_jᵀ F` (RBDA eq. 6.17–6.20).
     pub fn crba<'d>(&self, data: &'d mut ChainData, q: &[f64]) -> &'d DMatrix<f64> {
         super::check(self, data, &[q]);
+        self.composite_rigid_body(data, q, Bodies::Own);
+        &data.mass
+    }
+
+    /// `τ = M̂ q̈ + Ĉ q̇ + ĝ` by RNEA with the inertial parameters `pi` (10 per body, in
+    /// `parameters()`'s order) in place of the chain's own, into `tau()`. `pi` need not be
+    /// physically consistent: the arithmetic is linear in it (`= Y(q, q̇, q̈) pi`).
+    pub fn rnea_with<'d>(
+        &self,
+        data: &'d mut ChainData,
+        pi: &[f64],
+        q: &[f64],
+        qd: &[f64],
+        qdd: &[f64],
+    ) -> &'d DVector<f64> {
+        super::check(self, data, &[q, qd, qdd]);
+        check_parameters(self, pi);
+        self.newton_euler(
+            data,
+            q,
+            Some(qd),
+            Some(qdd),
+            Out::Tau,
+            Bodies::Parameters(pi),
+        );
+        &data.tau
+    }
+
+    /// `Ĉ q̇ + ĝ` with the parameters `pi`, into `tau()`.
+    pub fn nonlinear_effects_with<'d>(
+        &self,
+        data: &'d mut ChainData,
+        pi: &[f64],
+        q: &[f64],
+        qd: &[f64],
+    ) -> &'d DVector<f64> {
+        super::check(self, data, &[q, qd]);
+        check_parameters(self, pi);
+        self.newton_euler(data, q, Some(qd), None, Out::Tau, Bodies::Parameters(pi));
+        &data.tau
+    }
+
+    /// `ĝ(q)` with the parameters `pi`, into `gravity()`.
+    pub fn gravity_torques_with<'d>(
+        &self,
+        data: &'d mut ChainData,
+        pi: &[f64],
+        q: &[f64],
+    ) -> &'d DVector<f64> {
+        super::check(self, data, &[q]);
+        check_parameters(self, pi);
+        self.newton_euler(data, q, None, None, Out::Gravity, Bodies::Parameters(pi));
+        &data.gravity
+    }
+
+    /// `M̂(q)` by CRBA with the parameters `pi` in place of the chain's own, into
+    /// `mass_matrix()`. Symmetric; positive definite only if `pi` is physically plausible enough
+    /// (a controller checks with a Cholesky factorisation).
+    pub fn crba_with<'d>(
+        &self,
+        data: &'d mut ChainData,
+        pi: &[f64],
+        q: &[f64],
+    ) -> &'d DMatrix<f64> {
+        super::check(self, data, &[q]);
+        check_parameters(self, pi);
+        self.composite_rigid_body(data, q, Bodies::Parameters(pi));
+        &data.mass
+    }
+
+    /// CRBA's two passes into `data.mass`, with the inertias of `bodies`.
+    fn composite_rigid_body(&self, data: &mut ChainData, q: &[f64], bodies: Bodies) {
         self.local_poses(data, q);
         let joints = self.joints();
-        for (composite, joint) in data.composite.iter_mut().zip(joints) {
-            *composite = joint.inertia;
+        for (i, composite) in data.composite.iter_mut().enumerate() {
+            *composite = bodies.inertia(self, i);
         }
         for i in (0..joints.len()).rev() {
             let subspace = joints[i].subspace();
@@ -142,6 +253,5 @@ impl Chain {
                 data.composite[i - 1] = data.composite[i - 1].add(&carried);
             }
         }
-        &data.mass
     }
 }

@@ -1,5 +1,6 @@
 //! Kinematics of a `Chain`: the joint frames and the tip in the root frame, the tip's Jacobian
-//! and its velocity-product acceleration `J̇ q̇` (docs/model.md §8.2).
+//! and its velocity-product acceleration `J̇ q̇` (docs/model.md §8.2), and `J̇ u` for any joint
+//! velocity `u` (a reference velocity, docs/model.md §9.5).
 //!
 //! The Jacobian is Pinocchio's `LOCAL_WORLD_ALIGNED` one at the tip frame, rows `(linear,
 //! angular)`: `J q̇ = (ṗ_tip, ω_tip)` in root-frame axes.
@@ -78,5 +79,43 @@ impl Chain {
         data.jdot_qdot.fixed_rows_mut::<3>(0).copy_from(&linear);
         data.jdot_qdot.fixed_rows_mut::<3>(3).copy_from(&angular);
         &data.jdot_qdot
+    }
+
+    /// `J̇(q, q̇) u`: the time derivative of the tip Jacobian along the motion `q̇`, applied to
+    /// the joint velocity `u` (`u = q̇` gives `jdot_qdot`). With `w_i` the body velocities that
+    /// `u` would give, their coordinates in the moving body frames change as
+    /// `ẇ_i = ⁱX_{i−1} ẇ_{i−1} + w_i × S_i q̇_i` (from `d/dt ⁱX_{i−1} = −(S_i q̇_i)× ⁱX_{i−1}`),
+    /// and `J u = (R w_lin, R w_ang)` at the tip, whose axes turn at the tip's angular velocity
+    /// `ω`, gives `J̇ u = (R (ẇ_lin + ω × w_lin), R (ẇ_ang + ω × w_ang))`.
+    pub fn jdot_times(
+        &self,
+        data: &mut ChainData,
+        q: &[f64],
+        qd: &[f64],
+        u: &[f64],
+    ) -> Vector6<f64> {
+        super::check(self, data, &[qd, u]);
+        self.forward_kinematics(data, q);
+        let (mut v, mut w, mut wd) = (Motion::ZERO, Motion::ZERO, Motion::ZERO);
+        for (((joint, local), &qdi), &ui) in self.joints().iter().zip(&data.local).zip(qd).zip(u) {
+            let s = joint.subspace();
+            let vj = s.scaled(qdi);
+            v = local.inv_act_motion(&v).add(&vj);
+            w = local.inv_act_motion(&w).add(&s.scaled(ui));
+            wd = local.inv_act_motion(&wd).add(&w.cross_motion(&vj));
+        }
+        let tip = self.tip();
+        let (v, w, wd) = (
+            tip.inv_act_motion(&v),
+            tip.inv_act_motion(&w),
+            tip.inv_act_motion(&wd),
+        );
+        let r = &data.tip.rotation;
+        let linear = r * (wd.linear + v.angular.cross(&w.linear));
+        let angular = r * (wd.angular + v.angular.cross(&w.angular));
+        let mut out = Vector6::zeros();
+        out.fixed_rows_mut::<3>(0).copy_from(&linear);
+        out.fixed_rows_mut::<3>(3).copy_from(&angular);
+        out
     }
 }

@@ -21,7 +21,7 @@ pub mod spatial;
 
 pub use data::ChainData;
 pub use model::{Chain, ChainError, Joint, JointKind, Limits, STANDARD_GRAVITY};
-pub use regressor::{BodyRegressor, body_regressor};
+pub use regressor::{BodyRegressor, body_regressor, body_regressor_split};
 pub use spatial::{Force, Inertia, Motion, Pose};
 
 /// Panics unless `data` was made for `chain` and every vector has one entry per joint: a

@@ -5,8 +5,12 @@
 //! Body `i`'s spatial force `f_i = I_i a_i + v_i ×* I_i v_i` is `B(v_i, a_i) π_i` with a 6 × 10
 //! `B`; joint `j ≤ i` carries its share `S_jᵀ ʲX*_i f_i`, so block `(j, i)` of `Y` is
 //! `S_jᵀ ʲX*_i B(v_i, a_i)` and the blocks with `j > i` are zero.
+//!
+//! `regressor_split` is the same with the velocity taken apart, `Y(q, q̇, q̇_r, q̈_r) π =
+//! M q̈_r + C(q, q̇) q̇_r + g` with the Christoffel factorisation `C` (`Ṁ − 2C` skew-symmetric),
+//! which a Slotine–Li controller needs (docs/model.md §9.5).
 
-use nalgebra::{DMatrix, Matrix3x6, SMatrix, Vector3};
+use nalgebra::{DMatrix, Matrix3x6, Matrix6, SMatrix, Vector3};
 
 use super::data::ChainData;
 use super::model::{Chain, JointKind};
@@ -46,6 +50,44 @@ pub fn body_regressor(v: &Motion, a: &Motion) -> BodyRegressor {
     b.fixed_view_mut::<3, 6>(3, 4)
         .copy_from(&(inertia_action(alpha) + sw * inertia_action(w)));
     b
+}
+
+/// `A(x)` with `A(x) π = I x = (m x_lin − h × x_ang, I_o x_ang + h × x_lin)` for the body's
+/// inertia `I` of parameters `π`.
+fn inertia_regressor(x: &Motion) -> BodyRegressor {
+    let mut a = BodyRegressor::zeros();
+    a.fixed_view_mut::<3, 1>(0, 0).copy_from(&x.linear);
+    a.fixed_view_mut::<3, 3>(0, 1).copy_from(&skew(&x.angular));
+    a.fixed_view_mut::<3, 3>(3, 1)
+        .copy_from(&(-skew(&x.linear)));
+    a.fixed_view_mut::<3, 6>(3, 4)
+        .copy_from(&inertia_action(&x.angular));
+    a
+}
+
+/// The 6 × 6 matrix of `f ↦ u ×* f = (ω × f, ω × n + v × f)`.
+fn force_cross(u: &Motion) -> Matrix6<f64> {
+    let (sv, sw) = (skew(&u.linear), skew(&u.angular));
+    let mut x = Matrix6::zeros();
+    x.fixed_view_mut::<3, 3>(0, 0).copy_from(&sw);
+    x.fixed_view_mut::<3, 3>(3, 0).copy_from(&sv);
+    x.fixed_view_mut::<3, 3>(3, 3).copy_from(&sw);
+    x
+}
+
+/// The body regressor of the split velocities: `B π = I a + ½ (v ×* I w + I (v × w) + w ×* I v)`
+/// for the body's actual velocity `v`, reference velocity `w` and reference acceleration `a`.
+///
+/// The bracket is `B(v) w` with `B(v) = ½ (v×* I + I v× + (I v)×̄*)`, `(I v)×̄* w = w ×* I v`:
+/// `B(v) v = v ×* I v` (so `w = v` is `body_regressor`), and `B(v)` is skew-symmetric
+/// (`(v×* I)ᵀ = −I v×` and `(f×̄*)ᵀ = −f×̄*`), which makes the chain's `Ṁ − 2C` skew.
+pub fn body_regressor_split(v: &Motion, w: &Motion, a: &Motion) -> BodyRegressor {
+    let half = 0.5;
+    inertia_regressor(a)
+        + (force_cross(v) * inertia_regressor(w)
+            + inertia_regressor(&v.cross_motion(w))
+            + force_cross(w) * inertia_regressor(v))
+            * half
 }
 
 /// `ᵖX*_c B`, column by column: `(R f, R n + p × R f)`.
@@ -91,5 +133,69 @@ impl Chain {
             }
         }
         &data.regressor
+    }
+
+    /// `Y(q, q̇, q̇_r, q̈_r)`, n × 10 n, into `regressor()`: `Y π = M(q) q̈_r + C(q, q̇) q̇_r + g(q)`
+    /// with the factorisation `C` of `body_regressor_split`, for which `Ṁ − 2C` is
+    /// skew-symmetric and `C(q, q̇) q̇` is RNEA's. `q̇_r = q̇` gives `regressor`. Forward pass:
+    /// `v_i` from `q̇`, `w_i = ⁱX_{i−1} w_{i−1} + S_i q̇_{r,i}` and
+    /// `a_i = ⁱX_{i−1} a_{i−1} + S_i q̈_{r,i} + w_i × S_i q̇_i` (that is `J_i q̈_r + J̇_i q̇_r`, body
+    /// Jacobians in body coordinates; gravity as the root's acceleration).
+    pub fn regressor_split<'d>(
+        &self,
+        data: &'d mut ChainData,
+        q: &[f64],
+        qd: &[f64],
+        qd_r: &[f64],
+        qdd_r: &[f64],
+    ) -> &'d DMatrix<f64> {
+        super::check(self, data, &[q, qd, qd_r, qdd_r]);
+        self.local_poses(data, q);
+        let (mut v, mut w, mut a) = (Motion::ZERO, Motion::ZERO, self.root_acceleration());
+        for (i, joint) in self.joints().iter().enumerate() {
+            let local = &data.local[i];
+            let s = joint.subspace();
+            let vj = s.scaled(qd[i]);
+            v = local.inv_act_motion(&v).add(&vj);
+            w = local.inv_act_motion(&w).add(&s.scaled(qd_r[i]));
+            a = local
+                .inv_act_motion(&a)
+                .add(&s.scaled(qdd_r[i]))
+                .add(&w.cross_motion(&vj));
+            data.velocity[i] = v;
+            data.reference_velocity[i] = w;
+            data.acceleration[i] = a;
+        }
+        let joints = self.joints();
+        data.regressor.fill(0.0);
+        for i in 0..joints.len() {
+            let mut b = body_regressor_split(
+                &data.velocity[i],
+                &data.reference_velocity[i],
+                &data.acceleration[i],
+            );
+            self.carry_down(data, i, &mut b);
+        }
+        &data.regressor
+    }
+
+    /// Body `i`'s regressor `b` carried to each joint `j ≤ i`: block `(j, i)` of `Y` is
+    /// `S_jᵀ ʲX*_i b`.
+    fn carry_down(&self, data: &mut ChainData, i: usize, b: &mut BodyRegressor) {
+        let joints = self.joints();
+        for j in (0..=i).rev() {
+            // S_jᵀ picks the moment (revolute) or the force (prismatic) along the axis.
+            let rows = match joints[j].kind {
+                JointKind::Revolute => b.fixed_view::<3, 10>(3, 0),
+                JointKind::Prismatic => b.fixed_view::<3, 10>(0, 0),
+            };
+            let share = joints[j].axis.transpose() * rows;
+            data.regressor
+                .fixed_view_mut::<1, 10>(j, 10 * i)
+                .copy_from(&share);
+            if j > 0 {
+                *b = force_to_parent(&data.local[j], b);
+            }
+        }
     }
 }
