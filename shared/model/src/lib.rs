@@ -10,6 +10,7 @@
 pub mod arm;
 pub mod baseline;
 pub mod chain;
+pub mod chain_plant;
 pub mod contact;
 pub mod controller;
 pub mod gains;
@@ -24,4 +25,5 @@ pub mod robot;
 pub mod safety;
 pub mod signals;
 pub mod step;
+pub mod task;
 pub mod task_space;

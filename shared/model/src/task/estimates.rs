@@ -1,0 +1,187 @@
+//! The estimated inertial parameters `π̂` of one arm (docs/model.md §9.4): a box projection
+//! around `π̂(0)` and a guard that refuses a step after which `M̂` is no longer positive definite.
+//!
+//! A box keeps each parameter within bounds but not the bodies physically consistent, so `M̂` can
+//! lose definiteness inside it; the guard catches that with the Cholesky factorisation that the
+//! controller needs anyway.
+
+use nalgebra::{DMatrix, DVector};
+
+use super::linalg::cholesky_in_place;
+use crate::chain::{Chain, ChainData};
+
+/// Per-parameter bounds `[lower, upper]` on `π̂` (10 per body, `Chain::parameters()`'s order).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ParameterBounds {
+    /// Lowest value of each parameter.
+    pub lower: Vec<f64>,
+    /// Highest value of each parameter.
+    pub upper: Vec<f64>,
+}
+
+impl ParameterBounds {
+    /// A box around `nominal`: each parameter within `± relative · s` of its nominal value, with
+    /// `s` the largest magnitude among the nominal parameters of its kind in its body (the mass;
+    /// the three first moments; the six rotational inertias), or of its kind in the whole chain
+    /// where the body has none of that kind, so that a zero nominal (a centre of mass on an axis)
+    /// can still move. Each mass is kept at `mass_floor` times its nominal value or more.
+    pub fn around(nominal: &[f64], relative: f64, mass_floor: f64) -> ParameterBounds {
+        assert!(nominal.len().is_multiple_of(10), "ten parameters per body");
+        const KINDS: [std::ops::Range<usize>; 3] = [0..1, 1..4, 4..10];
+        let largest = |body: &[f64], kind: &std::ops::Range<usize>| {
+            body[kind.clone()]
+                .iter()
+                .fold(0.0f64, |a, b| a.max(b.abs()))
+        };
+        let chain_wide: Vec<f64> = KINDS
+            .iter()
+            .map(|k| {
+                nominal
+                    .chunks_exact(10)
+                    .map(|b| largest(b, k))
+                    .fold(0.0, f64::max)
+            })
+            .collect();
+        let (mut lower, mut upper) = (nominal.to_vec(), nominal.to_vec());
+        for (b, body) in nominal.chunks_exact(10).enumerate() {
+            for (kind, wide) in KINDS.iter().zip(&chain_wide) {
+                let own = largest(body, kind);
+                let width = relative * if own > 0.0 { own } else { *wide };
+                for k in kind.clone() {
+                    lower[10 * b + k] -= width;
+                    upper[10 * b + k] += width;
+                }
+            }
+            lower[10 * b] = lower[10 * b].max(mass_floor * body[0]);
+        }
+        ParameterBounds { lower, upper }
+    }
+
+    /// `pi` clamped into the box.
+    pub fn project(&self, pi: &mut [f64]) {
+        for ((p, lo), hi) in pi.iter_mut().zip(&self.lower).zip(&self.upper) {
+            *p = p.clamp(*lo, *hi);
+        }
+    }
+
+    /// Whether `pi` is inside the box.
+    pub fn contains(&self, pi: &[f64]) -> bool {
+        pi.iter()
+            .zip(&self.lower)
+            .zip(&self.upper)
+            .all(|((p, lo), hi)| (lo..=hi).contains(&p))
+    }
+}
+
+/// `π̂(k)` with its start, bounds and guard.
+#[derive(Debug, Clone)]
+pub struct Estimates {
+    current: DVector<f64>,
+    initial: DVector<f64>,
+    candidate: DVector<f64>,
+    bounds: ParameterBounds,
+    /// `M̂(candidate, q)`, factored by the guard.
+    mass: DMatrix<f64>,
+    refused: u64,
+}
+
+impl Estimates {
+    /// `π̂(0) = initial` within `bounds` (a programming error otherwise), for an arm of
+    /// `initial.len() / 10` bodies.
+    pub fn new(initial: &[f64], bounds: ParameterBounds) -> Estimates {
+        let p = initial.len();
+        assert!(p.is_multiple_of(10), "ten parameters per body");
+        assert!(
+            bounds.lower.len() == p && bounds.upper.len() == p,
+            "bounds for {p} parameters"
+        );
+        assert!(bounds.contains(initial), "π̂(0) outside its bounds");
+        let n = p / 10;
+        Estimates {
+            current: DVector::from_column_slice(initial),
+            initial: DVector::from_column_slice(initial),
+            candidate: DVector::zeros(p),
+            bounds,
+            mass: DMatrix::zeros(n, n),
+            refused: 0,
+        }
+    }
+
+    /// `π̂(k)`.
+    pub fn current(&self) -> &[f64] {
+        self.current.as_slice()
+    }
+
+    /// `π̂(0)`.
+    pub fn initial(&self) -> &[f64] {
+        self.initial.as_slice()
+    }
+
+    /// The box.
+    pub fn bounds(&self) -> &ParameterBounds {
+        &self.bounds
+    }
+
+    /// Steps refused by the guard so far.
+    pub fn refused(&self) -> u64 {
+        self.refused
+    }
+
+    /// Resumes from `pi` (a restarted process), projected into the box. Definiteness is checked
+    /// at the next step, where a state is known.
+    pub fn set(&mut self, pi: &[f64]) {
+        self.current.copy_from_slice(pi);
+        self.bounds.project(self.current.as_mut_slice());
+    }
+
+    /// `π̂(k+1) = proj(π̂(k) − step)`, unless `M̂(π̂(k+1), q)` fails its Cholesky factorisation:
+    /// then the step is refused, `π̂` kept and the refusal counted. Returns whether it was taken.
+    pub fn advance(
+        &mut self,
+        chain: &Chain,
+        data: &mut ChainData,
+        q: &[f64],
+        step: &DVector<f64>,
+    ) -> bool {
+        self.candidate.copy_from(&self.current);
+        self.candidate -= step;
+        self.bounds.project(self.candidate.as_mut_slice());
+        self.mass
+            .copy_from(chain.crba_with(data, self.candidate.as_slice(), q));
+        if cholesky_in_place(&mut self.mass) {
+            std::mem::swap(&mut self.current, &mut self.candidate);
+            true
+        } else {
+            self.refused += 1;
+            false
+        }
+    }
+
+    /// `π̂(k+1) = proj(π̂(k) − step)` with no guard: for a law whose `M̂` does not depend on `π̂`
+    /// (Remark 2's `M̂ = M(π̂(0))`).
+    pub fn advance_unguarded(&mut self, step: &DVector<f64>) {
+        self.current -= step;
+        self.bounds.project(self.current.as_mut_slice());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_box_scales_by_kind_and_keeps_a_mass_floor() {
+        // One body: mass 2, first moment (0.4, 0, 0), inertias diag(0, 0.1, 0.1).
+        let nominal = [2.0, 0.4, 0.0, 0.0, 0.0, 0.0, 0.1, 0.0, 0.0, 0.1];
+        let b = ParameterBounds::around(&nominal, 0.5, 0.25);
+        assert_eq!(b.lower[0], 1.0);
+        assert_eq!(b.upper[0], 3.0);
+        assert_eq!((b.lower[2], b.upper[2]), (-0.2, 0.2));
+        assert_eq!((b.lower[5], b.upper[5]), (-0.05, 0.05));
+        let tight = ParameterBounds::around(&nominal, 2.0, 0.25);
+        assert_eq!(tight.lower[0], 0.5);
+        let mut pi = [9.0; 10];
+        b.project(&mut pi);
+        assert!(b.contains(&pi) && pi[0] == 3.0);
+    }
+}
