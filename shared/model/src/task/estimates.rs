@@ -24,10 +24,13 @@ impl ParameterBounds {
     /// `s` the largest magnitude among the nominal parameters of its kind in its body (the mass;
     /// the three first moments; the six rotational inertias), or of its kind in the whole chain
     /// where the body has none of that kind, so that a zero nominal (a centre of mass on an axis)
-    /// can still move. Each mass is kept at `mass_floor` times its nominal value or more.
-    pub fn around(nominal: &[f64], relative: f64, mass_floor: f64) -> ParameterBounds {
+    /// can still move. Each mass and each diagonal rotational inertia (`Ixx`, `Iyy`, `Izz`, which a
+    /// positive-definite body needs positive) is kept at `floor` times its nominal value or more.
+    pub fn around(nominal: &[f64], relative: f64, floor: f64) -> ParameterBounds {
         assert!(nominal.len().is_multiple_of(10), "ten parameters per body");
         const KINDS: [std::ops::Range<usize>; 3] = [0..1, 1..4, 4..10];
+        // m, Ixx, Iyy, Izz in Pinocchio's order.
+        const DIAGONAL: [usize; 4] = [0, 4, 6, 9];
         let largest = |body: &[f64], kind: &std::ops::Range<usize>| {
             body[kind.clone()]
                 .iter()
@@ -52,7 +55,9 @@ impl ParameterBounds {
                     upper[10 * b + k] += width;
                 }
             }
-            lower[10 * b] = lower[10 * b].max(mass_floor * body[0]);
+            for k in DIAGONAL {
+                lower[10 * b + k] = lower[10 * b + k].max(floor * body[k]);
+            }
         }
         ParameterBounds { lower, upper }
     }
@@ -178,6 +183,10 @@ mod tests {
         assert_eq!(b.upper[0], 3.0);
         assert_eq!((b.lower[2], b.upper[2]), (-0.2, 0.2));
         assert_eq!((b.lower[5], b.upper[5]), (-0.05, 0.05));
+        // Ixx's nominal is 0: its floor is 0, not below.
+        assert_eq!((b.lower[4], b.upper[4]), (0.0, 0.05));
+        assert_eq!(b.lower[6], 0.05);
+        assert!((b.upper[6] - 0.15).abs() < 1e-15);
         let tight = ParameterBounds::around(&nominal, 2.0, 0.25);
         assert_eq!(tight.lower[0], 0.5);
         let mut pi = [9.0; 10];
