@@ -13,6 +13,8 @@ use super::linalg::{cholesky_in_place, cholesky_solve, cholesky_solve_columns};
 pub struct TaskInverse {
     /// `J_m`, m × n.
     j: DMatrix<f64>,
+    /// `J_mᵀ`, n × m.
+    jt: DMatrix<f64>,
     /// `X = W⁻¹ J_mᵀ`, n × m.
     x: DMatrix<f64>,
     /// The Cholesky factor of `J_m W⁻¹ J_mᵀ`, m × m.
@@ -28,6 +30,7 @@ impl TaskInverse {
     pub fn new(n: usize, m: usize) -> TaskInverse {
         TaskInverse {
             j: DMatrix::zeros(m, n),
+            jt: DMatrix::zeros(n, m),
             x: DMatrix::zeros(n, m),
             lambda_inv: DMatrix::zeros(m, m),
             y: DVector::zeros(m),
@@ -42,11 +45,12 @@ impl TaskInverse {
     pub fn factor(&mut self, jacobian: &Matrix6xX<f64>, weight: Option<&DMatrix<f64>>) {
         let m = self.j.nrows();
         self.j.copy_from(&jacobian.rows(0, m));
-        self.x.tr_copy_from(&self.j);
+        self.jt.tr_copy_from(&self.j);
+        self.x.copy_from(&self.jt);
         if let Some(l) = weight {
             cholesky_solve_columns(l, &mut self.x);
         }
-        self.j.mul_to(&self.x, &mut self.lambda_inv);
+        self.task_inertia_inverse();
         self.damped = false;
         let mut backup = [0.0; 6];
         for (k, b) in backup.iter_mut().enumerate().take(m) {
@@ -54,7 +58,7 @@ impl TaskInverse {
         }
         if !cholesky_in_place(&mut self.lambda_inv) {
             // Rebuild (the factorisation overwrote the lower triangle) and damp.
-            self.j.mul_to(&self.x, &mut self.lambda_inv);
+            self.task_inertia_inverse();
             let largest = backup.iter().take(m).fold(0.0f64, |a, b| a.max(b.abs()));
             let delta = 1e-9 * largest + 1e-12;
             for k in 0..m {
@@ -63,6 +67,13 @@ impl TaskInverse {
             self.damped = cholesky_in_place(&mut self.lambda_inv);
             assert!(self.damped, "a damped task inertia must factor");
         }
+    }
+
+    /// `Λ⁻¹ = J_m W⁻¹ J_mᵀ = Xᵀ J_mᵀ` into `lambda_inv`. By columns (`gemm_tr`): nalgebra's
+    /// `gemm` hands products whose sides all exceed 5 to matrixmultiply, which allocates its
+    /// packing buffers, and a 6-D task's are 6 × 6.
+    fn task_inertia_inverse(&mut self) {
+        self.lambda_inv.gemm_tr(1.0, &self.x, &self.jt, 0.0);
     }
 
     /// `J_m`, m × n (after `factor`).
