@@ -6,12 +6,13 @@
 //! e = Δx,   v_r = −λ e,   a_r = −λ Δv,   ε = v + λ e                        (baseline.rs)
 //! q̇_0r = −(K_0p/K_0v)(q − q_0),   q̈_0r = −(K_0p/K_0v) q̇
 //! q̇_r = J⁺ v_r + N q̇_0r,   q̈_r = J⁺ (a_r − J̇ q̇_r) + N q̈_0r,   s = q̇ − q̇_r   (J s = ε)
-//! τ   = Y(q, q̇, q̇_r, q̈_r) π̂ − Jᵀ K_d ε − K_0v N M̂ N s
+//! τ   = Y(q, q̇, q̇_r, q̈_r) π̂ − Jᵀ K_d W ε − K_0v N M̂ N s
 //! π̂(k+1) = proj(π̂(k) − T Γ Yᵀ s)
 //! ```
 //!
 //! `J⁺` is the Moore–Penrose inverse and `N = I − J⁺J` its (symmetric) null-space projector: a
-//! reference velocity should not move when the estimates do, so it is not weighted by `M̂`.
+//! reference velocity should not move when the estimates do, so it is not weighted by `M̂`. `W`
+//! weighs a `Pose` task's orientation rows by `ℓ²` (`TaskGains`).
 
 use nalgebra::{DMatrix, DVector};
 
@@ -33,6 +34,8 @@ pub struct ChainBaseline {
     task: TaskKind,
     lambda: f64,
     kd: f64,
+    /// `w_i`: 1 for translation rows, `ℓ²` for orientation rows.
+    weights: [f64; 6],
     period_s: f64,
     q0: DVector<f64>,
     /// `λ_0 = K_0p / K_0v`, 1/s.
@@ -76,6 +79,7 @@ impl ChainBaseline {
             task: config.task,
             lambda: config.gains.lambda,
             kd: config.gains.kd,
+            weights: std::array::from_fn(|i| config.gains.row_weight(i)),
             period_s,
             q0: DVector::from_column_slice(&posture.q0),
             lambda0: if posture.kv > 0.0 {
@@ -197,7 +201,7 @@ impl ChainBaseline {
         self.inverse.apply(&self.task_vec, &mut self.qdd_r);
         self.qdd_r += &self.scratch;
 
-        // τ = Y(q, q̇, q̇_r, q̈_r) π̂ − Jᵀ K_d ε − K_0v N M̂ N s.
+        // τ = Y(q, q̇, q̇_r, q̈_r) π̂ − Jᵀ K_d W ε − K_0v N M̂ N s.
         let y = self.chain.regressor_split(
             &mut self.data,
             s.q,
@@ -207,8 +211,11 @@ impl ChainBaseline {
         );
         let pi = nalgebra::DVectorView::from_slice(self.estimates.current(), 10 * n);
         self.tau.gemv(1.0, y, &pi, 0.0);
+        for i in 0..m {
+            self.task_vec[i] = self.kd * self.weights[i] * self.epsilon[i];
+        }
         self.tau
-            .gemv_tr(-self.kd, self.inverse.jacobian(), &self.epsilon, 1.0);
+            .gemv_tr(-1.0, self.inverse.jacobian(), &self.task_vec, 1.0);
         self.scratch.copy_from(&self.sliding);
         self.inverse.project_null(&mut self.scratch);
         cholesky_mul(

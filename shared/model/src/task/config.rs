@@ -7,7 +7,11 @@ use super::motion::TaskKind;
 use crate::gains::{ControllerConfig, InertiaMode};
 
 /// The scalar gains, each the same as in the closed-form controllers, applied to every one of
-/// the `m` task coordinates (for a `Pose` task, in rad and rad/s for the orientation rows).
+/// the `m` task coordinates. A `Pose` task's orientation rows (rad, rad/s, N·m) weigh a radian as
+/// `orientation_length` metres: the force-like gains (`K_d`, P+d's `K` and `B`) are multiplied
+/// there by `ℓ²`, the force-error gains `C2`, `C3` divided by `ℓ²`, and the proposed update
+/// weighs those rows by `ℓ²` (docs/model.md §9.3). The acceleration gains (`K_v`, `K_p`, `α`)
+/// need no weight.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TaskGains {
     /// `α`, 1/s.
@@ -34,10 +38,22 @@ pub struct TaskGains {
     pub pd_kp: f64,
     /// P+d `B`, N·s/m.
     pub pd_damping: f64,
+    /// `ℓ`, m: how many metres a radian of orientation error counts as (1 weighs them alike).
+    pub orientation_length: f64,
 }
 
 impl TaskGains {
-    /// The scalar gains of a closed-form configuration (its `θ` fields have no meaning here).
+    /// The weight of task row `i`: 1 for a translation row, `ℓ²` for an orientation row.
+    pub fn row_weight(&self, i: usize) -> f64 {
+        if i < 3 {
+            1.0
+        } else {
+            self.orientation_length * self.orientation_length
+        }
+    }
+
+    /// The scalar gains of a closed-form configuration (its `θ` fields have no meaning here), with
+    /// `ℓ = 1 m` (the planar task has no orientation rows).
     pub fn from_config(c: &ControllerConfig) -> TaskGains {
         TaskGains {
             alpha: c.alpha,
@@ -52,6 +68,7 @@ impl TaskGains {
             kd: c.kd,
             pd_kp: c.pd_kp,
             pd_damping: c.pd_damping,
+            orientation_length: 1.0,
         }
     }
 }

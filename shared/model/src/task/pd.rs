@@ -4,11 +4,12 @@
 //! redundant arm, a posture held in the task's null space.
 //!
 //! ```text
-//! τ = Jᵀ (−K Δx − B v) + ĝ(q) + M̂ N q̈_0,   q̈_0 = −K_0v q̇ − K_0p (q − q_0)
+//! τ = Jᵀ W (−K Δx − B v) + ĝ(q) + M̂ N q̈_0,   q̈_0 = −K_0v q̇ − K_0p (q − q_0)
 //! ```
 //!
 //! `M̂ = M(π̂(0))` and `N = I − J# J` with the dynamically consistent `J#`: `M̂ N q̈_0 = Nᵀ M̂ q̈_0`
-//! is a torque that, for the model, does not accelerate the task. No estimates adapt.
+//! is a torque that, for the model, does not accelerate the task. `W` weighs a `Pose` task's
+//! orientation rows by `ℓ²` (`TaskGains`). No estimates adapt.
 
 use nalgebra::{DMatrix, DVector};
 
@@ -29,6 +30,8 @@ pub struct ChainPd {
     task: TaskKind,
     kp: f64,
     damping: f64,
+    /// `w_i`: 1 for translation rows, `ℓ²` for orientation rows.
+    weights: [f64; 6],
     q0: DVector<f64>,
     k0p: f64,
     k0v: f64,
@@ -57,6 +60,7 @@ impl ChainPd {
             task: config.task,
             kp: config.gains.pd_kp,
             damping: config.gains.pd_damping,
+            weights: std::array::from_fn(|i| config.gains.row_weight(i)),
             q0: DVector::from_column_slice(&config.posture.q0),
             k0p: config.posture.kp,
             k0v: config.posture.kv,
@@ -99,7 +103,8 @@ impl ChainPd {
         self.task
             .errors(&s.local, &s.remote, &mut self.dx, &mut self.dv);
         for i in 0..m {
-            self.force[i] = -self.kp * self.dx[i] - self.damping * s.local.velocity[i];
+            self.force[i] =
+                self.weights[i] * (-self.kp * self.dx[i] - self.damping * s.local.velocity[i]);
         }
         self.tau.copy_from(
             self.chain

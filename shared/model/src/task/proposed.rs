@@ -8,12 +8,14 @@
 //! q̈_r  = J# (a_d − J̇q̇) + N q̈_0,   J# = M̂⁻¹Jᵀ(J M̂⁻¹ Jᵀ)⁻¹,   N = I − J# J
 //! τ    = M̂ q̈_r + ĉ(q, q̇) ∓ Jᵀ f_local = Y(q, q̇, q̈_r) π̂ ∓ Jᵀ f_local                (5), (6)
 //! Φ    = scale · J M̂⁻¹ Y(q, q̇, q̈)                                                  (13), (14)
-//! π̂(k+1) = proj(π̂(k) − T L Φᵀ (Δv + α Δx))                                        (7), (8)
+//! π̂(k+1) = proj(π̂(k) − T L Φᵀ W (Δv + α Δx))                                      (7), (8)
 //! ```
 //!
 //! `J` is the task's `m` rows of the tip Jacobian, `q̈` the measured joint acceleration; `−` at
 //! the master (cancelling `f_h`), `+` at the slave (cancelling `f_e`), as (5) and (6); `scale` is
-//! `1/(1 + C2/C3)` at the master and `(C2/C3)/(1 + C2/C3)` at the slave, as `proposed.rs`.
+//! `1/(1 + C2/C3)` at the master and `(C2/C3)/(1 + C2/C3)` at the slave, as `proposed.rs`. `W`
+//! weighs a `Pose` task's orientation rows by `ℓ²` (`W = I` otherwise), where `C` is `C/ℓ²`
+//! (`TaskGains`).
 
 use nalgebra::{DMatrix, DVector};
 
@@ -40,6 +42,8 @@ pub struct ChainProposed {
     c_force: f64,
     phi_scale: f64,
     alpha: f64,
+    /// `w_i`: 1 for translation rows, `ℓ²` for orientation rows.
+    weights: [f64; 6],
     inertia: InertiaMode,
     period_s: f64,
     q0: DVector<f64>,
@@ -91,6 +95,7 @@ impl ChainProposed {
             c_force,
             phi_scale,
             alpha: g.alpha,
+            weights: std::array::from_fn(|i| g.row_weight(i)),
             inertia: g.inertia,
             period_s,
             q0: DVector::from_column_slice(&config.posture.q0),
@@ -201,7 +206,7 @@ impl ChainProposed {
             self.force[i] = sign * (s.local_force[i] - s.remote_force[i]);
             self.task_vec[i] =
                 s.remote.acceleration[i] - self.kv * self.dv[i] - self.kp * self.dx[i]
-                    + self.c_force * self.force[i];
+                    + self.c_force / self.weights[i] * self.force[i];
         }
 
         // q̈_r = q̈_0 + J# (a_d − J̇q̇ − J q̈_0), which is J#(a_d − J̇q̇) + N q̈_0.
@@ -242,9 +247,9 @@ impl ChainProposed {
         let y = self.chain.regressor(&mut self.data, s.q, s.qd, s.qdd);
         self.phi
             .gemm_tr(self.phi_scale, self.inverse.weighted_transpose(), y, 0.0);
-        // π̂(k+1) = proj(π̂(k) − T L Φᵀ (Δv + α Δx))                               (7), (8)
+        // π̂(k+1) = proj(π̂(k) − T L Φᵀ W (Δv + α Δx))                             (7), (8)
         for i in 0..m {
-            self.task_vec[i] = self.dv[i] + self.alpha * self.dx[i];
+            self.task_vec[i] = self.weights[i] * (self.dv[i] + self.alpha * self.dx[i]);
         }
         self.step
             .gemv_tr(self.period_s, &self.phi, &self.task_vec, 0.0);
