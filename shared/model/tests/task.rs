@@ -1,6 +1,7 @@
 //! The chain controllers of docs/model.md §9 on the planar arm equal the closed-form laws
-//! (task forces `J⁻ᵀ τ` to 1e-9 on random states, and the same `Φ` on physical parameter
-//! directions), and their per-tick functions allocate nothing.
+//! (task forces `J⁻ᵀ τ` to 1e-9 on random states, the same `Φ` on physical parameter directions,
+//! the update (7)/(8)); the chain plant on planar2 is the closed-form plant; the guard refuses a
+//! step that leaves `M̂` indefinite; and the per-tick functions allocate nothing.
 
 use std::path::PathBuf;
 
@@ -8,14 +9,16 @@ use nalgebra::{DVector, Matrix2, Vector2, Vector3, Vector6};
 use teleop_model::arm::ArmModel;
 use teleop_model::baseline::Baseline;
 use teleop_model::chain::{Chain, ChainData, Pose};
+use teleop_model::chain_plant::ChainPlant;
 use teleop_model::controller::{ControlInputs, Side};
 use teleop_model::gains::{ControllerConfig, InertiaMode};
 use teleop_model::pd::Pd;
+use teleop_model::plant::Plant;
 use teleop_model::proposed::Proposed;
 use teleop_model::signals::Kinematics;
 use teleop_model::task::{
-    ChainBaseline, ChainControllerConfig, ChainInputs, ChainPd, ChainProposed, ParameterBounds,
-    Posture, TaskGains, TaskKind, TaskMotion, rates_per_kind,
+    ChainBaseline, ChainControllerConfig, ChainInputs, ChainPd, ChainProposed, Estimates,
+    ParameterBounds, Posture, TaskGains, TaskKind, TaskMotion, rates_per_kind,
 };
 use teleop_model::task_space::{regressor, task_space_inertia_inverse};
 
@@ -273,5 +276,207 @@ fn the_chain_baseline_law_on_planar2_is_the_closed_form_law() {
             let got = task_force(&s.q, nd.command(&chain_inputs(&chain, &s)));
             assert!(close(&got, &want), "{side:?}: {got} vs {want}");
         }
+    }
+}
+
+#[test]
+fn the_chain_plant_on_planar2_is_the_closed_form_plant() {
+    let arm = ArmModel::PAPER;
+    let q0 = [30f64.to_radians(), 135f64.to_radians()];
+    let mut closed = Plant::new(arm, Vector2::from(q0), 0.001, 4);
+    let mut chain = ChainPlant::new(planar2(), &q0, 0.001, 4);
+    let no_torque = DVector::zeros(2);
+    for k in 0..2000 {
+        let t = k as f64 * 0.001;
+        let f = Vector2::new(100.0 * (2.0 * t).sin(), 30.0 * (5.0 * t).cos());
+        closed.advance(&f);
+        chain.advance(&no_torque, &six(&f));
+        let (q, qd) = (closed.q(), closed.qd());
+        assert!(
+            (Vector2::from_column_slice(chain.q()) - q).amax() < 1e-10,
+            "tick {k}"
+        );
+        assert!(
+            (Vector2::from_column_slice(chain.qd()) - qd).amax() < 1e-9,
+            "tick {k}"
+        );
+        let x = chain.sense().pose.translation;
+        assert!((Vector2::new(x[0], x[1]) - closed.sense().x).amax() < 1e-10);
+        let v = chain.sense().velocity;
+        assert!((Vector2::new(v[0], v[1]) - closed.sense().v).amax() < 1e-9);
+    }
+}
+
+#[test]
+fn the_guard_refuses_a_step_that_leaves_the_inertia_indefinite() {
+    let chain = planar2();
+    let pi = chain.parameters();
+    let wide = ParameterBounds {
+        lower: vec![-1e3; 20],
+        upper: vec![1e3; 20],
+    };
+    let mut estimates = Estimates::new(&pi, wide);
+    let mut data = ChainData::new(&chain);
+    let q = [0.3, 1.2];
+    // A small step is taken.
+    let small = DVector::from_element(20, 1e-6);
+    assert!(estimates.advance(&chain, &mut data, &q, &small));
+    assert_eq!(estimates.refused(), 0);
+    // π̂ − step = −π: M̂ = −M, refused, π̂ kept.
+    let before = estimates.current().to_vec();
+    let flip = DVector::from_column_slice(&before) * 2.0;
+    assert!(!estimates.advance(&chain, &mut data, &q, &flip));
+    assert_eq!(estimates.refused(), 1);
+    assert_eq!(estimates.current(), &before[..]);
+}
+
+#[test]
+fn a_controller_whose_estimates_went_indefinite_falls_back_to_its_start() {
+    let chain = planar2();
+    let closed_cfg = closed_config(2.3, 4.6, InertiaMode::Adaptive);
+    let mut cfg = chain_config(&chain, &closed_cfg, chain.parameters());
+    cfg.bounds = ParameterBounds {
+        lower: vec![-1e3; 20],
+        upper: vec![1e3; 20],
+    };
+    let mut rng = Rng(14);
+    let s = planar_state(&mut rng);
+    let mut nd = ChainProposed::new(&chain, &cfg, Side::Master, 0.001);
+    let negative: Vec<f64> = chain.parameters().iter().map(|p| -p).collect();
+    nd.set_parameters(&negative);
+    let tau = nd.command(&chain_inputs(&chain, &s)).clone();
+    assert!(tau.iter().all(|t| t.is_finite()));
+    assert_eq!(nd.inertia_fallbacks(), 1);
+    // The fallback tick's law is the law at π̂(0).
+    let mut fresh = ChainProposed::new(&chain, &cfg, Side::Master, 0.001);
+    let want = fresh.command(&chain_inputs(&chain, &s)).clone();
+    assert!((tau - want).amax() < 1e-9);
+}
+
+/// A Panda (translation) and a UR5 (pose) with each controller and a plant: one tick each,
+/// then a counted tick.
+#[test]
+fn the_chain_controllers_and_plant_allocate_nothing_per_tick() {
+    for (file, tip, task) in [
+        ("panda.urdf", "panda_hand", TaskKind::Translation),
+        ("ur5_robot.urdf", "tool0", TaskKind::Pose),
+    ] {
+        let chain = teleop_urdf::chain_from_file(robot(file), tip).unwrap();
+        let n = chain.dof();
+        let half: Vec<f64> = chain.parameters().iter().map(|p| 0.5 * p).collect();
+        let mut gains = TaskGains::from_config(&ControllerConfig::default());
+        gains.orientation_length = 0.1;
+        let cfg = ChainControllerConfig {
+            task,
+            gains,
+            posture: Posture {
+                q0: vec![0.1; n],
+                kp: 100.0,
+                kv: 20.0,
+            },
+            bounds: ParameterBounds::around(&half, 2.0, 0.2),
+            estimates: half,
+            rates: rates_per_kind(n, 1.0, 0.1, 0.01),
+        };
+        let mut proposed = ChainProposed::new(&chain, &cfg, Side::Master, 0.001);
+        let mut baseline = ChainBaseline::new(&chain, &cfg, Side::Slave, 0.001);
+        let mut pd = ChainPd::new(&chain, &cfg, Side::Master, 0.001);
+        let mut plant = ChainPlant::new(chain.clone(), &vec![0.2; n], 0.001, 4);
+        let mut tau = DVector::zeros(n);
+        let mut remote = *plant.sense();
+        remote.pose.translation += Vector3::new(0.01, -0.02, 0.005);
+        remote.velocity[4] = 0.1;
+        let wrench = Vector6::new(3.0, -2.0, 1.0, 0.1, 0.0, -0.1);
+        let mut tick = |counted: bool| {
+            let mut go = || {
+                let local = *plant.sense();
+                let inputs = ChainInputs {
+                    q: plant.q(),
+                    qd: plant.qd(),
+                    qdd: plant.qdd(),
+                    local,
+                    remote,
+                    local_force: wrench,
+                    remote_force: -wrench,
+                    remote_age: 0,
+                };
+                tau.copy_from(proposed.command(&inputs));
+                tau += baseline.command(&inputs);
+                tau += pd.command(&inputs);
+                tau *= 1.0 / 3.0;
+                plant.advance(&tau, &wrench);
+            };
+            if counted {
+                let counts = allocation_counter::measure(go);
+                assert_eq!(counts.count_total, 0, "{file}: {counts:?}");
+            } else {
+                go();
+            }
+        };
+        tick(false);
+        tick(true);
+    }
+}
+
+/// With its true parameters and no adaptation, the proposed law makes a UR5's tip error obey
+/// `ë + K_v ė + K_p e = 0` toward a fixed target (`a_remote = 0`, no force): critically damped
+/// here (`K_v = 20`, `K_p = 100`), `|e(t)| = |e(0)| (1 + 10 t) e^(−10 t)` for an orientation
+/// error that starts at rest, while the translation, already on target, stays there. This pins
+/// the orientation rows (the sign of the log map, `J̇q̇`'s angular part) that planar2 cannot.
+#[test]
+fn a_ur5_with_its_true_parameters_turns_to_a_target_pose_as_the_error_dynamics_say() {
+    let chain = teleop_urdf::chain_from_file(robot("ur5_robot.urdf"), "tool0").unwrap();
+    let q0 = [0.0, -1.2, 1.5, -1.9, -1.571, 0.0];
+    let mut plant = ChainPlant::new(chain.clone(), &q0, 0.001, 4);
+    let mut gains = TaskGains::from_config(&ControllerConfig {
+        kmv: 20.0,
+        kmp: 100.0,
+        ..ControllerConfig::default()
+    });
+    gains.orientation_length = 0.1;
+    let truth = chain.parameters();
+    let cfg = ChainControllerConfig {
+        task: TaskKind::Pose,
+        gains,
+        posture: Posture {
+            q0: q0.to_vec(),
+            kp: 100.0,
+            kv: 20.0,
+        },
+        bounds: ParameterBounds::around(&truth, 1.0, 0.5),
+        estimates: truth,
+        rates: vec![0.0; 60],
+    };
+    let mut law = ChainProposed::new(&chain, &cfg, Side::Master, 0.001);
+    let mut target = *plant.sense();
+    let axis = Vector3::new(0.3, -0.4, 1.0).normalize();
+    target.pose.rotation =
+        teleop_model::chain::spatial::axis_rotation(&axis, 0.1) * target.pose.rotation;
+    let (p0, e0) = (target.pose.translation, 0.1);
+    let mut tau = DVector::zeros(6);
+    for k in 0..=500 {
+        let x = *plant.sense();
+        let t = k as f64 * 0.001;
+        let e = teleop_model::task::rotation_error(&x.pose.rotation, &target.pose.rotation);
+        let want = e0 * (1.0 + 10.0 * t) * (-10.0 * t).exp();
+        assert!(
+            (e.norm() - want).abs() < 0.02 * e0,
+            "t = {t}: |e| {} vs {want}",
+            e.norm()
+        );
+        // About the target's axis all along (first order in the error).
+        assert!((e.normalize() + axis).norm() < 0.05, "t = {t}: {e}");
+        assert!((x.pose.translation - p0).norm() < 1e-6, "t = {t}");
+        tau.copy_from(law.command(&ChainInputs {
+            q: plant.q(),
+            qd: plant.qd(),
+            qdd: plant.qdd(),
+            local: x,
+            remote: target,
+            local_force: Vector6::zeros(),
+            remote_force: Vector6::zeros(),
+            remote_age: 0,
+        }));
+        plant.advance(&tau, &Vector6::zeros());
     }
 }
