@@ -151,13 +151,15 @@ fn derivative(
 ) {
     let n = chain.dof();
     mass.copy_from(chain.crba(data, q));
-    assert!(
-        cholesky_in_place(mass),
-        "a real arm's inertia is positive definite"
-    );
-    let jacobian = chain.jacobian(data, q);
     let (velocity, acceleration) = out.as_mut_slice().split_at_mut(n);
     velocity.copy_from_slice(qd);
+    if !cholesky_in_place(mass) {
+        // A real arm's inertia always factors; it fails only at a state that is no longer finite
+        // (a simulated plant can blow up), which then stays so rather than panicking.
+        acceleration.fill(f64::NAN);
+        return;
+    }
+    let jacobian = chain.jacobian(data, q);
     {
         let mut qdd = nalgebra::DVectorViewMut::from_slice(acceleration, n);
         qdd.gemv_tr(1.0, jacobian, wrench, 0.0);

@@ -480,3 +480,48 @@ fn a_ur5_with_its_true_parameters_turns_to_a_target_pose_as_the_error_dynamics_s
         plant.advance(&tau, &Vector6::zeros());
     }
 }
+
+/// A simulated plant can blow up (the closed-form robot's fuzz case): the chain laws then
+/// command something non-finite, which the robot around them treats as a fault, and the plant
+/// stays non-finite, rather than either panicking.
+#[test]
+fn a_state_gone_to_nan_gives_non_finite_torques_not_a_panic() {
+    let chain = teleop_urdf::chain_from_file(robot("ur5_robot.urdf"), "tool0").unwrap();
+    let pi = chain.parameters();
+    let mut gains = TaskGains::from_config(&ControllerConfig::default());
+    gains.orientation_length = 0.1;
+    let cfg = ChainControllerConfig {
+        task: TaskKind::Pose,
+        gains,
+        posture: Posture {
+            q0: vec![0.0; 6],
+            kp: 100.0,
+            kv: 20.0,
+        },
+        bounds: ParameterBounds::around(&pi, 1.0, 0.5),
+        estimates: pi,
+        rates: vec![0.1; 60],
+    };
+    let nan = [f64::NAN; 6];
+    let s = ChainInputs {
+        q: &nan,
+        qd: &nan,
+        qdd: &nan,
+        local: TaskMotion::at_rest(Pose::IDENTITY),
+        remote: TaskMotion::at_rest(Pose::IDENTITY),
+        local_force: Vector6::zeros(),
+        remote_force: Vector6::zeros(),
+        remote_age: 0,
+    };
+    let finite = |t: &DVector<f64>| t.iter().all(|x| x.is_finite());
+    let mut proposed = ChainProposed::new(&chain, &cfg, Side::Master, 0.001);
+    assert!(!finite(proposed.command(&s)));
+    let mut baseline = ChainBaseline::new(&chain, &cfg, Side::Slave, 0.001);
+    assert!(!finite(baseline.command(&s)));
+    let mut pd = ChainPd::new(&chain, &cfg, Side::Master, 0.001);
+    assert!(!finite(pd.command(&s)));
+    let mut plant = ChainPlant::new(chain, &[0.1; 6], 0.001, 1);
+    plant.advance(&DVector::from_element(6, f64::NAN), &Vector6::zeros());
+    plant.advance(&DVector::zeros(6), &Vector6::zeros());
+    assert!(plant.q().iter().all(|x| x.is_nan()));
+}

@@ -42,6 +42,7 @@ impl TaskInverse {
     /// `weight` (`None`: `W = I`). Where `J_m W⁻¹ J_mᵀ` is singular (the arm at a singularity of
     /// the task) it is damped by `10⁻⁹` of its largest diagonal entry (plus `10⁻¹²`), so the
     /// inverse stays finite and `damped()` says so: `J_m J# = I` then holds only approximately.
+    /// At a state that is not finite the inverse is NaN.
     pub fn factor(&mut self, jacobian: &Matrix6xX<f64>, weight: Option<&DMatrix<f64>>) {
         let m = self.j.nrows();
         self.j.copy_from(&jacobian.rows(0, m));
@@ -64,8 +65,12 @@ impl TaskInverse {
             for k in 0..m {
                 self.lambda_inv[(k, k)] += delta;
             }
-            self.damped = cholesky_in_place(&mut self.lambda_inv);
-            assert!(self.damped, "a damped task inertia must factor");
+            if !cholesky_in_place(&mut self.lambda_inv) {
+                // Damped, it fails only when not finite (a state gone to NaN): every solve then
+                // gives NaN, and so does the torque, which the caller treats as a fault.
+                self.lambda_inv.fill(f64::NAN);
+            }
+            self.damped = true;
         }
     }
 

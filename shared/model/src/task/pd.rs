@@ -92,10 +92,12 @@ impl ChainPd {
         assert!(s.q.len() == n && s.qd.len() == n);
         self.mass
             .copy_from(self.chain.crba_with(&mut self.data, &self.model, s.q));
-        assert!(
-            cholesky_in_place(&mut self.mass),
-            "M(π̂(0)) must be positive definite"
-        );
+        if !cholesky_in_place(&mut self.mass) {
+            // π̂(0)'s inertia does not factor only at a state that is not finite: command NaN,
+            // which the robot around a controller treats as a fault.
+            self.tau.fill(f64::NAN);
+            return &self.tau;
+        }
         let jacobian = self.chain.jacobian(&mut self.data, s.q);
         self.inverse.factor(jacobian, Some(&self.mass));
 

@@ -175,10 +175,12 @@ impl ChainProposed {
                 self.estimates.initial(),
                 s.q,
             ));
-            assert!(
-                cholesky_in_place(&mut self.mass),
-                "M(π̂(0)) must be positive definite"
-            );
+            if !cholesky_in_place(&mut self.mass) {
+                // Not even π̂(0)'s inertia factors: the state itself is not finite. Command NaN,
+                // which the robot around a controller treats as a fault, and keep π̂.
+                self.tau.fill(f64::NAN);
+                return &self.tau;
+            }
         }
         let bias_pi = if fallback {
             self.estimates.initial()
