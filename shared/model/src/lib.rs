@@ -1,8 +1,9 @@
 //! The model and controllers of teleop: the 2-link arm and its task-space dynamics, any serial
 //! arm as a rigid-body chain (kinematics, dynamics and regressor, `chain`), the plant
 //! and its integrator, the operator and contact models, the proposed and baseline controllers
-//! and the P+d comparison, the safety guard and watchdog, and what a channel delivers under
-//! injected faults.
+//! and the P+d comparison (for the 2-link arm in closed form, and for any chain and task in
+//! `task`, with its plant `chain_plant`), the safety guard and watchdog, and what a channel
+//! delivers under injected faults.
 //!
 //! Nothing here knows of processes, transports or files; its only dependency is nalgebra
 //! (and serde's derives, behind the `serde` feature, for the scenario format).
