@@ -127,6 +127,30 @@ pub enum UrdfError {
     Chain(#[from] ChainError),
 }
 
+/// A chain as read from a URDF, with what the reader did to the file's links to get it: which
+/// links each body is made of, which are fixed in space, which joints it locked. The chain alone
+/// is what the runtime needs; the rest is for a person checking the reading (`teleop model`).
+#[derive(Debug, Clone)]
+pub struct Reading {
+    /// The chain, root to tip.
+    pub chain: Chain,
+    /// The root link (the one link that is no joint's child).
+    pub root: String,
+    /// The tip link.
+    pub tip: String,
+    /// For each joint of the chain, the links welded into the body it moves: its child link
+    /// first, then the others in the file's order.
+    pub bodies: Vec<Vec<String>>,
+    /// The links welded to the root (the root included), in the file's order: fixed in space,
+    /// so out of the dynamics.
+    pub fixed_in_space: Vec<String>,
+    /// Their mass, kg.
+    pub fixed_mass: f64,
+    /// The joints that are not the chain's and not fixed (the Panda's fingers, joints past the
+    /// tip), in the file's order: locked at zero, their child links welded to their parents.
+    pub locked: Vec<String>,
+}
+
 /// The chain from the root link to link `tip` of the URDF `text`, with standard gravity
 /// (9.81 m/s² along `−z` of the root link's frame).
 pub fn chain_from_str(text: &str, tip: &str) -> Result<Chain, UrdfError> {
@@ -139,19 +163,34 @@ pub fn chain_from_str_with_gravity(
     tip: &str,
     gravity: f64,
 ) -> Result<Chain, UrdfError> {
-    let robot = urdf_rs::read_from_string(text).map_err(|e| UrdfError::Xml(e.to_string()))?;
-    build(&robot, tip, gravity)
+    Ok(read_str_with_gravity(text, tip, gravity)?.chain)
 }
 
 /// The chain to link `tip` of the URDF file at `path`, with standard gravity. Meshes are not
 /// read: dynamics do not need them.
 pub fn chain_from_file(path: impl AsRef<Path>, tip: &str) -> Result<Chain, UrdfError> {
+    Ok(read_file(path, tip)?.chain)
+}
+
+/// As `chain_from_str`, with what was welded and locked on the way.
+pub fn read_str(text: &str, tip: &str) -> Result<Reading, UrdfError> {
+    read_str_with_gravity(text, tip, STANDARD_GRAVITY)
+}
+
+/// As `chain_from_str_with_gravity`, with what was welded and locked on the way.
+pub fn read_str_with_gravity(text: &str, tip: &str, gravity: f64) -> Result<Reading, UrdfError> {
+    let robot = urdf_rs::read_from_string(text).map_err(|e| UrdfError::Xml(e.to_string()))?;
+    build(&robot, tip, gravity)
+}
+
+/// As `chain_from_file`, with what was welded and locked on the way.
+pub fn read_file(path: impl AsRef<Path>, tip: &str) -> Result<Reading, UrdfError> {
     let path = path.as_ref();
     let text = std::fs::read_to_string(path).map_err(|source| UrdfError::File {
         path: path.to_path_buf(),
         source,
     })?;
-    chain_from_str(&text, tip)
+    read_str(&text, tip)
 }
 
 /// Where a link sits: in which body (`None`: welded to the root, so fixed in space) and where in
@@ -185,7 +224,7 @@ fn link_inertia(inertial: &urdf_rs::Inertial) -> Inertia {
     )
 }
 
-fn build(robot: &urdf_rs::Robot, tip: &str, gravity: f64) -> Result<Chain, UrdfError> {
+fn build(robot: &urdf_rs::Robot, tip: &str, gravity: f64) -> Result<Reading, UrdfError> {
     // Names, and each link's parent joint.
     let mut links: HashMap<&str, usize> = HashMap::new();
     for (k, link) in robot.links.iter().enumerate() {
@@ -316,6 +355,11 @@ fn build(robot: &urdf_rs::Robot, tip: &str, gravity: f64) -> Result<Chain, UrdfE
     // Each body's inertia: its links' inertias carried into its frame and added (parallel
     // axes, `Inertia::transformed`). Links welded to the root are fixed in space and drop out.
     let mut inertias = vec![Inertia::ZERO; movable.len()];
+    let mut bodies: Vec<Vec<String>> = movable
+        .iter()
+        .map(|&k| vec![robot.joints[k].child.link.clone()])
+        .collect();
+    let (mut fixed_in_space, mut fixed_mass) = (Vec::new(), 0.0);
     for (link, at) in robot.links.iter().zip(&placed) {
         let Some(at) = at else {
             return Err(UrdfError::Loop {
@@ -323,11 +367,27 @@ fn build(robot: &urdf_rs::Robot, tip: &str, gravity: f64) -> Result<Chain, UrdfE
                 root: root.to_string(),
             });
         };
-        if let Some(body) = at.body {
-            let carried = link_inertia(&link.inertial).transformed(&at.pose);
-            inertias[body] = inertias[body].add(&carried);
+        match at.body {
+            Some(body) => {
+                let carried = link_inertia(&link.inertial).transformed(&at.pose);
+                inertias[body] = inertias[body].add(&carried);
+                if link.name != bodies[body][0] {
+                    bodies[body].push(link.name.clone());
+                }
+            }
+            None => {
+                fixed_in_space.push(link.name.clone());
+                fixed_mass += link.inertial.mass.value;
+            }
         }
     }
+    let locked = robot
+        .joints
+        .iter()
+        .enumerate()
+        .filter(|(k, j)| j.joint_type != JointType::Fixed && !movable.contains(k))
+        .map(|(_, j)| j.name.clone())
+        .collect();
 
     let mut joints = Vec::with_capacity(movable.len());
     for (body, &k) in movable.iter().enumerate() {
@@ -351,7 +411,15 @@ fn build(robot: &urdf_rs::Robot, tip: &str, gravity: f64) -> Result<Chain, UrdfE
         });
     }
     let tip_pose = placed[links[tip]].expect("every link is placed").pose;
-    Ok(Chain::with_gravity(joints, tip_pose, gravity)?)
+    Ok(Reading {
+        chain: Chain::with_gravity(joints, tip_pose, gravity)?,
+        root: root.to_string(),
+        tip: tip.to_string(),
+        bodies,
+        fixed_in_space,
+        fixed_mass,
+        locked,
+    })
 }
 
 fn unsupported<T>(joint: &urdf_rs::Joint, kind: &'static str) -> Result<T, UrdfError> {

@@ -9,7 +9,7 @@ use approx::assert_relative_eq;
 use nalgebra::{Matrix3, Vector2, Vector3};
 use teleop_model::arm::ArmModel;
 use teleop_model::chain::{Chain, ChainData, Inertia, JointKind, Pose};
-use teleop_urdf::{UrdfError, chain_from_file, chain_from_str};
+use teleop_urdf::{UrdfError, chain_from_file, chain_from_str, read_file, read_str};
 
 fn robot(file: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -261,6 +261,43 @@ fn urdf_fixed_joints_and_off_chain_subtrees_weld_by_the_parallel_axis_theorem() 
     assert_eq!(longer.dof(), 2);
     assert_eq!(longer.joints()[1].kind, JointKind::Prismatic);
     assert_eq!(longer.joints()[1].placement, c);
+}
+
+/// What the reader welded and locked, as `teleop model` reports it.
+#[test]
+fn a_urdf_reading_says_what_was_welded_fixed_and_locked() {
+    let heavy_base = WELDED.replace(
+        r#"<link name="base"/>"#,
+        r#"<link name="base"><inertial><mass value="1.5"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>"#,
+    );
+    let reading = read_str(&heavy_base, "b").unwrap();
+    assert_eq!((reading.root.as_str(), reading.tip.as_str()), ("base", "b"));
+    assert_eq!(reading.bodies, [vec!["a", "b", "c"]]);
+    assert_eq!(reading.fixed_in_space, ["base"]);
+    assert_eq!(reading.fixed_mass, 1.5);
+    assert_eq!(reading.locked, ["finger"]);
+    assert_eq!(reading.chain, chain_from_str(&heavy_base, "b").unwrap());
+    let longer = read_str(&heavy_base, "c").unwrap();
+    assert_eq!(longer.bodies, [vec!["a", "b"], vec!["c"]]);
+    assert!(longer.locked.is_empty());
+
+    let panda = read_file(robot("panda.urdf"), "panda_hand").unwrap();
+    assert_eq!(panda.root, "panda_link0");
+    assert_eq!(panda.bodies[0], ["panda_link1"]);
+    assert_eq!(
+        panda.bodies[6],
+        [
+            "panda_link7",
+            "panda_link8",
+            "panda_hand",
+            "panda_hand_tcp",
+            "panda_leftfinger",
+            "panda_rightfinger"
+        ]
+    );
+    assert_eq!(panda.fixed_in_space, ["panda_link0"]);
+    assert_eq!(panda.fixed_mass, 0.629769);
+    assert_eq!(panda.locked, ["panda_finger_joint1", "panda_finger_joint2"]);
 }
 
 /// The error's message for `text` with tip `tip`.
