@@ -52,6 +52,25 @@ impl Pose {
         Pose::new(rotation, Vector3::from(xyz))
     }
 
+    /// The rotation's roll, pitch and yaw as `from_xyz_rpy` takes them (`R = Rz(yaw) Ry(pitch)
+    /// Rx(roll)`), rad: pitch in `[−π/2, π/2]`, roll and yaw in `[−π, π]`. At pitch `±π/2`
+    /// (gimbal lock) only `yaw ∓ roll` is defined; roll is then 0.
+    pub fn rpy(&self) -> [f64; 3] {
+        let r = &self.rotation;
+        let cos_pitch = r[(0, 0)].hypot(r[(1, 0)]);
+        let pitch = (-r[(2, 0)]).atan2(cos_pitch);
+        // Below this, roll and yaw turn about (nearly) the same axis and cannot be told apart.
+        if cos_pitch > 1e-12 {
+            [
+                r[(2, 1)].atan2(r[(2, 2)]),
+                pitch,
+                r[(1, 0)].atan2(r[(0, 0)]),
+            ]
+        } else {
+            [0.0, pitch, (-r[(0, 1)]).atan2(r[(1, 1)])]
+        }
+    }
+
     /// `ᵃM_b ᵇM_c = ᵃM_c`.
     pub fn compose(&self, other: &Pose) -> Pose {
         Pose::new(
@@ -370,6 +389,27 @@ mod tests {
         let id = a.compose(&a.inverse());
         assert_relative_eq!(id.rotation, Matrix3::identity(), epsilon = 1e-14);
         assert_relative_eq!(id.translation, Vector3::zeros(), epsilon = 1e-14);
+    }
+
+    #[test]
+    fn rpy_reads_back_what_from_xyz_rpy_was_given() {
+        for rpy in [
+            [0.4, -1.1, 2.5],
+            [-3.0, 1.5, -0.2],
+            [0.0, 0.0, 0.0],
+            [1.0, -0.3, 3.1],
+        ] {
+            let got = Pose::from_xyz_rpy([0.0; 3], rpy).rpy();
+            assert_relative_eq!(Vector3::from(got), Vector3::from(rpy), epsilon = 1e-12);
+        }
+        // Gimbal lock: another triple, the same rotation.
+        for pitch in [std::f64::consts::FRAC_PI_2, -std::f64::consts::FRAC_PI_2] {
+            let pose = Pose::from_xyz_rpy([0.0; 3], [0.7, pitch, -0.4]);
+            let rpy = pose.rpy();
+            assert_eq!(rpy[0], 0.0);
+            let again = Pose::from_xyz_rpy([0.0; 3], rpy);
+            assert_relative_eq!(again.rotation, pose.rotation, epsilon = 1e-12);
+        }
     }
 
     #[test]
