@@ -202,6 +202,44 @@ pub struct RecoverArgs {
     pub run_dir: PathBuf,
 }
 
+/// `teleop model`.
+#[derive(Args)]
+pub struct ModelArgs {
+    /// The URDF file.
+    pub urdf: PathBuf,
+    /// The tip link: the chain runs from the root link to it.
+    #[arg(long, value_name = "LINK")]
+    pub tip: String,
+    /// Joint positions root to tip, rad or m: `--q 0.1,-0.2,..` or `--q 0.1 --q -0.2 ..`
+    /// (default: each joint at 0, clamped into its limits).
+    #[arg(
+        long,
+        value_name = "Q,..",
+        value_delimiter = ',',
+        allow_hyphen_values = true
+    )]
+    pub q: Vec<f64>,
+    /// Joint speeds, rad/s or m/s, as --q (default: zeros).
+    #[arg(
+        long,
+        value_name = "QD,..",
+        value_delimiter = ',',
+        allow_hyphen_values = true
+    )]
+    pub qd: Vec<f64>,
+    /// Joint accelerations, rad/s² or m/s², as --q (default: zeros).
+    #[arg(
+        long,
+        value_name = "QDD,..",
+        value_delimiter = ',',
+        allow_hyphen_values = true
+    )]
+    pub qdd: Vec<f64>,
+    /// Print JSON for tools (schema `teleop-model/1`, docs/running.md) instead of tables.
+    #[arg(long)]
+    pub json: bool,
+}
+
 /// `teleop top`.
 #[derive(Args)]
 pub struct TopArgs {

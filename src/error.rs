@@ -20,6 +20,9 @@ pub enum Error {
     /// A folder `teleop recover` will not touch: exit 2.
     #[error("{0}")]
     Recovery(#[from] Refused),
+    /// A URDF, tip or state `teleop model` will not report on: exit 2.
+    #[error("{0}")]
+    Model(#[from] crate::model::Refused),
     /// Anything else: exit 1, with its whole chain of causes.
     #[error("{0:#}")]
     Failed(anyhow::Error),
@@ -29,7 +32,7 @@ impl Error {
     /// The process's exit code.
     pub fn exit_code(&self) -> ExitCode {
         match self {
-            Error::Scenario(_) | Error::Recovery(_) => ExitCode::from(2),
+            Error::Scenario(_) | Error::Recovery(_) | Error::Model(_) => ExitCode::from(2),
             Error::Site(refused) => ExitCode::from(refused.code),
             Error::Failed(_) => ExitCode::from(1),
         }
@@ -89,6 +92,11 @@ mod tests {
             folder.to_string(),
             "runs/x: not a run folder (no trace.csv)"
         );
+        let model = Error::from(crate::model::Refused(
+            "r.urdf: no link named `x` (the tip)".into(),
+        ));
+        assert_eq!(model.exit_code(), ExitCode::from(2));
+        assert_eq!(model.to_string(), "r.urdf: no link named `x` (the tip)");
         let failed = Error::from(anyhow::anyhow!("disk full").context("writing trace.csv"));
         assert_eq!(failed.exit_code(), ExitCode::from(1));
         assert_eq!(failed.to_string(), "writing trace.csv: disk full");

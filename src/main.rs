@@ -4,6 +4,7 @@
 mod args;
 mod error;
 mod logging;
+mod model;
 mod report;
 mod role;
 mod site;
@@ -16,7 +17,8 @@ use teleop_scenario::ScenarioError;
 use teleop_supervisor as supervisor;
 
 use args::{
-    CleanRunArgs, LinkArgs, RecoverArgs, RoleArgs, RunArgs, ScenarioArgs, SiteArgs, TopArgs,
+    CleanRunArgs, LinkArgs, ModelArgs, RecoverArgs, RoleArgs, RunArgs, ScenarioArgs, SiteArgs,
+    TopArgs,
 };
 use error::Error;
 
@@ -63,6 +65,10 @@ enum Command {
     /// Delay studies on the in-process reference: a grid of set-ups on all cores, or one
     /// series' stability boundary by bisection.
     Sweep(teleop_sweep::SweepArgs),
+    /// Read an arm from its URDF as a run would, and print its chain (joints, limits, welded
+    /// masses) and at one state its tip pose, Jacobian, M(q), g(q), RNEA's τ, the regressor Y
+    /// and the parameters π (--json for tools).
+    Model(ModelArgs),
     /// Latency of the iceoryx2 transport against UDP, a Unix socket, a pipe and threads, side
     /// by side in one run.
     Bench(teleop_bench::BenchArgs),
@@ -98,6 +104,7 @@ fn run(command: Command, log_filter: String) -> Result<ExitCode, Error> {
         Command::Recover(args) => recover(args),
         Command::Top(args) => Ok(teleop_top::main(args.run.as_deref())?),
         Command::Sweep(args) => Ok(teleop_sweep::main(args)?),
+        Command::Model(args) => Ok(model::main(&args)?),
         Command::Bench(args) => Ok(teleop_bench::run(&args)?),
         Command::BenchPeer(args) => {
             Ok(teleop_bench::peer::main(&args).map(|()| ExitCode::SUCCESS)?)

@@ -11,6 +11,7 @@ mod faults;
 mod interrupted;
 mod intrusion;
 mod mcap;
+mod model_cmd;
 mod netns;
 mod outside;
 mod paper;
