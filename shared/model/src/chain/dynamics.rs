@@ -75,8 +75,8 @@ impl Chain {
             Out::Tau => &mut data.tau,
             Out::Gravity => &mut data.gravity,
         };
-        for (i, joint) in self.joints().iter().enumerate().rev() {
-            tau[i] = joint.subspace().dot(&data.force[i]);
+        for (i, (joint, axis)) in self.joints().iter().zip(self.axes()).enumerate().rev() {
+            tau[i] = axis.share(joint.kind, &data.force[i]);
             if i > 0 {
                 let to_parent = data.local[i].act_force(&data.force[i]);
                 data.force[i - 1] = data.force[i - 1].add(&to_parent);
@@ -127,13 +127,13 @@ impl Chain {
         for (composite, joint) in data.composite.iter_mut().zip(joints) {
             *composite = joint.inertia;
         }
+        let axes = self.axes();
         for i in (0..joints.len()).rev() {
-            let subspace = joints[i].subspace();
-            let mut f = data.composite[i].mul_motion(&subspace);
-            data.mass[(i, i)] = subspace.dot(&f);
+            let mut f = data.composite[i].mul_motion(&joints[i].subspace());
+            data.mass[(i, i)] = axes[i].share(joints[i].kind, &f);
             for j in (0..i).rev() {
                 f = data.local[j + 1].act_force(&f);
-                let m = joints[j].subspace().dot(&f);
+                let m = axes[j].share(joints[j].kind, &f);
                 data.mass[(i, j)] = m;
                 data.mass[(j, i)] = m;
             }

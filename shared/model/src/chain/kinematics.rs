@@ -7,14 +7,15 @@
 use nalgebra::{Matrix6xX, Vector3, Vector6};
 
 use super::data::ChainData;
-use super::model::{Chain, JointKind};
+use super::model::{Chain, JointKind, joint_pose};
 use super::spatial::{Motion, Pose};
 
 impl Chain {
     /// `ⁱ⁻¹M_i(q)` of every joint into `data`: the one pass every algorithm starts with.
     pub(crate) fn local_poses(&self, data: &mut ChainData, q: &[f64]) {
-        for ((joint, local), &qi) in self.joints().iter().zip(&mut data.local).zip(q) {
-            *local = joint.local_pose(qi);
+        let joints = self.joints().iter().zip(self.axes());
+        for (((joint, &axis), local), &qi) in joints.zip(&mut data.local).zip(q) {
+            *local = joint_pose(&joint.placement, joint.kind, axis, qi);
         }
     }
 

@@ -8,7 +8,7 @@ use std::fmt;
 
 use nalgebra::Vector3;
 
-use super::spatial::{Inertia, Motion, Pose, axis_rotation};
+use super::spatial::{Force, Inertia, Motion, Pose, axis_rotation};
 
 /// Standard gravity, m/s²: what a `Chain` pulls with unless told otherwise.
 pub const STANDARD_GRAVITY: f64 = 9.81;
@@ -86,16 +86,81 @@ impl Joint {
     /// `ᵖM_i(q) = placement · J(q)`, with `J(q) = (Rot(a, q), 0)` revolute or `(I, a q)`
     /// prismatic.
     pub fn local_pose(&self, q: f64) -> Pose {
-        match self.kind {
-            JointKind::Revolute => Pose::new(
-                self.placement.rotation * axis_rotation(&self.axis, q),
-                self.placement.translation,
-            ),
-            JointKind::Prismatic => Pose::new(
-                self.placement.rotation,
-                self.placement.act_point(&(self.axis * q)),
-            ),
+        joint_pose(&self.placement, self.kind, Axis::of(&self.axis), q)
+    }
+}
+
+/// A joint's axis as the algorithms use it. Most URDF joints turn about, or slide along, an axis
+/// of their own frame (every joint of the Panda, the UR5 and planar2 does): then `placement ·
+/// Rot(a, q)` is two columns of the placement mixed by `cos q` and `sin q` (12 products instead
+/// of Rodrigues' 54), and `S_iᵀ f` is one entry of `f`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum Axis {
+    /// `sign · e_k`, exactly (as `<axis xyz="0 0 1"/>` or `"0 -1 0"` reads).
+    Frame {
+        /// 0, 1 or 2: x, y or z.
+        k: usize,
+        /// 1 or −1.
+        sign: f64,
+    },
+    /// Any other unit vector.
+    Other(Vector3<f64>),
+}
+
+impl Axis {
+    /// The kind of the unit vector `axis`.
+    pub(crate) fn of(axis: &Vector3<f64>) -> Axis {
+        for k in 0..3 {
+            let (i, j) = ((k + 1) % 3, (k + 2) % 3);
+            if axis[i] == 0.0 && axis[j] == 0.0 && axis[k].abs() == 1.0 {
+                return Axis::Frame { k, sign: axis[k] };
+            }
         }
+        Axis::Other(*axis)
+    }
+
+    /// `S_iᵀ f` for a joint of `kind` about or along this axis: the moment (revolute) or the
+    /// force (prismatic) along it.
+    pub(crate) fn share(&self, kind: JointKind, f: &Force) -> f64 {
+        let along = match kind {
+            JointKind::Revolute => &f.angular,
+            JointKind::Prismatic => &f.linear,
+        };
+        match self {
+            Axis::Frame { k, sign } => sign * along[*k],
+            Axis::Other(a) => a.dot(along),
+        }
+    }
+}
+
+/// `placement · J(q)` for a joint of `kind` about or along `axis` (`Joint::local_pose`).
+#[inline]
+pub(crate) fn joint_pose(placement: &Pose, kind: JointKind, axis: Axis, q: f64) -> Pose {
+    let (r, p) = (&placement.rotation, &placement.translation);
+    match (kind, axis) {
+        (JointKind::Revolute, Axis::Frame { k, sign }) => {
+            // Rot(e_k, θ) takes e_i to c e_i + s e_j and e_j to −s e_i + c e_j ((i, j, k)
+            // cyclic), so R Rot has columns c R_i + s R_j, c R_j − s R_i and R_k. sin is odd,
+            // so sign · sin q is sin(sign · q) exactly.
+            let (s, c) = q.sin_cos();
+            let s = sign * s;
+            // Constant column indices, so that each arm compiles to straight-line code.
+            let (i, j) = match k {
+                0 => (1, 2),
+                1 => (2, 0),
+                _ => (0, 1),
+            };
+            let (ri, rj) = (r.column(i), r.column(j));
+            let mut rotation = *r;
+            rotation.set_column(i, &(ri * c + rj * s));
+            rotation.set_column(j, &(rj * c - ri * s));
+            Pose::new(rotation, *p)
+        }
+        (JointKind::Revolute, Axis::Other(a)) => Pose::new(r * axis_rotation(&a, q), *p),
+        (JointKind::Prismatic, Axis::Frame { k, sign }) => {
+            Pose::new(*r, p + r.column(k) * (sign * q))
+        }
+        (JointKind::Prismatic, Axis::Other(a)) => Pose::new(*r, placement.act_point(&(a * q))),
     }
 }
 
@@ -159,6 +224,8 @@ impl std::error::Error for ChainError {}
 #[derive(Debug, Clone, PartialEq)]
 pub struct Chain {
     joints: Vec<Joint>,
+    /// Each joint's axis, sorted once into the frame axes and the others.
+    axes: Vec<Axis>,
     tip: Pose,
     gravity: f64,
 }
@@ -208,6 +275,7 @@ impl Chain {
             });
         }
         Ok(Chain {
+            axes: joints.iter().map(|j| Axis::of(&j.axis)).collect(),
             joints,
             tip,
             gravity,
@@ -222,6 +290,11 @@ impl Chain {
     /// The joints, root to tip.
     pub fn joints(&self) -> &[Joint] {
         &self.joints
+    }
+
+    /// Each joint's axis, as the algorithms use it.
+    pub(crate) fn axes(&self) -> &[Axis] {
+        &self.axes
     }
 
     /// `ⁿM_tip`: the tip frame in the last joint's frame.
@@ -255,4 +328,45 @@ fn proper(pose: &Pose) -> bool {
     finite
         && (r.transpose() * r - nalgebra::Matrix3::identity()).amax() < 1e-9
         && (r.determinant() - 1.0).abs() < 1e-9
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Matrix3;
+
+    /// The frame-axis shortcut gives what Rodrigues' formula gives, for every signed frame axis,
+    /// both kinds and a placement that mixes all three axes.
+    #[test]
+    fn a_frame_axis_joint_pose_is_the_general_one() {
+        let placement = Pose::from_xyz_rpy([0.3, -0.2, 0.7], [0.4, -1.1, 2.5]);
+        for k in 0..3 {
+            for sign in [1.0, -1.0] {
+                let mut a = Vector3::zeros();
+                a[k] = sign;
+                assert_eq!(Axis::of(&a), Axis::Frame { k, sign });
+                for kind in [JointKind::Revolute, JointKind::Prismatic] {
+                    for q in [-2.7, -0.3, 0.0, 0.9, 3.1] {
+                        let fast = joint_pose(&placement, kind, Axis::of(&a), q);
+                        let general = joint_pose(&placement, kind, Axis::Other(a), q);
+                        let dr: Matrix3<f64> = fast.rotation - general.rotation;
+                        let dp = fast.translation - general.translation;
+                        assert!(
+                            dr.amax() < 1e-15 && dp.amax() < 1e-15,
+                            "{k} {sign} {kind:?} {q}"
+                        );
+                    }
+                }
+                let f = Force {
+                    linear: Vector3::new(1.0, 2.0, 3.0),
+                    angular: Vector3::new(-4.0, 5.0, -6.0),
+                };
+                for kind in [JointKind::Revolute, JointKind::Prismatic] {
+                    assert_eq!(Axis::of(&a).share(kind, &f), Axis::Other(a).share(kind, &f));
+                }
+            }
+        }
+        let tilted = Vector3::new(0.0, 1.0, 1.0).normalize();
+        assert_eq!(Axis::of(&tilted), Axis::Other(tilted));
+    }
 }
