@@ -101,10 +101,11 @@ impl Pose {
 
     /// A motion given in `a`, expressed in `b`: `ᵇX_a m = (Rᵀ (v − p × ω), Rᵀ ω)`.
     pub fn inv_act_motion(&self, m: &Motion) -> Motion {
-        let rt = self.rotation.transpose();
+        // `tr_mul`: Rᵀ x without forming Rᵀ.
+        let r = &self.rotation;
         Motion {
-            linear: rt * (m.linear - self.translation.cross(&m.angular)),
-            angular: rt * m.angular,
+            linear: r.tr_mul(&(m.linear - self.translation.cross(&m.angular))),
+            angular: r.tr_mul(&m.angular),
         }
     }
 
@@ -320,13 +321,21 @@ impl Inertia {
     /// moment about the new origin; Featherstone's `ᵃX*_b I ᵇX_a`).
     pub fn transformed(&self, pose: &Pose) -> Inertia {
         let r = &pose.rotation;
-        let rh = r * self.first_moment;
-        let p = skew(&pose.translation);
-        let k = skew(&rh);
+        let (p, k) = (&pose.translation, r * self.first_moment);
+        // The skew products as outer products, `[a]×[b]× = b aᵀ − (a·b) 1`, so that
+        // `[p]×[k]× + [k]×[p]× = k pᵀ + p kᵀ − 2 (p·k) 1` and `[p]×² = p pᵀ − |p|² 1`: 18
+        // products instead of three 3 × 3 matrix products (81).
+        let pk = p * k.transpose();
+        let diagonal = 2.0 * p.dot(&k) + self.mass * p.norm_squared();
+        let about_origin = r * self.about_origin * r.transpose()
+            - pk
+            - pk.transpose()
+            - p * p.transpose() * self.mass
+            + Matrix3::from_diagonal_element(diagonal);
         Inertia {
             mass: self.mass,
-            first_moment: rh + pose.translation * self.mass,
-            about_origin: r * self.about_origin * r.transpose() - p * k - k * p - p * p * self.mass,
+            first_moment: k + p * self.mass,
+            about_origin,
         }
     }
 }
