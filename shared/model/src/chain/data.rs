@@ -26,6 +26,9 @@ pub struct ChainData {
     pub(crate) force: Vec<Force>,
     /// Composite inertias (CRBA), in joint frame `i`.
     pub(crate) composite: Vec<Inertia>,
+    /// The regressor's `ⁱX_j S_j`: joint `j`'s motion subspace in the frame of the body `i` it
+    /// is at.
+    pub(crate) subspaces: Vec<Motion>,
     /// The tip Jacobian, 6 × n.
     pub(crate) jacobian: Matrix6xX<f64>,
     /// `J̇ q̇` at the tip.
@@ -52,6 +55,7 @@ impl ChainData {
             acceleration: vec![Motion::ZERO; n],
             force: vec![Force::ZERO; n],
             composite: vec![Inertia::ZERO; n],
+            subspaces: vec![Motion::ZERO; n],
             jacobian: Matrix6xX::zeros(n),
             jdot_qdot: Vector6::zeros(),
             tau: DVector::zeros(n),

@@ -4,13 +4,13 @@
 //!
 //! Body `i`'s spatial force `f_i = I_i a_i + v_i ×* I_i v_i` is `B(v_i, a_i) π_i` with a 6 × 10
 //! `B`; joint `j ≤ i` carries its share `S_jᵀ ʲX*_i f_i`, so block `(j, i)` of `Y` is
-//! `S_jᵀ ʲX*_i B(v_i, a_i)` and the blocks with `j > i` are zero.
+//! `S_jᵀ ʲX*_i B(v_i, a_i) = (ⁱX_j S_j)ᵀ B(v_i, a_i)` and the blocks with `j > i` are zero.
 
 use nalgebra::{DMatrix, Matrix3x6, SMatrix, Vector3};
 
 use super::data::ChainData;
-use super::model::{Chain, JointKind};
-use super::spatial::{Motion, Pose, skew};
+use super::model::Chain;
+use super::spatial::{Motion, skew};
 
 /// A body's 6 × 10 regressor: rows `(force; moment)`, columns Pinocchio's parameters.
 pub type BodyRegressor = SMatrix<f64, 6, 10>;
@@ -48,16 +48,6 @@ pub fn body_regressor(v: &Motion, a: &Motion) -> BodyRegressor {
     b
 }
 
-/// `ᵖX*_c B`, column by column: `(R f, R n + p × R f)`.
-fn force_to_parent(pose: &Pose, b: &BodyRegressor) -> BodyRegressor {
-    let force = pose.rotation * b.fixed_view::<3, 10>(0, 0);
-    let moment = pose.rotation * b.fixed_view::<3, 10>(3, 0) + skew(&pose.translation) * force;
-    let mut out = BodyRegressor::zeros();
-    out.fixed_view_mut::<3, 10>(0, 0).copy_from(&force);
-    out.fixed_view_mut::<3, 10>(3, 0).copy_from(&moment);
-    out
-}
-
 impl Chain {
     /// `Y(q, q̇, q̈)`, n × 10 n, with `Y π = τ` (RNEA's torques, gravity included) for the
     /// parameters `π` of `parameters()`; column block `i` is body `i`'s, in its joint frame.
@@ -71,23 +61,24 @@ impl Chain {
         super::check(self, data, &[q, qd, qdd]);
         self.local_poses(data, q);
         self.motions(data, Some(qd), Some(qdd));
-        let joints = self.joints();
         data.regressor.fill(0.0);
-        for i in 0..joints.len() {
-            let mut b = body_regressor(&data.velocity[i], &data.acceleration[i]);
-            for j in (0..=i).rev() {
-                // S_jᵀ picks the moment (revolute) or the force (prismatic) along the axis.
-                let rows = match joints[j].kind {
-                    JointKind::Revolute => b.fixed_view::<3, 10>(3, 0),
-                    JointKind::Prismatic => b.fixed_view::<3, 10>(0, 0),
-                };
-                let share = joints[j].axis.transpose() * rows;
+        for (i, joint) in self.joints().iter().enumerate() {
+            // `ⁱX_j S_j` for every j ≤ i: the ancestors' subspaces carried up into frame i, one
+            // motion transform each, rather than B's ten columns carried down as forces.
+            let to_child = &data.local[i];
+            for s in &mut data.subspaces[..i] {
+                *s = to_child.inv_act_motion(s);
+            }
+            data.subspaces[i] = joint.subspace();
+            let b = body_regressor(&data.velocity[i], &data.acceleration[i]);
+            let (force, moment) = (b.fixed_view::<3, 10>(0, 0), b.fixed_view::<3, 10>(3, 0));
+            for (j, s) in data.subspaces[..=i].iter().enumerate() {
+                // `S_jᵀ ʲX*_i B = (ⁱX_j S_j)ᵀ B`, as `ʲX*_i = (ⁱX_j)ᵀ` (power is the same in
+                // every frame).
+                let share = s.linear.transpose() * force + s.angular.transpose() * moment;
                 data.regressor
                     .fixed_view_mut::<1, 10>(j, 10 * i)
                     .copy_from(&share);
-                if j > 0 {
-                    b = force_to_parent(&data.local[j], &b);
-                }
             }
         }
         &data.regressor
