@@ -43,6 +43,18 @@ fn random_inertia(rng: &mut Rng) -> Inertia {
     Inertia::new(rng.range(0.2, 5.0), rng.vec3(0.3), about_com)
 }
 
+/// A joint axis: half the time `±x`, `±y` or `±z` (the chain's shortcut for axes of the joint's
+/// own frame, which most URDF joints use), otherwise any direction.
+fn random_axis(rng: &mut Rng) -> Vector3<f64> {
+    if rng.next() < 0.5 {
+        let mut axis = Vector3::zeros();
+        axis[(rng.next() * 3.0) as usize % 3] = if rng.next() < 0.5 { -1.0 } else { 1.0 };
+        axis
+    } else {
+        rng.vec3(1.0) + Vector3::new(0.0, 0.0, 0.2)
+    }
+}
+
 /// `n` joints, about a third prismatic, with random axes, placements and bodies.
 fn random_chain(rng: &mut Rng, n: usize) -> Chain {
     let joints = (0..n)
@@ -53,7 +65,7 @@ fn random_chain(rng: &mut Rng, n: usize) -> Chain {
             } else {
                 JointKind::Revolute
             },
-            axis: rng.vec3(1.0) + Vector3::new(0.0, 0.0, 0.2),
+            axis: random_axis(rng),
             placement: Pose::from_xyz_rpy(
                 rng.vec3(0.4).into(),
                 [
