@@ -104,7 +104,7 @@ fn run(command: Command, log_filter: String) -> Result<ExitCode, Error> {
         Command::Recover(args) => recover(args),
         Command::Top(args) => Ok(teleop_top::main(args.run.as_deref())?),
         Command::Sweep(args) => Ok(teleop_sweep::main(args)?),
-        Command::Model(args) => Ok(model::main(&args)?),
+        Command::Model(args) => model::main(&args),
         Command::Bench(args) => Ok(teleop_bench::run(&args)?),
         Command::BenchPeer(args) => {
             Ok(teleop_bench::peer::main(&args).map(|()| ExitCode::SUCCESS)?)

@@ -16,6 +16,7 @@ use teleop_model::chain::{Chain, ChainData, JointKind};
 use teleop_urdf::{Reading, UrdfError};
 
 use crate::args::ModelArgs;
+use crate::error::Error;
 
 /// A URDF, a tip or a state `teleop model` will not report on: one line naming the file, the
 /// element and the reason (exit 2).
@@ -63,6 +64,9 @@ struct JointReport {
     /// The body the joint moves, with everything welded to it.
     mass: f64,
     links: Vec<String>,
+    /// Position, speed and effort units, for the tables (the JSON's are SI by kind).
+    #[serde(skip)]
+    units: [&'static str; 3],
 }
 
 #[derive(Serialize)]
@@ -90,7 +94,7 @@ struct TipPose {
 }
 
 /// `teleop model`.
-pub fn main(args: &ModelArgs) -> Result<ExitCode, Refused> {
+pub fn main(args: &ModelArgs) -> Result<ExitCode, Error> {
     let file = args.urdf.display().to_string();
     let reading = teleop_urdf::read_file(&args.urdf, &args.tip).map_err(|e| refusal(&file, e))?;
     let chain = &reading.chain;
@@ -121,11 +125,11 @@ pub fn main(args: &ModelArgs) -> Result<ExitCode, Refused> {
     } else {
         human(&report)
     };
-    // A reader that stops early (`| head`) is no failure of the command.
+    // A reader that stops early (`| head`) is no failure of the command; any other is (exit 1).
     match std::io::stdout().lock().write_all(text.as_bytes()) {
-        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
-            Err(Refused(format!("writing the report: {e}")))
-        }
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(Error::Failed(
+            anyhow::Error::new(e).context("writing the report to stdout"),
+        )),
         _ => Ok(ExitCode::SUCCESS),
     }
 }
@@ -187,7 +191,7 @@ fn check_limits(chain: &Chain, q: &[f64]) -> Result<(), String> {
     Ok(())
 }
 
-/// Position, speed, effort and mass-matrix-diagonal units of a joint kind.
+/// Position, speed and effort units of a joint kind.
 fn units(kind: JointKind) -> [&'static str; 3] {
     match kind {
         JointKind::Revolute => ["rad", "rad/s", "N·m"],
@@ -244,6 +248,7 @@ fn report(file: &str, reading: &Reading, state: State) -> Report {
             effort: finite(j.limits.effort),
             mass: j.inertia.mass(),
             links: links.clone(),
+            units: units(j.kind),
         })
         .collect();
     let moving: f64 = joints.iter().map(|j| j.mass).sum();
@@ -353,11 +358,6 @@ fn human(r: &Report) -> String {
         .iter()
         .map(|j| {
             let axis = j.axis.map(|a| a.to_string()).join(", ");
-            let kind = if j.kind == "prismatic" {
-                JointKind::Prismatic
-            } else {
-                JointKind::Revolute
-            };
             vec![
                 j.name.clone(),
                 j.kind.to_string(),
@@ -366,7 +366,7 @@ fn human(r: &Report) -> String {
                 limit(j.upper),
                 limit(j.velocity),
                 limit(j.effort),
-                units(kind).join(", "),
+                j.units.join(", "),
                 num(j.mass),
                 j.links.join(", "),
             ]
