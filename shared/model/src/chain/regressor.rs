@@ -4,7 +4,7 @@
 //!
 //! Body `i`'s spatial force `f_i = I_i a_i + v_i ×* I_i v_i` is `B(v_i, a_i) π_i` with a 6 × 10
 //! `B`; joint `j ≤ i` carries its share `S_jᵀ ʲX*_i f_i`, so block `(j, i)` of `Y` is
-//! `S_jᵀ ʲX*_i B(v_i, a_i)` and the blocks with `j > i` are zero.
+//! `S_jᵀ ʲX*_i B(v_i, a_i) = (ⁱX_j S_j)ᵀ B(v_i, a_i)` and the blocks with `j > i` are zero.
 //!
 //! `regressor_split` is the same with the velocity taken apart, `Y(q, q̇, q̇_r, q̈_r) π =
 //! M q̈_r + C(q, q̇) q̇_r + g` with the Christoffel factorisation `C` (`Ṁ − 2C` skew-symmetric),
@@ -113,23 +113,24 @@ impl Chain {
         super::check(self, data, &[q, qd, qdd]);
         self.local_poses(data, q);
         self.motions(data, Some(qd), Some(qdd));
-        let joints = self.joints();
         data.regressor.fill(0.0);
-        for i in 0..joints.len() {
-            let mut b = body_regressor(&data.velocity[i], &data.acceleration[i]);
-            for j in (0..=i).rev() {
-                // S_jᵀ picks the moment (revolute) or the force (prismatic) along the axis.
-                let rows = match joints[j].kind {
-                    JointKind::Revolute => b.fixed_view::<3, 10>(3, 0),
-                    JointKind::Prismatic => b.fixed_view::<3, 10>(0, 0),
-                };
-                let share = joints[j].axis.transpose() * rows;
+        for (i, joint) in self.joints().iter().enumerate() {
+            // `ⁱX_j S_j` for every j ≤ i: the ancestors' subspaces carried up into frame i, one
+            // motion transform each, rather than B's ten columns carried down as forces.
+            let to_child = &data.local[i];
+            for s in &mut data.subspaces[..i] {
+                *s = to_child.inv_act_motion(s);
+            }
+            data.subspaces[i] = joint.subspace();
+            let b = body_regressor(&data.velocity[i], &data.acceleration[i]);
+            let (force, moment) = (b.fixed_view::<3, 10>(0, 0), b.fixed_view::<3, 10>(3, 0));
+            for (j, s) in data.subspaces[..=i].iter().enumerate() {
+                // `S_jᵀ ʲX*_i B = (ⁱX_j S_j)ᵀ B`, as `ʲX*_i = (ⁱX_j)ᵀ` (power is the same in
+                // every frame).
+                let share = s.linear.transpose() * force + s.angular.transpose() * moment;
                 data.regressor
                     .fixed_view_mut::<1, 10>(j, 10 * i)
                     .copy_from(&share);
-                if j > 0 {
-                    b = force_to_parent(&data.local[j], &b);
-                }
             }
         }
         &data.regressor

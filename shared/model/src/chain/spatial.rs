@@ -52,6 +52,25 @@ impl Pose {
         Pose::new(rotation, Vector3::from(xyz))
     }
 
+    /// The rotation's roll, pitch and yaw as `from_xyz_rpy` takes them (`R = Rz(yaw) Ry(pitch)
+    /// Rx(roll)`), rad: pitch in `[−π/2, π/2]`, roll and yaw in `[−π, π]`. At pitch `±π/2`
+    /// (gimbal lock) only `yaw ∓ roll` is defined; roll is then 0.
+    pub fn rpy(&self) -> [f64; 3] {
+        let r = &self.rotation;
+        let cos_pitch = r[(0, 0)].hypot(r[(1, 0)]);
+        let pitch = (-r[(2, 0)]).atan2(cos_pitch);
+        // Below this, roll and yaw turn about (nearly) the same axis and cannot be told apart.
+        if cos_pitch > 1e-12 {
+            [
+                r[(2, 1)].atan2(r[(2, 2)]),
+                pitch,
+                r[(1, 0)].atan2(r[(0, 0)]),
+            ]
+        } else {
+            [0.0, pitch, (-r[(0, 1)]).atan2(r[(1, 1)])]
+        }
+    }
+
     /// `ᵃM_b ᵇM_c = ᵃM_c`.
     pub fn compose(&self, other: &Pose) -> Pose {
         Pose::new(
@@ -82,10 +101,11 @@ impl Pose {
 
     /// A motion given in `a`, expressed in `b`: `ᵇX_a m = (Rᵀ (v − p × ω), Rᵀ ω)`.
     pub fn inv_act_motion(&self, m: &Motion) -> Motion {
-        let rt = self.rotation.transpose();
+        // `tr_mul`: Rᵀ x without forming Rᵀ.
+        let r = &self.rotation;
         Motion {
-            linear: rt * (m.linear - self.translation.cross(&m.angular)),
-            angular: rt * m.angular,
+            linear: r.tr_mul(&(m.linear - self.translation.cross(&m.angular))),
+            angular: r.tr_mul(&m.angular),
         }
     }
 
@@ -301,13 +321,21 @@ impl Inertia {
     /// moment about the new origin; Featherstone's `ᵃX*_b I ᵇX_a`).
     pub fn transformed(&self, pose: &Pose) -> Inertia {
         let r = &pose.rotation;
-        let rh = r * self.first_moment;
-        let p = skew(&pose.translation);
-        let k = skew(&rh);
+        let (p, k) = (&pose.translation, r * self.first_moment);
+        // The skew products as outer products, `[a]×[b]× = b aᵀ − (a·b) 1`, so that
+        // `[p]×[k]× + [k]×[p]× = k pᵀ + p kᵀ − 2 (p·k) 1` and `[p]×² = p pᵀ − |p|² 1`: 18
+        // products instead of three 3 × 3 matrix products (81).
+        let pk = p * k.transpose();
+        let diagonal = 2.0 * p.dot(&k) + self.mass * p.norm_squared();
+        let about_origin = r * self.about_origin * r.transpose()
+            - pk
+            - pk.transpose()
+            - p * p.transpose() * self.mass
+            + Matrix3::from_diagonal_element(diagonal);
         Inertia {
             mass: self.mass,
-            first_moment: rh + pose.translation * self.mass,
-            about_origin: r * self.about_origin * r.transpose() - p * k - k * p - p * p * self.mass,
+            first_moment: k + p * self.mass,
+            about_origin,
         }
     }
 }
@@ -370,6 +398,27 @@ mod tests {
         let id = a.compose(&a.inverse());
         assert_relative_eq!(id.rotation, Matrix3::identity(), epsilon = 1e-14);
         assert_relative_eq!(id.translation, Vector3::zeros(), epsilon = 1e-14);
+    }
+
+    #[test]
+    fn rpy_reads_back_what_from_xyz_rpy_was_given() {
+        for rpy in [
+            [0.4, -1.1, 2.5],
+            [-3.0, 1.5, -0.2],
+            [0.0, 0.0, 0.0],
+            [1.0, -0.3, 3.1],
+        ] {
+            let got = Pose::from_xyz_rpy([0.0; 3], rpy).rpy();
+            assert_relative_eq!(Vector3::from(got), Vector3::from(rpy), epsilon = 1e-12);
+        }
+        // Gimbal lock: another triple, the same rotation.
+        for pitch in [std::f64::consts::FRAC_PI_2, -std::f64::consts::FRAC_PI_2] {
+            let pose = Pose::from_xyz_rpy([0.0; 3], [0.7, pitch, -0.4]);
+            let rpy = pose.rpy();
+            assert_eq!(rpy[0], 0.0);
+            let again = Pose::from_xyz_rpy([0.0; 3], rpy);
+            assert_relative_eq!(again.rotation, pose.rotation, epsilon = 1e-12);
+        }
     }
 
     #[test]
