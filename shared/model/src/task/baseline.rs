@@ -20,8 +20,9 @@ use super::config::ChainControllerConfig;
 use super::estimates::Estimates;
 use super::inputs::ChainInputs;
 use super::inverse::TaskInverse;
-use super::linalg::{cholesky_in_place, cholesky_mul};
+use super::linalg::cholesky_mul;
 use super::motion::TaskKind;
+use super::{Factored, factor_inertia};
 use crate::chain::{Chain, ChainData};
 use crate::controller::Side;
 
@@ -142,20 +143,20 @@ impl ChainBaseline {
     pub fn command(&mut self, s: &ChainInputs) -> &DVector<f64> {
         let (n, m) = (self.chain.dof(), self.task.dim());
         assert!(s.q.len() == n && s.qd.len() == n && s.qdd.len() == n);
-        self.mass.copy_from(
-            self.chain
-                .crba_with(&mut self.data, self.estimates.current(), s.q),
-        );
-        if !cholesky_in_place(&mut self.mass) {
-            self.fallbacks += 1;
-            self.mass.copy_from(self.chain.crba_with(
-                &mut self.data,
-                self.estimates.initial(),
-                s.q,
-            ));
-            if !cholesky_in_place(&mut self.mass) {
+        match factor_inertia(
+            &self.chain,
+            &mut self.data,
+            &mut self.mass,
+            self.estimates.current(),
+            self.estimates.initial(),
+            s.q,
+        ) {
+            Factored::Asked => {}
+            Factored::Initial => self.fallbacks += 1,
+            Factored::Neither => {
                 // Not even π̂(0)'s inertia factors: the state itself is not finite. Command NaN,
                 // which the robot around a controller treats as a fault, and keep π̂.
+                self.fallbacks += 1;
                 self.tau.fill(f64::NAN);
                 return &self.tau;
             }
@@ -180,10 +181,8 @@ impl ChainBaseline {
         for i in 0..m {
             self.task_vec[i] = -self.lambda * self.dx[i];
         }
-        self.task_vec
-            .gemv(-1.0, self.inverse.jacobian(), &self.scratch, 1.0);
-        self.inverse.apply(&self.task_vec, &mut self.qd_r);
-        self.qd_r += &self.scratch;
+        self.inverse
+            .resolve(&mut self.task_vec, &self.scratch, &mut self.qd_r);
         for i in 0..n {
             self.sliding[i] = s.qd[i] - self.qd_r[i];
         }
@@ -198,10 +197,8 @@ impl ChainBaseline {
         for i in 0..m {
             self.task_vec[i] = -self.lambda * self.dv[i] - jdot_qdr[i];
         }
-        self.task_vec
-            .gemv(-1.0, self.inverse.jacobian(), &self.scratch, 1.0);
-        self.inverse.apply(&self.task_vec, &mut self.qdd_r);
-        self.qdd_r += &self.scratch;
+        self.inverse
+            .resolve(&mut self.task_vec, &self.scratch, &mut self.qdd_r);
 
         // τ = Y(q, q̇, q̇_r, q̈_r) π̂ − Jᵀ K_d W ε − K_0v N M̂ N s.
         let y = self.chain.regressor_split(

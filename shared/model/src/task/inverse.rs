@@ -103,6 +103,15 @@ impl TaskInverse {
         out.gemv(1.0, &self.x, &self.y, 0.0);
     }
 
+    /// `out = base + J# (y − J_m base)`, which is `J# y + N base`: a joint vector that gives the
+    /// task `y` exactly and is `base` in the null space (a posture's velocity or acceleration).
+    /// `y` is overwritten.
+    pub fn resolve(&mut self, y: &mut DVector<f64>, base: &DVector<f64>, out: &mut DVector<f64>) {
+        y.gemv(-1.0, &self.j, base, 1.0);
+        self.apply(y, out);
+        *out += base;
+    }
+
     /// `v ← N v = v − J# (J_m v)`: the part of `v` that does not move the task.
     pub fn project_null(&mut self, v: &mut DVector<f64>) {
         self.y.gemv(1.0, &self.j, v, 0.0);

@@ -46,3 +46,37 @@ fn kinematic_model(chain: &Chain, pi: &[f64]) -> Chain {
     // and so does a controller.
     Chain::with_gravity(joints, *chain.tip(), chain.gravity()).expect("π̂(0) with masses ≥ 0")
 }
+
+/// Which parameters `factor_inertia` factored.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Factored {
+    /// The ones asked for.
+    Asked,
+    /// `M(π̂)` did not factor at this `q` (the guard checked `π̂` at the previous one only);
+    /// `π̂(0)`'s did, and stands in for this tick.
+    Initial,
+    /// Not even `π̂(0)`'s: the state itself is not finite.
+    Neither,
+}
+
+/// `M(pi, q)` into `mass`, Cholesky-factored in place, or `M(initial, q)` where `M(pi, q)` is not
+/// positive definite.
+fn factor_inertia(
+    chain: &Chain,
+    data: &mut crate::chain::ChainData,
+    mass: &mut nalgebra::DMatrix<f64>,
+    pi: &[f64],
+    initial: &[f64],
+    q: &[f64],
+) -> Factored {
+    mass.copy_from(chain.crba_with(data, pi, q));
+    if linalg::cholesky_in_place(mass) {
+        return Factored::Asked;
+    }
+    mass.copy_from(chain.crba_with(data, initial, q));
+    if linalg::cholesky_in_place(mass) {
+        Factored::Initial
+    } else {
+        Factored::Neither
+    }
+}

@@ -23,8 +23,9 @@ use super::config::ChainControllerConfig;
 use super::estimates::Estimates;
 use super::inputs::ChainInputs;
 use super::inverse::TaskInverse;
-use super::linalg::{cholesky_in_place, cholesky_mul};
+use super::linalg::cholesky_mul;
 use super::motion::TaskKind;
+use super::{Factored, factor_inertia};
 use crate::chain::{Chain, ChainData};
 use crate::controller::Side;
 use crate::gains::InertiaMode;
@@ -160,28 +161,31 @@ impl ChainProposed {
         assert!(s.q.len() == n && s.qd.len() == n && s.qdd.len() == n);
         // M̂ = M(π̂) (or Remark 2's M(π̂(0))), factored; π̂(0) stands in for a π̂ whose M̂ fails
         // here (the guard checked it at the previous q only).
-        let mut fallback = false;
         let mass_pi = match self.inertia {
             InertiaMode::Adaptive => self.estimates.current(),
             InertiaMode::APriori => self.estimates.initial(),
         };
-        self.mass
-            .copy_from(self.chain.crba_with(&mut self.data, mass_pi, s.q));
-        if !cholesky_in_place(&mut self.mass) {
-            fallback = true;
-            self.fallbacks += 1;
-            self.mass.copy_from(self.chain.crba_with(
-                &mut self.data,
-                self.estimates.initial(),
-                s.q,
-            ));
-            if !cholesky_in_place(&mut self.mass) {
+        let fallback = match factor_inertia(
+            &self.chain,
+            &mut self.data,
+            &mut self.mass,
+            mass_pi,
+            self.estimates.initial(),
+            s.q,
+        ) {
+            Factored::Asked => false,
+            Factored::Initial => {
+                self.fallbacks += 1;
+                true
+            }
+            Factored::Neither => {
                 // Not even π̂(0)'s inertia factors: the state itself is not finite. Command NaN,
                 // which the robot around a controller treats as a fault, and keep π̂.
+                self.fallbacks += 1;
                 self.tau.fill(f64::NAN);
                 return &self.tau;
             }
-        }
+        };
         let bias_pi = if fallback {
             self.estimates.initial()
         } else {
@@ -218,10 +222,8 @@ impl ChainProposed {
         for i in 0..m {
             self.task_vec[i] -= bias[i];
         }
-        self.task_vec
-            .gemv(-1.0, self.inverse.jacobian(), &self.qdd0, 1.0);
-        self.inverse.apply(&self.task_vec, &mut self.qdd_r);
-        self.qdd_r += &self.qdd0;
+        self.inverse
+            .resolve(&mut self.task_vec, &self.qdd0, &mut self.qdd_r);
 
         // τ = M̂ q̈_r + ĉ ∓ Jᵀ f_local: one RNEA with π̂, or Remark 2's M(π̂(0)) q̈_r + ĉ(π̂).
         match (self.inertia, fallback) {
