@@ -535,9 +535,7 @@ struct Outgoing {
     /// Per channel (`Channel::ALL` order), the publisher of its samples from this site.
     wires: Vec<Wire>,
     buf: [u8; 512],
-    /// Samples the subscribers dropped, all channels, so far.
-    dropped: u64,
-    /// `dropped` when the last warning said it.
+    /// `dropped()` when the last warning said it.
     warned: u64,
     /// When the last warning was, CLOCK_MONOTONIC ns (0: none yet).
     warned_ns: u64,
@@ -589,7 +587,6 @@ impl Outgoing {
                 .map(|c| declare(session, data_key(site, c)))
                 .collect::<Result<_>>()?,
             buf: [0; 512],
-            dropped: 0,
             warned: 0,
             warned_ns: 0,
         })
@@ -632,17 +629,25 @@ impl Outgoing {
         sent.fetch_add(n, Ordering::Relaxed);
         if lost > 0 {
             dropped.fetch_add(lost, Ordering::Relaxed);
-            self.dropped += lost;
             self.warn_drops(monotonic_ns(), false);
         }
         Ok(())
+    }
+
+    /// Samples the subscribers dropped, all channels, so far.
+    fn dropped(&self) -> u64 {
+        self.hot.drops.dropped
+            + self.kinematics.iter().map(|l| l.drops.dropped).sum::<u64>()
+            + self.forces.iter().map(|l| l.drops.dropped).sum::<u64>()
+            + self.telemetry.iter().map(|l| l.drops.dropped).sum::<u64>()
     }
 
     /// Warns of the drops not yet said, unless a warning was less than a second ago (`last`:
     /// the link is ending, say them now): a link behind by a buffer drops every sample until it
     /// catches up, and a warning each would make the link further behind.
     fn warn_drops(&mut self, now: u64, last: bool) {
-        if self.dropped == self.warned
+        let total = self.dropped();
+        if total == self.warned
             || (!last && self.warned_ns != 0 && now < self.warned_ns + WARN_DROPS_EVERY_NS)
         {
             return;
@@ -663,13 +668,13 @@ impl Outgoing {
             .iter()
             .for_each(|l| name(l.channel, &l.drops));
         warn!(
-            dropped = self.dropped - self.warned,
-            total = self.dropped,
+            dropped = total - self.warned,
+            total,
             channels = channels.join(", "),
             "the link fell behind: its subscribers' buffers dropped samples of this site's \
              channels before it could send them"
         );
-        (self.warned, self.warned_ns) = (self.dropped, now);
+        (self.warned, self.warned_ns) = (total, now);
     }
 }
 
@@ -1273,7 +1278,7 @@ mod tests {
         publish(&mut to_slave, &mut x, 11..13);
         out.send_all(&sent, &dropped).unwrap();
         assert_eq!(counts(&sent, &dropped), (10 + 2 * 2, 12));
-        assert_eq!(out.dropped, 12);
+        assert_eq!(out.dropped(), 12);
         // What was sent went out on the wire: the newest four of the overfilled ticks.
         let mut peer = Receiver::new(stream::<BilateralSample>(hot, layouts::BILATERAL));
         let mut ticks = Vec::new();
@@ -1287,12 +1292,12 @@ mod tests {
         assert_eq!(ticks, [0, 7, 8, 9, 10, 11, 12]);
         // The drops were said at once; more within the second wait for it, or for the end.
         assert_eq!(out.warned, 12);
-        out.dropped += 1;
+        out.hot.drops.dropped += 1;
         out.warn_drops(out.warned_ns + WARN_DROPS_EVERY_NS - 1, false);
         assert_eq!(out.warned, 12, "within a second of the last warning");
         out.warn_drops(out.warned_ns + WARN_DROPS_EVERY_NS, false);
         assert_eq!(out.warned, 13, "a second later");
-        out.dropped += 1;
+        out.hot.drops.dropped += 1;
         out.warn_drops(out.warned_ns + 1, true);
         assert_eq!(out.warned, 14, "at the end, whenever it comes");
     }
