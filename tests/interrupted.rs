@@ -76,11 +76,10 @@ fn a_killed_supervisor_leaves_a_folder_the_next_run_completes() {
         || processes_of(&hex).is_empty(),
     );
 
-    // What the crash left: the recorder hands the file whole rows and whole intervals only, so
-    // both files end on a line (a recovery running meanwhile would not change that).
-    let whole = std::fs::read(out.join("trace.csv")).unwrap();
-    assert!(whole.ends_with(b"\n"), "trace.csv ends in a torn row");
-    assert!(std::fs::read(&hlog).unwrap().ends_with(b"\n"));
+    // What the crash left: the recorder hands the files whole rows and whole intervals, each
+    // batch in one write. A SIGKILL can still cut that write short where it crosses a page of
+    // the file (Linux checks for a fatal signal between pages), so a torn last line is possible
+    // and is what recovery leaves out; everything before it reads.
     let trace = complete_lines(&out.join("trace.csv"));
     let rows = read_csv(std::str::from_utf8(&trace).unwrap()).unwrap();
     assert!(!rows.is_empty(), "nothing flushed before the kill");

@@ -1,9 +1,8 @@
 //! The environment role: what the slave's tool touches. Its tick (docs/runtime.md §2 step 2) turns
 //! `slave/tool(k)` into `environment/force(k)` by docs/model.md §3.2.
 
-use nalgebra::Vector2;
 use teleop_model::contact::Contact;
-use teleop_model::signals::Kinematics;
+use teleop_model::signals::{Kinematics, TaskVector, from_planar};
 use teleop_scenario::Scenario;
 
 /// The contact model bound to the slave's start, and the last tool sample.
@@ -17,7 +16,7 @@ impl Environment {
     /// The environment of `scenario`, anchored at the slave's start.
     pub fn new(scenario: &Scenario) -> Self {
         let slave = &scenario.slave;
-        let x_s0 = slave.model().forward_kinematics(&slave.q0());
+        let x_s0 = from_planar(&slave.model().forward_kinematics(&slave.q0()));
         Environment {
             contact: Contact::new(scenario.environment, x_s0),
             tool: Kinematics {
@@ -28,7 +27,7 @@ impl Environment {
     }
 
     /// `f_e(k)`, the force the tool applies to the environment; `None` keeps the last tool sample.
-    pub fn step(&mut self, tool: Option<Kinematics>) -> Vector2<f64> {
+    pub fn step(&mut self, tool: Option<Kinematics>) -> TaskVector {
         if let Some(t) = tool {
             self.tool = t;
         }
@@ -37,7 +36,7 @@ impl Environment {
 }
 
 impl teleop_model::step::ReactiveTick for Environment {
-    fn step(&mut self, _k: u64, tool: Option<Kinematics>) -> Vector2<f64> {
+    fn step(&mut self, _k: u64, tool: Option<Kinematics>) -> TaskVector {
         Environment::step(self, tool)
     }
 }

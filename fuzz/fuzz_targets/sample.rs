@@ -3,10 +3,9 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use nalgebra::Vector2;
 use teleop_master::Master;
 use teleop_model::link::{Arrival, Link};
-use teleop_model::signals::Bilateral;
+use teleop_model::signals::{Bilateral, TaskVector};
 use teleop_scenario::{Channel, Scenario};
 use teleop_transport::payload::{BilateralSample, TelemetrySample};
 
@@ -27,7 +26,9 @@ fuzz_target!(|data: &[u8]| {
             }
         }
         sample.header.flags = data.get(k as usize).copied().unwrap_or(0) as u32;
-        let force = values.next().map(|f| Vector2::new(f, -f));
+        let force = values
+            .next()
+            .map(|f| TaskVector::new(f, -f, 0.0, 0.0, 0.0, 0.0));
         master.to_slave(Arrival {
             sample: force,
             age: 0,

@@ -22,7 +22,7 @@ fuzz_target!(|data: &[u8]| {
             let mut short = s;
             short.run.duration_s = short.run.duration_s.min(FIRST_TICKS * short.run.period_s());
             let mut rows = 0u64;
-            let _ = teleop::sim::simulate(&short, |_| rows += 1);
+            let _ = teleop_reference::simulate(&short, |_| rows += 1);
             assert!(rows >= 1 && rows <= short.run.ticks(), "{rows} rows");
         }
     }

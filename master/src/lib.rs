@@ -5,11 +5,10 @@
 //! What is the master's own: after a recovery it re-indexes, as after a clutch, and sends the
 //! offset to the slave; its safe state is damping only; the hand's force pushes its plant.
 
-use nalgebra::Vector2;
 use teleop_model::controller::Side;
 use teleop_model::link::Arrival;
 use teleop_model::robot::{ResumeState, Robot, SideRules};
-use teleop_model::signals::{Bilateral, Kinematics, Telemetry};
+use teleop_model::signals::{Bilateral, Kinematics, TaskVector, Telemetry};
 use teleop_model::step::RobotTick;
 use teleop_scenario::Scenario;
 
@@ -24,7 +23,7 @@ pub struct Master {
 /// then): it tracks the slave's motion from there rather than lunge to where it went meanwhile.
 #[derive(Debug, Clone, Copy, Default)]
 struct Clutch {
-    offset: Vector2<f64>,
+    offset: TaskVector,
 }
 
 impl SideRules for Clutch {
@@ -35,25 +34,25 @@ impl SideRules for Clutch {
 
     fn left_safe_state(&mut self) {}
 
-    fn index(&mut self, _remote: &Bilateral) -> Vector2<f64> {
+    fn index(&mut self, _remote: &Bilateral) -> TaskVector {
         self.offset
     }
 
-    fn sent_index(&self) -> Vector2<f64> {
+    fn sent_index(&self) -> TaskVector {
         self.offset
     }
 
     fn safe_command(
         &mut self,
         _local: &Kinematics,
-        _f_h: &Vector2<f64>,
-        damping: Vector2<f64>,
-    ) -> Vector2<f64> {
+        _f_h: &TaskVector,
+        damping: TaskVector,
+    ) -> TaskVector {
         damping
     }
 
     /// The plant feels `f_m + f_h`.
-    fn contact_force(&self, f_h: &Vector2<f64>) -> Vector2<f64> {
+    fn contact_force(&self, f_h: &TaskVector) -> TaskVector {
         *f_h
     }
 }
@@ -81,7 +80,7 @@ impl Master {
     }
 
     /// Tick step 3: given `f_h(k)` from the operator (`None`: keep the last), `master/to-slave(k)`.
-    pub fn to_slave(&mut self, f_h: Arrival<Vector2<f64>>) -> Bilateral {
+    pub fn to_slave(&mut self, f_h: Arrival<TaskVector>) -> Bilateral {
         self.robot.measure_force(f_h, self.clutch.sent_index())
     }
 
@@ -95,7 +94,7 @@ impl RobotTick for Master {
     fn sense(&self) -> Kinematics {
         self.handle()
     }
-    fn measure(&mut self, f_h: Arrival<Vector2<f64>>) -> Bilateral {
+    fn measure(&mut self, f_h: Arrival<TaskVector>) -> Bilateral {
         self.to_slave(f_h)
     }
     fn step(&mut self, from_slave: Arrival<Bilateral>) -> Telemetry {
@@ -115,7 +114,7 @@ mod tests {
         let mut master = Master::new(&scenario);
         let far = Bilateral {
             kinematics: Kinematics {
-                x: master.handle().x + Vector2::new(0.01, 0.0),
+                x: master.handle().x + TaskVector::x() * 0.01,
                 ..Kinematics::default()
             },
             ..Bilateral::default()
@@ -123,17 +122,17 @@ mod tests {
         // Silent long enough for the safe state, then back for long enough to recover.
         let wd = scenario.safety.watchdog_ticks;
         for k in 1..=wd {
-            master.to_slave(Arrival::fresh(Vector2::zeros()));
+            master.to_slave(Arrival::fresh(TaskVector::zeros()));
             let health = master.step(Arrival::silent_for(k.into())).health;
             assert_ne!(health, Health::Tripped(Trip::Watchdog));
         }
         let mut health = Health::SafeState;
         for _ in 0..=wd {
-            master.to_slave(Arrival::fresh(Vector2::zeros()));
+            master.to_slave(Arrival::fresh(TaskVector::zeros()));
             health = master.step(Arrival::fresh(far)).health;
         }
         assert_eq!(health, Health::Nominal);
-        let sent = master.to_slave(Arrival::fresh(Vector2::zeros())).index;
+        let sent = master.to_slave(Arrival::fresh(TaskVector::zeros())).index;
         assert!(
             (sent - (master.handle().x - far.kinematics.x)).norm() < 1e-3,
             "{sent}"

@@ -1,9 +1,8 @@
 //! The operator role: a human hand on the master handle. Its tick (docs/runtime.md §2 step 2) turns
 //! `master/handle(k)` into `operator/force(k)` by docs/model.md §3.1.
 
-use nalgebra::Vector2;
 use teleop_model::operator::{ForceProfile, Hand};
-use teleop_model::signals::Kinematics;
+use teleop_model::signals::{Kinematics, TaskVector, from_planar};
 use teleop_scenario::Scenario;
 
 /// The operator's state: where the hand grabbed the handle, and the last handle sample.
@@ -13,7 +12,7 @@ pub struct Operator {
     profile: ForceProfile,
     period_s: f64,
     /// `x_m(0)`: the hand's rest position.
-    x0: Vector2<f64>,
+    x0: TaskVector,
     handle: Kinematics,
 }
 
@@ -21,7 +20,7 @@ impl Operator {
     /// The operator of `scenario`, holding the handle at the master's start.
     pub fn new(scenario: &Scenario) -> Self {
         let master = &scenario.master;
-        let x0 = master.model().forward_kinematics(&master.q0());
+        let x0 = from_planar(&master.model().forward_kinematics(&master.q0()));
         Operator {
             hand: scenario.operator.hand(),
             profile: scenario.operator.force.clone(),
@@ -35,7 +34,7 @@ impl Operator {
     }
 
     /// `f_h(k) = f*(t_k) - M_h a_m - B_h v_m - K_h (x_m - x_m(0))`; `None` keeps the last handle.
-    pub fn step(&mut self, k: u64, handle: Option<Kinematics>) -> Vector2<f64> {
+    pub fn step(&mut self, k: u64, handle: Option<Kinematics>) -> TaskVector {
         if let Some(h) = handle {
             self.handle = h;
         }
@@ -45,7 +44,7 @@ impl Operator {
 }
 
 impl teleop_model::step::ReactiveTick for Operator {
-    fn step(&mut self, k: u64, handle: Option<Kinematics>) -> Vector2<f64> {
+    fn step(&mut self, k: u64, handle: Option<Kinematics>) -> TaskVector {
         Operator::step(self, k, handle)
     }
 }

@@ -6,11 +6,10 @@
 //! once the master has; in its safe state it holds where it entered against the contact; the
 //! environment's force pushes its plant back.
 
-use nalgebra::Vector2;
 use teleop_model::controller::Side;
 use teleop_model::link::Arrival;
 use teleop_model::robot::{ResumeState, Robot, SideRules};
-use teleop_model::signals::{Bilateral, Kinematics, Telemetry};
+use teleop_model::signals::{Bilateral, Kinematics, TaskVector, Telemetry};
 use teleop_model::step::RobotTick;
 use teleop_scenario::Scenario;
 
@@ -25,9 +24,9 @@ pub struct Slave {
 #[derive(Debug, Clone, Copy)]
 struct Hold {
     /// `-(x_m - x_s)` of the master's last recovery, so that both track the same error, m.
-    offset: Vector2<f64>,
+    offset: TaskVector,
     /// Where it holds in its safe state (set on entry), m.
-    at: Option<Vector2<f64>>,
+    at: Option<TaskVector>,
     /// Stiffness of the hold, N/m.
     stiffness: f64,
 }
@@ -42,12 +41,12 @@ impl SideRules for Hold {
         self.at = None;
     }
 
-    fn index(&mut self, remote: &Bilateral) -> Vector2<f64> {
+    fn index(&mut self, remote: &Bilateral) -> TaskVector {
         self.offset = -remote.index;
         self.offset
     }
 
-    fn sent_index(&self) -> Vector2<f64> {
+    fn sent_index(&self) -> TaskVector {
         self.offset
     }
 
@@ -56,15 +55,15 @@ impl SideRules for Hold {
     fn safe_command(
         &mut self,
         local: &Kinematics,
-        f_e: &Vector2<f64>,
-        damping: Vector2<f64>,
-    ) -> Vector2<f64> {
+        f_e: &TaskVector,
+        damping: TaskVector,
+    ) -> TaskVector {
         let hold = *self.at.get_or_insert(local.x);
         (hold - local.x) * self.stiffness + damping + f_e
     }
 
     /// The plant feels `f_s - f_e`.
-    fn contact_force(&self, f_e: &Vector2<f64>) -> Vector2<f64> {
+    fn contact_force(&self, f_e: &TaskVector) -> TaskVector {
         -f_e
     }
 }
@@ -72,7 +71,7 @@ impl SideRules for Hold {
 impl Hold {
     fn of(scenario: &Scenario) -> Self {
         Hold {
-            offset: Vector2::zeros(),
+            offset: TaskVector::zeros(),
             at: None,
             stiffness: scenario.safety.hold_stiffness,
         }
@@ -102,7 +101,7 @@ impl Slave {
     }
 
     /// Tick step 3: given `f_e(k)` from the environment (`None`: keep the last), `slave/to-master(k)`.
-    pub fn to_master(&mut self, f_e: Arrival<Vector2<f64>>) -> Bilateral {
+    pub fn to_master(&mut self, f_e: Arrival<TaskVector>) -> Bilateral {
         self.robot.measure_force(f_e, self.hold.sent_index())
     }
 
@@ -116,7 +115,7 @@ impl RobotTick for Slave {
     fn sense(&self) -> Kinematics {
         self.tool()
     }
-    fn measure(&mut self, f_e: Arrival<Vector2<f64>>) -> Bilateral {
+    fn measure(&mut self, f_e: Arrival<TaskVector>) -> Bilateral {
         self.to_master(f_e)
     }
     fn step(&mut self, from_master: Arrival<Bilateral>) -> Telemetry {
@@ -135,7 +134,7 @@ mod tests {
         let mut slave = Slave::new(&scenario);
         let wd = u64::from(scenario.safety.watchdog_ticks);
         for k in 1..=wd {
-            slave.to_master(Arrival::fresh(Vector2::new(f64::NAN, 0.0)));
+            slave.to_master(Arrival::fresh(TaskVector::x() * f64::NAN));
             slave.step(Arrival::silent_for(k));
         }
         assert_eq!(
@@ -151,7 +150,7 @@ mod tests {
         let start = slave.tool().x;
         // A steady push from the environment while the master is silent.
         for k in 1..=2000 {
-            slave.to_master(Arrival::fresh(Vector2::new(30.0, 0.0)));
+            slave.to_master(Arrival::fresh(TaskVector::x() * 30.0));
             slave.step(Arrival::silent_for(k));
         }
         let moved = (slave.tool().x - start).norm();
@@ -166,12 +165,12 @@ mod tests {
                 x: slave.tool().x,
                 ..Kinematics::default()
             },
-            index: Vector2::new(0.002, -0.001),
+            index: TaskVector::new(0.002, -0.001, 0.0, 0.0, 0.0, 0.0),
             ..Bilateral::default()
         };
-        slave.to_master(Arrival::fresh(Vector2::zeros()));
+        slave.to_master(Arrival::fresh(TaskVector::zeros()));
         slave.step(Arrival::fresh(from_master));
-        let sent = slave.to_master(Arrival::fresh(Vector2::zeros())).index;
+        let sent = slave.to_master(Arrival::fresh(TaskVector::zeros())).index;
         assert_eq!(sent, -from_master.index);
     }
 }

@@ -2,12 +2,12 @@
 //! order of docs/runtime.md §2, with the channel semantics of docs/model.md §3.5 (delay, drop)
 //! applied by the same `Link` the processes use.
 
-use nalgebra::Vector2;
 use teleop_environment::Environment;
 use teleop_master::Master;
 use teleop_model::link::Link;
 use teleop_model::signals::{Bilateral, Kinematics};
 use teleop_model::signals::{Health, Telemetry, Trip};
+use teleop_model::signals::{TaskVector, to_planar};
 use teleop_operator::Operator;
 use teleop_scenario::{Channel, Scenario};
 use teleop_slave::Slave;
@@ -47,7 +47,7 @@ pub struct Tick {
     /// `master/handle` and `slave/tool`.
     pub tips: [Kinematics; 2],
     /// `operator/force` (`f_h`) and `environment/force` (`f_e`).
-    pub forces: [Vector2<f64>; 2],
+    pub forces: [TaskVector; 2],
     /// `master/to-slave` and `slave/to-master`.
     pub bilateral: [Bilateral; 2],
 }
@@ -71,8 +71,8 @@ pub struct Simulation {
 struct Links {
     handle: Link<Kinematics>,
     tool: Link<Kinematics>,
-    operator_force: Link<Vector2<f64>>,
-    environment_force: Link<Vector2<f64>>,
+    operator_force: Link<TaskVector>,
+    environment_force: Link<TaskVector>,
     to_slave: Link<Bilateral>,
     to_master: Link<Bilateral>,
 }
@@ -132,14 +132,14 @@ impl Simulation {
         let row = TraceRow {
             tick: k,
             t: k as f64 * self.period_s,
-            x_m: handle.x.into(),
-            x_s: tool.x.into(),
-            v_m: handle.v.into(),
-            v_s: tool.v.into(),
-            f_h: f_h.into(),
-            f_e: f_e.into(),
-            f_m: tm.command.into(),
-            f_s: ts.command.into(),
+            x_m: to_planar(&handle.x).into(),
+            x_s: to_planar(&tool.x).into(),
+            v_m: to_planar(&handle.v).into(),
+            v_s: to_planar(&tool.v).into(),
+            f_h: to_planar(&f_h).into(),
+            f_e: to_planar(&f_e).into(),
+            f_m: to_planar(&tm.command).into(),
+            f_s: to_planar(&ts.command).into(),
             theta_m: tm.theta.into(),
             theta_s: ts.theta.into(),
         };

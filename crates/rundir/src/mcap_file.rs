@@ -485,7 +485,7 @@ impl McapFile {
                     };
                     let s = ForceSample {
                         header: header(0),
-                        f: f.into(),
+                        f: ForceSample::field(&f),
                         ..ForceSample::default()
                     };
                     self.sample(c, &s, ns)?;

@@ -3,7 +3,7 @@
 
 use nalgebra::Vector2;
 
-use crate::signals::Kinematics;
+use crate::signals::{Kinematics, TaskVector, from_planar, translational};
 
 /// A contact model, as written in the scenario's `[environment]` table.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -77,12 +77,12 @@ impl Default for ContactModel {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Contact {
     model: ContactModel,
-    anchor: Vector2<f64>,
+    anchor: TaskVector,
 }
 
 impl Contact {
     /// Binds `model` to the slave's start position `x_s(0)`.
-    pub fn new(model: ContactModel, x_s0: Vector2<f64>) -> Self {
+    pub fn new(model: ContactModel, x_s0: TaskVector) -> Self {
         Contact {
             model,
             anchor: x_s0,
@@ -90,24 +90,24 @@ impl Contact {
     }
 
     /// `f_e(k)` for the slave's tip at tick `k`.
-    pub fn force(&self, tool: &Kinematics) -> Vector2<f64> {
+    pub fn force(&self, tool: &Kinematics) -> TaskVector {
         match self.model {
             ContactModel::SpringDamper { stiffness, damping } => {
-                (tool.x - self.anchor) * stiffness + tool.v * damping
+                translational((tool.x - self.anchor) * stiffness + tool.v * damping)
             }
-            ContactModel::Free {} => Vector2::zeros(),
+            ContactModel::Free {} => TaskVector::zeros(),
             ContactModel::Wall {
                 normal,
                 offset,
                 stiffness,
                 damping,
             } => {
-                let n = Vector2::from(normal).normalize();
+                let n = from_planar(&Vector2::from(normal)).normalize();
                 let delta = n.dot(&tool.x) - offset.unwrap_or_else(|| n.dot(&self.anchor));
                 if delta > 0.0 {
                     n * (stiffness * delta + damping * n.dot(&tool.v)).max(0.0)
                 } else {
-                    Vector2::zeros()
+                    TaskVector::zeros()
                 }
             }
             ContactModel::HuntCrossley {
@@ -117,13 +117,13 @@ impl Contact {
                 damping,
                 exponent,
             } => {
-                let n = Vector2::from(normal).normalize();
+                let n = from_planar(&Vector2::from(normal)).normalize();
                 let delta = n.dot(&tool.x) - offset.unwrap_or_else(|| n.dot(&self.anchor));
                 if delta > 0.0 {
                     let dp = delta.powf(exponent);
                     n * (stiffness * dp + damping * dp * n.dot(&tool.v)).max(0.0)
                 } else {
-                    Vector2::zeros()
+                    TaskVector::zeros()
                 }
             }
         }

@@ -9,7 +9,7 @@ use crate::baseline::Baseline;
 use crate::gains::{ControllerConfig, ControllerKind};
 use crate::pd::Pd;
 use crate::proposed::Proposed;
-use crate::signals::Kinematics;
+use crate::signals::PlanarKinematics;
 
 /// Master or slave.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -28,9 +28,9 @@ pub struct ControlInputs {
     /// Local joint rates, rad/s.
     pub qd: Vector2<f64>,
     /// Local tip (x, v, a).
-    pub local: Kinematics,
+    pub local: PlanarKinematics,
     /// Remote tip as received (x, v, a).
-    pub remote: Kinematics,
+    pub remote: PlanarKinematics,
     /// The force measured on this side: `f_h` at the master, `f_e` at the slave.
     pub local_force: Vector2<f64>,
     /// The force received from the other side: `f_e` at the master, `f_h` at the slave.

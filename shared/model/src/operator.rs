@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use nalgebra::Vector2;
 
-use crate::signals::Kinematics;
+use crate::signals::{Kinematics, TaskVector, from_planar, translational};
 
 /// The hand's impedance: `f_h = f* - M_h a_m - B_h v_m - K_h (x_m - x_m(0))`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -20,13 +20,13 @@ pub struct Hand {
 
 impl Hand {
     /// The force the hand applies to the handle (docs/model.md §3.1); `x0` is the handle's start.
-    pub fn force(
-        &self,
-        f_star: &Vector2<f64>,
-        handle: &Kinematics,
-        x0: &Vector2<f64>,
-    ) -> Vector2<f64> {
-        f_star - handle.a * self.mass - handle.v * self.damping - (handle.x - x0) * self.stiffness
+    pub fn force(&self, f_star: &TaskVector, handle: &Kinematics, x0: &TaskVector) -> TaskVector {
+        // A hand holds the handle's position; what it does to its orientation is not modelled.
+        // (Term by term, in the order of the planar arm's law, which its traces are pinned to.)
+        f_star
+            - translational(handle.a) * self.mass
+            - translational(handle.v) * self.damping
+            - translational(handle.x - x0) * self.stiffness
     }
 }
 
@@ -85,7 +85,12 @@ impl Default for ForceProfile {
 
 impl ForceProfile {
     /// `f*(t)`.
-    pub fn at(&self, t: f64) -> Vector2<f64> {
+    pub fn at(&self, t: f64) -> TaskVector {
+        from_planar(&self.planar_at(t))
+    }
+
+    /// `f*(t)` in the plane of the profile's two coordinates.
+    fn planar_at(&self, t: f64) -> Vector2<f64> {
         match self {
             ForceProfile::Sine { amplitude, omega } => {
                 Vector2::from(*amplitude) * (omega * t).sin()

@@ -3,10 +3,8 @@
 //! forward, `f_e` back) observed and passivated at both ends, with drift compensation; the
 //! 4-channel rest only while fresh. The equation labels (P1)–(P12) below are that page's.
 
-use nalgebra::Vector2;
-
 use crate::controller::Side;
-use crate::signals::{Bilateral, Kinematics, PassivityReport, SentEnergy};
+use crate::signals::{Bilateral, Kinematics, PassivityReport, SentEnergy, TaskVector, translation};
 
 /// Drift compensation gain `K_δ` of (P9), 1/s: the virtual master returns to the master position
 /// received with this rate, as far as the port's energy allows.
@@ -39,7 +37,7 @@ pub struct PortEnergy {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PortStep {
     /// The port's output signal after the passivity controller (a force or a velocity).
-    pub output: Vector2<f64>,
+    pub output: TaskVector,
     /// `E_obs(k)` after the passivity controller, J (P4).
     pub observed: f64,
     /// The energy dissipated in this tick, J.
@@ -55,8 +53,8 @@ impl PortEnergy {
     pub fn step(
         &mut self,
         remote_input: f64,
-        out: Vector2<f64>,
-        conjugate: Vector2<f64>,
+        out: TaskVector,
+        conjugate: TaskVector,
         period_s: f64,
     ) -> PortStep {
         let power = out.dot(&conjugate);
@@ -71,7 +69,7 @@ impl PortEnergy {
             } else {
                 // |P| ≤ |out| |conjugate|: a vanishing conjugate leaves nothing worth dividing
                 // by; switching the output off outputs no energy at all.
-                (Vector2::zeros(), period_s * (-power).max(0.0))
+                (TaskVector::zeros(), period_s * (-power).max(0.0))
             }
         };
         let power = out.dot(&conjugate);
@@ -93,9 +91,9 @@ pub struct Passivated {
     /// controller takes the local tip for the remote one (P12).
     pub kinematics: Option<Kinematics>,
     /// The remote force as passed on, N (P5, P11).
-    pub force: Vector2<f64>,
+    pub force: TaskVector,
     /// A local damping force to add to the command, N (P12).
-    pub damping: Vector2<f64>,
+    pub damping: TaskVector,
 }
 
 /// The layer at one robot: its end of the position–force two-port and the drift of the virtual
@@ -113,9 +111,9 @@ pub struct Tdpa {
     /// The newest remote `E_in` held (it only grows, so the largest is the newest).
     remote_input: f64,
     /// `δ(k) = x̃_m(k) − x_m(k)` at the slave, m (P8).
-    drift: Vector2<f64>,
+    drift: TaskVector,
     /// `c(k−1) = ṽ_m(k−1) − v_m(k−1)` at the slave, m/s (P10).
-    correction: Vector2<f64>,
+    correction: TaskVector,
     /// The last tick's `E_obs` after the passivity controller, J.
     observed: f64,
 }
@@ -129,8 +127,8 @@ impl Tdpa {
             four_channel,
             port: PortEnergy::default(),
             remote_input: 0.0,
-            drift: Vector2::zeros(),
-            correction: Vector2::zeros(),
+            drift: TaskVector::zeros(),
+            correction: TaskVector::zeros(),
             observed: 0.0,
         }
     }
@@ -148,7 +146,7 @@ impl Tdpa {
     pub fn step(
         &mut self,
         local: &Kinematics,
-        local_force: &Vector2<f64>,
+        local_force: &TaskVector,
         remote: &Bilateral,
         age: u64,
     ) -> Passivated {
@@ -167,7 +165,7 @@ impl Tdpa {
                     Passivated {
                         kinematics: Some(*r),
                         force: port.output,
-                        damping: Vector2::zeros(),
+                        damping: TaskVector::zeros(),
                     }
                 } else {
                     // (P12): no kinematic coupling to old samples; the hand meets a damper.
@@ -201,7 +199,7 @@ impl Tdpa {
                     kinematics: Some(Kinematics { x, v, a }),
                     // (P12): no force coupling to old samples (Δf = 0 in (6)).
                     force: if fresh { remote.force } else { *local_force },
-                    damping: Vector2::zeros(),
+                    damping: TaskVector::zeros(),
                 }
             }
         }
@@ -212,7 +210,7 @@ impl Tdpa {
         PassivityReport {
             observed: self.observed,
             dissipated: self.port.dissipated,
-            drift: self.drift.norm(),
+            drift: translation(&self.drift).norm(),
         }
     }
 
@@ -230,6 +228,12 @@ impl Tdpa {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::signals::from_planar;
+    use nalgebra::Vector2;
+
+    fn xy(x: f64, y: f64) -> TaskVector {
+        from_planar(&Vector2::new(x, y))
+    }
     use crate::arm::ArmModel;
     use crate::gains::{ControllerConfig, Passivity};
     use crate::link::{Arrival, Effect, Impairment, Link};
@@ -252,8 +256,8 @@ mod tests {
             dissipated: 0.0,
         };
         // P = −100 · 0.2 = −20 W: 0.02 J out this tick, 0.1 J available.
-        let s = port.step(0.5, Vector2::new(-100.0, 0.0), Vector2::new(0.2, 0.0), T);
-        assert_eq!(s.output, Vector2::new(-100.0, 0.0));
+        let s = port.step(0.5, xy(-100.0, 0.0), xy(0.2, 0.0), T);
+        assert_eq!(s.output, xy(-100.0, 0.0));
         assert_eq!(s.dissipated, 0.0);
         assert!(close(s.observed, 0.08), "{s:?}");
         assert!(close(port.output, 0.42));
@@ -269,11 +273,8 @@ mod tests {
             output: 0.4,
             dissipated: 0.0,
         };
-        let s = port.step(0.41, Vector2::new(-40.0, -20.0), Vector2::new(0.3, 0.4), T);
-        assert!(
-            (s.output - Vector2::new(-28.0, -4.0)).norm() < 1e-9,
-            "{s:?}"
-        );
+        let s = port.step(0.41, xy(-40.0, -20.0), xy(0.3, 0.4), T);
+        assert!((s.output - xy(-28.0, -4.0)).norm() < 1e-9, "{s:?}");
         assert!(close(s.dissipated, 0.01));
         assert!(close(port.dissipated, 0.01));
         assert!(close(port.output, 0.41));
@@ -290,8 +291,8 @@ mod tests {
             output: 0.4,
             dissipated: 0.0,
         };
-        let s = port.step(0.402, Vector2::new(0.1, 0.0), Vector2::new(-50.0, 0.0), T);
-        assert!((s.output - Vector2::new(0.04, 0.0)).norm() < 1e-12, "{s:?}");
+        let s = port.step(0.402, xy(0.1, 0.0), xy(-50.0, 0.0), T);
+        assert!((s.output - xy(0.04, 0.0)).norm() < 1e-12, "{s:?}");
         assert!(close(s.dissipated, 0.003));
         assert!(close(port.output, 0.402));
     }
@@ -299,8 +300,8 @@ mod tests {
     #[test]
     fn input_power_is_booked_as_input_and_never_corrected() {
         let mut port = PortEnergy::default();
-        let s = port.step(0.0, Vector2::new(10.0, 0.0), Vector2::new(0.5, 0.0), T);
-        assert_eq!(s.output, Vector2::new(10.0, 0.0));
+        let s = port.step(0.0, xy(10.0, 0.0), xy(0.5, 0.0), T);
+        assert_eq!(s.output, xy(10.0, 0.0));
         assert!(close(port.input, 0.005));
         assert_eq!(port.output, 0.0);
     }
@@ -308,8 +309,8 @@ mod tests {
     #[test]
     fn a_vanishing_conjugate_switches_the_output_off_rather_than_divide_by_it() {
         let mut port = PortEnergy::default();
-        let s = port.step(0.0, Vector2::new(-1e5, 0.0), Vector2::new(1e-13, 0.0), T);
-        assert_eq!(s.output, Vector2::zeros());
+        let s = port.step(0.0, xy(-1e5, 0.0), xy(1e-13, 0.0), T);
+        assert_eq!(s.output, TaskVector::zeros());
         assert_eq!(port.output, 0.0);
         assert!(s.observed >= 0.0);
     }
@@ -321,7 +322,7 @@ mod tests {
             side,
             arm,
             q0,
-            partner_start: arm.forward_kinematics(&q0),
+            partner_start: from_planar(&arm.forward_kinematics(&q0)),
             period_s: T,
             substeps: 4,
             controller: ControllerConfig {
@@ -371,12 +372,11 @@ mod tests {
         for k in 0..ticks {
             let (m, s) = (master.sense(), slave.sense());
             let t = k as f64 * T;
-            let f_h =
-                Vector2::new(100.0 * (2.0 * t).sin(), 0.0) - m.a - m.v * 20.0 - (m.x - xm0) * 200.0;
+            let f_h = xy(100.0 * (2.0 * t).sin(), 0.0) - m.a - m.v * 20.0 - (m.x - xm0) * 200.0;
             let f_e = (s.x - xs0) * 1000.0 + s.v * 10.0;
             let (out_m, out_s) = (
-                master.measure_force(Arrival::fresh(f_h), Vector2::zeros()),
-                slave.measure_force(Arrival::fresh(f_e), Vector2::zeros()),
+                master.measure_force(Arrival::fresh(f_h), TaskVector::zeros()),
+                slave.measure_force(Arrival::fresh(f_e), TaskVector::zeros()),
             );
             let tm = master.step(to_master.deliver(k, out_s), &mut Plain(1.0));
             let ts = slave.step(to_slave.deliver(k, out_m), &mut Plain(-1.0));

@@ -105,7 +105,7 @@ impl DampingCondition {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::signals::Kinematics;
+    use crate::signals::PlanarKinematics as Kinematics;
 
     fn config(kp: f64, damping: f64) -> ControllerConfig {
         ControllerConfig {

@@ -7,7 +7,7 @@ use nalgebra::{Vector2, Vector4};
 
 use crate::arm::ArmModel;
 use crate::integrator::rk4_step;
-use crate::signals::Kinematics;
+use crate::signals::PlanarKinematics;
 
 /// One robot's plant.
 #[derive(Debug, Clone)]
@@ -18,7 +18,7 @@ pub struct Plant {
     /// Joint rates, rad/s.
     qd: Vector2<f64>,
     /// The tip as sensed at this tick; computed once per tick, read several times.
-    sensed: Kinematics,
+    sensed: PlanarKinematics,
     period_s: f64,
     substeps: u32,
 }
@@ -41,7 +41,7 @@ impl Plant {
             model,
             q,
             qd,
-            sensed: Kinematics::default(),
+            sensed: PlanarKinematics::default(),
             period_s,
             substeps,
         };
@@ -60,19 +60,19 @@ impl Plant {
     }
 
     /// The tip as sensed at this tick: `x(k)`, `v(k) = J q̇`, `a(k) = (v(k) - v(k-1)) / T`.
-    pub fn sense(&self) -> Kinematics {
+    pub fn sense(&self) -> PlanarKinematics {
         self.sensed
     }
 
     /// Senses the current joint state; `v_prev` is `v(k-1)` (`None` at tick 0: `a(0) = 0`).
-    fn measure(&self, v_prev: Option<Vector2<f64>>) -> Kinematics {
+    fn measure(&self, v_prev: Option<Vector2<f64>>) -> PlanarKinematics {
         let x = self.model.forward_kinematics(&self.q);
         let v = self.model.jacobian(&self.q) * self.qd;
         let a = match v_prev {
             Some(v_prev) => (v - v_prev) / self.period_s,
             None => Vector2::zeros(),
         };
-        Kinematics { x, v, a }
+        PlanarKinematics { x, v, a }
     }
 
     /// Integrates `[t_k, t_k+1]` under the Cartesian tip force `f` (zero-order hold).

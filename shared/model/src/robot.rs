@@ -13,7 +13,10 @@ use crate::link::Arrival;
 use crate::passivity::Tdpa;
 use crate::plant::Plant;
 use crate::safety::{Guard, SafetyConfig};
-use crate::signals::{Bilateral, Health, Kinematics, PassivityReport, Telemetry, Trip, Validate};
+use crate::signals::{
+    Bilateral, Health, Kinematics, PassivityReport, TaskVector, Telemetry, Trip, Validate,
+    from_planar, to_planar,
+};
 
 /// The constant facts a robot is built from.
 #[derive(Debug, Clone)]
@@ -25,7 +28,7 @@ pub struct RobotSetup {
     /// Its start joint angles `q(0)`, rad.
     pub q0: Vector2<f64>,
     /// Where the partner's tip starts, m: assumed until the first remote sample.
-    pub partner_start: Vector2<f64>,
+    pub partner_start: TaskVector,
     /// The tick period `T`, s.
     pub period_s: f64,
     /// RK4 steps per tick.
@@ -59,19 +62,19 @@ pub trait SideRules {
     /// The safe state was left.
     fn left_safe_state(&mut self);
     /// The offset added to the partner's position this tick, m.
-    fn index(&mut self, remote: &Bilateral) -> Vector2<f64>;
+    fn index(&mut self, remote: &Bilateral) -> TaskVector;
     /// The offset this robot sends its partner, m.
-    fn sent_index(&self) -> Vector2<f64>;
+    fn sent_index(&self) -> TaskVector;
     /// The command of the safe state; `damping` is `-B_safe v(k)`, `local_force` the last
     /// valid local force.
     fn safe_command(
         &mut self,
         local: &Kinematics,
-        local_force: &Vector2<f64>,
-        damping: Vector2<f64>,
-    ) -> Vector2<f64>;
+        local_force: &TaskVector,
+        damping: TaskVector,
+    ) -> TaskVector;
     /// The force the local contact applies to the plant, from the local force measured.
-    fn contact_force(&self, local_force: &Vector2<f64>) -> Vector2<f64>;
+    fn contact_force(&self, local_force: &TaskVector) -> TaskVector;
 }
 
 /// A simulated robot with its controller.
@@ -84,7 +87,7 @@ pub struct Robot {
     safe_damping: f64,
     /// The last valid remote sample and local force.
     remote: Bilateral,
-    local_force: Vector2<f64>,
+    local_force: TaskVector,
     /// Ticks by which the held remote sample / local force is older than its channel's
     /// configured delay.
     silent_remote: u64,
@@ -104,7 +107,7 @@ impl Robot {
     /// The robot of `setup`, at rest at its start.
     pub fn new(setup: &RobotSetup) -> Self {
         let plant = Plant::new(setup.arm, setup.q0, setup.period_s, setup.substeps);
-        let start = plant.sense().x;
+        let start = from_planar(&plant.sense().x);
         Robot {
             controller: Controller::new(&setup.controller, setup.side, setup.period_s),
             // Both robots, with or without the passivity layer: each compares the partner's
@@ -117,12 +120,12 @@ impl Robot {
                     x: setup.partner_start,
                     ..Kinematics::default()
                 },
-                force: Vector2::zeros(),
+                force: TaskVector::zeros(),
                 safe: false,
-                index: Vector2::zeros(),
+                index: TaskVector::zeros(),
                 energy: Default::default(),
             },
-            local_force: Vector2::zeros(),
+            local_force: TaskVector::zeros(),
             silent_remote: 0,
             silent_local: 0,
             fresh: 0,
@@ -146,13 +149,15 @@ impl Robot {
     /// through the watchdog's recovery, so it never jumps to where its partner went meanwhile.
     pub fn resume(setup: &RobotSetup, state: &ResumeState) -> Self {
         let mut robot = Robot::new(setup);
-        let x = Vector2::from(state.x);
+        let x = Vector2::new(state.x[0], state.x[1]);
         if let Some(q) = setup.arm.inverse_kinematics(&x, setup.q0[1]) {
             let qd = setup
                 .arm
                 .jacobian(&q)
                 .try_inverse()
-                .map_or(Vector2::zeros(), |j_inv| j_inv * Vector2::from(state.v));
+                .map_or(Vector2::zeros(), |j_inv| {
+                    j_inv * Vector2::new(state.v[0], state.v[1])
+                });
             robot.plant = Plant::new_at(setup.arm, q, qd, setup.period_s, setup.substeps);
         }
         robot.controller.set_theta(state.theta.into());
@@ -167,7 +172,7 @@ impl Robot {
 
     /// Step 1 of a tick: the tip as sensed, `x(k), v(k), a(k)`.
     pub fn sense(&self) -> Kinematics {
-        self.plant.sense()
+        self.plant.sense().lift()
     }
 
     /// Step 3 of a tick: takes what the local force sensor's channel holds at tick `k` (`f_h`
@@ -175,8 +180,8 @@ impl Robot {
     /// channel sample for the other robot, carrying `index`.
     pub fn measure_force(
         &mut self,
-        local_force: Arrival<Vector2<f64>>,
-        index: Vector2<f64>,
+        local_force: Arrival<TaskVector>,
+        index: TaskVector,
     ) -> Bilateral {
         // Validated here too: a robot must hold whatever reaches it, not only what a link passed.
         self.silent_local = match local_force.sample {
@@ -188,7 +193,7 @@ impl Robot {
             None => local_force.overdue,
         };
         Bilateral {
-            kinematics: self.plant.sense(),
+            kinematics: self.plant.sense().lift(),
             force: self.local_force,
             // Only its own state: a partner-induced safe state must not echo back, or neither
             // side could ever recover.
@@ -202,7 +207,7 @@ impl Robot {
     /// what the other robot's channel holds at tick `k` (docs/delay.md §1): a new sample, or none
     /// (the last valid one is kept), with its age. Returns the telemetry of tick `k`.
     pub fn step(&mut self, remote: Arrival<Bilateral>, rules: &mut impl SideRules) -> Telemetry {
-        let local = self.plant.sense();
+        let local = self.plant.sense().lift();
         let (q, qd) = (self.plant.q(), self.plant.qd());
         // The link's age of the sample held: what this tick knows of the delay.
         let age = remote.age;
@@ -243,7 +248,7 @@ impl Robot {
         // A partner in its safe state is not tracked either.
         let safe = self.tripped.is_some() || self.safe || self.remote.safe;
         let damping = -local.v * self.safe_damping;
-        let mut extra = Vector2::zeros();
+        let mut extra = TaskVector::zeros();
         let mut command = if safe {
             rules.safe_command(&local, &self.local_force, damping)
         } else {
@@ -261,29 +266,32 @@ impl Robot {
                 }
                 None => (self.remote.kinematics, self.remote.force),
             };
-            self.controller.command(&ControlInputs {
+            let command = self.controller.command(&ControlInputs {
                 q,
                 qd,
-                local,
+                local: local.planar(),
                 remote: Kinematics {
                     x: remote.x + index,
                     ..remote
-                },
-                local_force: self.local_force,
-                remote_force,
+                }
+                .planar(),
+                local_force: to_planar(&self.local_force),
+                remote_force: to_planar(&remote_force),
                 remote_age: age,
-            }) + extra
+            });
+            from_planar(&command) + extra
         };
         if !command.iter().all(|f| f.is_finite()) {
             self.tripped = Some(Trip::NonFinite);
             command = rules.safe_command(&local, &self.local_force, damping);
             if !command.iter().all(|f| f.is_finite()) {
                 // The plant itself is gone (a simulated one can be): command nothing at all.
-                command = Vector2::zeros();
+                command = TaskVector::zeros();
             }
         }
-        self.plant
-            .advance(&(command + rules.contact_force(&self.local_force)));
+        self.plant.advance(&to_planar(
+            &(command + rules.contact_force(&self.local_force)),
+        ));
         let health = match self.tripped {
             Some(trip) => Health::Tripped(trip),
             None if safe => Health::SafeState,
@@ -304,6 +312,10 @@ impl Robot {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
+
+    fn xy(x: f64, y: f64) -> TaskVector {
+        from_planar(&Vector2::new(x, y))
+    }
     use crate::gains::{ControllerConfig, ControllerKind, Passivity};
 
     /// The simplest side: damping-only safe state, no re-indexing; the plant feels the local
@@ -315,21 +327,21 @@ pub(crate) mod tests {
             true
         }
         fn left_safe_state(&mut self) {}
-        fn index(&mut self, _: &Bilateral) -> Vector2<f64> {
-            Vector2::zeros()
+        fn index(&mut self, _: &Bilateral) -> TaskVector {
+            TaskVector::zeros()
         }
-        fn sent_index(&self) -> Vector2<f64> {
-            Vector2::zeros()
+        fn sent_index(&self) -> TaskVector {
+            TaskVector::zeros()
         }
         fn safe_command(
             &mut self,
             _: &Kinematics,
-            _: &Vector2<f64>,
-            damping: Vector2<f64>,
-        ) -> Vector2<f64> {
+            _: &TaskVector,
+            damping: TaskVector,
+        ) -> TaskVector {
             damping
         }
-        fn contact_force(&self, f: &Vector2<f64>) -> Vector2<f64> {
+        fn contact_force(&self, f: &TaskVector) -> TaskVector {
             *f * self.0
         }
     }
@@ -341,7 +353,7 @@ pub(crate) mod tests {
             side: Side::Master,
             arm,
             q0,
-            partner_start: arm.forward_kinematics(&q0),
+            partner_start: from_planar(&arm.forward_kinematics(&q0)),
             period_s: 0.001,
             substeps: 4,
             controller: ControllerConfig::default(),
@@ -357,7 +369,7 @@ pub(crate) mod tests {
         let mut robot = Robot::new(&setup());
         robot.plant.advance(&Vector2::new(1e300, -1e300));
         for _ in 0..3 {
-            robot.measure_force(Arrival::fresh(Vector2::new(1.0, 0.0)), Vector2::zeros());
+            robot.measure_force(Arrival::fresh(xy(1.0, 0.0)), TaskVector::zeros());
             let t = robot.step(Arrival::silent_for(1), &mut Plain(1.0));
             assert!(t.command.iter().all(|f| f.is_finite()), "{t:?}");
             assert_eq!(t.health, Health::Tripped(Trip::NonFinite));
@@ -379,7 +391,7 @@ pub(crate) mod tests {
                     setup.controller.kind = kind;
                     let mut robot = Robot::new(&setup);
                     // A fresh partner sample farther than allowed.
-                    let off = Vector2::new(0.0, 1.5 * setup.safety.max_position_error);
+                    let off = xy(0.0, 1.5 * setup.safety.max_position_error);
                     let far = Bilateral {
                         kinematics: Kinematics {
                             x: robot.sense().x + off,
@@ -387,7 +399,7 @@ pub(crate) mod tests {
                         },
                         ..Bilateral::default()
                     };
-                    robot.measure_force(Arrival::fresh(Vector2::zeros()), Vector2::zeros());
+                    robot.measure_force(Arrival::fresh(TaskVector::zeros()), TaskVector::zeros());
                     let health = robot.step(Arrival::fresh(far), &mut Plain(1.0)).health;
                     assert_eq!(
                         health,
@@ -405,15 +417,15 @@ pub(crate) mod tests {
     fn against_its_own_past(
         setup: &RobotSetup,
         delay: u64,
-        offset: Vector2<f64>,
-        push: Vector2<f64>,
+        offset: TaskVector,
+        push: TaskVector,
         ticks: u64,
     ) -> (u64, Health) {
         let mut robot = Robot::new(setup);
         let mut past = Vec::new();
         for k in 0..ticks {
             past.push(robot.sense());
-            robot.measure_force(Arrival::fresh(push), Vector2::zeros());
+            robot.measure_force(Arrival::fresh(push), TaskVector::zeros());
             let published = k.saturating_sub(delay);
             let then = past[published as usize];
             let held = Bilateral {
@@ -450,18 +462,18 @@ pub(crate) mod tests {
     #[test]
     fn a_delay_alone_does_not_trip_the_divergence_check() {
         let setup = pd_setup(100);
-        let push = Vector2::new(10.0, 0.0);
+        let push = xy(10.0, 0.0);
         // The robot moves well over 5 mm in 100 ms, so its tip now is far from the sample it
         // holds; but the partner was exactly where the robot was when it sent it.
-        let (k, health) = against_its_own_past(&setup, 100, Vector2::zeros(), push, 1000);
+        let (k, health) = against_its_own_past(&setup, 100, TaskVector::zeros(), push, 1000);
         assert_eq!((k, health), (1000, Health::Nominal));
     }
 
     #[test]
     fn under_delay_a_partner_away_from_where_this_robot_was_trips_the_divergence_check() {
         let setup = pd_setup(100);
-        let off = Vector2::new(0.0, 0.006);
-        let (_, health) = against_its_own_past(&setup, 100, off, Vector2::zeros(), 1000);
+        let off = xy(0.0, 0.006);
+        let (_, health) = against_its_own_past(&setup, 100, off, TaskVector::zeros(), 1000);
         assert_eq!(health, Health::Tripped(Trip::Divergence));
     }
 
@@ -472,7 +484,7 @@ pub(crate) mod tests {
         let mut robot = Robot::new(&setup);
         let mut health = Health::Nominal;
         for k in 0..500u64 {
-            robot.measure_force(Arrival::fresh(Vector2::new(2.0, 0.0)), Vector2::zeros());
+            robot.measure_force(Arrival::fresh(xy(2.0, 0.0)), TaskVector::zeros());
             let arrival = if k == 0 {
                 Arrival::fresh(Bilateral {
                     kinematics: robot.sense(),
@@ -498,7 +510,7 @@ pub(crate) mod tests {
         let setup = setup();
         let mut robot = Robot::new(&setup);
         for k in 1..=setup.safety.watchdog_ticks {
-            robot.measure_force(Arrival::fresh(Vector2::zeros()), Vector2::zeros());
+            robot.measure_force(Arrival::fresh(TaskVector::zeros()), TaskVector::zeros());
             let health = robot
                 .step(Arrival::silent_for(k.into()), &mut Plain(1.0))
                 .health;

@@ -6,7 +6,7 @@
 
 use nalgebra::Vector2;
 
-use crate::signals::{Kinematics, Trip};
+use crate::signals::{Kinematics, TaskVector, Trip, translation};
 
 /// `[safety]`: the guard of docs/runtime.md §5 and the safe states.
 #[derive(Debug, Clone, PartialEq)]
@@ -55,10 +55,10 @@ pub struct Guard {
     min_abs_sin_q2: f64,
     max_position_error: f64,
     workspace_radius: f64,
-    start: Vector2<f64>,
+    start: TaskVector,
     /// This robot's own tip at its last `track.len()` checks, tick `k` in slot
     /// `k % track.len()`.
-    track: Vec<Vector2<f64>>,
+    track: Vec<TaskVector>,
     /// Checks so far: the tick of the next one.
     ticks: u64,
 }
@@ -68,7 +68,7 @@ impl Guard {
     /// `delay_bound_ticks` late (its channel's configured delay bound). It keeps its own tip for
     /// that long plus `watchdog_ticks`: a sample held longer has put the robot in the watchdog's
     /// safe state (allocates once, here).
-    pub fn new(config: &SafetyConfig, start: Vector2<f64>, delay_bound_ticks: u64) -> Self {
+    pub fn new(config: &SafetyConfig, start: TaskVector, delay_bound_ticks: u64) -> Self {
         let len = delay_bound_ticks
             .saturating_add(u64::from(config.watchdog_ticks))
             .saturating_add(1);
@@ -89,7 +89,7 @@ impl Guard {
         &mut self,
         q: &Vector2<f64>,
         local: &Kinematics,
-        partner_x: &Vector2<f64>,
+        partner_x: &TaskVector,
         age: u64,
     ) -> Option<Trip> {
         let len = self.track.len() as u64;
@@ -106,7 +106,7 @@ impl Guard {
         if q[1].sin().abs() < self.min_abs_sin_q2 {
             return Some(Trip::Singularity);
         }
-        if (local.x - self.start).norm() > self.workspace_radius {
+        if translation(&(local.x - self.start)).norm() > self.workspace_radius {
             return Some(Trip::Workspace);
         }
         // This robot's tip when the partner's sample was published. None for a sample older
@@ -116,7 +116,7 @@ impl Guard {
             .then(|| self.track[((self.ticks - 1 - age) % len) as usize]);
         if let Some(then) = then {
             // A NaN distance (a non-finite remote sample) counts as divergence too.
-            let distance = (then - partner_x).norm();
+            let distance = translation(&(then - partner_x)).norm();
             if distance.is_nan() || distance > self.max_position_error {
                 return Some(Trip::Divergence);
             }
@@ -128,13 +128,18 @@ impl Guard {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Vector2;
+
+    fn xy(x: f64, y: f64) -> TaskVector {
+        crate::signals::from_planar(&Vector2::new(x, y))
+    }
 
     /// Joint angles well away from the singularity.
     const Q: Vector2<f64> = Vector2::new(0.5, 2.3);
 
     fn tip(x1: f64) -> Kinematics {
         Kinematics {
-            x: Vector2::new(x1, 0.4),
+            x: xy(x1, 0.4),
             ..Kinematics::default()
         }
     }
@@ -148,7 +153,7 @@ mod tests {
 
     #[test]
     fn the_partner_is_compared_with_this_robot_s_tip_of_its_sample_s_tick() {
-        let mut guard = Guard::new(&config(), Vector2::new(0.0, 0.4), 10);
+        let mut guard = Guard::new(&config(), xy(0.0, 0.4), 10);
         // The tip moves 5 mm a tick; the partner's sample is 4 ticks old (fewer at first) and
         // was where the tip was then: 2 cm behind the tip now, never diverged.
         let x = |k: u64| 0.005 * k as f64;
@@ -168,8 +173,8 @@ mod tests {
     #[test]
     fn a_sample_older_than_the_track_is_left_to_the_watchdog() {
         let config = config();
-        let start = Vector2::new(0.0, 0.4);
-        let far = Vector2::new(0.1, 0.4);
+        let start = xy(0.0, 0.4);
+        let far = xy(0.1, 0.4);
         // No delay: the track is the watchdog's 20 ticks and this one.
         let mut guard = Guard::new(&config, start, 0);
         for _ in 0..30 {
@@ -181,7 +186,7 @@ mod tests {
         let mut fresh = Guard::new(&config, start, 0);
         assert_eq!(fresh.check(&Q, &tip(0.0), &far, 1), None);
         // A non-finite partner position counts as divergence.
-        let nan = Vector2::new(f64::NAN, 0.4);
+        let nan = xy(f64::NAN, 0.4);
         assert_eq!(fresh.check(&Q, &tip(0.0), &nan, 0), Some(Trip::Divergence));
     }
 }

@@ -3,17 +3,72 @@
 //! The transport turns them into fixed-size payloads at its edge; the model and the step
 //! functions only ever see these.
 
-use nalgebra::{Vector2, Vector3};
+use nalgebra::{Vector2, Vector3, Vector6};
 
-/// What a robot reports of its tip at tick `k` (docs/model.md §3): base frame, SI units.
+/// A tip quantity in the root frame, in six coordinates: translation (x, y, z), then rotation
+/// (about x, y, z). A position is `(p, r)` with `r` the rotation vector of the tip's orientation,
+/// a velocity `(ṗ, ω)`, an acceleration `(ṗ̇, ω̇)`, a force a wrench `(f, moment)`. A task of `m`
+/// coordinates reads the first `m` (docs/model.md §9.1): the planar arm fills x and y and leaves
+/// the other four zero.
+pub type TaskVector = Vector6<f64>;
+
+/// The planar arm's `(x, y)` as a task vector.
+pub fn from_planar(v: &Vector2<f64>) -> TaskVector {
+    TaskVector::new(v[0], v[1], 0.0, 0.0, 0.0, 0.0)
+}
+
+/// The `(x, y)` of a task vector: what the planar arm's closed form reads.
+pub fn to_planar(v: &TaskVector) -> Vector2<f64> {
+    Vector2::new(v[0], v[1])
+}
+
+/// The translation `(x, y, z)` of a task vector: what distances in metres are measured on.
+pub fn translation(v: &TaskVector) -> Vector3<f64> {
+    Vector3::new(v[0], v[1], v[2])
+}
+
+/// `v` with its rotation coordinates zeroed: a force from a spring on positions only (a hand, a
+/// contact) pushes and does not twist.
+pub fn translational(v: TaskVector) -> TaskVector {
+    TaskVector::new(v[0], v[1], v[2], 0.0, 0.0, 0.0)
+}
+
+/// What a robot reports of its tip at tick `k` (docs/model.md §3): base frame, SI units. The
+/// channels carry `Kinematics` of task vectors (the default); the planar arm's closed form works
+/// on `PlanarKinematics` and converts at its edge.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Kinematics {
-    /// Tip position `x(k)`, m.
-    pub x: Vector2<f64>,
-    /// Tip velocity `v(k) = J q̇`, m/s.
-    pub v: Vector2<f64>,
-    /// Measured acceleration `a(k) = (v(k) - v(k-1)) / T`, m/s².
-    pub a: Vector2<f64>,
+pub struct Kinematics<V = TaskVector> {
+    /// Tip position `x(k)`, m (and rad, for a rotation vector).
+    pub x: V,
+    /// Tip velocity `v(k) = J q̇`, m/s (rad/s).
+    pub v: V,
+    /// Measured acceleration `a(k) = (v(k) - v(k-1)) / T`, m/s² (rad/s²).
+    pub a: V,
+}
+
+/// The planar arm's tip, `(x, y)` only.
+pub type PlanarKinematics = Kinematics<Vector2<f64>>;
+
+impl PlanarKinematics {
+    /// The same tip as a channel carries it.
+    pub fn lift(&self) -> Kinematics {
+        Kinematics {
+            x: from_planar(&self.x),
+            v: from_planar(&self.v),
+            a: from_planar(&self.a),
+        }
+    }
+}
+
+impl Kinematics {
+    /// The `(x, y)` of the tip, for the planar arm's closed form.
+    pub fn planar(&self) -> PlanarKinematics {
+        Kinematics {
+            x: to_planar(&self.x),
+            v: to_planar(&self.v),
+            a: to_planar(&self.a),
+        }
+    }
 }
 
 /// Physical bounds of a valid sample: anything beyond is a sensor or transport fault.
@@ -41,12 +96,17 @@ pub trait Validate {
     fn corrupt(&mut self, value: f64);
 }
 
-impl Validate for Vector2<f64> {
+/// `value, −value, value, …`: both signs of a corrupted value appear.
+fn alternating(value: f64) -> TaskVector {
+    TaskVector::from_fn(|i, _| if i % 2 == 0 { value } else { -value })
+}
+
+impl Validate for TaskVector {
     fn is_valid(&self) -> bool {
         within(self.as_slice(), bounds::FORCE_N)
     }
     fn corrupt(&mut self, value: f64) {
-        *self = Vector2::new(value, -value);
+        *self = alternating(value);
     }
 }
 
@@ -57,7 +117,7 @@ impl Validate for Kinematics {
             && within(self.a.as_slice(), bounds::ACCELERATION_M_S2)
     }
     fn corrupt(&mut self, value: f64) {
-        let v = Vector2::new(value, -value);
+        let v = alternating(value);
         *self = Kinematics { x: v, v, a: v };
     }
 }
@@ -83,13 +143,13 @@ impl Validate for Bilateral {
 pub struct Bilateral {
     /// The sender's tip.
     pub kinematics: Kinematics,
-    /// The force measured at the sender's side, N.
-    pub force: Vector2<f64>,
+    /// The force measured at the sender's side, N (a wrench: N and N·m).
+    pub force: TaskVector,
     /// The sender is in its safe state (watchdog or guard): its partner must not track it.
     pub safe: bool,
     /// The master's re-indexing offset `x_m - x_s` since its last recovery (zero until then);
     /// the slave takes its own from it, so that both track the same error.
-    pub index: Vector2<f64>,
+    pub index: TaskVector,
     /// The sender's passivity layer's input energies (zero when it is off).
     pub energy: SentEnergy,
 }
@@ -150,8 +210,8 @@ impl Trip {
 /// What a robot publishes as telemetry for tick `k`.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Telemetry {
-    /// The command `f_m(k)` or `f_s(k)` held during the tick, N.
-    pub command: Vector2<f64>,
+    /// The command `f_m(k)` or `f_s(k)` held during the tick, N (a wrench: N and N·m).
+    pub command: TaskVector,
     /// The estimates `θ̂(k)` that tick's control used.
     pub theta: Vector3<f64>,
     /// Safety state after this tick's checks.

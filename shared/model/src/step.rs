@@ -1,10 +1,8 @@
 //! The shapes of the roles' step functions. The role crates implement them; the process loops
 //! (`teleop-tick`) and the in-process reference drive them, so both call the same code.
 
-use nalgebra::Vector2;
-
 use crate::link::Arrival;
-use crate::signals::{Bilateral, Kinematics, Telemetry};
+use crate::signals::{Bilateral, Kinematics, TaskVector, Telemetry};
 
 /// A robot's tick in three phases (master: handle, to-slave, step; slave: tool, to-master, step).
 pub trait RobotTick {
@@ -12,7 +10,7 @@ pub trait RobotTick {
     fn sense(&self) -> Kinematics;
     /// Step 3: what the local force sensor's channel holds in, the sample for the other robot
     /// out.
-    fn measure(&mut self, local_force: Arrival<Vector2<f64>>) -> Bilateral;
+    fn measure(&mut self, local_force: Arrival<TaskVector>) -> Bilateral;
     /// Step 4: control from what the remote channel holds, integrate to `k+1`.
     fn step(&mut self, remote: Arrival<Bilateral>) -> Telemetry;
 }
@@ -20,5 +18,5 @@ pub trait RobotTick {
 /// A role that answers a tip with a force (operator, environment).
 pub trait ReactiveTick {
     /// `f(k)` from the tip sample of tick `k` (`None`: keep the last).
-    fn step(&mut self, k: u64, tip: Option<Kinematics>) -> Vector2<f64>;
+    fn step(&mut self, k: u64, tip: Option<Kinematics>) -> TaskVector;
 }

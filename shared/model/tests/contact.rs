@@ -3,14 +3,18 @@
 use nalgebra::Vector2;
 use proptest::prelude::*;
 use teleop_model::contact::{Contact, ContactModel};
-use teleop_model::signals::Kinematics;
+use teleop_model::signals::{Kinematics, TaskVector, from_planar};
+
+fn xy(x: f64, y: f64) -> TaskVector {
+    from_planar(&Vector2::new(x, y))
+}
 
 fn tool() -> impl Strategy<Value = Kinematics> {
     (-1.0..1.0f64, -1.0..1.0f64, -5.0..5.0f64, -5.0..5.0f64).prop_map(|(x1, x2, v1, v2)| {
         Kinematics {
-            x: Vector2::new(x1, x2),
-            v: Vector2::new(v1, v2),
-            a: Vector2::zeros(),
+            x: xy(x1, x2),
+            v: xy(v1, v2),
+            a: TaskVector::zeros(),
         }
     })
 }
@@ -22,9 +26,9 @@ proptest! {
         offset in -0.5..0.5f64, p in 0.5..3.0f64,
     ) {
         prop_assume!(n1.hypot(n2) > 1e-3);
-        let anchor = Vector2::new(0.1, 0.2);
+        let anchor = xy(0.1, 0.2);
         let normal = [n1, n2];
-        let n = Vector2::from(normal).normalize();
+        let n = xy(normal[0], normal[1]).normalize();
         for model in [
             ContactModel::Wall { normal, offset: Some(offset), stiffness: k, damping: b },
             ContactModel::HuntCrossley { normal, offset: Some(offset), stiffness: k, damping: b, exponent: p },
@@ -34,19 +38,19 @@ proptest! {
             prop_assert!(f.dot(&n) >= 0.0, "{model:?} pulls: {f}");
             prop_assert!((f - n * f.dot(&n)).norm() <= 1e-9 * (1.0 + f.norm()), "{model:?} has a tangential part");
             if n.dot(&t.x) - offset <= 0.0 {
-                prop_assert_eq!(f, Vector2::zeros(), "{:?} acts without contact", model);
+                prop_assert_eq!(f, TaskVector::zeros(), "{:?} acts without contact", model);
             }
         }
     }
 
     #[test]
     fn free_space_is_free(t in tool()) {
-        prop_assert_eq!(Contact::new(ContactModel::Free {}, Vector2::zeros()).force(&t), Vector2::zeros());
+        prop_assert_eq!(Contact::new(ContactModel::Free {}, TaskVector::zeros()).force(&t), TaskVector::zeros());
     }
 
     #[test]
     fn tissue_is_a_spring_damper_about_the_start(t in tool()) {
-        let anchor = Vector2::new(0.1, -0.3);
+        let anchor = xy(0.1, -0.3);
         let f = Contact::new(ContactModel::SpringDamper { stiffness: 1000.0, damping: 10.0 }, anchor).force(&t);
         prop_assert_eq!(f, (t.x - anchor) * 1000.0 + t.v * 10.0);
     }
@@ -54,7 +58,7 @@ proptest! {
 
 #[test]
 fn wall_surface_defaults_to_the_start() {
-    let anchor = Vector2::new(-0.05, 0.38);
+    let anchor = xy(-0.05, 0.38);
     let wall = Contact::new(
         ContactModel::Wall {
             normal: [2.0, 0.0],
@@ -66,10 +70,10 @@ fn wall_surface_defaults_to_the_start() {
     );
     let at = |x1: f64| {
         wall.force(&Kinematics {
-            x: Vector2::new(x1, 0.38),
+            x: xy(x1, 0.38),
             ..Kinematics::default()
         })
     };
-    assert_eq!(at(-0.06), Vector2::zeros());
-    assert!((at(-0.04) - Vector2::new(10.0, 0.0)).norm() < 1e-9);
+    assert_eq!(at(-0.06), TaskVector::zeros());
+    assert!((at(-0.04) - xy(10.0, 0.0)).norm() < 1e-9);
 }

@@ -15,7 +15,7 @@ use teleop_model::gains::{ControllerConfig, InertiaMode};
 use teleop_model::pd::Pd;
 use teleop_model::plant::Plant;
 use teleop_model::proposed::Proposed;
-use teleop_model::signals::Kinematics;
+use teleop_model::signals::PlanarKinematics as Kinematics;
 use teleop_model::task::{
     ChainBaseline, ChainControllerConfig, ChainInputs, ChainPd, ChainProposed, Estimates,
     ParameterBounds, Posture, TaskGains, TaskKind, TaskMotion, rates_per_kind,

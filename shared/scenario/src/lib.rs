@@ -382,7 +382,9 @@ impl Scenario {
             side,
             arm: own.model(),
             q0: own.q0(),
-            partner_start: partner.model().forward_kinematics(&partner.q0()),
+            partner_start: teleop_model::signals::from_planar(
+                &partner.model().forward_kinematics(&partner.q0()),
+            ),
             period_s: self.run.period_s(),
             substeps: self.run.substeps,
             controller: self.controller.clone(),
@@ -446,9 +448,9 @@ mod tests {
     fn a_channel_fault_reaches_its_channel_only() {
         let text = "[[fault]]\nkind = \"delay\"\nchannel = \"slave/to-master\"\nticks = 3\n";
         let s = parse(text, &[]).unwrap();
-        let f = |k: u64| Vector2::new(k as f64, 0.0);
-        let mut delayed: Link<Vector2<f64>> = s.link(Channel::SlaveToMaster);
-        let mut other: Link<Vector2<f64>> = s.link(Channel::MasterToSlave);
+        let f = |k: u64| teleop_model::signals::TaskVector::x() * k as f64;
+        let mut delayed: Link<teleop_model::signals::TaskVector> = s.link(Channel::SlaveToMaster);
+        let mut other: Link<teleop_model::signals::TaskVector> = s.link(Channel::MasterToSlave);
         let got: Vec<_> = (0..6)
             .map(|k| delayed.deliver(k, f(k)).sample.map(|s| s[0]))
             .collect();

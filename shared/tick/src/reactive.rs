@@ -51,7 +51,7 @@ pub fn run_reactive(
         let start = monotonic_ns();
         let f = role.step(k, tip.sample);
         let sample = ForceSample {
-            f: f.into(),
+            f: ForceSample::field(&f),
             input_latency_ns,
             compute_ns: monotonic_ns() - start,
             input_rejected: link.invalid + tip_in.rejected(),

@@ -1,8 +1,6 @@
 //! A robot process (master or slave): publish the tip, take the local force, exchange the
 //! bilateral sample, step, publish telemetry, once a tick.
 
-use nalgebra::Vector2;
-
 use super::backpressure::Backpressure;
 use super::{
     LOCAL_BUDGET, Pacing, REMOTE_BUDGET, RobotTick, RoleError, RoleExit, crash_tick, on_wait_error,
@@ -103,7 +101,7 @@ pub fn run_robot(
 
         let (local_force, local_latency_ns) =
             match local_in.wait_for(k, pacing.deadline(k, LOCAL_BUDGET)) {
-                Ok(Some((s, latency))) => (local_link.deliver(k, Vector2::from(s.f)), latency),
+                Ok(Some((s, latency))) => (local_link.deliver(k, s.force()), latency),
                 // Late: held, counted, flagged; the link still serves the tick (with a delay
                 // it is due an older sample that did arrive).
                 Ok(None) => {

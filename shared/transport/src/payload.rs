@@ -11,8 +11,14 @@ use schemars::JsonSchema;
 use serde::Serialize;
 
 use teleop_model::signals::{
-    Bilateral, Health, Kinematics, PassivityReport, SentEnergy, Telemetry, Trip,
+    Bilateral, Health, Kinematics, PassivityReport, SentEnergy, TaskVector, Telemetry, Trip,
+    from_planar, to_planar,
 };
+
+/// A payload's two coordinates as a task vector.
+fn planar(xy: [f64; 2]) -> TaskVector {
+    from_planar(&Vector2::from(xy))
+}
 use teleop_scenario::topology::{CHANNELS, Carries};
 
 /// Pins a payload's size and alignment at compile time: outside readers (Python `ctypes`, the
@@ -481,9 +487,9 @@ impl From<Kinematics> for KinematicsSample {
     fn from(k: Kinematics) -> Self {
         KinematicsSample {
             header: Header::default(),
-            x: k.x.into(),
-            v: k.v.into(),
-            a: k.a.into(),
+            x: to_planar(&k.x).into(),
+            v: to_planar(&k.v).into(),
+            a: to_planar(&k.a).into(),
         }
     }
 }
@@ -492,10 +498,22 @@ impl KinematicsSample {
     /// The model's view.
     pub fn kinematics(&self) -> Kinematics {
         Kinematics {
-            x: Vector2::from(self.x),
-            v: Vector2::from(self.v),
-            a: Vector2::from(self.a),
+            x: planar(self.x),
+            v: planar(self.v),
+            a: planar(self.a),
         }
+    }
+}
+
+impl ForceSample {
+    /// The force field of a sample carrying `f`.
+    pub fn field(f: &TaskVector) -> [f64; 2] {
+        to_planar(f).into()
+    }
+
+    /// The model's view of the force.
+    pub fn force(&self) -> TaskVector {
+        planar(self.f)
     }
 }
 
@@ -503,11 +521,11 @@ impl From<Bilateral> for BilateralSample {
     fn from(b: Bilateral) -> Self {
         BilateralSample {
             header: Header::default(),
-            x: b.kinematics.x.into(),
-            v: b.kinematics.v.into(),
-            a: b.kinematics.a.into(),
-            f: b.force.into(),
-            index: b.index.into(),
+            x: to_planar(&b.kinematics.x).into(),
+            v: to_planar(&b.kinematics.v).into(),
+            a: to_planar(&b.kinematics.a).into(),
+            f: to_planar(&b.force).into(),
+            index: to_planar(&b.index).into(),
             energy: b.energy.input,
         }
     }
@@ -525,13 +543,13 @@ impl BilateralSample {
     pub fn bilateral(&self) -> Bilateral {
         Bilateral {
             kinematics: Kinematics {
-                x: Vector2::from(self.x),
-                v: Vector2::from(self.v),
-                a: Vector2::from(self.a),
+                x: planar(self.x),
+                v: planar(self.v),
+                a: planar(self.a),
             },
-            force: Vector2::from(self.f),
+            force: planar(self.f),
             safe: self.header.flags & FLAG_SAFE != 0,
-            index: Vector2::from(self.index),
+            index: planar(self.index),
             energy: SentEnergy { input: self.energy },
         }
     }
@@ -574,7 +592,7 @@ impl TelemetrySample {
             Health::Tripped(trip) => (2, trip_code(trip)),
         };
         TelemetrySample {
-            command: t.command.into(),
+            command: to_planar(&t.command).into(),
             theta: t.theta.into(),
             health,
             trip,
@@ -594,7 +612,7 @@ impl TelemetrySample {
     /// The model's telemetry; `None` when its health codes are unknown (see `health`).
     pub fn telemetry(&self) -> Option<Telemetry> {
         Some(Telemetry {
-            command: Vector2::from(self.command),
+            command: planar(self.command),
             theta: Vector3::from(self.theta),
             health: self.health()?,
             passivity: PassivityReport {
@@ -663,7 +681,7 @@ mod tests {
     fn every_health_and_trip_round_trips_through_a_telemetry_sample() {
         for health in every_health() {
             let t = Telemetry {
-                command: Vector2::new(1.5, -2.0),
+                command: TaskVector::new(1.5, -2.0, 0.0, 0.0, 0.0, 0.0),
                 theta: Vector3::new(3.22, 1.61, 3.22),
                 health,
                 passivity: PassivityReport {
@@ -685,7 +703,7 @@ mod tests {
             .into_iter()
             .map(|h| {
                 let s = TelemetrySample::from_telemetry(&Telemetry {
-                    command: Vector2::zeros(),
+                    command: TaskVector::zeros(),
                     theta: Vector3::zeros(),
                     health: h,
                     passivity: PassivityReport::default(),
