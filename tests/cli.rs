@@ -356,3 +356,21 @@ fn v_reaches_the_processes_a_run_starts() {
         assert!(said("DEBUG", "role ended", &named), "{role}: {stderr}");
     }
 }
+
+/// A build without `net` refuses a site before any folder exists, and says how to get one.
+#[cfg(not(feature = "net"))]
+#[test]
+fn site_without_the_feature_says_how_to_get_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = teleop()
+        .args(["site", "master", "scenarios/paper.toml", "--connect"])
+        .arg("tcp/127.0.0.1:7447")
+        .arg("--out")
+        .arg(dir.path().join("run"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("--features net"), "{stderr}");
+    assert!(!dir.path().join("run").exists());
+}
