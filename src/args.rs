@@ -44,9 +44,37 @@ impl ScenarioArgs {
         }
     }
 
-    /// `load`, paced as `mode` says if given.
+    /// `load`, refusing URDF arms: the trace, the payloads and the figures carry the planar
+    /// arm's two coordinates so far, so a URDF arm runs through the reference's step functions
+    /// in-process only (`crates/reference/tests/chains.rs`), not yet through these commands.
+    pub fn load_planar(&self) -> Result<Scenario, ScenarioError> {
+        let scenario = self.load()?;
+        for (side, arm) in [("master", &scenario.master), ("slave", &scenario.slave)] {
+            if arm.urdf.is_some() {
+                return Err(ScenarioError {
+                    origin: self.origin(),
+                    key: Some(format!("{side}.urdf")),
+                    reason: "a URDF arm runs through the in-process reference only so far \
+                        (crates/reference/tests/chains.rs): the trace, the channels' payloads and \
+                        the figures still carry the planar arm's two coordinates"
+                        .into(),
+                });
+            }
+        }
+        Ok(scenario)
+    }
+
+    /// The scenario's name in messages.
+    fn origin(&self) -> String {
+        self.scenario.as_ref().map_or_else(
+            || "<embedded paper-fig4>".into(),
+            |p| p.display().to_string(),
+        )
+    }
+
+    /// `load_planar`, paced as `mode` says if given.
     pub fn load_in(&self, mode: Option<ModeArg>) -> Result<Scenario, ScenarioError> {
-        let mut scenario = self.load()?;
+        let mut scenario = self.load_planar()?;
         if let Some(mode) = mode {
             scenario.run.mode = match mode {
                 ModeArg::Lockstep => Mode::Lockstep,

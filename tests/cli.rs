@@ -363,7 +363,7 @@ fn v_reaches_the_processes_a_run_starts() {
 fn site_without_the_feature_says_how_to_get_it() {
     let dir = tempfile::tempdir().unwrap();
     let out = teleop()
-        .args(["site", "master", "scenarios/paper.toml", "--connect"])
+        .args(["site", "master", "scenarios/paper-fig4.toml", "--connect"])
         .arg("tcp/127.0.0.1:7447")
         .arg("--out")
         .arg(dir.path().join("run"))
@@ -373,4 +373,62 @@ fn site_without_the_feature_says_how_to_get_it() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("--features net"), "{stderr}");
     assert!(!dir.path().join("run").exists());
+}
+
+/// A URDF arm's scenario that cannot run is refused before any folder exists, naming the file,
+/// the key and the reason; one that can runs through the in-process reference only so far, and
+/// the commands that would write the planar arm's trace say so.
+#[test]
+fn urdf_scenarios_are_refused_by_the_planar_commands_with_file_and_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.toml");
+    let panda = std::path::absolute("assets/robots/panda.urdf").unwrap();
+    let arm = |side: &str| {
+        format!(
+            "[{side}]\nurdf = \"{}\"\ntip = \"panda_hand\"\nq0 = [0.0, 0.0]\n",
+            panda.display()
+        )
+    };
+    std::fs::write(
+        &bad,
+        format!(
+            "{}{}[task]\nkind = \"translation\"\n",
+            arm("master"),
+            arm("slave")
+        ),
+    )
+    .unwrap();
+    for (file, key, reason) in [
+        (bad.as_path(), "master.q0", "2 values for the 7 joints"),
+        (
+            Path::new("scenarios/panda-free.toml"),
+            "master.urdf",
+            "in-process reference only",
+        ),
+    ] {
+        for command in ["sim", "run"] {
+            let out = dir.path().join(format!("{command}-out"));
+            let result = teleop()
+                .arg(command)
+                .arg(file)
+                .arg("--out")
+                .arg(&out)
+                .output()
+                .unwrap();
+            assert_eq!(
+                result.status.code(),
+                Some(2),
+                "{command} {}",
+                file.display()
+            );
+            let stderr = String::from_utf8_lossy(&result.stderr);
+            assert!(
+                stderr.contains(&file.display().to_string())
+                    && stderr.contains(key)
+                    && stderr.contains(reason),
+                "{command}: {stderr}"
+            );
+            assert!(!out.exists(), "{command} made its folder");
+        }
+    }
 }

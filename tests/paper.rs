@@ -116,6 +116,10 @@ fn every_shipped_scenario_runs_to_completion() {
         let path = entry.unwrap().path();
         if path.extension().is_some_and(|e| e == "toml") {
             let s = Scenario::load(&path, &[]).unwrap();
+            if s.master.urdf.is_some() {
+                // URDF arms: crates/reference/tests/chains.rs runs them, with their figures.
+                continue;
+            }
             let (rows, outcome) = run(&s);
             assert_eq!(outcome, Outcome::Completed, "{}", path.display());
             assert_eq!(rows.len() as u64, s.run.ticks());

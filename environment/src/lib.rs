@@ -2,7 +2,8 @@
 //! `slave/tool(k)` into `environment/force(k)` by docs/model.md §3.2.
 
 use teleop_model::contact::Contact;
-use teleop_model::signals::{Kinematics, TaskVector, from_planar};
+use teleop_model::controller::Side;
+use teleop_model::signals::{Kinematics, TaskVector};
 use teleop_scenario::Scenario;
 
 /// The contact model bound to the slave's start, and the last tool sample.
@@ -15,8 +16,7 @@ pub struct Environment {
 impl Environment {
     /// The environment of `scenario`, anchored at the slave's start.
     pub fn new(scenario: &Scenario) -> Self {
-        let slave = &scenario.slave;
-        let x_s0 = from_planar(&slave.model().forward_kinematics(&slave.q0()));
+        let x_s0 = scenario.arm_setup(Side::Slave).start();
         Environment {
             contact: Contact::new(scenario.environment, x_s0),
             tool: Kinematics {

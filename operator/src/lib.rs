@@ -1,8 +1,9 @@
 //! The operator role: a human hand on the master handle. Its tick (docs/runtime.md §2 step 2) turns
 //! `master/handle(k)` into `operator/force(k)` by docs/model.md §3.1.
 
+use teleop_model::controller::Side;
 use teleop_model::operator::{ForceProfile, Hand};
-use teleop_model::signals::{Kinematics, TaskVector, from_planar};
+use teleop_model::signals::{Kinematics, TaskVector};
 use teleop_scenario::Scenario;
 
 /// The operator's state: where the hand grabbed the handle, and the last handle sample.
@@ -19,8 +20,7 @@ pub struct Operator {
 impl Operator {
     /// The operator of `scenario`, holding the handle at the master's start.
     pub fn new(scenario: &Scenario) -> Self {
-        let master = &scenario.master;
-        let x0 = from_planar(&master.model().forward_kinematics(&master.q0()));
+        let x0 = scenario.arm_setup(Side::Master).start();
         Operator {
             hand: scenario.operator.hand(),
             profile: scenario.operator.force.clone(),

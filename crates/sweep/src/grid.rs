@@ -506,7 +506,7 @@ mod tests {
         assert_eq!(
             scenario.environment,
             ContactModel::Wall {
-                normal: [1.0, 0.0],
+                normal: teleop_model::xyz::Xyz::planar(1.0, 0.0),
                 offset: None,
                 stiffness: 10_000.0,
                 damping: 50.0

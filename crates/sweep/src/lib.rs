@@ -143,6 +143,16 @@ impl BaseArgs {
             ),
         };
         let scenario = Scenario::parse(&text, &origin, &dir, &self.overrides)?;
+        // The sweep's rows and figures are the planar arm's (see `teleop sim`).
+        for (side, arm) in [("master", &scenario.master), ("slave", &scenario.slave)] {
+            if arm.urdf.is_some() {
+                return Err(ScenarioError {
+                    origin,
+                    key: Some(format!("{side}.urdf")),
+                    reason: "a URDF arm runs through the in-process reference only so far".into(),
+                });
+            }
+        }
         Ok(Base {
             name: Scenario::name_of(self.scenario.as_deref()),
             text,

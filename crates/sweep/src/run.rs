@@ -99,6 +99,7 @@ pub fn trip_word(trip: Trip) -> &'static str {
         Trip::Workspace => "workspace",
         Trip::NonFinite => "non-finite",
         Trip::Watchdog => "watchdog",
+        Trip::JointLimit => "joint-limit",
     }
 }
 

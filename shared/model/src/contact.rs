@@ -1,9 +1,8 @@
 //! The environment the slave touches (docs/model.md §3.2). `f_e` is the force the slave applies
 //! to the environment, so it points into the obstacle; the slave feels `-f_e`.
 
-use nalgebra::Vector2;
-
-use crate::signals::{Kinematics, TaskVector, from_planar, translational};
+use crate::signals::{Kinematics, TaskVector, translational};
+use crate::xyz::Xyz;
 
 /// A contact model, as written in the scenario's `[environment]` table.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -27,7 +26,7 @@ pub enum ContactModel {
     /// A unilateral wall: `f_e = max(0, K δ + B n·v_s) n` while `δ = n·x_s - offset > 0`.
     Wall {
         /// Outward normal into the wall (normalised where the force is computed).
-        normal: [f64; 2],
+        normal: Xyz,
         /// Surface position along `n`, m; default `n·x_s(0)`.
         offset: Option<f64>,
         /// `K`, N/m.
@@ -39,7 +38,7 @@ pub enum ContactModel {
     /// Hunt–Crossley: `f_e = max(0, K δ^p + B δ^p n·v_s) n` while `δ > 0`.
     HuntCrossley {
         /// Normal into the obstacle (normalised where the force is computed).
-        normal: [f64; 2],
+        normal: Xyz,
         /// Surface position along `n`, m; default `n·x_s(0)`.
         offset: Option<f64>,
         /// `K`, N/m^p.
@@ -102,7 +101,7 @@ impl Contact {
                 stiffness,
                 damping,
             } => {
-                let n = from_planar(&Vector2::from(normal)).normalize();
+                let n = normal.task().normalize();
                 let delta = n.dot(&tool.x) - offset.unwrap_or_else(|| n.dot(&self.anchor));
                 if delta > 0.0 {
                     n * (stiffness * delta + damping * n.dot(&tool.v)).max(0.0)
@@ -117,7 +116,7 @@ impl Contact {
                 damping,
                 exponent,
             } => {
-                let n = from_planar(&Vector2::from(normal)).normalize();
+                let n = normal.task().normalize();
                 let delta = n.dot(&tool.x) - offset.unwrap_or_else(|| n.dot(&self.anchor));
                 if delta > 0.0 {
                     let dp = delta.powf(exponent);

@@ -10,6 +10,7 @@
 
 pub mod arm;
 pub mod baseline;
+pub mod body;
 pub mod chain;
 pub mod chain_plant;
 pub mod contact;
@@ -28,3 +29,4 @@ pub mod signals;
 pub mod step;
 pub mod task;
 pub mod task_space;
+pub mod xyz;

@@ -3,11 +3,16 @@
 
 use std::path::PathBuf;
 
-use nalgebra::Vector2;
+use nalgebra::{Vector2, Vector3};
 
-use crate::signals::{Kinematics, TaskVector, from_planar, translational};
+use crate::signals::{Kinematics, TaskVector, translational};
+use crate::task::rotation_error;
+use crate::xyz::Xyz;
 
-/// The hand's impedance: `f_h = f* - M_h a_m - B_h v_m - K_h (x_m - x_m(0))`.
+/// The hand's impedance: `f_h = f* - M_h a_m - B_h v_m - K_h (x_m - x_m(0))`, and where it holds
+/// the handle's orientation too (a pose task), the moment
+/// `n_h = −K_hr e_o − B_hr ω_m` with `e_o` the rotation from the start orientation to the
+/// handle's (`task::rotation_error`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Hand {
     /// `M_h`, kg.
@@ -16,17 +21,28 @@ pub struct Hand {
     pub damping: f64,
     /// `K_h`, N/m.
     pub stiffness: f64,
+    /// `K_hr`, N·m/rad (0: the hand leaves the orientation free).
+    pub rotational_stiffness: f64,
+    /// `B_hr`, N·m·s/rad.
+    pub rotational_damping: f64,
 }
 
 impl Hand {
     /// The force the hand applies to the handle (docs/model.md §3.1); `x0` is the handle's start.
     pub fn force(&self, f_star: &TaskVector, handle: &Kinematics, x0: &TaskVector) -> TaskVector {
-        // A hand holds the handle's position; what it does to its orientation is not modelled.
         // (Term by term, in the order of the planar arm's law, which its traces are pinned to.)
-        f_star
+        let f = f_star
             - translational(handle.a) * self.mass
             - translational(handle.v) * self.damping
-            - translational(handle.x - x0) * self.stiffness
+            - translational(handle.x - x0) * self.stiffness;
+        if self.rotational_stiffness == 0.0 && self.rotational_damping == 0.0 {
+            return f;
+        }
+        let (now, start) = (crate::body::pose(&handle.x), crate::body::pose(x0));
+        let e = rotation_error(&now.rotation, &start.rotation);
+        let w = Vector3::new(handle.v[3], handle.v[4], handle.v[5]);
+        let n = -e * self.rotational_stiffness - w * self.rotational_damping;
+        TaskVector::new(f[0], f[1], f[2], n.x, n.y, n.z)
     }
 }
 
@@ -38,17 +54,24 @@ impl Hand {
     serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)
 )]
 pub enum ForceProfile {
-    /// `f* = amplitude · sin(omega t)`.
+    /// `f* = amplitude · sin(omega t)`, or with `phase`, `f*_i = amplitude_i sin(omega t + phase_i)`
+    /// (an ellipse rather than a line, for a hand in three dimensions).
     Sine {
         /// Per-axis amplitude, N.
-        amplitude: [f64; 2],
+        amplitude: Xyz,
         /// Angular frequency, rad/s.
         omega: f64,
+        /// Per-axis phase, rad.
+        #[cfg_attr(
+            feature = "serde",
+            serde(default, skip_serializing_if = "Option::is_none")
+        )]
+        phase: Option<Xyz>,
     },
     /// `f* = amplitude` from `at_s` on, zero before.
     Step {
         /// Per-axis amplitude, N.
-        amplitude: [f64; 2],
+        amplitude: Xyz,
         /// Time of the step, s.
         #[cfg_attr(feature = "serde", serde(default))]
         at_s: f64,
@@ -56,7 +79,7 @@ pub enum ForceProfile {
     /// A linear sweep from `f0_hz` to `f1_hz` over `duration_s`, then a sine at `f1_hz`.
     Chirp {
         /// Per-axis amplitude, N.
-        amplitude: [f64; 2],
+        amplitude: Xyz,
         /// Start frequency, Hz.
         f0_hz: f64,
         /// End frequency, Hz.
@@ -77,8 +100,9 @@ pub enum ForceProfile {
 impl Default for ForceProfile {
     fn default() -> Self {
         ForceProfile::Sine {
-            amplitude: [100.0, 0.0],
+            amplitude: Xyz::planar(100.0, 0.0),
             omega: 2.0,
+            phase: None,
         }
     }
 }
@@ -86,20 +110,25 @@ impl Default for ForceProfile {
 impl ForceProfile {
     /// `f*(t)`.
     pub fn at(&self, t: f64) -> TaskVector {
-        from_planar(&self.planar_at(t))
-    }
-
-    /// `f*(t)` in the plane of the profile's two coordinates.
-    fn planar_at(&self, t: f64) -> Vector2<f64> {
-        match self {
-            ForceProfile::Sine { amplitude, omega } => {
-                Vector2::from(*amplitude) * (omega * t).sin()
+        let xyz = match self {
+            ForceProfile::Sine {
+                amplitude,
+                omega,
+                phase: None,
+            } => amplitude.vector() * (omega * t).sin(),
+            ForceProfile::Sine {
+                amplitude,
+                omega,
+                phase: Some(phase),
+            } => {
+                let (a, p) = (amplitude.vector(), phase.vector());
+                Vector3::from_fn(|i, _| a[i] * (omega * t + p[i]).sin())
             }
             ForceProfile::Step { amplitude, at_s } => {
                 if t >= *at_s {
-                    Vector2::from(*amplitude)
+                    amplitude.vector()
                 } else {
-                    Vector2::zeros()
+                    Vector3::zeros()
                 }
             }
             ForceProfile::Chirp {
@@ -116,10 +145,14 @@ impl ForceProfile {
                     tau * (f0_hz * duration_s + 0.5 * sweep * duration_s * duration_s)
                         + tau * f1_hz * (t - duration_s)
                 };
-                Vector2::from(*amplitude) * phase.sin()
+                amplitude.vector() * phase.sin()
             }
-            ForceProfile::File { rows, .. } => interpolate(rows, t),
-        }
+            ForceProfile::File { rows, .. } => {
+                let f = interpolate(rows, t);
+                Vector3::new(f[0], f[1], 0.0)
+            }
+        };
+        TaskVector::new(xyz[0], xyz[1], xyz[2], 0.0, 0.0, 0.0)
     }
 }
 

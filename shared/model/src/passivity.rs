@@ -320,8 +320,7 @@ mod tests {
         let q0 = Vector2::new(30f64.to_radians(), 135f64.to_radians());
         RobotSetup {
             side,
-            arm,
-            q0,
+            arm: crate::body::ArmSetup::Planar { model: arm, q0 },
             partner_start: from_planar(&arm.forward_kinematics(&q0)),
             period_s: T,
             substeps: 4,

@@ -50,6 +50,11 @@ impl Plant {
     }
 
     /// Joint angles `q(k)`, rad.
+    pub fn q_slice(&self) -> &[f64] {
+        self.q.as_slice()
+    }
+
+    /// Joint angles `q(k)`, rad.
     pub fn q(&self) -> Vector2<f64> {
         self.q
     }

@@ -1,4 +1,5 @@
-//! What both robots share in a tick: plant, controller, safety guard and watchdog.
+//! What both robots share in a tick: the arm (plant and controller, `body`), safety guard and
+//! watchdog.
 //!
 //! The master and slave crates own their side's rules (how they re-index after a recovery, what
 //! offset they send, their safe state, which way the local contact pushes) and hand them to
@@ -6,8 +7,8 @@
 
 use nalgebra::Vector2;
 
-use crate::arm::ArmModel;
-use crate::controller::{ControlInputs, Controller, Side};
+use crate::body::{ArmSetup, Body, BodyInputs};
+use crate::controller::Side;
 use crate::gains::{ControllerConfig, ControllerKind, Passivity};
 use crate::link::Arrival;
 use crate::passivity::Tdpa;
@@ -15,7 +16,6 @@ use crate::plant::Plant;
 use crate::safety::{Guard, SafetyConfig};
 use crate::signals::{
     Bilateral, Health, Kinematics, PassivityReport, TaskVector, Telemetry, Trip, Validate,
-    from_planar, to_planar,
 };
 
 /// The constant facts a robot is built from.
@@ -23,17 +23,15 @@ use crate::signals::{
 pub struct RobotSetup {
     /// Which side it is on.
     pub side: Side,
-    /// Its arm's true model.
-    pub arm: ArmModel,
-    /// Its start joint angles `q(0)`, rad.
-    pub q0: Vector2<f64>,
+    /// Its arm, with its true model and start.
+    pub arm: ArmSetup,
     /// Where the partner's tip starts, m: assumed until the first remote sample.
     pub partner_start: TaskVector,
     /// The tick period `T`, s.
     pub period_s: f64,
     /// RK4 steps per tick.
     pub substeps: u32,
-    /// Controller kind and gains.
+    /// Controller kind and gains (a chain's own gains are in its `ArmSetup`).
     pub controller: ControllerConfig,
     /// Guard, watchdog and safe states.
     pub safety: SafetyConfig,
@@ -80,8 +78,7 @@ pub trait SideRules {
 /// A simulated robot with its controller.
 #[derive(Debug, Clone)]
 pub struct Robot {
-    plant: Plant,
-    controller: Controller,
+    body: Body,
     guard: Guard,
     watchdog_ticks: u64,
     safe_damping: f64,
@@ -106,10 +103,16 @@ pub struct Robot {
 impl Robot {
     /// The robot of `setup`, at rest at its start.
     pub fn new(setup: &RobotSetup) -> Self {
-        let plant = Plant::new(setup.arm, setup.q0, setup.period_s, setup.substeps);
-        let start = from_planar(&plant.sense().x);
+        let body = Body::new(
+            &setup.arm,
+            &setup.controller,
+            setup.side,
+            setup.period_s,
+            setup.substeps,
+            setup.safety.min_abs_sin_q2,
+        );
+        let start = body.sense().x;
         Robot {
-            controller: Controller::new(&setup.controller, setup.side, setup.period_s),
             // Both robots, with or without the passivity layer: each compares the partner's
             // sample with its own tip of the sample's tick, which a delay does not set apart.
             guard: Guard::new(&setup.safety, start, setup.partner_delay_ticks),
@@ -140,27 +143,32 @@ impl Robot {
                     setup.controller.kind == ControllerKind::Proposed,
                 )),
             },
-            plant,
+            body,
         }
     }
 
     /// A robot resumed by a restarted process from what the run recorded of it: tip `x`, `v`
     /// and estimates `theta`. It starts in its safe state, holding where it is, and re-joins
     /// through the watchdog's recovery, so it never jumps to where its partner went meanwhile.
+    ///
+    /// A chain arm has no closed-form inverse kinematics: it resumes at its start, at rest, with
+    /// `π̂(0)`, in its safe state all the same.
     pub fn resume(setup: &RobotSetup, state: &ResumeState) -> Self {
         let mut robot = Robot::new(setup);
-        let x = Vector2::new(state.x[0], state.x[1]);
-        if let Some(q) = setup.arm.inverse_kinematics(&x, setup.q0[1]) {
-            let qd = setup
-                .arm
-                .jacobian(&q)
-                .try_inverse()
-                .map_or(Vector2::zeros(), |j_inv| {
-                    j_inv * Vector2::new(state.v[0], state.v[1])
-                });
-            robot.plant = Plant::new_at(setup.arm, q, qd, setup.period_s, setup.substeps);
+        if let (ArmSetup::Planar { model, q0 }, Some(body)) = (&setup.arm, robot.body.planar_mut())
+        {
+            let x = Vector2::new(state.x[0], state.x[1]);
+            if let Some(q) = model.inverse_kinematics(&x, q0[1]) {
+                let qd = model
+                    .jacobian(&q)
+                    .try_inverse()
+                    .map_or(Vector2::zeros(), |j_inv| {
+                        j_inv * Vector2::new(state.v[0], state.v[1])
+                    });
+                *body.plant_mut() = Plant::new_at(*model, q, qd, setup.period_s, setup.substeps);
+            }
+            body.controller_mut().set_theta(state.theta.into());
         }
-        robot.controller.set_theta(state.theta.into());
         robot.safe = true;
         robot
     }
@@ -172,7 +180,7 @@ impl Robot {
 
     /// Step 1 of a tick: the tip as sensed, `x(k), v(k), a(k)`.
     pub fn sense(&self) -> Kinematics {
-        self.plant.sense().lift()
+        self.body.sense()
     }
 
     /// Step 3 of a tick: takes what the local force sensor's channel holds at tick `k` (`f_h`
@@ -193,7 +201,7 @@ impl Robot {
             None => local_force.overdue,
         };
         Bilateral {
-            kinematics: self.plant.sense().lift(),
+            kinematics: self.body.sense(),
             force: self.local_force,
             // Only its own state: a partner-induced safe state must not echo back, or neither
             // side could ever recover.
@@ -207,8 +215,7 @@ impl Robot {
     /// what the other robot's channel holds at tick `k` (docs/delay.md §1): a new sample, or none
     /// (the last valid one is kept), with its age. Returns the telemetry of tick `k`.
     pub fn step(&mut self, remote: Arrival<Bilateral>, rules: &mut impl SideRules) -> Telemetry {
-        let local = self.plant.sense().lift();
-        let (q, qd) = (self.plant.q(), self.plant.qd());
+        let local = self.body.sense();
         // The link's age of the sample held: what this tick knows of the delay.
         let age = remote.age;
         self.silent_remote = match remote.sample {
@@ -242,14 +249,18 @@ impl Robot {
             // The sample held, at its age: what the controller is fed (before any passivity
             // layer), aligned with this robot's own tip of then.
             let partner_x = self.remote.kinematics.x + index;
-            self.tripped = self.guard.check(&q, &local, &partner_x, age);
+            let limit = self.body.limit();
+            self.tripped = self
+                .guard
+                .check(self.body.q(), limit, &local, &partner_x, age);
         }
-        let theta = self.controller.theta();
+        let theta = self.body.theta();
         // A partner in its safe state is not tracked either.
         let safe = self.tripped.is_some() || self.safe || self.remote.safe;
         let damping = -local.v * self.safe_damping;
         let mut extra = TaskVector::zeros();
         let mut command = if safe {
+            self.body.rest();
             rules.safe_command(&local, &self.local_force, damping)
         } else {
             // The layer stands between the channel and the controller: the controller sees the
@@ -266,32 +277,28 @@ impl Robot {
                 }
                 None => (self.remote.kinematics, self.remote.force),
             };
-            let command = self.controller.command(&ControlInputs {
-                q,
-                qd,
-                local: local.planar(),
+            self.body.command(&BodyInputs {
+                local,
                 remote: Kinematics {
                     x: remote.x + index,
                     ..remote
-                }
-                .planar(),
-                local_force: to_planar(&self.local_force),
-                remote_force: to_planar(&remote_force),
+                },
+                local_force: self.local_force,
+                remote_force,
                 remote_age: age,
-            });
-            from_planar(&command) + extra
+            }) + extra
         };
-        if !command.iter().all(|f| f.is_finite()) {
+        if !(command.iter().all(|f| f.is_finite()) && self.body.torques_finite()) {
             self.tripped = Some(Trip::NonFinite);
+            self.body.rest();
             command = rules.safe_command(&local, &self.local_force, damping);
             if !command.iter().all(|f| f.is_finite()) {
                 // The plant itself is gone (a simulated one can be): command nothing at all.
                 command = TaskVector::zeros();
             }
         }
-        self.plant.advance(&to_planar(
-            &(command + rules.contact_force(&self.local_force)),
-        ));
+        self.body
+            .advance(&(command + rules.contact_force(&self.local_force)));
         let health = match self.tripped {
             Some(trip) => Health::Tripped(trip),
             None if safe => Health::SafeState,
@@ -305,6 +312,7 @@ impl Robot {
                 .passivity
                 .as_ref()
                 .map_or(PassivityReport::default(), Tdpa::report),
+            arm: self.body.report(),
         }
     }
 }
@@ -316,7 +324,9 @@ pub(crate) mod tests {
     fn xy(x: f64, y: f64) -> TaskVector {
         from_planar(&Vector2::new(x, y))
     }
+    use crate::arm::ArmModel;
     use crate::gains::{ControllerConfig, ControllerKind, Passivity};
+    use crate::signals::from_planar;
 
     /// The simplest side: damping-only safe state, no re-indexing; the plant feels the local
     /// force times the sign (`+f_h` at a master, `−f_e` at a slave). Other modules' tests use it.
@@ -351,8 +361,7 @@ pub(crate) mod tests {
         let q0 = Vector2::new(30f64.to_radians(), 135f64.to_radians());
         RobotSetup {
             side: Side::Master,
-            arm,
-            q0,
+            arm: ArmSetup::Planar { model: arm, q0 },
             partner_start: from_planar(&arm.forward_kinematics(&q0)),
             period_s: 0.001,
             substeps: 4,
@@ -367,7 +376,12 @@ pub(crate) mod tests {
     #[test]
     fn a_blown_up_plant_commands_nothing_rather_than_nan() {
         let mut robot = Robot::new(&setup());
-        robot.plant.advance(&Vector2::new(1e300, -1e300));
+        robot
+            .body
+            .planar_mut()
+            .unwrap()
+            .plant_mut()
+            .advance(&Vector2::new(1e300, -1e300));
         for _ in 0..3 {
             robot.measure_force(Arrival::fresh(xy(1.0, 0.0)), TaskVector::zeros());
             let t = robot.step(Arrival::silent_for(1), &mut Plain(1.0));

@@ -4,8 +4,6 @@
 //! The continuous-time stability proof does not hold for the sampled loop (docs/model.md §6), so a
 //! run must watch for divergence rather than assume it away.
 
-use nalgebra::Vector2;
-
 use crate::signals::{Kinematics, TaskVector, Trip, translation};
 
 /// `[safety]`: the guard of docs/runtime.md §5 and the safe states.
@@ -52,7 +50,6 @@ impl Default for SafetyConfig {
 /// tip moves on while the sample ages (by `v · age`, the round trip at the master).
 #[derive(Debug, Clone)]
 pub struct Guard {
-    min_abs_sin_q2: f64,
     max_position_error: f64,
     workspace_radius: f64,
     start: TaskVector,
@@ -73,7 +70,6 @@ impl Guard {
             .saturating_add(u64::from(config.watchdog_ticks))
             .saturating_add(1);
         Guard {
-            min_abs_sin_q2: config.min_abs_sin_q2,
             max_position_error: config.max_position_error,
             workspace_radius: config.workspace_radius,
             start,
@@ -83,11 +79,14 @@ impl Guard {
     }
 
     /// The first violated limit for the robot's state at this tick, if any; to be called once a
-    /// tick, until it trips. `partner_x` is the partner's position in the sample held (with this
-    /// robot's re-indexing offset added), published `age` ticks ago.
+    /// tick, until it trips. `q` are the joints, `arm` the limit the arm itself reports broken
+    /// (the planar arm's singularity, a chain's URDF limits: `Body::limit`), `partner_x` the
+    /// partner's position in the sample held (with this robot's re-indexing offset added),
+    /// published `age` ticks ago.
     pub fn check(
         &mut self,
-        q: &Vector2<f64>,
+        q: &[f64],
+        arm: Option<Trip>,
         local: &Kinematics,
         partner_x: &TaskVector,
         age: u64,
@@ -103,8 +102,8 @@ impl Guard {
         if !finite.into_iter().all(|v| v.is_finite()) {
             return Some(Trip::NonFinite);
         }
-        if q[1].sin().abs() < self.min_abs_sin_q2 {
-            return Some(Trip::Singularity);
+        if arm.is_some() {
+            return arm;
         }
         if translation(&(local.x - self.start)).norm() > self.workspace_radius {
             return Some(Trip::Workspace);
@@ -160,12 +159,16 @@ mod tests {
         for k in 0..30 {
             let age = k.min(4);
             let partner = tip(x(k - age)).x;
-            assert_eq!(guard.check(&Q, &tip(x(k)), &partner, age), None, "tick {k}");
+            assert_eq!(
+                guard.check(Q.as_slice(), None, &tip(x(k)), &partner, age),
+                None,
+                "tick {k}"
+            );
         }
         // Where the tip is now, but 2 cm from where it was at the sample's tick: diverged.
         let partner = tip(x(30)).x;
         assert_eq!(
-            guard.check(&Q, &tip(x(30)), &partner, 4),
+            guard.check(Q.as_slice(), None, &tip(x(30)), &partner, 4),
             Some(Trip::Divergence)
         );
     }
@@ -178,15 +181,21 @@ mod tests {
         // No delay: the track is the watchdog's 20 ticks and this one.
         let mut guard = Guard::new(&config, start, 0);
         for _ in 0..30 {
-            assert_eq!(guard.check(&Q, &tip(0.0), &start, 0), None);
+            assert_eq!(guard.check(Q.as_slice(), None, &tip(0.0), &start, 0), None);
         }
-        assert_eq!(guard.check(&Q, &tip(0.0), &far, 21), None);
-        assert_eq!(guard.check(&Q, &tip(0.0), &far, 20), Some(Trip::Divergence));
+        assert_eq!(guard.check(Q.as_slice(), None, &tip(0.0), &far, 21), None);
+        assert_eq!(
+            guard.check(Q.as_slice(), None, &tip(0.0), &far, 20),
+            Some(Trip::Divergence)
+        );
         // Nor older than the robot (a sample held from before a restart).
         let mut fresh = Guard::new(&config, start, 0);
-        assert_eq!(fresh.check(&Q, &tip(0.0), &far, 1), None);
+        assert_eq!(fresh.check(Q.as_slice(), None, &tip(0.0), &far, 1), None);
         // A non-finite partner position counts as divergence.
         let nan = xy(f64::NAN, 0.4);
-        assert_eq!(fresh.check(&Q, &tip(0.0), &nan, 0), Some(Trip::Divergence));
+        assert_eq!(
+            fresh.check(Q.as_slice(), None, &tip(0.0), &nan, 0),
+            Some(Trip::Divergence)
+        );
     }
 }

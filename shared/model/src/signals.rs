@@ -3,7 +3,13 @@
 //! The transport turns them into fixed-size payloads at its edge; the model and the step
 //! functions only ever see these.
 
-use nalgebra::{Vector2, Vector3, Vector6};
+use nalgebra::{SVector, Vector2, Vector3, Vector6};
+
+/// The most joints a robot may have: a 7-DOF arm (a Panda). Payloads and reports are sized for it.
+pub const MAX_JOINTS: usize = 7;
+
+/// One value per joint, root first; entries past the arm's joints are zero.
+pub type JointVector = SVector<f64, MAX_JOINTS>;
 
 /// A tip quantity in the root frame, in six coordinates: translation (x, y, z), then rotation
 /// (about x, y, z). A position is `(p, r)` with `r` the rotation vector of the tip's orientation,
@@ -184,6 +190,8 @@ pub enum Trip {
     Workspace,
     /// A state or command was NaN or infinite.
     NonFinite,
+    /// A chain's joint passed its URDF position limit (with a margin) or its velocity limit.
+    JointLimit,
     /// An input was silent or invalid for `safety.watchdog_ticks` and recovery is not allowed.
     Watchdog,
 }
@@ -200,6 +208,9 @@ impl Trip {
             }
             Trip::Workspace => "tip outside the workspace (|x| above safety.workspace_radius)",
             Trip::NonFinite => "a state or command was not finite",
+            Trip::JointLimit => {
+                "a joint passed its URDF position or velocity limit (docs/model.md §9.6)"
+            }
             Trip::Watchdog => {
                 "an input was silent or invalid for safety.watchdog_ticks (safe state, no recovery allowed)"
             }
@@ -218,6 +229,23 @@ pub struct Telemetry {
     pub health: Health,
     /// What the passivity layer observed and did (zeros when it is off).
     pub passivity: PassivityReport,
+    /// A chain arm's joints (zeros for the planar arm).
+    pub arm: ArmReport,
+}
+
+/// A chain arm's joints in one tick.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ArmReport {
+    /// How many of the entries below are joints (0 for the planar arm).
+    pub joints: u32,
+    /// `q(k)`, rad or m.
+    pub q: JointVector,
+    /// The controller's joint torques `τ(k)` after the effort clamp, N·m or N.
+    pub torque: JointVector,
+    /// Each body's estimated mass `m̂_i(k)`, kg: the first of its ten parameters.
+    pub masses: JointVector,
+    /// Torque entries clamped to the URDF's efforts so far.
+    pub clamped: u64,
 }
 
 /// The passivity layer at one robot's port in one tick (docs/passivity.md).

@@ -4,6 +4,7 @@ use nalgebra::Vector2;
 use proptest::prelude::*;
 use teleop_model::contact::{Contact, ContactModel};
 use teleop_model::signals::{Kinematics, TaskVector, from_planar};
+use teleop_model::xyz::Xyz;
 
 fn xy(x: f64, y: f64) -> TaskVector {
     from_planar(&Vector2::new(x, y))
@@ -27,8 +28,8 @@ proptest! {
     ) {
         prop_assume!(n1.hypot(n2) > 1e-3);
         let anchor = xy(0.1, 0.2);
-        let normal = [n1, n2];
-        let n = xy(normal[0], normal[1]).normalize();
+        let normal = Xyz::planar(n1, n2);
+        let n = xy(n1, n2).normalize();
         for model in [
             ContactModel::Wall { normal, offset: Some(offset), stiffness: k, damping: b },
             ContactModel::HuntCrossley { normal, offset: Some(offset), stiffness: k, damping: b, exponent: p },
@@ -61,7 +62,7 @@ fn wall_surface_defaults_to_the_start() {
     let anchor = xy(-0.05, 0.38);
     let wall = Contact::new(
         ContactModel::Wall {
-            normal: [2.0, 0.0],
+            normal: Xyz::planar(2.0, 0.0),
             offset: None,
             stiffness: 1000.0,
             damping: 0.0,

@@ -6,11 +6,13 @@
 
 mod forces;
 mod load;
+mod robots;
 pub mod topology;
 mod validate;
 
 pub use forces::parse_force_csv;
 pub use load::{PAPER_FIG4, ScenarioError, parse_value};
+pub use robots::{TaskConfig, TaskKindConfig, with_payload};
 pub use teleop_model::gains::{
     ControllerConfig, ControllerKind, InertiaMode, Passivity, PerParameter,
 };
@@ -18,9 +20,13 @@ pub use teleop_model::safety::SafetyConfig;
 pub use topology::{Channel, Process};
 pub use validate::MAX_DELAY_TICKS;
 
+use std::path::PathBuf;
+
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 use teleop_model::arm::ArmModel;
+use teleop_model::body::ArmSetup;
+use teleop_model::chain::Chain;
 use teleop_model::contact::ContactModel;
 use teleop_model::controller::Side;
 use teleop_model::link::{Effect, Impairment, Link};
@@ -44,6 +50,10 @@ pub struct Scenario {
     /// Controller kind and gains (docs/model.md §§4–5).
     #[serde(default)]
     pub controller: ControllerConfig,
+    /// The task of URDF arms and their controllers' own constants (docs/model.md §9); absent
+    /// for the planar arm.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub task: Option<TaskConfig>,
     /// The human operator.
     #[serde(default)]
     pub operator: OperatorConfig,
@@ -126,6 +136,27 @@ pub struct ArmConfig {
     pub l2: f64,
     /// Start joint angles, degrees.
     pub q0_deg: [f64; 2],
+    /// A URDF of the arm, relative to the scenario file: the robot is that serial chain rather
+    /// than the planar arm above (whose keys it then ignores). Needs `tip`, `q0` and `[task]`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub urdf: Option<PathBuf>,
+    /// The URDF's link whose frame is the tip (the task's point).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tip: Option<String>,
+    /// `q(0)` of a URDF arm, rad (m for a prismatic joint), one per joint root to tip.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub q0: Option<Vec<f64>>,
+    /// A point mass a URDF arm carries at its tip, kg: part of its true dynamics (a tool the
+    /// slave holds), not of its URDF.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub payload_kg: f64,
+    /// The chain `urdf` and `tip` describe, read once when the scenario is loaded.
+    #[serde(skip)]
+    pub chain: Option<Chain>,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 impl Default for ArmConfig {
@@ -137,6 +168,11 @@ impl Default for ArmConfig {
             l1,
             l2,
             q0_deg: [30.0, 135.0],
+            urdf: None,
+            tip: None,
+            q0: None,
+            payload_kg: 0.0,
+            chain: None,
         }
     }
 }
@@ -170,6 +206,12 @@ pub struct OperatorConfig {
     pub stiffness: f64,
     /// `f*(t)`.
     pub force: ForceProfile,
+    /// `K_hr`, N·m/rad: how the hand holds the handle's orientation (a URDF arm's pose task).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub rotational_stiffness: f64,
+    /// `B_hr`, N·m·s/rad.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub rotational_damping: f64,
 }
 
 impl Default for OperatorConfig {
@@ -179,6 +221,8 @@ impl Default for OperatorConfig {
             damping: 20.0,
             stiffness: 200.0,
             force: ForceProfile::default(),
+            rotational_stiffness: 0.0,
+            rotational_damping: 0.0,
         }
     }
 }
@@ -190,6 +234,8 @@ impl OperatorConfig {
             mass: self.mass,
             damping: self.damping,
             stiffness: self.stiffness,
+            rotational_stiffness: self.rotational_stiffness,
+            rotational_damping: self.rotational_damping,
         }
     }
 }
@@ -372,19 +418,32 @@ impl Fault {
 }
 
 impl Scenario {
+    /// The arm of the robot on `side`, as it is built: the planar arm, or the chain of its URDF
+    /// (with its payload) under `[task]`'s controller (`robots.rs`).
+    pub fn arm_setup(&self, side: Side) -> ArmSetup {
+        let arm = match side {
+            Side::Master => &self.master,
+            Side::Slave => &self.slave,
+        };
+        match robots::chain_setup(arm, self.task.as_ref(), &self.controller) {
+            Some(chain) => ArmSetup::Chain(Box::new(chain)),
+            None => ArmSetup::Planar {
+                model: arm.model(),
+                q0: arm.q0(),
+            },
+        }
+    }
+
     /// The constant facts of the robot on `side`.
     pub fn robot_setup(&self, side: Side) -> RobotSetup {
-        let (own, partner) = match side {
-            Side::Master => (&self.master, &self.slave),
-            Side::Slave => (&self.slave, &self.master),
+        let partner = match side {
+            Side::Master => Side::Slave,
+            Side::Slave => Side::Master,
         };
         RobotSetup {
             side,
-            arm: own.model(),
-            q0: own.q0(),
-            partner_start: teleop_model::signals::from_planar(
-                &partner.model().forward_kinematics(&partner.q0()),
-            ),
+            arm: self.arm_setup(side),
+            partner_start: self.arm_setup(partner).start(),
             period_s: self.run.period_s(),
             substeps: self.run.substeps,
             controller: self.controller.clone(),

@@ -126,7 +126,12 @@ impl Scenario {
             // The resolved scenario must run from any directory.
             *path = std::path::absolute(&full).unwrap_or(full);
         }
-        Ok(())
+        super::robots::resolve(
+            origin,
+            base,
+            [("master", &mut self.master), ("slave", &mut self.slave)],
+            self.task.as_ref(),
+        )
     }
 }
 

@@ -7,6 +7,7 @@ use super::{
 use teleop_model::contact::ContactModel;
 use teleop_model::operator::ForceProfile;
 use teleop_model::pd::DampingCondition;
+use teleop_model::xyz::Xyz;
 
 type Check = Result<(), ScenarioError>;
 
@@ -297,13 +298,30 @@ fn validate_operator(c: &Checker, o: &OperatorConfig) -> Check {
     c.non_negative("operator.mass", o.mass)?;
     c.non_negative("operator.damping", o.damping)?;
     c.non_negative("operator.stiffness", o.stiffness)?;
+    c.non_negative("operator.rotational_stiffness", o.rotational_stiffness)?;
+    c.non_negative("operator.rotational_damping", o.rotational_damping)?;
     match &o.force {
-        ForceProfile::Sine { amplitude, omega } => {
-            c.all("operator.force.amplitude", amplitude, Checker::finite)?;
+        ForceProfile::Sine {
+            amplitude,
+            omega,
+            phase,
+        } => {
+            c.all(
+                "operator.force.amplitude",
+                amplitude.as_slice(),
+                Checker::finite,
+            )?;
+            if let Some(phase) = phase {
+                c.all("operator.force.phase", phase.as_slice(), Checker::finite)?;
+            }
             c.finite("operator.force.omega", *omega)
         }
         ForceProfile::Step { amplitude, at_s } => {
-            c.all("operator.force.amplitude", amplitude, Checker::finite)?;
+            c.all(
+                "operator.force.amplitude",
+                amplitude.as_slice(),
+                Checker::finite,
+            )?;
             c.non_negative("operator.force.at_s", *at_s)
         }
         ForceProfile::Chirp {
@@ -312,7 +330,11 @@ fn validate_operator(c: &Checker, o: &OperatorConfig) -> Check {
             f1_hz,
             duration_s,
         } => {
-            c.all("operator.force.amplitude", amplitude, Checker::finite)?;
+            c.all(
+                "operator.force.amplitude",
+                amplitude.as_slice(),
+                Checker::finite,
+            )?;
             c.non_negative("operator.force.f0_hz", *f0_hz)?;
             c.non_negative("operator.force.f1_hz", *f1_hz)?;
             c.positive("operator.force.duration_s", *duration_s)
@@ -347,9 +369,9 @@ fn validate_environment(c: &Checker, e: &ContactModel) -> Check {
     }
 }
 
-fn validate_surface(c: &Checker, normal: [f64; 2], offset: Option<f64>, k: f64, b: f64) -> Check {
-    c.all("environment.normal", &normal, Checker::finite)?;
-    if normal[0].hypot(normal[1]) < 1e-9 {
+fn validate_surface(c: &Checker, normal: Xyz, offset: Option<f64>, k: f64, b: f64) -> Check {
+    c.all("environment.normal", normal.as_slice(), Checker::finite)?;
+    if normal.vector().norm() < 1e-9 {
         return Err(c.fail("environment.normal", "must not be the zero vector".into()));
     }
     if let Some(offset) = offset {

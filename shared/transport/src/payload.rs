@@ -176,7 +176,7 @@ pub struct TelemetrySample {
     /// 0 nominal, 1 safe state, 2 tripped (any other code: the sample is rejected).
     pub health: u32,
     /// The `Trip` when tripped (1 singularity, 2 divergence, 3 workspace, 4 non-finite,
-    /// 5 watchdog: `trip_code`); 0 otherwise (any other code: the sample is rejected).
+    /// 5 watchdog, 6 joint limit: `trip_code`); 0 otherwise (any other code: the sample is rejected).
     pub trip: u32,
     /// Latency of the local force input (`operator/force` or `environment/force`), ns.
     pub local_latency_ns: u64,
@@ -581,6 +581,7 @@ wire_codes!(Trip, trip_code, trip_of_code {
     Workspace = 3,
     NonFinite = 4,
     Watchdog = 5,
+    JointLimit = 6,
 });
 
 impl TelemetrySample {
@@ -620,6 +621,8 @@ impl TelemetrySample {
                 dissipated: self.energy_dissipated,
                 drift: self.drift,
             },
+            // The payload carries the planar arm's telemetry (URDF arms run in-process so far).
+            arm: Default::default(),
         })
     }
 }
@@ -652,7 +655,8 @@ mod tests {
             | Trip::Divergence
             | Trip::Workspace
             | Trip::NonFinite
-            | Trip::Watchdog => {}
+            | Trip::Watchdog
+            | Trip::JointLimit => {}
         };
         let trips = [
             Trip::Singularity,
@@ -660,6 +664,7 @@ mod tests {
             Trip::Workspace,
             Trip::NonFinite,
             Trip::Watchdog,
+            Trip::JointLimit,
         ];
         [Health::Nominal, Health::SafeState]
             .into_iter()
@@ -689,6 +694,7 @@ mod tests {
                     dissipated: 2.0,
                     drift: 0.01,
                 },
+                arm: Default::default(),
             };
             let s = TelemetrySample::from_telemetry(&t);
             assert!(s.is_valid(), "{health:?}");
@@ -707,6 +713,7 @@ mod tests {
                     theta: Vector3::zeros(),
                     health: h,
                     passivity: PassivityReport::default(),
+                    arm: Default::default(),
                 });
                 (s.health, s.trip)
             })
