@@ -44,9 +44,8 @@ impl ScenarioArgs {
         }
     }
 
-    /// `load`, refusing URDF arms: the trace, the payloads and the figures carry the planar
-    /// arm's two coordinates so far, so a URDF arm runs through the reference's step functions
-    /// in-process only (`crates/reference/tests/chains.rs`), not yet through these commands.
+    /// `load`, refusing URDF arms: the channels' payloads carry the planar arm's two
+    /// coordinates so far, so a URDF arm runs in-process (`teleop sim`), not yet as processes.
     pub fn load_planar(&self) -> Result<Scenario, ScenarioError> {
         let scenario = self.load()?;
         for (side, arm) in [("master", &scenario.master), ("slave", &scenario.slave)] {
@@ -54,9 +53,9 @@ impl ScenarioArgs {
                 return Err(ScenarioError {
                     origin: self.origin(),
                     key: Some(format!("{side}.urdf")),
-                    reason: "a URDF arm runs through the in-process reference only so far \
-                        (crates/reference/tests/chains.rs): the trace, the channels' payloads and \
-                        the figures still carry the planar arm's two coordinates"
+                    reason: "a URDF arm runs in-process only so far (`teleop sim`): the \
+                        channels' payloads between processes still carry the planar arm's two \
+                        coordinates"
                         .into(),
                 });
             }

@@ -115,7 +115,7 @@ fn run(command: Command, log_filter: String) -> Result<ExitCode, Error> {
 
 /// `teleop sim`.
 fn sim(args: ScenarioArgs) -> Result<ExitCode, Error> {
-    let scenario = args.load_planar()?;
+    let scenario = args.load()?;
     let (name, dir) = args.run_dir(&scenario)?;
     let result = teleop_rundir::sim::run(&scenario, &name, &dir, !args.no_mcap)?;
     Ok(report::sim(&result, &scenario, &dir, !args.no_plots)?)

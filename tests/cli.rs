@@ -40,7 +40,13 @@ fn sim_writes_a_complete_run_folder() {
     assert_eq!(summary.ticks, 20_000);
     assert_eq!(summary.outcome, OutcomeKind::Completed);
     let m = &summary.metrics.tracking;
-    assert!(m.position_error_rms.iter().all(|e| e.is_finite()), "{m:?}");
+    assert!(
+        m.position_error_rms
+            .as_slice()
+            .iter()
+            .all(|e| e.is_finite()),
+        "{m:?}"
+    );
     let resolved = std::fs::read_to_string(out.join("scenario.toml")).unwrap();
     assert!(resolved.contains("kind = \"proposed\""));
     for plot in [
@@ -376,10 +382,10 @@ fn site_without_the_feature_says_how_to_get_it() {
 }
 
 /// A URDF arm's scenario that cannot run is refused before any folder exists, naming the file,
-/// the key and the reason; one that can runs through the in-process reference only so far, and
-/// the commands that would write the planar arm's trace say so.
+/// the key and the reason; one that can runs in `teleop sim`, and `teleop run`, whose processes'
+/// payloads carry the planar arm's two coordinates so far, says so.
 #[test]
-fn urdf_scenarios_are_refused_by_the_planar_commands_with_file_and_key() {
+fn urdf_scenarios_run_in_sim_and_are_refused_by_run_with_file_and_key() {
     let dir = tempfile::tempdir().unwrap();
     let bad = dir.path().join("bad.toml");
     let panda = std::path::absolute("assets/robots/panda.urdf").unwrap();
@@ -398,37 +404,76 @@ fn urdf_scenarios_are_refused_by_the_planar_commands_with_file_and_key() {
         ),
     )
     .unwrap();
-    for (file, key, reason) in [
-        (bad.as_path(), "master.q0", "2 values for the 7 joints"),
+    let panda_free = Path::new("scenarios/panda-free.toml");
+    for (command, file, key, reason) in [
         (
-            Path::new("scenarios/panda-free.toml"),
-            "master.urdf",
-            "in-process reference only",
+            "sim",
+            bad.as_path(),
+            "master.q0",
+            "2 values for the 7 joints",
         ),
+        (
+            "run",
+            bad.as_path(),
+            "master.q0",
+            "2 values for the 7 joints",
+        ),
+        ("run", panda_free, "master.urdf", "in-process only so far"),
     ] {
-        for command in ["sim", "run"] {
-            let out = dir.path().join(format!("{command}-out"));
-            let result = teleop()
-                .arg(command)
-                .arg(file)
-                .arg("--out")
-                .arg(&out)
-                .output()
-                .unwrap();
-            assert_eq!(
-                result.status.code(),
-                Some(2),
-                "{command} {}",
-                file.display()
-            );
-            let stderr = String::from_utf8_lossy(&result.stderr);
-            assert!(
-                stderr.contains(&file.display().to_string())
-                    && stderr.contains(key)
-                    && stderr.contains(reason),
-                "{command}: {stderr}"
-            );
-            assert!(!out.exists(), "{command} made its folder");
-        }
+        let out = dir.path().join(format!("{command}-out"));
+        let result = teleop()
+            .arg(command)
+            .arg(file)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert_eq!(
+            result.status.code(),
+            Some(2),
+            "{command} {}",
+            file.display()
+        );
+        let stderr = String::from_utf8_lossy(&result.stderr);
+        assert!(
+            stderr.contains(&file.display().to_string())
+                && stderr.contains(key)
+                && stderr.contains(reason),
+            "{command}: {stderr}"
+        );
+        assert!(!out.exists(), "{command} made its folder");
+    }
+
+    // A second of the Pandas in `teleop sim`: the trace has the task's three axes and a mass
+    // estimate per body, the summary three axes, and the figures are drawn.
+    let out = dir.path().join("panda");
+    teleop()
+        .args([
+            "sim",
+            "scenarios/panda-free.toml",
+            "--set",
+            "run.duration_s=1",
+        ])
+        .arg("--out")
+        .arg(&out)
+        .assert()
+        .success();
+    let trace = std::fs::read_to_string(out.join("trace.csv")).unwrap();
+    let header = trace.lines().next().unwrap();
+    assert!(
+        header.starts_with("tick,t,x_m_1,x_m_2,x_m_3,x_s_1,"),
+        "{header}"
+    );
+    assert!(header.ends_with(",mass_s_7"), "{header}");
+    let rows = read_csv(&trace).unwrap();
+    assert_eq!(rows.len(), 1000);
+    assert!(
+        rows.iter().any(|r| r.x_m[2] != rows[0].x_m[2]),
+        "no motion along z"
+    );
+    let s = summary(&out);
+    assert_eq!(s.metrics.tracking.position_error_rms.as_slice().len(), 3);
+    for figure in ["position-x1.png", "errors.png", "estimates.png"] {
+        assert!(out.join("plots").join(figure).exists(), "{figure}");
     }
 }

@@ -2,7 +2,7 @@
 
 use teleop_record::metrics::Metrics;
 use teleop_record::outcome::Outcome;
-use teleop_record::trace::TraceRow;
+use teleop_record::trace::{TraceRow, TraceShape};
 use teleop_scenario::Scenario;
 
 use crate::common;
@@ -56,7 +56,7 @@ fn adaptation_pays_off_once_symmetry_breaks() {
         "last quarter {last} m, first quarter {first} m"
     );
     let (start, end) = (rows[0], rows[rows.len() - 1]);
-    let moved = |a: [f64; 3], b: [f64; 3]| {
+    let moved = |a: [f64; 7], b: [f64; 7]| {
         a.iter()
             .zip(b)
             .map(|(x, y)| (x - y).abs())
@@ -89,7 +89,8 @@ fn a_diverging_setup_stops_safely_instead_of_running_into_nan() {
     assert!(outcome.reason().is_some_and(|r| r.contains("safety guard")));
     assert_eq!(rows.len() as u64, tick + 1);
     assert!(
-        rows.iter().all(|r| r.values().all(f64::is_finite)),
+        rows.iter()
+            .all(|r| r.values(TraceShape::PLANAR).all(f64::is_finite)),
         "non-finite value in the trace"
     );
 }

@@ -8,7 +8,7 @@ use std::sync::Once;
 use anyhow::{Context, Result, anyhow};
 use plotters::prelude::*;
 
-use teleop_record::trace::TraceRow;
+use teleop_record::trace::{ESTIMATES, TraceRow, TraceShape};
 use teleop_scenario::Scenario;
 
 const FONT: &[u8] = include_bytes!("../../../assets/DejaVuSans.ttf");
@@ -188,13 +188,17 @@ pub fn chart_png_scaled(
         .with_context(|| format!("writing {}", path.display()))
 }
 
-/// The tracking figures of a run: position and force on x1, errors, estimates.
+/// The tracking figures of a run: position and force on x1, errors on each translation axis of
+/// the task, estimates against their truths (the planar arm's three `θ`, or a chain's mass per
+/// body: `truth_m.len()` of them).
 pub fn tracking_figures(
     dir: &Path,
     rows: &[TraceRow],
-    truth_m: [f64; 3],
-    truth_s: [f64; 3],
+    shape: TraceShape,
+    truth_m: &[f64],
+    truth_s: &[f64],
 ) -> Result<()> {
+    let axes = shape.task.min(3);
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     chart_png(
         &dir.join("position-x1.png"),
@@ -229,37 +233,44 @@ pub fn tracking_figures(
             (
                 "Position error x_m - x_s",
                 "error (mm)",
-                vec![
-                    Series::over_time("x1", rows, |r| 1e3 * (r.x_m[0] - r.x_s[0])),
-                    Series::over_time("x2", rows, |r| 1e3 * (r.x_m[1] - r.x_s[1])),
-                ],
+                (0..axes)
+                    .map(|i| {
+                        Series::over_time(format!("x{}", i + 1), rows, move |r| {
+                            1e3 * (r.x_m[i] - r.x_s[i])
+                        })
+                    })
+                    .collect(),
             ),
             (
                 "Force error f_h - f_e",
                 "error (N)",
-                vec![
-                    Series::over_time("x1", rows, |r| r.f_h[0] - r.f_e[0]),
-                    Series::over_time("x2", rows, |r| r.f_h[1] - r.f_e[1]),
-                ],
+                (0..axes)
+                    .map(|i| {
+                        Series::over_time(format!("x{}", i + 1), rows, move |r| r.f_h[i] - r.f_e[i])
+                    })
+                    .collect(),
             ),
         ],
         false,
     )?;
-    let estimate = |side: &str, get: fn(&TraceRow) -> [f64; 3], truth: [f64; 3]| {
-        let mut series: Vec<Series> = (0..3)
+    let symbol = if shape.joints == 0 { "θ" } else { "m" };
+    let estimate = |side: &str, get: fn(&TraceRow) -> [f64; ESTIMATES], truth: &[f64]| {
+        let mut series: Vec<Series> = (0..truth.len())
             .map(|j| {
-                Series::over_time(format!("{side} estimate θ{}", j + 1), rows, move |r| {
-                    get(r)[j]
-                })
+                Series::over_time(
+                    format!("{side} estimate {symbol}{}", j + 1),
+                    rows,
+                    move |r| get(r)[j],
+                )
             })
             .collect();
         let (t0, t1) = (
             rows.first().map_or(0.0, |r| r.t),
             rows.last().map_or(1.0, |r| r.t),
         );
-        series.extend((0..3).map(|j| Series {
-            label: format!("true θ{}", j + 1),
-            points: vec![(t0, truth[j]), (t1, truth[j])],
+        series.extend(truth.iter().enumerate().map(|(j, &value)| Series {
+            label: format!("true {symbol}{}", j + 1),
+            points: vec![(t0, value), (t1, value)],
         }));
         series
     };
@@ -269,12 +280,12 @@ pub fn tracking_figures(
         &[
             (
                 "Master parameter estimates",
-                "θ",
+                if shape.joints == 0 { "θ" } else { "mass (kg)" },
                 estimate("master", |r| r.theta_m, truth_m),
             ),
             (
                 "Slave parameter estimates",
-                "θ",
+                if shape.joints == 0 { "θ" } else { "mass (kg)" },
                 estimate("slave", |r| r.theta_s, truth_s),
             ),
         ],
@@ -284,12 +295,23 @@ pub fn tracking_figures(
 
 /// Draws the tracking figures into `plots/`.
 pub fn write_plots(dir: &Path, scenario: &Scenario, rows: &[TraceRow]) -> Result<()> {
-    let truth = |a: &teleop_scenario::ArmConfig| a.model().theta().into();
+    // The planar arm's θ, or each body's true mass (with a payload on the last).
+    let truth = |a: &teleop_scenario::ArmConfig| -> Vec<f64> {
+        match &a.chain {
+            Some(chain) => teleop_scenario::with_payload(chain, a.payload_kg)
+                .parameters()
+                .chunks_exact(10)
+                .map(|body| body[0])
+                .collect(),
+            None => a.model().theta().as_slice().to_vec(),
+        }
+    };
     tracking_figures(
         &dir.join("plots"),
         rows,
-        truth(&scenario.master),
-        truth(&scenario.slave),
+        TraceShape::of(scenario),
+        &truth(&scenario.master),
+        &truth(&scenario.slave),
     )
 }
 

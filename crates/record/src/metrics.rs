@@ -7,8 +7,84 @@ use serde::{Deserialize, Serialize};
 use teleop_model::signals::PassivityReport;
 use teleop_scenario::Scenario;
 
-use crate::trace::TraceRow;
+use crate::trace::{TASK, TraceRow, TraceShape};
 pub use delay::{DelayAccumulator, DelayMetrics};
+
+/// One figure per task coordinate of the trace (two for the planar arm, three or six for a URDF
+/// arm's task), written as a JSON array of that length.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "Vec<f64>", into = "Vec<f64>")]
+pub struct Axes {
+    values: [f64; TASK],
+    len: usize,
+}
+
+impl Axes {
+    /// `len` zeros.
+    pub fn zeros(len: usize) -> Axes {
+        assert!(len <= TASK, "at most {TASK} axes");
+        Axes {
+            values: [0.0; TASK],
+            len,
+        }
+    }
+
+    /// The figures, one per axis.
+    pub fn as_slice(&self) -> &[f64] {
+        &self.values[..self.len]
+    }
+
+    /// Each figure mapped by `f`.
+    pub fn map(&self, f: impl Fn(f64) -> f64) -> Axes {
+        let mut out = *self;
+        out.values[..self.len].iter_mut().for_each(|v| *v = f(*v));
+        out
+    }
+}
+
+/// The planar arm's two.
+impl Default for Axes {
+    fn default() -> Axes {
+        Axes::zeros(2)
+    }
+}
+
+impl<const N: usize> PartialEq<[f64; N]> for Axes {
+    fn eq(&self, other: &[f64; N]) -> bool {
+        self.as_slice() == other
+    }
+}
+
+impl std::ops::Index<usize> for Axes {
+    type Output = f64;
+    fn index(&self, i: usize) -> &f64 {
+        &self.as_slice()[i]
+    }
+}
+
+impl std::ops::IndexMut<usize> for Axes {
+    fn index_mut(&mut self, i: usize) -> &mut f64 {
+        &mut self.values[..self.len][i]
+    }
+}
+
+impl TryFrom<Vec<f64>> for Axes {
+    type Error = String;
+    fn try_from(v: Vec<f64>) -> Result<Axes, String> {
+        if v.is_empty() || v.len() > TASK {
+            return Err(format!("1 to {TASK} axes, got {}", v.len()));
+        }
+        let mut axes = Axes::zeros(v.len());
+        axes.values[..v.len()].copy_from_slice(&v);
+        Ok(axes)
+    }
+}
+
+impl From<Axes> for Vec<f64> {
+    fn from(a: Axes) -> Vec<f64> {
+        a.as_slice().to_vec()
+    }
+}
 
 /// `summary.json`'s `metrics`: the tracking figures of docs/runtime.md §6 and, beside them (new
 /// keys, the old ones unchanged), the delay figures of docs/passivity.md §1.
@@ -34,7 +110,7 @@ impl RunAccumulator {
     /// For a run of `scenario`.
     pub fn for_scenario(scenario: &Scenario) -> Self {
         RunAccumulator {
-            tracking: TrackingAccumulator::default(),
+            tracking: TrackingAccumulator::new(TraceShape::of(scenario)),
             delay: DelayAccumulator::for_scenario(scenario),
         }
     }
@@ -63,21 +139,26 @@ impl RunAccumulator {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
 pub struct Metrics {
     /// RMS of `x_m - x_s`, m.
-    pub position_error_rms: [f64; 2],
+    pub position_error_rms: Axes,
     /// Max of `|x_m - x_s|`, m.
-    pub position_error_max: [f64; 2],
+    pub position_error_max: Axes,
     /// RMS of `f_h - f_e`, N.
-    pub force_error_rms: [f64; 2],
+    pub force_error_rms: Axes,
     /// Max of `|f_h - f_e|`, N.
-    pub force_error_max: [f64; 2],
+    pub force_error_max: Axes,
     /// RMS of `f_h`, N (how hard the operator pushed).
-    pub f_h_rms: [f64; 2],
+    pub f_h_rms: Axes,
 }
 
 impl Metrics {
-    /// The metrics of `rows` (zero for an empty trace).
+    /// The metrics of the planar arm's `rows` (zero for an empty trace).
     pub fn of(rows: &[TraceRow]) -> Metrics {
-        let mut acc = TrackingAccumulator::default();
+        Metrics::of_shape(rows, TraceShape::PLANAR)
+    }
+
+    /// The metrics of `rows` of `shape`.
+    pub fn of_shape(rows: &[TraceRow], shape: TraceShape) -> Metrics {
+        let mut acc = TrackingAccumulator::new(shape);
         rows.iter().for_each(|r| acc.push(r));
         acc.finish()
     }
@@ -89,18 +170,31 @@ impl Metrics {
 #[derive(Debug, Clone, Copy, Default)]
 pub struct TrackingAccumulator {
     rows: u64,
-    position_sq: [f64; 2],
-    position_max: [f64; 2],
-    force_sq: [f64; 2],
-    force_max: [f64; 2],
-    f_h_sq: [f64; 2],
+    position_sq: Axes,
+    position_max: Axes,
+    force_sq: Axes,
+    force_max: Axes,
+    f_h_sq: Axes,
 }
 
 impl TrackingAccumulator {
+    /// For rows of `shape`: one figure per task coordinate.
+    pub fn new(shape: TraceShape) -> Self {
+        let zeros = Axes::zeros(shape.task);
+        TrackingAccumulator {
+            rows: 0,
+            position_sq: zeros,
+            position_max: zeros,
+            force_sq: zeros,
+            force_max: zeros,
+            f_h_sq: zeros,
+        }
+    }
+
     /// Takes in the next row.
     pub fn push(&mut self, r: &TraceRow) {
         self.rows += 1;
-        for i in 0..2 {
+        for i in 0..self.position_sq.as_slice().len() {
             let (pos, force) = (r.x_m[i] - r.x_s[i], r.f_h[i] - r.f_e[i]);
             self.position_sq[i] += pos * pos;
             self.position_max[i] = self.position_max[i].max(pos.abs());
@@ -118,10 +212,17 @@ impl TrackingAccumulator {
     /// The metrics of the rows taken in (zero for none).
     pub fn finish(&self) -> Metrics {
         if self.rows == 0 {
-            return Metrics::default();
+            let zeros = self.position_sq.map(|_| 0.0);
+            return Metrics {
+                position_error_rms: zeros,
+                position_error_max: zeros,
+                force_error_rms: zeros,
+                force_error_max: zeros,
+                f_h_rms: zeros,
+            };
         }
         let n = self.rows as f64;
-        let rms = |sq: [f64; 2]| sq.map(|s| (s / n).sqrt());
+        let rms = |sq: Axes| sq.map(|s| (s / n).sqrt());
         Metrics {
             position_error_rms: rms(self.position_sq),
             position_error_max: self.position_max,

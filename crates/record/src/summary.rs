@@ -571,12 +571,12 @@ pub struct TraceFile {
 }
 
 impl TraceFile {
-    /// Creates `dir/trace.csv` and writes its header.
-    pub fn create(dir: &Path) -> Result<Self> {
+    /// Creates `dir/trace.csv` with `shape`'s columns and writes its header.
+    pub fn create(dir: &Path, shape: trace::TraceShape) -> Result<Self> {
         let path = dir.join("trace.csv");
         let file = File::create(&path).with_context(|| format!("creating {}", path.display()))?;
-        let writer =
-            trace::TraceWriter::new(file).with_context(|| format!("writing {}", path.display()))?;
+        let writer = trace::TraceWriter::with_shape(file, shape)
+            .with_context(|| format!("writing {}", path.display()))?;
         Ok(TraceFile { path, writer })
     }
 
@@ -656,8 +656,8 @@ mod tests {
         .unwrap();
         let metrics = RunMetrics {
             tracking: crate::metrics::Metrics {
-                position_error_rms: [1.8734047210403289e-16, 0.1],
-                f_h_rms: [59.04639376232293, 1.0 / 3.0],
+                position_error_rms: vec![1.8734047210403289e-16, 0.1].try_into().unwrap(),
+                f_h_rms: vec![59.04639376232293, 1.0 / 3.0].try_into().unwrap(),
                 ..Default::default()
             },
             delay: crate::metrics::DelayMetrics {

@@ -2,24 +2,35 @@
 
 use comfy_table::{Table, presets};
 
-use crate::metrics::RunMetrics;
+use crate::metrics::{Axes, RunMetrics};
 use crate::summary::{Detected, FaultEntry};
 
-/// The metric table: one row a metric, one column an axis; a figure of the whole run (a norm,
-/// a total, a minimum) stands under x1 with x2 left empty, one of a robot is named in its row.
+/// The metric table: one row a metric, one column an axis of the task (x1, x2 for the planar
+/// arm); a figure of the whole run (a norm, a total, a minimum) stands under x1 with the other
+/// axes left empty, one of a robot is named in its row.
 pub fn metrics_table(metrics: &RunMetrics) -> Table {
     let (m, d) = (&metrics.tracking, &metrics.delay);
+    let n = m.position_error_rms.as_slice().len();
     let mut t = Table::new();
     t.load_style(presets::UTF8_FULL);
-    t.set_header(vec!["metric", "x1", "x2"]);
-    let mut row = |name: String, v: [Option<f64>; 2], scale: f64, unit: &str| {
-        let cell = |v: Option<f64>| v.map(|v| format!("{:.4}", v * scale)).unwrap_or_default();
-        t.add_row(vec![format!("{name} ({unit})"), cell(v[0]), cell(v[1])]);
+    let mut header = vec!["metric".to_string()];
+    header.extend((1..=n).map(|i| format!("x{i}")));
+    t.set_header(header);
+    let mut row = |name: String, v: Vec<Option<f64>>, scale: f64, unit: &str| {
+        let cell = |v: &Option<f64>| v.map(|v| format!("{:.4}", v * scale)).unwrap_or_default();
+        let mut cells = vec![format!("{name} ({unit})")];
+        cells.extend(v.iter().map(cell));
+        t.add_row(cells);
     };
-    let axes = |v: [f64; 2]| v.map(Some);
-    let whole = |v: f64| [Some(v), None];
+    let axes = |v: Axes| v.as_slice().iter().copied().map(Some).collect::<Vec<_>>();
+    let whole = |v: Option<f64>| {
+        let mut cells = vec![None; n];
+        cells[0] = v;
+        cells
+    };
     // Unknown (a cut run's passivity figures): an empty row.
-    let known = |v: Option<f64>| [v, None];
+    let known = whole;
+    let whole = |v: f64| whole(Some(v));
     row(
         "position error RMS".into(),
         axes(m.position_error_rms),

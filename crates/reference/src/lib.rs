@@ -5,15 +5,13 @@
 use teleop_environment::Environment;
 use teleop_master::Master;
 use teleop_model::link::Link;
-use teleop_model::signals::{Bilateral, Kinematics};
-use teleop_model::signals::{Health, Telemetry, Trip};
-use teleop_model::signals::{TaskVector, to_planar};
+use teleop_model::signals::{Bilateral, Health, Kinematics, TaskVector, Telemetry, Trip};
 use teleop_operator::Operator;
 use teleop_scenario::{Channel, Scenario};
 use teleop_slave::Slave;
 
 pub use teleop_record::outcome::Outcome;
-use teleop_record::trace::TraceRow;
+use teleop_record::trace::{ESTIMATES, TraceRow, padded};
 
 /// Runs `scenario` to the end (or to a safe stop), handing every row to `record`.
 pub fn simulate(scenario: &Scenario, mut record: impl FnMut(&TraceRow)) -> Outcome {
@@ -132,16 +130,16 @@ impl Simulation {
         let row = TraceRow {
             tick: k,
             t: k as f64 * self.period_s,
-            x_m: to_planar(&handle.x).into(),
-            x_s: to_planar(&tool.x).into(),
-            v_m: to_planar(&handle.v).into(),
-            v_s: to_planar(&tool.v).into(),
-            f_h: to_planar(&f_h).into(),
-            f_e: to_planar(&f_e).into(),
-            f_m: to_planar(&tm.command).into(),
-            f_s: to_planar(&ts.command).into(),
-            theta_m: tm.theta.into(),
-            theta_s: ts.theta.into(),
+            x_m: handle.x.into(),
+            x_s: tool.x.into(),
+            v_m: handle.v.into(),
+            v_s: tool.v.into(),
+            f_h: f_h.into(),
+            f_e: f_e.into(),
+            f_m: tm.command.into(),
+            f_s: ts.command.into(),
+            theta_m: estimates(&tm),
+            theta_s: estimates(&ts),
         };
         self.k += 1;
         if let Some((robot, trip)) = stop_reason(tm.health, ts.health, self.recover) {
@@ -185,4 +183,13 @@ pub fn stop_reason(master: Health, slave: Health, recover: bool) -> Option<(&'st
             Health::SafeState if !recover => Some((robot, Trip::Watchdog)),
             _ => None,
         })
+}
+
+/// A robot's estimates as a trace row holds them: the planar arm's `θ̂`, or a chain's mass
+/// estimate per body.
+fn estimates(t: &Telemetry) -> [f64; ESTIMATES] {
+    match t.arm.joints as usize {
+        0 => padded(t.theta.as_slice()),
+        n => padded(&t.arm.masses.as_slice()[..n]),
+    }
 }

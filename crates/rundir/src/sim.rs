@@ -10,6 +10,7 @@ use teleop_record::metrics::RunAccumulator;
 use teleop_record::outcome::Outcome;
 use teleop_record::summary::{self, Summary, TraceFile};
 use teleop_record::thinned::ThinnedRows;
+use teleop_record::trace::TraceShape;
 use teleop_reference::Simulation;
 use teleop_scenario::Scenario;
 
@@ -29,7 +30,7 @@ pub struct SimResult {
 /// `scenario.toml`; `mcap`: whether to write `run.mcap` too.
 pub fn run(scenario: &Scenario, name: &str, dir: &Path, mcap: bool) -> Result<SimResult> {
     tracing::info!(dir = %dir.display(), ticks = scenario.run.ticks(), "simulating");
-    let mut trace = TraceFile::create(dir)?;
+    let mut trace = TraceFile::create(dir, TraceShape::of(scenario))?;
     let mut figure_rows = ThinnedRows::for_ticks(scenario.run.ticks());
     let mut metrics = RunAccumulator::for_scenario(scenario);
     let mut mcap = match mcap {

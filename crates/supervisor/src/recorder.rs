@@ -24,7 +24,7 @@ use teleop_record::latency::{self, IntervalLog, Percentiles};
 use teleop_record::metrics::RunAccumulator;
 use teleop_record::summary::TraceFile;
 use teleop_record::thinned::ThinnedRows;
-use teleop_record::trace::TraceRow;
+use teleop_record::trace::{TraceRow, TraceShape, padded};
 use teleop_reference::{Outcome, Simulation, stop_reason};
 use teleop_rundir::mcap_file::{ChannelLatency, LatencySecond, McapFile};
 
@@ -291,7 +291,8 @@ impl Recorder {
     pub fn new(session: &Session, scenario: &Scenario, dir: &Path, site: bool) -> Result<Self> {
         let (ticks, period_s) = (scenario.run.ticks(), scenario.run.period_s());
         let recover = scenario.safety.recover;
-        let trace = TraceFile::create(dir)?;
+        // The processes carry the planar arm only (URDF arms are refused before a run).
+        let trace = TraceFile::create(dir, TraceShape::PLANAR)?;
         let mut tags: Vec<&str> = Channel::ALL.iter().map(|c| c.name()).collect();
         if site {
             // The network hop of each bilateral direction, as the receiving link measured it.
@@ -434,9 +435,9 @@ impl Recorder {
                     continue;
                 };
                 if r == 0 {
-                    (row.x_m, row.v_m) = (s.x, s.v);
+                    (row.x_m, row.v_m) = (padded(&s.x), padded(&s.v));
                 } else {
-                    (row.x_s, row.v_s) = (s.x, s.v);
+                    (row.x_s, row.v_s) = (padded(&s.x), padded(&s.v));
                 }
                 (self.last_robot[r].x, self.last_robot[r].v) = (s.x, s.v);
             }
@@ -449,8 +450,8 @@ impl Recorder {
                 };
                 let row = &mut self.window[i].row;
                 match spec.producer {
-                    Process::Operator => row.f_h = s.f,
-                    _ => row.f_e = s.f,
+                    Process::Operator => row.f_h = padded(&s.f),
+                    _ => row.f_e = padded(&s.f),
                 }
                 // What the role reacted to: its tip input's latency and rejections.
                 if let Some(input) = spec.producer.input(Carries::Kinematics) {
@@ -485,10 +486,10 @@ impl Recorder {
                 };
                 let partial = &mut self.window[i];
                 if r == 0 {
-                    (partial.row.f_m, partial.row.theta_m) = (s.command, s.theta);
+                    (partial.row.f_m, partial.row.theta_m) = (padded(&s.command), padded(&s.theta));
                     partial.master = telemetry.health;
                 } else {
-                    (partial.row.f_s, partial.row.theta_s) = (s.command, s.theta);
+                    (partial.row.f_s, partial.row.theta_s) = (padded(&s.command), padded(&s.theta));
                     partial.slave = telemetry.health;
                 }
                 partial.passivity[r] = telemetry.passivity;

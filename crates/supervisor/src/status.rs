@@ -220,14 +220,15 @@ pub fn fault_line(entry: &FaultEntry) -> String {
 mod tests {
     use super::*;
     use teleop_record::summary::Injected;
+    use teleop_record::trace::padded;
 
     #[test]
     fn the_master_tracks_force_and_the_slave_position() {
         let row = TraceRow {
-            x_m: [0.5, 0.25],
-            x_s: [0.25, 0.25],
-            f_h: [10.0, -2.0],
-            f_e: [7.0, -2.0],
+            x_m: padded(&[0.5, 0.25]),
+            x_s: padded(&[0.25, 0.25]),
+            f_h: padded(&[10.0, -2.0]),
+            f_e: padded(&[7.0, -2.0]),
             ..TraceRow::default()
         };
         assert_eq!(tracking_error(Process::Master, &row), [3.0, 0.0]);

@@ -143,13 +143,15 @@ impl BaseArgs {
             ),
         };
         let scenario = Scenario::parse(&text, &origin, &dir, &self.overrides)?;
-        // The sweep's rows and figures are the planar arm's (see `teleop sim`).
+        // The sweep's rows and figures are the planar arm's.
         for (side, arm) in [("master", &scenario.master), ("slave", &scenario.slave)] {
             if arm.urdf.is_some() {
                 return Err(ScenarioError {
                     origin,
                     key: Some(format!("{side}.urdf")),
-                    reason: "a URDF arm runs through the in-process reference only so far".into(),
+                    reason: "a sweep's rows and figures are the planar arm's; a URDF arm runs \
+                        in `teleop sim`"
+                        .into(),
                 });
             }
         }

@@ -34,6 +34,10 @@ pub struct Base {
 
 /// How one set-up ended.
 #[derive(Debug, Clone, PartialEq)]
+#[expect(
+    clippy::large_enum_variant,
+    reason = "one a set-up, a few hundred bytes each: a box would buy nothing"
+)]
 pub enum Ran {
     /// The scenario refused the set-up (a key it does not know, a condition it fails).
     Refused(String),

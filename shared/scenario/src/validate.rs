@@ -300,28 +300,21 @@ fn validate_operator(c: &Checker, o: &OperatorConfig) -> Check {
     c.non_negative("operator.stiffness", o.stiffness)?;
     c.non_negative("operator.rotational_stiffness", o.rotational_stiffness)?;
     c.non_negative("operator.rotational_damping", o.rotational_damping)?;
+    let amplitude_ok = |a: &Xyz| c.all("operator.force.amplitude", a.as_slice(), Checker::finite);
     match &o.force {
         ForceProfile::Sine {
             amplitude,
             omega,
             phase,
         } => {
-            c.all(
-                "operator.force.amplitude",
-                amplitude.as_slice(),
-                Checker::finite,
-            )?;
+            amplitude_ok(amplitude)?;
             if let Some(phase) = phase {
                 c.all("operator.force.phase", phase.as_slice(), Checker::finite)?;
             }
             c.finite("operator.force.omega", *omega)
         }
         ForceProfile::Step { amplitude, at_s } => {
-            c.all(
-                "operator.force.amplitude",
-                amplitude.as_slice(),
-                Checker::finite,
-            )?;
+            amplitude_ok(amplitude)?;
             c.non_negative("operator.force.at_s", *at_s)
         }
         ForceProfile::Chirp {
@@ -330,11 +323,7 @@ fn validate_operator(c: &Checker, o: &OperatorConfig) -> Check {
             f1_hz,
             duration_s,
         } => {
-            c.all(
-                "operator.force.amplitude",
-                amplitude.as_slice(),
-                Checker::finite,
-            )?;
+            amplitude_ok(amplitude)?;
             c.non_negative("operator.force.f0_hz", *f0_hz)?;
             c.non_negative("operator.force.f1_hz", *f1_hz)?;
             c.positive("operator.force.duration_s", *duration_s)

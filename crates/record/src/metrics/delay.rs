@@ -8,7 +8,8 @@ use serde::{Deserialize, Serialize};
 use teleop_model::signals::PassivityReport;
 use teleop_scenario::{Channel, Scenario};
 
-use crate::trace::TraceRow;
+use super::Axes;
+use crate::trace::{TASK, TraceRow, TraceShape};
 
 /// The configured delay of one channel, tick by tick: the sum of the `ticks` of the delay faults
 /// whose window holds the tick, exactly as the link adds them up. Jitter is left out (`D` is the
@@ -62,8 +63,8 @@ impl ConfiguredDelay {
 struct Lagged {
     /// The tick-0 value: what a consumer holds while `k < D` (the link hands it the first
     /// sample then), so the alignment before the first delayed sample matches what it tracks.
-    first: Option<[f64; 2]>,
-    ring: Vec<Option<(u64, [f64; 2])>>,
+    first: Option<[f64; TASK]>,
+    ring: Vec<Option<(u64, [f64; TASK])>>,
 }
 
 impl Lagged {
@@ -74,14 +75,14 @@ impl Lagged {
         }
     }
 
-    fn push(&mut self, k: u64, v: [f64; 2]) {
+    fn push(&mut self, k: u64, v: [f64; TASK]) {
         let len = self.ring.len() as u64;
         self.ring[(k % len) as usize] = Some((k, v));
         self.first.get_or_insert(v);
     }
 
     /// `s(k - d)`, `None` if that tick was never pushed (a trace with skipped rows).
-    fn at(&self, k: u64, d: u64) -> Option<[f64; 2]> {
+    fn at(&self, k: u64, d: u64) -> Option<[f64; TASK]> {
         if d > k {
             return self.first;
         }
@@ -93,25 +94,32 @@ impl Lagged {
     }
 }
 
-/// Per-axis sum of squares, for an RMS.
-#[derive(Debug, Clone, Copy, Default)]
+/// Per-axis sum of squares, for an RMS: one axis per task coordinate.
+#[derive(Debug, Clone, Copy)]
 struct SquareSum {
-    sum: [f64; 2],
+    sum: Axes,
     n: u64,
 }
 
 impl SquareSum {
-    fn add(&mut self, a: [f64; 2], b: [f64; 2]) {
-        for i in 0..2 {
+    fn new(task: usize) -> Self {
+        SquareSum {
+            sum: Axes::zeros(task),
+            n: 0,
+        }
+    }
+
+    fn add(&mut self, a: [f64; TASK], b: [f64; TASK]) {
+        for i in 0..self.sum.as_slice().len() {
             let e = a[i] - b[i];
             self.sum[i] += e * e;
         }
         self.n += 1;
     }
 
-    fn rms(&self) -> [f64; 2] {
+    fn rms(&self) -> Axes {
         if self.n == 0 {
-            return [0.0; 2];
+            return self.sum.map(|_| 0.0);
         }
         self.sum.map(|s| (s / self.n as f64).sqrt())
     }
@@ -134,9 +142,9 @@ pub struct DelayMetrics {
     /// `D` of forces: the delay faults' `ticks` on `slave/to-master`, summed.
     pub force_delay_ticks: u64,
     /// Per-axis RMS of `x_m(k - D) - x_s(k)`, m.
-    pub position_error_rms_aligned: [f64; 2],
+    pub position_error_rms_aligned: Axes,
     /// Per-axis RMS of `f_h(k) - f_e(k - D)`, N.
-    pub force_error_rms_aligned: [f64; 2],
+    pub force_error_rms_aligned: Axes,
     /// `max |f_e|` (Euclidean norm), N.
     pub peak_contact_force: f64,
     /// The passivity layer's lowest observed energy `E_obs`, over ticks and both robots, J.
@@ -167,21 +175,31 @@ pub struct DelayAccumulator {
 impl DelayAccumulator {
     /// For a run of `scenario`: `D` from its delay faults on the two bilateral channels.
     pub fn for_scenario(scenario: &Scenario) -> Self {
-        DelayAccumulator::new(
+        DelayAccumulator::with_shape(
             ConfiguredDelay::of(scenario, Channel::MasterToSlave),
             ConfiguredDelay::of(scenario, Channel::SlaveToMaster),
+            TraceShape::of(scenario),
         )
     }
 
-    /// Positions aligned by `position_delay`, forces by `force_delay`.
+    /// Positions aligned by `position_delay`, forces by `force_delay`, in the planar arm's rows.
     pub fn new(position_delay: ConfiguredDelay, force_delay: ConfiguredDelay) -> Self {
+        DelayAccumulator::with_shape(position_delay, force_delay, TraceShape::PLANAR)
+    }
+
+    /// `new`, for rows of `shape`.
+    pub fn with_shape(
+        position_delay: ConfiguredDelay,
+        force_delay: ConfiguredDelay,
+        shape: TraceShape,
+    ) -> Self {
         DelayAccumulator {
             x_m: Lagged::new(position_delay.total()),
             f_e: Lagged::new(force_delay.total()),
             position_delay,
             force_delay,
-            position: SquareSum::default(),
-            force: SquareSum::default(),
+            position: SquareSum::new(shape.task),
+            force: SquareSum::new(shape.task),
             peak_force: 0.0,
             min_observed: None,
             last: Default::default(),
@@ -199,7 +217,9 @@ impl DelayAccumulator {
         if let Some(f_e) = self.f_e.at(k, self.force_delay.at(k)) {
             self.force.add(row.f_h, f_e);
         }
-        self.peak_force = self.peak_force.max(row.f_e[0].hypot(row.f_e[1]));
+        // |f_e| of the translation (f_e[2] is 0 for the planar arm, and x.hypot(0) is |x|).
+        let f = row.f_e;
+        self.peak_force = self.peak_force.max(f[0].hypot(f[1]).hypot(f[2]));
         let lowest = master.observed.min(slave.observed);
         self.min_observed = Some(self.min_observed.map_or(lowest, |m| m.min(lowest)));
         self.last = [*master, *slave];
@@ -228,9 +248,9 @@ impl DelayAccumulator {
 mod tests {
     use super::*;
 
-    fn wave(k: u64) -> [f64; 2] {
+    fn wave(k: u64) -> [f64; TASK] {
         let t = k as f64 * 1e-3;
-        [0.1 * (2.0 * t).sin(), 0.02 * t]
+        crate::trace::padded(&[0.1 * (2.0 * t).sin(), 0.02 * t])
     }
 
     /// Rows where the slave is the master `dx` ticks late and the environment's force reaches
@@ -318,9 +338,9 @@ mod tests {
             dissipated,
             drift,
         };
-        let row = |k, f_e| TraceRow {
+        let row = |k, f_e: [f64; 2]| TraceRow {
             tick: k,
-            f_e,
+            f_e: crate::trace::padded(&f_e),
             ..TraceRow::default()
         };
         acc.push(
