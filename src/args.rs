@@ -48,17 +48,14 @@ impl ScenarioArgs {
     /// coordinates so far, so a URDF arm runs in-process (`teleop sim`), not yet as processes.
     pub fn load_planar(&self) -> Result<Scenario, ScenarioError> {
         let scenario = self.load()?;
-        for (side, arm) in [("master", &scenario.master), ("slave", &scenario.slave)] {
-            if arm.urdf.is_some() {
-                return Err(ScenarioError {
-                    origin: self.origin(),
-                    key: Some(format!("{side}.urdf")),
-                    reason: "a URDF arm runs in-process only so far (`teleop sim`): the \
-                        channels' payloads between processes still carry the planar arm's two \
-                        coordinates"
-                        .into(),
-                });
-            }
+        if let Some(side) = scenario.urdf_side() {
+            return Err(ScenarioError {
+                origin: self.origin(),
+                key: Some(format!("{side}.urdf")),
+                reason: "a URDF arm runs in-process only so far (`teleop sim`): the channels' \
+                    payloads between processes still carry the planar arm's two coordinates"
+                    .into(),
+            });
         }
         Ok(scenario)
     }

@@ -16,7 +16,7 @@ pub struct Environment {
 impl Environment {
     /// The environment of `scenario`, anchored at the slave's start.
     pub fn new(scenario: &Scenario) -> Self {
-        let x_s0 = scenario.arm_setup(Side::Slave).start();
+        let x_s0 = scenario.arm(Side::Slave).start();
         Environment {
             contact: Contact::new(scenario.environment, x_s0),
             tool: Kinematics {

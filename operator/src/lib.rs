@@ -20,7 +20,7 @@ pub struct Operator {
 impl Operator {
     /// The operator of `scenario`, holding the handle at the master's start.
     pub fn new(scenario: &Scenario) -> Self {
-        let x0 = scenario.arm_setup(Side::Master).start();
+        let x0 = scenario.arm(Side::Master).start();
         Operator {
             hand: scenario.operator.hand(),
             profile: scenario.operator.force.clone(),

@@ -295,23 +295,12 @@ pub fn tracking_figures(
 
 /// Draws the tracking figures into `plots/`.
 pub fn write_plots(dir: &Path, scenario: &Scenario, rows: &[TraceRow]) -> Result<()> {
-    // The planar arm's θ, or each body's true mass (with a payload on the last).
-    let truth = |a: &teleop_scenario::ArmConfig| -> Vec<f64> {
-        match &a.chain {
-            Some(chain) => teleop_scenario::with_payload(chain, a.payload_kg)
-                .parameters()
-                .chunks_exact(10)
-                .map(|body| body[0])
-                .collect(),
-            None => a.model().theta().as_slice().to_vec(),
-        }
-    };
     tracking_figures(
         &dir.join("plots"),
         rows,
         TraceShape::of(scenario),
-        &truth(&scenario.master),
-        &truth(&scenario.slave),
+        &scenario.master.true_estimates(),
+        &scenario.slave.true_estimates(),
     )
 }
 

@@ -69,14 +69,7 @@ fn run(scenario: &Scenario) -> Run {
     }
     let arm = last.expect("a tick");
     let n = arm.joints as usize;
-    let truth = teleop_scenario::with_payload(
-        scenario.slave.chain.as_ref().unwrap(),
-        scenario.slave.payload_kg,
-    )
-    .parameters()
-    .chunks_exact(10)
-    .map(|body| body[0])
-    .collect();
+    let truth = scenario.slave.true_estimates();
     Run {
         rms: (sum / ticks as f64).sqrt(),
         peak_contact: peak,

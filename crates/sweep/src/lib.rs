@@ -144,16 +144,14 @@ impl BaseArgs {
         };
         let scenario = Scenario::parse(&text, &origin, &dir, &self.overrides)?;
         // The sweep's rows and figures are the planar arm's.
-        for (side, arm) in [("master", &scenario.master), ("slave", &scenario.slave)] {
-            if arm.urdf.is_some() {
-                return Err(ScenarioError {
-                    origin,
-                    key: Some(format!("{side}.urdf")),
-                    reason: "a sweep's rows and figures are the planar arm's; a URDF arm runs \
-                        in `teleop sim`"
-                        .into(),
-                });
-            }
+        if let Some(side) = scenario.urdf_side() {
+            return Err(ScenarioError {
+                origin,
+                key: Some(format!("{side}.urdf")),
+                reason: "a sweep's rows and figures are the planar arm's; a URDF arm runs in \
+                    `teleop sim`"
+                    .into(),
+            });
         }
         Ok(Base {
             name: Scenario::name_of(self.scenario.as_deref()),

@@ -46,19 +46,6 @@ pub struct ChainSetup {
     pub controller: ChainControllerConfig,
 }
 
-impl ArmSetup {
-    /// Where the tip starts.
-    pub fn start(&self) -> TaskVector {
-        match self {
-            ArmSetup::Planar { model, q0 } => from_planar(&model.forward_kinematics(q0)),
-            ArmSetup::Chain(c) => {
-                let mut data = crate::chain::ChainData::new(&c.chain);
-                position(c.chain.forward_kinematics(&mut data, &c.q0))
-            }
-        }
-    }
-}
-
 /// `(p, r)` of a pose: its translation and the rotation vector of its orientation.
 pub fn position(pose: &Pose) -> TaskVector {
     let r = Rotation3::from_matrix_unchecked(pose.rotation).scaled_axis();

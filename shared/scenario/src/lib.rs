@@ -188,6 +188,31 @@ impl ArmConfig {
         }
     }
 
+    /// Where its tip starts: the planar arm's forward kinematics, or its chain's at `q0` (a
+    /// payload does not move it).
+    pub fn start(&self) -> teleop_model::signals::TaskVector {
+        match (&self.chain, &self.q0) {
+            (Some(chain), Some(q0)) => {
+                let mut data = teleop_model::chain::ChainData::new(chain);
+                teleop_model::body::position(chain.forward_kinematics(&mut data, q0))
+            }
+            _ => teleop_model::signals::from_planar(&self.model().forward_kinematics(&self.q0())),
+        }
+    }
+
+    /// The estimates' truths, as a trace holds them: the planar arm's `θ`, or each body's true
+    /// mass (its URDF's, a payload on the last).
+    pub fn true_estimates(&self) -> Vec<f64> {
+        match &self.chain {
+            Some(chain) => robots::with_payload(chain, self.payload_kg)
+                .parameters()
+                .chunks_exact(10)
+                .map(|body| body[0])
+                .collect(),
+            None => self.model().theta().as_slice().to_vec(),
+        }
+    }
+
     /// `q(0)` in radians.
     pub fn q0(&self) -> Vector2<f64> {
         Vector2::new(self.q0_deg[0].to_radians(), self.q0_deg[1].to_radians())
@@ -421,16 +446,30 @@ impl Scenario {
     /// The arm of the robot on `side`, as it is built: the planar arm, or the chain of its URDF
     /// (with its payload) under `[task]`'s controller (`robots.rs`).
     pub fn arm_setup(&self, side: Side) -> ArmSetup {
-        let arm = match side {
-            Side::Master => &self.master,
-            Side::Slave => &self.slave,
-        };
+        let arm = self.arm(side);
         match robots::chain_setup(arm, self.task.as_ref(), &self.controller) {
             Some(chain) => ArmSetup::Chain(Box::new(chain)),
             None => ArmSetup::Planar {
                 model: arm.model(),
                 q0: arm.q0(),
             },
+        }
+    }
+
+    /// The side whose arm is a URDF's (`"master"`, or `"slave"` if only it is), or `None` for
+    /// the planar arm: what the commands that carry two coordinates refuse.
+    pub fn urdf_side(&self) -> Option<&'static str> {
+        [("master", &self.master), ("slave", &self.slave)]
+            .into_iter()
+            .find(|(_, arm)| arm.urdf.is_some())
+            .map(|(side, _)| side)
+    }
+
+    /// The arm on `side`'s configuration.
+    pub fn arm(&self, side: Side) -> &ArmConfig {
+        match side {
+            Side::Master => &self.master,
+            Side::Slave => &self.slave,
         }
     }
 
@@ -443,7 +482,7 @@ impl Scenario {
         RobotSetup {
             side,
             arm: self.arm_setup(side),
-            partner_start: self.arm_setup(partner).start(),
+            partner_start: self.arm(partner).start(),
             period_s: self.run.period_s(),
             substeps: self.run.substeps,
             controller: self.controller.clone(),

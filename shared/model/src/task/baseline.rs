@@ -68,10 +68,7 @@ impl ChainBaseline {
     /// The baseline for an arm with `chain`'s kinematics and the gains and estimates of
     /// `config`; both sides run the same law, mirrored by the swap of local and remote.
     pub fn new(chain: &Chain, config: &ChainControllerConfig, _side: Side, period_s: f64) -> Self {
-        let (n, m) = (chain.dof(), config.task.dim());
-        assert!(m <= n, "a task of {m} coordinates for {n} joints");
-        assert_eq!(config.posture.q0.len(), n, "q_0 for {n} joints");
-        assert_eq!(config.rates.len(), 10 * n, "a rate per parameter");
+        let (n, m) = super::dims(chain, config, true);
         let posture = &config.posture;
         let chain = super::kinematic_model(chain, &config.estimates);
         ChainBaseline {

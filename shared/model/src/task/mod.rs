@@ -29,6 +29,18 @@ pub use proposed::ChainProposed;
 
 use crate::chain::{Chain, Inertia, Joint};
 
+/// `(n, m)` of a law for `chain` under `config`, checked: a task no larger than the arm, a posture
+/// for every joint and, for an adaptive law, a rate per parameter.
+fn dims(chain: &Chain, config: &ChainControllerConfig, adaptive: bool) -> (usize, usize) {
+    let (n, m) = (chain.dof(), config.task.dim());
+    assert!(m <= n, "a task of {m} coordinates for {n} joints");
+    assert_eq!(config.posture.q0.len(), n, "q_0 for {n} joints");
+    if adaptive {
+        assert_eq!(config.rates.len(), 10 * n, "a rate per parameter");
+    }
+    (n, m)
+}
+
 /// `chain`'s kinematics with the bodies' inertias replaced by `pi` (10 per body): what a
 /// controller may know of its arm, so that no code path of it can reach the true masses.
 fn kinematic_model(chain: &Chain, pi: &[f64]) -> Chain {

@@ -50,9 +50,7 @@ impl ChainPd {
     /// P+d for an arm with `chain`'s kinematics, its model `config.estimates` and the gains of
     /// `config`; both sides run the same law. `period_s` is not needed: the law keeps no state.
     pub fn new(chain: &Chain, config: &ChainControllerConfig, _side: Side, _period_s: f64) -> Self {
-        let (n, m) = (chain.dof(), config.task.dim());
-        assert!(m <= n, "a task of {m} coordinates for {n} joints");
-        assert_eq!(config.posture.q0.len(), n, "q_0 for {n} joints");
+        let (n, m) = super::dims(chain, config, false);
         let chain = super::kinematic_model(chain, &config.estimates);
         ChainPd {
             data: ChainData::new(&chain),

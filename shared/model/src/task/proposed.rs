@@ -75,10 +75,7 @@ impl ChainProposed {
     /// `config`, at tick period `period_s`. The chain's own inertias are dropped (replaced by
     /// `π̂(0)`): a controller knows the kinematics, not the masses.
     pub fn new(chain: &Chain, config: &ChainControllerConfig, side: Side, period_s: f64) -> Self {
-        let (n, m) = (chain.dof(), config.task.dim());
-        assert!(m <= n, "a task of {m} coordinates for {n} joints");
-        assert_eq!(config.posture.q0.len(), n, "q_0 for {n} joints");
-        assert_eq!(config.rates.len(), 10 * n, "a rate per parameter");
+        let (n, m) = super::dims(chain, config, true);
         let g = &config.gains;
         let ratio = g.c2 / g.c3;
         let (kv, kp, c_force, phi_scale) = match side {
