@@ -44,33 +44,9 @@ impl ScenarioArgs {
         }
     }
 
-    /// `load`, refusing URDF arms: the channels' payloads carry the planar arm's two
-    /// coordinates so far, so a URDF arm runs in-process (`teleop sim`), not yet as processes.
-    pub fn load_planar(&self) -> Result<Scenario, ScenarioError> {
-        let scenario = self.load()?;
-        if let Some(side) = scenario.urdf_side() {
-            return Err(ScenarioError {
-                origin: self.origin(),
-                key: Some(format!("{side}.urdf")),
-                reason: "a URDF arm runs in-process only so far (`teleop sim`): the channels' \
-                    payloads between processes still carry the planar arm's two coordinates"
-                    .into(),
-            });
-        }
-        Ok(scenario)
-    }
-
-    /// The scenario's name in messages.
-    fn origin(&self) -> String {
-        self.scenario.as_ref().map_or_else(
-            || "<embedded paper-fig4>".into(),
-            |p| p.display().to_string(),
-        )
-    }
-
-    /// `load_planar`, paced as `mode` says if given.
+    /// `load`, paced as `mode` says if given.
     pub fn load_in(&self, mode: Option<ModeArg>) -> Result<Scenario, ScenarioError> {
-        let mut scenario = self.load_planar()?;
+        let mut scenario = self.load()?;
         if let Some(mode) = mode {
             scenario.run.mode = match mode {
                 ModeArg::Lockstep => Mode::Lockstep,

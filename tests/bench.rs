@@ -69,7 +69,7 @@ fn every_transport_answers_every_ping_and_every_count_agrees() {
         "{transports:?}"
     );
     for name in TRANSPORTS {
-        for payload in ["4ch-128B", "4KiB", "64KiB"] {
+        for payload in ["4ch-288B", "4KiB", "64KiB"] {
             let what = format!("{name} {payload}");
             let t = &transports[name][payload];
             let sent = t.sent;
@@ -125,7 +125,7 @@ fn unpaced_counts_equal_the_pings_sent() {
     );
     let hlog = hlog_counts(dir.path());
     for name in ["iceoryx2", "iceoryx2-zc", "unix", "threads"] {
-        for payload in ["4ch-128B", "64KiB"] {
+        for payload in ["4ch-288B", "64KiB"] {
             let t = &s.transports[name][payload];
             let sent = t.sent;
             assert!(sent >= 5, "{name} {payload}: {t:?}");
@@ -215,7 +215,7 @@ fn zenoh_answers_every_ping_and_its_peer_ends_by_itself() {
     );
     let hlog = hlog_counts(dir.path());
     for name in ["zenoh-tcp", "zenoh-udp"] {
-        let t = &s.transports[name]["4ch-128B"];
+        let t = &s.transports[name]["4ch-288B"];
         let sent = t.sent;
         // Paced at 1 kHz: 5 rounds of 100 ms, 100 pings each (the warm-up not counted).
         assert_eq!(sent, 500, "{name}: {t:?}");
@@ -223,7 +223,7 @@ fn zenoh_answers_every_ping_and_its_peer_ends_by_itself() {
         assert_eq!(t.one_way.count, sent, "{name}: {t:?}");
         assert_eq!(t.round_trip.count, sent, "{name}: {t:?}");
         assert_eq!(t.clock_disorder, 0, "{name}: stamps out of order");
-        assert_eq!(hlog[&format!("{name}/4ch-128B/one-way")], sent, "{name}");
+        assert_eq!(hlog[&format!("{name}/4ch-288B/one-way")], sent, "{name}");
         assert_percentiles_ordered(&t.one_way, name);
         assert_percentiles_ordered(&t.round_trip, name);
     }

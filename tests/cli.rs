@@ -404,7 +404,6 @@ fn urdf_scenarios_run_in_sim_and_are_refused_by_run_with_file_and_key() {
         ),
     )
     .unwrap();
-    let panda_free = Path::new("scenarios/panda-free.toml");
     for (command, file, key, reason) in [
         (
             "sim",
@@ -418,7 +417,6 @@ fn urdf_scenarios_run_in_sim_and_are_refused_by_run_with_file_and_key() {
             "master.q0",
             "2 values for the 7 joints",
         ),
-        ("run", panda_free, "master.urdf", "in-process only so far"),
     ] {
         let out = dir.path().join(format!("{command}-out"));
         let result = teleop()

@@ -157,7 +157,7 @@ fn squatter_process() {
     let from = tick.unwrap();
     for k in from..from + 100 {
         let forged = KinematicsSample {
-            x: [0.5, 0.5],
+            x: [0.5, 0.5, 0.0, 0.0, 0.0, 0.0],
             ..KinematicsSample::default()
         };
         forger.publish(k, forged, 0).unwrap();

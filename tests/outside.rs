@@ -136,7 +136,9 @@ fn tap_reads_a_live_runs_slave_positions_as_the_trace_records_them() {
     let mut last = None;
     for line in lines {
         let v: Vec<&str> = line.split(' ').collect();
-        assert_eq!(v.len(), 3, "`{line}`: tick x1 x2");
+        // The task's six coordinates, of which the planar arm fills two.
+        assert_eq!(v.len(), 7, "`{line}`: tick x1 .. x6");
+        assert!(v[3..].iter().all(|e| *e == "0.0"), "`{line}`");
         let tick: u64 = v[0].parse().unwrap();
         let x = (v[1].parse::<f64>().unwrap(), v[2].parse::<f64>().unwrap());
         assert_eq!(trace.get(&tick), Some(&x), "tick {tick}");

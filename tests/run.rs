@@ -83,6 +83,42 @@ fn lockstep_run_equals_the_reference_byte_for_byte() {
     assert_cleaned_up(&s);
 }
 
+/// Two 7-DOF Pandas from their URDF, the slave against a wall, as four processes: the channels
+/// carry the task's six coordinates and the joints, and the run equals the reference.
+#[test]
+fn two_pandas_at_a_wall_through_processes_equal_the_reference() {
+    let dir = tempfile::tempdir().unwrap();
+    let (sim, run, code) = sim_and_run(
+        dir.path(),
+        &["scenarios/panda-wall.toml", "--set", "run.duration_s=1.5"],
+    );
+    assert_eq!(code, 0);
+    let trace = std::fs::read_to_string(run.join("trace.csv")).unwrap();
+    assert!(
+        trace == std::fs::read_to_string(sim.join("trace.csv")).unwrap(),
+        "trace.csv of teleop run differs from teleop sim's"
+    );
+    let header = trace.lines().next().unwrap();
+    assert!(
+        header.contains(",x_s_3,") && header.ends_with(",mass_s_7"),
+        "{header}"
+    );
+    let rows = read_csv(&trace).unwrap();
+    assert_eq!(rows.len(), 1500);
+    // The slave reaches the wall and presses on it: the wall pushes back along its normal, +x.
+    let pressed = rows.iter().filter(|r| r.f_e[0] > 0.0).count();
+    assert!(pressed > 500, "{pressed} rows in contact");
+    let s = summary(&run);
+    assert_eq!(s.outcome, OutcomeKind::Completed);
+    assert!(s.reference().unwrap().equal);
+    for channel in Channel::ALL {
+        let c = &s.channels[&channel];
+        assert_eq!(c.received, Some(1500), "{}: {c:?}", channel.name());
+        assert_eq!(c.rejected, Some(0), "{}: {c:?}", channel.name());
+    }
+    assert_cleaned_up(&s);
+}
+
 #[test]
 fn a_safe_stop_through_processes_equals_the_reference() {
     let dir = tempfile::tempdir().unwrap();

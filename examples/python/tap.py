@@ -50,18 +50,21 @@ class Header(Layout):
     ]
 
 
-F2 = ctypes.c_double * 2
+# A task vector: translation (x, y, z), then rotation (about x, y, z); the planar arm fills
+# the first two. A joint vector: up to seven joints, root first.
+F6 = ctypes.c_double * 6
 F3 = ctypes.c_double * 3
+F7 = ctypes.c_double * 7
 
 
 class KinematicsSample(Layout):
-    _fields_ = [("header", Header), ("x", F2), ("v", F2), ("a", F2)]
+    _fields_ = [("header", Header), ("x", F6), ("v", F6), ("a", F6)]
 
 
 class ForceSample(Layout):
     _fields_ = [
         ("header", Header),
-        ("f", F2),
+        ("f", F6),
         ("input_latency_ns", ctypes.c_uint64),
         ("compute_ns", ctypes.c_uint64),
         ("input_rejected", ctypes.c_uint64),
@@ -72,11 +75,11 @@ class ForceSample(Layout):
 class BilateralSample(Layout):
     _fields_ = [
         ("header", Header),
-        ("x", F2),
-        ("v", F2),
-        ("a", F2),
-        ("f", F2),
-        ("index", F2),
+        ("x", F6),
+        ("v", F6),
+        ("a", F6),
+        ("f", F6),
+        ("index", F6),
         ("energy", ctypes.c_double),
     ]
 
@@ -84,7 +87,7 @@ class BilateralSample(Layout):
 class TelemetrySample(Layout):
     _fields_ = [
         ("header", Header),
-        ("command", F2),
+        ("command", F6),
         ("theta", F3),
         ("health", ctypes.c_uint32),
         ("trip", ctypes.c_uint32),
@@ -102,6 +105,12 @@ class TelemetrySample(Layout):
         ("energy_observed", ctypes.c_double),
         ("energy_dissipated", ctypes.c_double),
         ("drift", ctypes.c_double),
+        ("joints", ctypes.c_uint32),
+        ("reserved", ctypes.c_uint32),
+        ("q", F7),
+        ("torque", F7),
+        ("masses", F7),
+        ("clamped", ctypes.c_uint64),
     ]
 
 

@@ -90,7 +90,13 @@ pub fn rust_layouts() -> Vec<Layout> {
             remote_foreign,
             energy_observed,
             energy_dissipated,
-            drift
+            drift,
+            joints,
+            reserved,
+            q,
+            torque,
+            masses,
+            clamped
         }),
         layout!(StartSample {
             header,
@@ -157,7 +163,9 @@ pub fn rust_layouts() -> Vec<Layout> {
             health,
             trip,
             first_safe_tick,
-            theta,
+            joints,
+            reserved,
+            estimates,
             tracking_error,
             deadline_misses,
             late_inputs

@@ -54,10 +54,10 @@ pub trait BenchPayload: Payload {
 impl BenchPayload for BilateralSample {
     // The echo rides in `x` (bit patterns of u64 stamps; every bit pattern is a valid f64).
     fn echo(&self) -> [u64; 2] {
-        bytemuck::cast(self.x)
+        [self.x[0].to_bits(), self.x[1].to_bits()]
     }
     fn set_echo(&mut self, echo: [u64; 2]) {
-        self.x = bytemuck::cast(echo);
+        (self.x[0], self.x[1]) = (f64::from_bits(echo[0]), f64::from_bits(echo[1]));
     }
 }
 
@@ -117,7 +117,7 @@ blob!(Blob64K, 65536, "teleop::bench::Blob64K", "64 KiB in all.");
 /// The message sizes the benchmark knows (iceoryx2 needs a type per size).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum Size {
-    /// `BilateralSample`, the real 4-channel message (128 bytes).
+    /// `BilateralSample`, the real 4-channel message (288 bytes).
     Bilateral,
     /// 1 KiB.
     K1,
@@ -149,7 +149,7 @@ impl Size {
     /// The name in reports and `summary.json`.
     pub fn name(self) -> &'static str {
         match self {
-            Size::Bilateral => "4ch-128B",
+            Size::Bilateral => "4ch-288B",
             Size::K1 => "1KiB",
             Size::K4 => "4KiB",
             Size::K16 => "16KiB",
@@ -157,12 +157,12 @@ impl Size {
         }
     }
 
-    /// Parses `128`, `4ch`, `bilateral`, `1024`, `1k`, `4KiB`, `64k`, ...
+    /// Parses `288`, `4ch`, `bilateral`, `1024`, `1k`, `4KiB`, `64k`, ...
     pub fn parse(s: &str) -> Result<Size, String> {
         let t = s.trim().to_ascii_lowercase();
         let t = t.trim_end_matches("ib").trim_end_matches('b');
         let found = match t {
-            "4ch" | "bilateral" | "4ch-128" => Some(Size::Bilateral),
+            "4ch" | "bilateral" | "4ch-288" => Some(Size::Bilateral),
             "1k" => Some(Size::K1),
             "4k" => Some(Size::K4),
             "16k" => Some(Size::K16),
@@ -193,7 +193,7 @@ mod tests {
 
     #[test]
     fn sizes_are_what_they_say() {
-        assert_eq!(Size::Bilateral.bytes(), 128);
+        assert_eq!(Size::Bilateral.bytes(), 288);
         assert_eq!(size_of::<Blob4K>(), Size::K4.bytes());
         assert_eq!(size_of::<Blob64K>(), Size::K64.bytes());
         for s in Size::ALL {

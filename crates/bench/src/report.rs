@@ -498,7 +498,7 @@ mod tests {
         assert_eq!(
             cells,
             vec![
-                "4ch-128B".to_string(),
+                "4ch-288B".to_string(),
                 "udp".into(),
                 "1000".into(),
                 us(p.p50_ns),

@@ -20,14 +20,14 @@ macro_rules! with_header {
 
 /// `KinematicsSample`.
 pub const KINEMATICS: u64 = with_header!(KinematicsSample as "teleop::KinematicsSample" {
-    x: [f64; 2],
-    v: [f64; 2],
-    a: [f64; 2],
+    x: [f64; 6],
+    v: [f64; 6],
+    a: [f64; 6],
 });
 
 /// `ForceSample`.
 pub const FORCE: u64 = with_header!(ForceSample as "teleop::ForceSample" {
-    f: [f64; 2],
+    f: [f64; 6],
     input_latency_ns: u64,
     compute_ns: u64,
     input_rejected: u64,
@@ -36,17 +36,17 @@ pub const FORCE: u64 = with_header!(ForceSample as "teleop::ForceSample" {
 
 /// `BilateralSample`.
 pub const BILATERAL: u64 = with_header!(BilateralSample as "teleop::BilateralSample" {
-    x: [f64; 2],
-    v: [f64; 2],
-    a: [f64; 2],
-    f: [f64; 2],
-    index: [f64; 2],
+    x: [f64; 6],
+    v: [f64; 6],
+    a: [f64; 6],
+    f: [f64; 6],
+    index: [f64; 6],
     energy: f64,
 });
 
 /// `TelemetrySample`.
 pub const TELEMETRY: u64 = with_header!(TelemetrySample as "teleop::TelemetrySample" {
-    command: [f64; 2],
+    command: [f64; 6],
     theta: [f64; 3],
     health: u32,
     trip: u32,
@@ -64,4 +64,10 @@ pub const TELEMETRY: u64 = with_header!(TelemetrySample as "teleop::TelemetrySam
     energy_observed: f64,
     energy_dissipated: f64,
     drift: f64,
+    joints: u32,
+    reserved: u32,
+    q: [f64; 7],
+    torque: [f64; 7],
+    masses: [f64; 7],
+    clamped: u64,
 });

@@ -126,6 +126,15 @@ pub fn padded<const N: usize>(values: &[f64]) -> [f64; N] {
     out
 }
 
+/// A robot's estimates as a trace row holds them: the planar arm's `θ̂`, or a chain's mass
+/// estimate per body. Both drivers (the reference and the recorder) take them from here.
+pub fn estimates(t: &teleop_model::signals::Telemetry) -> [f64; ESTIMATES] {
+    match t.arm.joints as usize {
+        0 => padded(t.theta.as_slice()),
+        n => padded(&t.arm.masses.as_slice()[..n]),
+    }
+}
+
 /// Writes trace rows as they come, the header first. `w` is only ever handed whole rows, so a
 /// reader, or a process killed in the middle of a run, never sees half of one.
 pub struct TraceWriter<W: Write> {

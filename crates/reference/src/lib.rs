@@ -11,7 +11,7 @@ use teleop_scenario::{Channel, Scenario};
 use teleop_slave::Slave;
 
 pub use teleop_record::outcome::Outcome;
-use teleop_record::trace::{ESTIMATES, TraceRow, padded};
+use teleop_record::trace::{TraceRow, estimates};
 
 /// Runs `scenario` to the end (or to a safe stop), handing every row to `record`.
 pub fn simulate(scenario: &Scenario, mut record: impl FnMut(&TraceRow)) -> Outcome {
@@ -183,13 +183,4 @@ pub fn stop_reason(master: Health, slave: Health, recover: bool) -> Option<(&'st
             Health::SafeState if !recover => Some((robot, Trip::Watchdog)),
             _ => None,
         })
-}
-
-/// A robot's estimates as a trace row holds them: the planar arm's `θ̂`, or a chain's mass
-/// estimate per body.
-fn estimates(t: &Telemetry) -> [f64; ESTIMATES] {
-    match t.arm.joints as usize {
-        0 => padded(t.theta.as_slice()),
-        n => padded(&t.arm.masses.as_slice()[..n]),
-    }
 }

@@ -65,10 +65,10 @@ pub struct TrackingSample {
     pub tick: u64,
     /// Run time `k T`, s.
     pub t: f64,
-    /// Position error `x_m − x_s`, m.
-    pub position_error: [f64; 2],
-    /// Force error `f_h − f_e`, N.
-    pub force_error: [f64; 2],
+    /// Position error `x_m − x_s` along x, y, z, m.
+    pub position_error: [f64; 3],
+    /// Force error `f_h − f_e` along x, y, z, N.
+    pub force_error: [f64; 3],
 }
 
 impl From<&TraceRow> for TrackingSample {
@@ -76,8 +76,8 @@ impl From<&TraceRow> for TrackingSample {
         TrackingSample {
             tick: r.tick,
             t: r.t,
-            position_error: [r.x_m[0] - r.x_s[0], r.x_m[1] - r.x_s[1]],
-            force_error: [r.f_h[0] - r.f_e[0], r.f_h[1] - r.f_e[1]],
+            position_error: std::array::from_fn(|i| r.x_m[i] - r.x_s[i]),
+            force_error: std::array::from_fn(|i| r.f_h[i] - r.f_e[i]),
         }
     }
 }
@@ -672,8 +672,8 @@ mod tests {
             .find(|s| s.carries == Carries::Kinematics)
             .unwrap();
         let mut sample = KinematicsSample {
-            x: [0.1, 1e-300],
-            v: [-0.04994992175572388, 0.0],
+            x: [0.1, 1e-300, 0.0, 0.0, 0.0, 0.0],
+            v: [-0.04994992175572388, 0.0, 0.0, 0.0, 0.0, 0.0],
             ..KinematicsSample::default()
         };
         sample.header = Header {
@@ -710,7 +710,7 @@ mod tests {
         // Single precision, but for a value a single cannot hold.
         assert_eq!(
             std::str::from_utf8(&message.data).unwrap(),
-            r#"{"header":{"tick":7,"flags":2,"hop_ns":9},"x":[0.1,1e-300],"v":[-0.04994992,0.0],"a":[0.0,0.0]}"#
+            r#"{"header":{"tick":7,"flags":2,"hop_ns":9},"x":[0.1,1e-300,0.0,0.0,0.0,0.0],"v":[-0.04994992,0.0,0.0,0.0,0.0,0.0],"a":[0.0,0.0,0.0,0.0,0.0,0.0]}"#
         );
     }
 }

@@ -24,7 +24,7 @@ use teleop_record::latency::{self, IntervalLog, Percentiles};
 use teleop_record::metrics::RunAccumulator;
 use teleop_record::summary::TraceFile;
 use teleop_record::thinned::ThinnedRows;
-use teleop_record::trace::{TraceRow, TraceShape, padded};
+use teleop_record::trace::{TraceRow, TraceShape, estimates};
 use teleop_reference::{Outcome, Simulation, stop_reason};
 use teleop_rundir::mcap_file::{ChannelLatency, LatencySecond, McapFile};
 
@@ -245,6 +245,8 @@ pub struct Recorder {
     pub health: [(u32, u32); 2],
     /// The latest row written (for `status`).
     pub last_row: TraceRow,
+    /// The trace's columns: the planar arm's, or the URDF arms' task and joints.
+    pub shape: TraceShape,
     /// run.mcap, unless the run was asked not to write it.
     mcap: Option<McapFile>,
     /// What the log has been told.
@@ -291,8 +293,8 @@ impl Recorder {
     pub fn new(session: &Session, scenario: &Scenario, dir: &Path, site: bool) -> Result<Self> {
         let (ticks, period_s) = (scenario.run.ticks(), scenario.run.period_s());
         let recover = scenario.safety.recover;
-        // The processes carry the planar arm only (URDF arms are refused before a run).
-        let trace = TraceFile::create(dir, TraceShape::PLANAR)?;
+        let shape = TraceShape::of(scenario);
+        let trace = TraceFile::create(dir, shape)?;
         let mut tags: Vec<&str> = Channel::ALL.iter().map(|c| c.name()).collect();
         if site {
             // The network hop of each bilateral direction, as the receiving link measured it.
@@ -313,6 +315,7 @@ impl Recorder {
             written: 0,
             rows_written: 0,
             trace,
+            shape,
             period_s,
             latency: IntervalLog::create(&dir.join("latency.hlog"), &tags)?,
             counts: Default::default(),
@@ -435,11 +438,12 @@ impl Recorder {
                     continue;
                 };
                 if r == 0 {
-                    (row.x_m, row.v_m) = (padded(&s.x), padded(&s.v));
+                    (row.x_m, row.v_m) = (s.x, s.v);
                 } else {
-                    (row.x_s, row.v_s) = (padded(&s.x), padded(&s.v));
+                    (row.x_s, row.v_s) = (s.x, s.v);
                 }
-                (self.last_robot[r].x, self.last_robot[r].v) = (s.x, s.v);
+                // What a restarted planar arm resumes from (a URDF arm resumes at its start).
+                (self.last_robot[r].x, self.last_robot[r].v) = ([s.x[0], s.x[1]], [s.v[0], s.v[1]]);
             }
         }
         for (spec, inbox) in &mut subs.forces {
@@ -450,8 +454,8 @@ impl Recorder {
                 };
                 let row = &mut self.window[i].row;
                 match spec.producer {
-                    Process::Operator => row.f_h = padded(&s.f),
-                    _ => row.f_e = padded(&s.f),
+                    Process::Operator => row.f_h = s.f,
+                    _ => row.f_e = s.f,
                 }
                 // What the role reacted to: its tip input's latency and rejections.
                 if let Some(input) = spec.producer.input(Carries::Kinematics) {
@@ -485,11 +489,12 @@ impl Recorder {
                     continue;
                 };
                 let partial = &mut self.window[i];
+                let estimates = estimates(&telemetry);
                 if r == 0 {
-                    (partial.row.f_m, partial.row.theta_m) = (padded(&s.command), padded(&s.theta));
+                    (partial.row.f_m, partial.row.theta_m) = (s.command, estimates);
                     partial.master = telemetry.health;
                 } else {
-                    (partial.row.f_s, partial.row.theta_s) = (padded(&s.command), padded(&s.theta));
+                    (partial.row.f_s, partial.row.theta_s) = (s.command, estimates);
                     partial.slave = telemetry.health;
                 }
                 partial.passivity[r] = telemetry.passivity;

@@ -166,7 +166,12 @@ fn assemble(sample: &mut StatusSample, recorder: &Recorder) {
             health,
             trip,
             first_safe_tick: recorder.first_safe[r].unwrap_or(NEVER),
-            theta: recorder.last_robot[r].theta,
+            joints: recorder.shape.joints as u32,
+            reserved: 0,
+            estimates: match r {
+                0 => recorder.last_row.theta_m,
+                _ => recorder.last_row.theta_s,
+            },
             tracking_error: tracking_error(robot, &recorder.last_row),
             deadline_misses: figures.deadline_misses,
             late_inputs: figures.late_inputs,
@@ -176,12 +181,12 @@ fn assemble(sample: &mut StatusSample, recorder: &Recorder) {
 
 /// What `robot` is to drive to zero, in `row`: the master the force error `f_h - f_e` (it
 /// feels the environment), the slave the position error `x_m - x_s` (it follows the master).
-fn tracking_error(robot: Process, row: &TraceRow) -> [f64; 2] {
+fn tracking_error(robot: Process, row: &TraceRow) -> [f64; 3] {
     let (a, b) = match robot {
         Process::Master => (row.f_h, row.f_e),
         _ => (row.x_m, row.x_s),
     };
-    [a[0] - b[0], a[1] - b[1]]
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 
 /// One line of text for an entry of the fault report.
@@ -231,8 +236,8 @@ mod tests {
             f_e: padded(&[7.0, -2.0]),
             ..TraceRow::default()
         };
-        assert_eq!(tracking_error(Process::Master, &row), [3.0, 0.0]);
-        assert_eq!(tracking_error(Process::Slave, &row), [0.25, 0.0]);
+        assert_eq!(tracking_error(Process::Master, &row), [3.0, 0.0, 0.0]);
+        assert_eq!(tracking_error(Process::Slave, &row), [0.25, 0.0, 0.0]);
     }
 
     #[test]

@@ -112,24 +112,34 @@ fn channel_table(channels: &[ChannelLine]) -> Table<'static> {
 
 fn robot_table(robots: &[RobotLine]) -> Table<'static> {
     let rows = robots.iter().map(|r| {
+        // The planar arm's task has two axes, a URDF arm's translation three.
+        let axes = if r.joints == 0 { 2 } else { 3 };
+        let along = |scale: f64, digits: usize| {
+            r.tracking_error[..axes]
+                .iter()
+                .map(|e| format!("{:+.digits$}", e * scale))
+                .collect::<Vec<_>>()
+                .join(" ")
+        };
         let error = match r.name {
             // The master's is a force, the slave's a position (shown in mm).
-            "master" => format!(
-                "f_h-f_e {:+.2} {:+.2} N",
-                r.tracking_error[0], r.tracking_error[1]
+            "master" => format!("f_h-f_e {} N", along(1.0, 2)),
+            _ => format!("x_m-x_s {} mm", along(1e3, 3)),
+        };
+        let estimates = match r.joints as usize {
+            0 => format!(
+                "{:.3} {:.3} {:.3}",
+                r.estimates[0], r.estimates[1], r.estimates[2]
             ),
-            _ => format!(
-                "x_m-x_s {:+.3} {:+.3} mm",
-                r.tracking_error[0] * 1e3,
-                r.tracking_error[1] * 1e3
-            ),
+            // One mass a body does not fit a column: their sum, the arm's estimated mass.
+            n => format!("Σm̂ {:.2} kg", r.estimates[..n].iter().sum::<f64>()),
         };
         Row::new(vec![
             r.name.to_string(),
             r.health.clone(),
             r.first_safe_tick
                 .map_or_else(|| "-".into(), |t| t.to_string()),
-            format!("{:.3} {:.3} {:.3}", r.theta[0], r.theta[1], r.theta[2]),
+            estimates,
             error,
             r.deadline_misses.to_string(),
             r.late_inputs.to_string(),
@@ -249,7 +259,7 @@ mod tests {
         s.robots[1].health = 1;
         s.robots[1].first_safe_tick = 6_000;
         s.robots[0].first_safe_tick = u64::MAX;
-        s.robots[0].tracking_error = [2.5, -1.0];
+        s.robots[0].tracking_error = [2.5, -1.0, 0.0];
         s.last_faults[0] = text_field("slave safe state at tick 6000");
         s.last_faults[1] = text_field("kill slave at row 998");
         View::of(0x1a2b, &s)

@@ -39,10 +39,13 @@ pub struct RobotLine {
     pub health: String,
     /// The first tick it reported its safe state.
     pub first_safe_tick: Option<u64>,
-    /// `θ̂`.
-    pub theta: [f64; 3],
-    /// What it drives to zero: the master's force error (N), the slave's position error (m).
-    pub tracking_error: [f64; 2],
+    /// A URDF arm's joints; 0 for the planar arm.
+    pub joints: u32,
+    /// The planar arm's `θ̂` (three), or a URDF arm's mass estimate per body, kg.
+    pub estimates: [f64; 7],
+    /// What it drives to zero, along x, y, z: the master's force error (N), the slave's
+    /// position error (m).
+    pub tracking_error: [f64; 3],
     /// Ticks ended after the next deadline.
     pub deadline_misses: u64,
     /// Inputs held because late.
@@ -106,7 +109,8 @@ impl View {
                 name,
                 health: health_words(r.health, r.trip),
                 first_safe_tick: (r.first_safe_tick != NEVER).then_some(r.first_safe_tick),
-                theta: r.theta,
+                joints: r.joints,
+                estimates: r.estimates,
                 tracking_error: r.tracking_error,
                 deadline_misses: r.deadline_misses,
                 late_inputs: r.late_inputs,

@@ -6,20 +6,32 @@
 
 use bytemuck::{Pod, Zeroable};
 use iceoryx2::prelude::ZeroCopySend;
-use nalgebra::{Vector2, Vector3};
+use nalgebra::Vector3;
 use schemars::JsonSchema;
 use serde::Serialize;
 
 use teleop_model::signals::{
-    Bilateral, Health, Kinematics, PassivityReport, SentEnergy, TaskVector, Telemetry, Trip,
-    from_planar, to_planar,
+    ArmReport, Bilateral, Health, JointVector, Kinematics, MAX_JOINTS, PassivityReport, SentEnergy,
+    TaskVector, Telemetry, Trip,
 };
-
-/// A payload's two coordinates as a task vector.
-fn planar(xy: [f64; 2]) -> TaskVector {
-    from_planar(&Vector2::from(xy))
-}
 use teleop_scenario::topology::{CHANNELS, Carries};
+
+/// Task coordinates a payload carries: translation (x, y, z), then rotation (about x, y, z), in
+/// the robot's base frame. The planar arm fills the first two; the rest stay zero.
+pub const TASK: usize = 6;
+
+/// A task vector's fields in a payload.
+pub type Task = [f64; TASK];
+
+/// A payload's task field as the model's vector.
+fn task(v: Task) -> TaskVector {
+    TaskVector::from(v)
+}
+
+/// The model's vector as a payload's task field.
+fn field(v: &TaskVector) -> Task {
+    (*v).into()
+}
 
 /// Pins a payload's size and alignment at compile time: outside readers (Python `ctypes`, the
 /// benchmark's byte transports) lay the same bytes out by hand. `Pod` already rules out padding.
@@ -105,14 +117,14 @@ macro_rules! payload {
 pub struct KinematicsSample {
     /// Header.
     pub header: Header,
-    /// Position, m.
-    pub x: [f64; 2],
-    /// Velocity, m/s.
-    pub v: [f64; 2],
-    /// Measured acceleration, m/s².
-    pub a: [f64; 2],
+    /// Position, m (rotation vector, rad).
+    pub x: Task,
+    /// Velocity, m/s (rad/s).
+    pub v: Task,
+    /// Measured acceleration, m/s² (rad/s²).
+    pub a: Task,
 }
-payload!(KinematicsSample, 88);
+payload!(KinematicsSample, 184);
 
 /// `operator/force`, `environment/force`.
 #[repr(C)]
@@ -123,8 +135,8 @@ payload!(KinematicsSample, 88);
 pub struct ForceSample {
     /// Header.
     pub header: Header,
-    /// Force, N.
-    pub f: [f64; 2],
+    /// Force, N (torque, N·m).
+    pub f: Task,
     /// Latency of the input this force was computed from, at its subscriber, ns.
     pub input_latency_ns: u64,
     /// Time spent computing this sample, ns.
@@ -134,7 +146,7 @@ pub struct ForceSample {
     /// Input samples rejected so far because their publisher was not the announced one.
     pub input_foreign: u64,
 }
-payload!(ForceSample, 88);
+payload!(ForceSample, 120);
 
 /// `master/to-slave`, `slave/to-master`: one direction of the four channels.
 #[repr(C)]
@@ -145,20 +157,20 @@ payload!(ForceSample, 88);
 pub struct BilateralSample {
     /// Header.
     pub header: Header,
-    /// Position, m.
-    pub x: [f64; 2],
-    /// Velocity, m/s.
-    pub v: [f64; 2],
-    /// Measured acceleration, m/s².
-    pub a: [f64; 2],
-    /// `f_h` (master → slave) or `f_e` (slave → master), N.
-    pub f: [f64; 2],
-    /// The master's re-indexing offset, m.
-    pub index: [f64; 2],
+    /// Position, m (rotation vector, rad).
+    pub x: Task,
+    /// Velocity, m/s (rad/s).
+    pub v: Task,
+    /// Measured acceleration, m/s² (rad/s²).
+    pub a: Task,
+    /// `f_h` (master → slave) or `f_e` (slave → master), N (N·m).
+    pub f: Task,
+    /// The master's re-indexing offset, m (rad).
+    pub index: Task,
     /// The sender's passivity layer's input energy `E_in` (zero when it is off), J.
     pub energy: f64,
 }
-payload!(BilateralSample, 128);
+payload!(BilateralSample, 288);
 
 /// `master/telemetry`, `slave/telemetry`: a robot's internal state and timing for one tick.
 #[repr(C)]
@@ -169,9 +181,9 @@ payload!(BilateralSample, 128);
 pub struct TelemetrySample {
     /// Header.
     pub header: Header,
-    /// `f_m(k)` or `f_s(k)`, N.
-    pub command: [f64; 2],
-    /// `θ̂(k)`.
+    /// `f_m(k)` or `f_s(k)`, N (N·m).
+    pub command: Task,
+    /// The planar arm's `θ̂(k)` (zero for a URDF arm, whose estimates are `masses`).
     pub theta: [f64; 3],
     /// 0 nominal, 1 safe state, 2 tripped (any other code: the sample is rejected).
     pub health: u32,
@@ -206,10 +218,24 @@ pub struct TelemetrySample {
     pub energy_dissipated: f64,
     /// Position drift against the partner sample held, m.
     pub drift: f64,
+    /// A URDF arm's joints: how many entries of `q`, `torque` and `masses` hold one (0 for the
+    /// planar arm; more than 7: the sample is rejected).
+    pub joints: u32,
+    /// Keeps the layout free of implicit padding.
+    pub reserved: u32,
+    /// `q(k)`, rad (m for a prismatic joint), root first.
+    pub q: [f64; MAX_JOINTS],
+    /// The joint torques `τ(k)` after the clamp to the URDF's efforts, N·m (N).
+    pub torque: [f64; MAX_JOINTS],
+    /// Each body's estimated mass `m̂_i(k)`, kg.
+    pub masses: [f64; MAX_JOINTS],
+    /// Torque entries clamped to the URDF's efforts so far.
+    pub clamped: u64,
 }
 // A health or trip code this build does not know says nothing it could act on: not nominal, and
-// not which guard tripped. Such a sample is rejected like any other unusable one.
-payload!(TelemetrySample, 200, valid: |s| s.health().is_some());
+// not which guard tripped. Such a sample is rejected like any other unusable one; so is one that
+// claims more joints than a payload holds.
+payload!(TelemetrySample, 416, valid: |s| s.health().is_some() && s.joints as usize <= MAX_JOINTS);
 
 /// An iceoryx2 publisher id (`UniquePublisherId::value()`, a `u128`) as two words, low word
 /// first: a `u128` field would give the payloads 16-byte alignment and padding. `[0, 0]`: none
@@ -398,17 +424,23 @@ pub struct RobotStatus {
     pub trip: u32,
     /// The first tick it reported its safe state; `u64::MAX`: never.
     pub first_safe_tick: u64,
-    /// `θ̂` of its latest telemetry.
-    pub theta: [f64; 3],
-    /// Of the latest row recorded: the master's force error `f_h - f_e`, N; the slave's
-    /// position error `x_m - x_s`, m (what each side of the four channels is to drive to 0).
-    pub tracking_error: [f64; 2],
+    /// A URDF arm's joints; 0 for the planar arm.
+    pub joints: u32,
+    /// Keeps the layout free of implicit padding.
+    pub reserved: u32,
+    /// Of the latest row recorded: the planar arm's `θ̂` (three entries), or a URDF arm's mass
+    /// estimate per body (`joints` entries), kg.
+    pub estimates: [f64; MAX_JOINTS],
+    /// Of the latest row recorded, along the translation (x, y, z): the master's force error
+    /// `f_h - f_e`, N; the slave's position error `x_m - x_s`, m (what each side of the four
+    /// channels is to drive to 0).
+    pub tracking_error: [f64; 3],
     /// Ticks that ended after the next tick's deadline, so far.
     pub deadline_misses: u64,
     /// Inputs held because they were late, so far.
     pub late_inputs: u64,
 }
-layout!(RobotStatus, 72);
+layout!(RobotStatus, 120);
 
 /// `RobotStatus::first_safe_tick` of a robot that never reported its safe state.
 pub const NEVER: u64 = u64::MAX;
@@ -458,7 +490,7 @@ pub struct StatusSample {
     /// what the status costs the run.
     pub cost_ns: u64,
 }
-payload!(StatusSample, 1072);
+payload!(StatusSample, 1168);
 
 impl Default for StatusSample {
     fn default() -> Self {
@@ -487,9 +519,9 @@ impl From<Kinematics> for KinematicsSample {
     fn from(k: Kinematics) -> Self {
         KinematicsSample {
             header: Header::default(),
-            x: to_planar(&k.x).into(),
-            v: to_planar(&k.v).into(),
-            a: to_planar(&k.a).into(),
+            x: field(&k.x),
+            v: field(&k.v),
+            a: field(&k.a),
         }
     }
 }
@@ -498,22 +530,22 @@ impl KinematicsSample {
     /// The model's view.
     pub fn kinematics(&self) -> Kinematics {
         Kinematics {
-            x: planar(self.x),
-            v: planar(self.v),
-            a: planar(self.a),
+            x: task(self.x),
+            v: task(self.v),
+            a: task(self.a),
         }
     }
 }
 
 impl ForceSample {
     /// The force field of a sample carrying `f`.
-    pub fn field(f: &TaskVector) -> [f64; 2] {
-        to_planar(f).into()
+    pub fn field(f: &TaskVector) -> Task {
+        field(f)
     }
 
     /// The model's view of the force.
     pub fn force(&self) -> TaskVector {
-        planar(self.f)
+        task(self.f)
     }
 }
 
@@ -521,11 +553,11 @@ impl From<Bilateral> for BilateralSample {
     fn from(b: Bilateral) -> Self {
         BilateralSample {
             header: Header::default(),
-            x: to_planar(&b.kinematics.x).into(),
-            v: to_planar(&b.kinematics.v).into(),
-            a: to_planar(&b.kinematics.a).into(),
-            f: to_planar(&b.force).into(),
-            index: to_planar(&b.index).into(),
+            x: field(&b.kinematics.x),
+            v: field(&b.kinematics.v),
+            a: field(&b.kinematics.a),
+            f: field(&b.force),
+            index: field(&b.index),
             energy: b.energy.input,
         }
     }
@@ -543,13 +575,13 @@ impl BilateralSample {
     pub fn bilateral(&self) -> Bilateral {
         Bilateral {
             kinematics: Kinematics {
-                x: planar(self.x),
-                v: planar(self.v),
-                a: planar(self.a),
+                x: task(self.x),
+                v: task(self.v),
+                a: task(self.a),
             },
-            force: planar(self.f),
+            force: task(self.f),
             safe: self.header.flags & FLAG_SAFE != 0,
-            index: planar(self.index),
+            index: task(self.index),
             energy: SentEnergy { input: self.energy },
         }
     }
@@ -593,13 +625,18 @@ impl TelemetrySample {
             Health::Tripped(trip) => (2, trip_code(trip)),
         };
         TelemetrySample {
-            command: to_planar(&t.command).into(),
+            command: field(&t.command),
             theta: t.theta.into(),
             health,
             trip,
             energy_observed: t.passivity.observed,
             energy_dissipated: t.passivity.dissipated,
             drift: t.passivity.drift,
+            joints: t.arm.joints,
+            q: t.arm.q.into(),
+            torque: t.arm.torque.into(),
+            masses: t.arm.masses.into(),
+            clamped: t.arm.clamped,
             ..TelemetrySample::default()
         }
     }
@@ -613,7 +650,7 @@ impl TelemetrySample {
     /// The model's telemetry; `None` when its health codes are unknown (see `health`).
     pub fn telemetry(&self) -> Option<Telemetry> {
         Some(Telemetry {
-            command: planar(self.command),
+            command: task(self.command),
             theta: Vector3::from(self.theta),
             health: self.health()?,
             passivity: PassivityReport {
@@ -621,8 +658,13 @@ impl TelemetrySample {
                 dissipated: self.energy_dissipated,
                 drift: self.drift,
             },
-            // The payload carries the planar arm's telemetry (URDF arms run in-process so far).
-            arm: Default::default(),
+            arm: ArmReport {
+                joints: self.joints,
+                q: JointVector::from(self.q),
+                torque: JointVector::from(self.torque),
+                masses: JointVector::from(self.masses),
+                clamped: self.clamped,
+            },
         })
     }
 }
@@ -700,6 +742,37 @@ mod tests {
             assert!(s.is_valid(), "{health:?}");
             assert_eq!(s.telemetry(), Some(t), "{health:?}");
         }
+    }
+
+    #[test]
+    fn a_urdf_arms_joints_round_trip_and_more_than_seven_are_refused() {
+        let mut arm = ArmReport {
+            joints: 7,
+            clamped: 3,
+            ..ArmReport::default()
+        };
+        for j in 0..MAX_JOINTS {
+            (arm.q[j], arm.torque[j], arm.masses[j]) = (0.1 * j as f64, -2.0, 1.5 + j as f64);
+        }
+        let t = Telemetry {
+            command: TaskVector::new(1.0, 2.0, 3.0, 0.1, 0.2, 0.3),
+            theta: Vector3::zeros(),
+            health: Health::Nominal,
+            passivity: PassivityReport::default(),
+            arm,
+        };
+        let s = TelemetrySample::from_telemetry(&t);
+        assert!(s.is_valid());
+        assert_eq!(s.telemetry(), Some(t));
+        let too_many = TelemetrySample { joints: 8, ..s };
+        assert!(!too_many.is_valid());
+        // A task vector crosses whole: rotation included.
+        let k = Kinematics {
+            x: TaskVector::new(0.3, 0.0, 0.6, 3.1, -0.2, 0.0),
+            v: TaskVector::repeat(0.5),
+            a: TaskVector::repeat(-1.0),
+        };
+        assert_eq!(KinematicsSample::from(k).kinematics(), k);
     }
 
     #[test]

@@ -29,7 +29,7 @@ const TWO: Settings = Settings {
 
 fn sample(x: f64) -> KinematicsSample {
     KinematicsSample {
-        x: [x, 0.0],
+        x: [x, 0.0, 0.0, 0.0, 0.0, 0.0],
         ..KinematicsSample::default()
     }
 }

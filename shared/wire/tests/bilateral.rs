@@ -13,11 +13,11 @@ const BILATERAL_LAYOUT: u64 = teleop_wire::layout_hash!(BilateralSample as "tele
     header.publish_ns: u64,
     header.flags: u32,
     header.hop_ns: u32,
-    x: [f64; 2],
-    v: [f64; 2],
-    a: [f64; 2],
-    f: [f64; 2],
-    index: [f64; 2],
+    x: [f64; 6],
+    v: [f64; 6],
+    a: [f64; 6],
+    f: [f64; 6],
+    index: [f64; 6],
     energy: f64,
 });
 
@@ -27,7 +27,7 @@ fn the_bilateral_layout_hash_is_pinned() {
     assert_eq!(BILATERAL_LAYOUT, PINNED, "{BILATERAL_LAYOUT:#018x}");
 }
 
-const PINNED: u64 = 0x4829_d374_f2bf_cb6c;
+const PINNED: u64 = 0x4595_a941_ceaf_e566;
 
 #[test]
 fn a_bilateral_sample_crosses_bit_for_bit() {
@@ -42,17 +42,17 @@ fn a_bilateral_sample_crosses_bit_for_bit() {
             flags: FLAG_SAFE,
             hop_ns: 0,
         },
-        x: [0.1, -0.2],
-        v: [1e-3, f64::NAN],
-        a: [0.0, -0.0],
-        f: [12.5, -3.0],
-        index: [0.0, 0.01],
+        x: [0.1, -0.2, 0.3, 0.0, -1.5, 3.1],
+        v: [1e-3, f64::NAN, 0.0, 0.0, 0.0, 2.0],
+        a: [0.0, -0.0, 1.0, 0.0, 0.0, 0.0],
+        f: [12.5, -3.0, 0.5, 0.0, 0.1, 0.0],
+        index: [0.0, 0.01, 0.0, 0.0, 0.0, 0.0],
         energy: -2e-18,
     };
     let mut sender = Sender::new(stream);
-    let mut buf = [0u8; 256];
+    let mut buf = [0u8; 512];
     let len = sender.encode(&sample, 55, &mut buf).unwrap();
-    assert_eq!(len, 40 + 128);
+    assert_eq!(len, 40 + 288);
     let Frame {
         seq,
         send_ns,
