@@ -13,6 +13,10 @@ use super::spatial::{Force, Inertia, Motion, Pose};
 pub struct ChainData {
     /// `ⁱ⁻¹M_i(q)`: each joint frame in its parent's.
     pub(crate) local: Vec<Pose>,
+    /// The `q` that `local` and `world`/`tip` were computed at, once they were: every algorithm
+    /// starts from the joint poses, and a tick asks for several at the same `q` (a controller's
+    /// inertia, Jacobian, bias and regressor), so the sines and cosines are taken once for it.
+    pub(crate) posed_at: PosedAt,
     /// `⁰M_i(q)`: each joint frame in the root frame.
     pub(crate) world: Vec<Pose>,
     /// `⁰M_tip(q)`.
@@ -46,12 +50,48 @@ pub struct ChainData {
     pub(crate) regressor: DMatrix<f64>,
 }
 
+/// Which results of the joint poses hold for `q` (compared bit for bit: a state that is not
+/// finite gets its own poses, and a cached one is never a guess).
+#[derive(Debug, Clone)]
+pub(crate) struct PosedAt {
+    pub(crate) q: Vec<f64>,
+    /// `local` holds `ⁱ⁻¹M_i(q)`.
+    pub(crate) local: bool,
+    /// `world` and `tip` hold the forward kinematics at `q` too.
+    pub(crate) world: bool,
+}
+
+impl PosedAt {
+    /// Whether the poses are of `q`; if not, `q` becomes the one they are being computed for
+    /// and none holds until the caller says so.
+    pub(crate) fn same(&mut self, q: &[f64]) -> bool {
+        if self.local
+            && self
+                .q
+                .iter()
+                .zip(q)
+                .all(|(a, b)| a.to_bits() == b.to_bits())
+        {
+            return true;
+        }
+        self.q.copy_from_slice(q);
+        self.local = false;
+        self.world = false;
+        false
+    }
+}
+
 impl ChainData {
     /// Buffers for `chain`: the only allocation its algorithms make.
     pub fn new(chain: &Chain) -> ChainData {
         let n = chain.dof();
         ChainData {
             local: vec![Pose::IDENTITY; n],
+            posed_at: PosedAt {
+                q: vec![0.0; n],
+                local: false,
+                world: false,
+            },
             world: vec![Pose::IDENTITY; n],
             tip: Pose::IDENTITY,
             velocity: vec![Motion::ZERO; n],

@@ -13,11 +13,16 @@ use super::spatial::{Motion, Pose};
 
 impl Chain {
     /// `ⁱ⁻¹M_i(q)` of every joint into `data`: the one pass every algorithm starts with.
+    /// Kept from the last call at the same `q` (`ChainData::posed_at`).
     pub(crate) fn local_poses(&self, data: &mut ChainData, q: &[f64]) {
+        if data.posed_at.same(q) {
+            return;
+        }
         let joints = self.joints().iter().zip(self.axes());
         for (((joint, &axis), local), &qi) in joints.zip(&mut data.local).zip(q) {
             *local = joint_pose(&joint.placement, joint.kind, axis, qi);
         }
+        data.posed_at.local = true;
     }
 
     /// Forward kinematics: `⁰M_i = ⁰M_{i−1} ⁱ⁻¹M_i(q_i)` for every joint frame and
@@ -25,12 +30,16 @@ impl Chain {
     pub fn forward_kinematics<'d>(&self, data: &'d mut ChainData, q: &[f64]) -> &'d Pose {
         super::check(self, data, &[q]);
         self.local_poses(data, q);
+        if data.posed_at.world {
+            return &data.tip;
+        }
         let mut parent = Pose::IDENTITY;
         for (local, world) in data.local.iter().zip(&mut data.world) {
             parent = parent.compose(local);
             *world = parent;
         }
         data.tip = parent.compose(self.tip());
+        data.posed_at.world = true;
         &data.tip
     }
 
