@@ -155,3 +155,86 @@ fn a_killed_supervisor_leaves_run_mcap_readable_to_its_last_chunk_and_recover_co
         Some(&*std::fs::read_to_string(copy.join("scenario.toml")).unwrap())
     );
 }
+
+/// Two Pandas: each arm's link frames as Foxglove's `FrameTransforms` (valid against their
+/// schema, 50 a second of run time, the tip frame where the arm's kinematics channel put the
+/// tip), and the run folder's layout whose 3-D panel loads both URDFs.
+#[test]
+#[cfg_attr(
+    teleop_no_python_mcap,
+    ignore = "no Python with mcap and jsonschema (set TELEOP_PYTHON)"
+)]
+fn a_run_of_urdf_arms_writes_their_link_frames_and_a_layout_that_draws_them() {
+    let python = python();
+    let dir = tempfile::tempdir().unwrap();
+    let (run, sim) = (dir.path().join("run"), dir.path().join("sim"));
+    let args = [
+        "scenarios/panda-wall.toml",
+        "--no-plots",
+        "--set",
+        "run.duration_s=0.5",
+        "--out",
+    ];
+    let ran = teleop()
+        .args(["run", "--mode", "lockstep"])
+        .args(args)
+        .arg(&run)
+        .output()
+        .unwrap();
+    assert!(ran.status.success(), "{ran:?}");
+    let simulated = teleop().arg("sim").args(args).arg(&sim).output().unwrap();
+    assert!(simulated.status.success(), "{simulated:?}");
+
+    for folder in [&run, &sim] {
+        // Every message of every topic validates against its schema (read_mcap.py).
+        let report = read(&python, &folder.join("run.mcap"), false);
+        assert!(report["stopped_by"].is_null(), "{}", report["stopped_by"]);
+        for topic in ["/master/links", "/slave/links"] {
+            let t = &report["topics"][topic];
+            assert_eq!(t["schema"], "foxglove.FrameTransforms", "{topic}");
+            assert_eq!(t["count"], 25, "{topic}: 500 ticks, one in 20");
+            assert_eq!(report["messages"][topic], 25, "{topic}");
+        }
+        let layout: Value =
+            serde_json::from_slice(&std::fs::read(folder.join("foxglove-layout.json")).unwrap())
+                .unwrap();
+        let layers = &layout["configById"]["3D!arms"]["layers"];
+        for (layer, prefix) in [("urdf-master", "master/"), ("urdf-slave", "slave/")] {
+            let urdf = layers[layer]["filePath"].as_str().unwrap();
+            assert!(Path::new(urdf).is_file(), "{layer}: {urdf}");
+            assert_eq!(layers[layer]["framePrefix"], prefix);
+        }
+    }
+
+    // The frames are the arms' forward kinematics at the joints their telemetry carried.
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/arm_frames.py");
+    let out = std::process::Command::new(&python)
+        .arg(script)
+        .arg(sim.join("run.mcap"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let frames: Value = serde_json::from_slice(&out.stdout).unwrap();
+    for (topic, side) in [("/master/links", "master"), ("/slave/links", "slave")] {
+        let listed = frames["topics"][topic]["frames"].as_array().unwrap();
+        // The root in the world, seven bodies and the tip in the root.
+        assert_eq!(listed.len(), 9, "{topic}: {listed:?}");
+        assert_eq!(
+            listed[0],
+            serde_json::json!(["world", format!("{side}/panda_link0")])
+        );
+        assert_eq!(
+            listed[8],
+            serde_json::json!([format!("{side}/panda_link0"), format!("{side}/panda_hand")])
+        );
+        let error = &frames["tip_error"][topic];
+        assert_eq!(error["compared"], 25, "{topic}: {error}");
+        // The channels' numbers are written at single precision: 1 µm is a few of its steps at
+        // 0.6 m, and a tick off (the tip moves ~0.1 mm a tick) is a hundred times more.
+        assert!(error["max"].as_f64().unwrap() < 1e-6, "{topic}: {error}");
+    }
+}

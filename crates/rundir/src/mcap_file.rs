@@ -30,6 +30,7 @@ use teleop_transport::payload::{
     BilateralSample, ForceSample, Header, KinematicsSample, Payload, TelemetrySample, carried,
 };
 
+use crate::frames::{self, ArmFrames};
 use teleop_record::latency::Percentiles;
 use teleop_record::trace::TraceRow;
 use teleop_reference::Tick;
@@ -256,6 +257,9 @@ pub struct McapFile {
     run_written: bool,
     /// Messages held for the next batch, in the order they came.
     queue: Vec<Queued>,
+    /// URDF arms' link poses, with their topics' channel ids and sequence numbers (master,
+    /// slave); `None` for the planar arm.
+    links: Option<(ArmFrames, [u16; 2], [u32; 2])>,
 }
 
 /// `T`'s JSON Schema, subschemas inlined (a plot panel resolves no `$ref`), and its name:
@@ -295,7 +299,9 @@ fn payload_schema(carries: Carries) -> (String, Schema) {
 
 impl McapFile {
     /// Creates `dir/run.mcap` for `scenario`, run by `driver` (`run`, `sim`, `site master`, ..).
+    /// A run of URDF arms gets its Foxglove layout beside it (`layout::FILE`).
     pub fn create(dir: &Path, scenario: &Scenario, driver: &str, clock: Clock) -> Result<Self> {
+        crate::layout::write(dir, scenario)?;
         Self::create_at(&dir.join(FILE), scenario, driver, clock)
     }
 
@@ -319,6 +325,18 @@ impl McapFile {
         }
         let tracking = add(TRACKING_TOPIC, schema_of::<TrackingSample>())?;
         let latency = add(LATENCY_TOPIC, schema_of::<LatencySecond>())?;
+        let links = match ArmFrames::of(scenario) {
+            Some(frames) => {
+                let (_, schema) = schema_of::<frames::FrameTransforms>();
+                let name = frames::SCHEMA_NAME.to_string();
+                let ids = [
+                    add(frames::LINKS_TOPICS[0], (name.clone(), schema.clone()))?,
+                    add(frames::LINKS_TOPICS[1], (name, schema))?,
+                ];
+                Some((frames, ids, [0; 2]))
+            }
+            None => None,
+        };
         let (log_time, publish_time) = match clock {
             Clock::Monotonic => (
                 "CLOCK_MONOTONIC ns: the sample's receipt at the supervisor's recorder",
@@ -362,6 +380,7 @@ impl McapFile {
             kept: Vec::with_capacity(64),
             run_written: false,
             queue: Vec::with_capacity(BATCH),
+            links,
         })
     }
 
@@ -413,7 +432,9 @@ impl McapFile {
                     self.write_sample(channel, &read::<BilateralSample>(b), q.log_time)?
                 }
                 Carries::Telemetry => {
-                    self.write_sample(channel, &read::<TelemetrySample>(b), q.log_time)?
+                    let sample = read::<TelemetrySample>(b);
+                    self.write_sample(channel, &sample, q.log_time)?;
+                    self.write_links(channel, &sample, q.log_time)?;
                 }
             }
         }
@@ -453,6 +474,37 @@ impl McapFile {
             &mut self.json,
             formatter,
         ))?;
+        self.writer
+            .write_to_known_channel(&header, &self.json)
+            .context("writing run.mcap")
+    }
+
+    /// A URDF arm's link poses from the joints of its telemetry `sample`, every
+    /// `frames::EVERY_TICKS` ticks.
+    fn write_links(
+        &mut self,
+        channel: Channel,
+        sample: &TelemetrySample,
+        log_time: u64,
+    ) -> Result<()> {
+        let (Some((frames, ids, sequence)), Some(robot)) =
+            (&mut self.links, channel.spec().producer.robot_index())
+        else {
+            return Ok(());
+        };
+        if sample.joints == 0 || !sample.header.tick.is_multiple_of(frames::EVERY_TICKS) {
+            return Ok(());
+        }
+        let message = frames.at(robot, &sample.q, log_time);
+        let header = MessageHeader {
+            channel_id: ids[robot],
+            sequence: sequence[robot],
+            log_time,
+            publish_time: sample.header.publish_ns,
+        };
+        sequence[robot] = sequence[robot].wrapping_add(1);
+        self.json.clear();
+        serde_json::to_writer(&mut self.json, &message)?;
         self.writer
             .write_to_known_channel(&header, &self.json)
             .context("writing run.mcap")
@@ -563,6 +615,10 @@ impl McapFile {
             (Some(spec), _) => Some(self.topics[spec.channel.index()]),
             (None, TRACKING_TOPIC) => Some(self.tracking),
             (None, LATENCY_TOPIC) => Some(self.latency),
+            (None, topic) if frames::LINKS_TOPICS.contains(&topic) => self
+                .links
+                .as_ref()
+                .map(|(_, ids, _)| ids[usize::from(topic == frames::LINKS_TOPICS[1])]),
             (None, _) => None,
         }
     }

@@ -15,7 +15,8 @@ use crate::passivity::Tdpa;
 use crate::plant::Plant;
 use crate::safety::{Guard, SafetyConfig};
 use crate::signals::{
-    Bilateral, Health, Kinematics, PassivityReport, TaskVector, Telemetry, Trip, Validate,
+    ArmReport, Bilateral, Health, Kinematics, PassivityReport, TaskVector, Telemetry, Trip,
+    Validate,
 };
 
 /// The constant facts a robot is built from.
@@ -255,6 +256,9 @@ impl Robot {
                 .check(self.body.q(), limit, &local, &partner_x, age);
         }
         let theta = self.body.theta();
+        // q(k) and the estimates this tick's control uses, as `theta`; the torque is known
+        // once the body has commanded it.
+        let at_start = self.body.report();
         // A partner in its safe state is not tracked either.
         let safe = self.tripped.is_some() || self.safe || self.remote.safe;
         let damping = -local.v * self.safe_damping;
@@ -312,7 +316,11 @@ impl Robot {
                 .passivity
                 .as_ref()
                 .map_or(PassivityReport::default(), Tdpa::report),
-            arm: self.body.report(),
+            arm: ArmReport {
+                q: at_start.q,
+                masses: at_start.masses,
+                ..self.body.report()
+            },
         }
     }
 }

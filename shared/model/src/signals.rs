@@ -242,7 +242,8 @@ pub struct ArmReport {
     pub q: JointVector,
     /// The controller's joint torques `τ(k)` after the effort clamp, N·m or N.
     pub torque: JointVector,
-    /// Each body's estimated mass `m̂_i(k)`, kg: the first of its ten parameters.
+    /// Each body's estimated mass `m̂_i(k)` (of the estimates this tick's control used, as the
+    /// planar arm's `θ̂(k)`), kg: the first of its ten parameters.
     pub masses: JointVector,
     /// Torque entries clamped to the URDF's efforts so far.
     pub clamped: u64,

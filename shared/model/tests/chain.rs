@@ -60,6 +60,7 @@ fn random_chain(rng: &mut Rng, n: usize) -> Chain {
     let joints = (0..n)
         .map(|i| Joint {
             name: format!("j{i}"),
+            link: format!("l{i}"),
             kind: if rng.next() < 0.3 {
                 JointKind::Prismatic
             } else {
@@ -88,6 +89,7 @@ fn random_chain(rng: &mut Rng, n: usize) -> Chain {
 fn planar(arm: &ArmModel) -> Chain {
     let joint = |name: &str, at: f64, mass: f64, length: f64| Joint {
         name: name.into(),
+        link: format!("{name}_link"),
         kind: JointKind::Revolute,
         axis: Vector3::z(),
         placement: Pose::from_translation(Vector3::new(at, 0.0, 0.0)),
@@ -245,6 +247,7 @@ proptest! {
 fn a_chain_refuses_what_is_not_a_rigid_body_chain() {
     let good = || Joint {
         name: "j".into(),
+        link: "l".into(),
         kind: JointKind::Revolute,
         axis: Vector3::z(),
         placement: Pose::IDENTITY,

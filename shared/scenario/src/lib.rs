@@ -153,6 +153,9 @@ pub struct ArmConfig {
     /// The chain `urdf` and `tip` describe, read once when the scenario is loaded.
     #[serde(skip)]
     pub chain: Option<Chain>,
+    /// The URDF's root link, whose frame is the chain's root frame (a viewer's name for it).
+    #[serde(skip)]
+    pub root_link: Option<String>,
 }
 
 fn is_zero(v: &f64) -> bool {
@@ -173,6 +176,7 @@ impl Default for ArmConfig {
             q0: None,
             payload_kg: 0.0,
             chain: None,
+            root_link: None,
         }
     }
 }

@@ -171,7 +171,7 @@ pub fn resolve(
                 format!("{shown}: a URDF arm needs its tip link"),
             )
         })?;
-        let chain = teleop_urdf::chain_from_file(&full, tip)
+        let teleop_urdf::Reading { chain, root, .. } = teleop_urdf::read_file(&full, tip)
             .map_err(|e| fail(format!("{side}.urdf"), format!("{shown}: {e}")))?;
         let n = chain.dof();
         if n > MAX_JOINTS {
@@ -232,6 +232,7 @@ pub fn resolve(
         tasks[i] = Some(m);
         arm.urdf = Some(std::path::absolute(&full).unwrap_or(full));
         arm.chain = Some(chain);
+        arm.root_link = Some(root);
     }
     match tasks {
         [Some(_), Some(_)] => {}

@@ -400,6 +400,7 @@ fn build(robot: &urdf_rs::Robot, tip: &str, gravity: f64) -> Result<Reading, Urd
         }
         joints.push(Joint {
             name: joint.name.clone(),
+            link: joint.child.link.clone(),
             kind: match joint.joint_type {
                 JointType::Prismatic => JointKind::Prismatic,
                 _ => JointKind::Revolute,

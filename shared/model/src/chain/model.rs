@@ -54,6 +54,9 @@ impl Limits {
 pub struct Joint {
     /// The joint's name (the URDF joint's), for messages and look-ups.
     pub name: String,
+    /// The link whose frame is this joint's body frame (the URDF joint's child), as a viewer
+    /// names it: run.mcap's link poses are published under it.
+    pub link: String,
     /// Revolute or prismatic.
     pub kind: JointKind,
     /// The axis in the joint frame (normalised by `Chain::new`).
