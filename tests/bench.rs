@@ -157,8 +157,14 @@ fn the_pipeline_reports_beside_the_transports() {
         ],
     );
     let p = s.pipeline.as_ref().expect("the pipeline's figures");
-    assert_eq!(p.ticks, 500, "{p:?}");
-    assert_eq!(p.outcome, OutcomeKind::Completed, "{p:?}");
+    // Realtime on two shared cores: when the rest of the suite starves a role for longer than
+    // the scenario's 20-tick watchdog, its partner stops safely, and the bench reports that run
+    // as it happened. Either way the figures are those of the ticks that ran.
+    match p.outcome {
+        OutcomeKind::Completed => assert_eq!(p.ticks, 500, "{p:?}"),
+        OutcomeKind::SafeStop => assert!(p.ticks > 0 && p.ticks < 500, "{p:?}"),
+        _ => panic!("{p:?}"),
+    }
     for channel in [
         Channel::MasterToSlave,
         Channel::SlaveToMaster,

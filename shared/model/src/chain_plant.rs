@@ -159,11 +159,13 @@ fn derivative(
         acceleration.fill(f64::NAN);
         return;
     }
-    let jacobian = chain.jacobian(data, q);
     {
         let mut qdd = nalgebra::DVectorViewMut::from_slice(acceleration, n);
-        qdd.gemv_tr(1.0, jacobian, wrench, 0.0);
-        qdd += tau;
+        qdd.copy_from(tau);
+        // Out of contact the wrench is zero: no `Jᵀ w` to add, and no Jacobian to compute.
+        if *wrench != Vector6::zeros() {
+            qdd.gemv_tr(1.0, chain.jacobian(data, q), wrench, 1.0);
+        }
         qdd -= chain.nonlinear_effects(data, q, qd);
     }
     cholesky_solve(mass, acceleration);
