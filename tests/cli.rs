@@ -381,11 +381,11 @@ fn site_without_the_feature_says_how_to_get_it() {
     assert!(!dir.path().join("run").exists());
 }
 
-/// A URDF arm's scenario that cannot run is refused before any folder exists, naming the file,
-/// the key and the reason; one that can runs in `teleop sim`, and `teleop run`, whose processes'
-/// payloads carry the planar arm's two coordinates so far, says so.
+/// A URDF arm's scenario that cannot run is refused by `teleop sim` and `teleop run` before any
+/// folder exists, naming the file, the key and the reason; one that can runs in `teleop sim`
+/// (tests/run.rs runs it as the four processes).
 #[test]
-fn urdf_scenarios_run_in_sim_and_are_refused_by_run_with_file_and_key() {
+fn urdf_scenarios_run_in_sim_and_bad_ones_are_refused_with_file_and_key() {
     let dir = tempfile::tempdir().unwrap();
     let bad = dir.path().join("bad.toml");
     let panda = std::path::absolute("assets/robots/panda.urdf").unwrap();

@@ -119,6 +119,43 @@ fn two_pandas_at_a_wall_through_processes_equal_the_reference() {
     assert_cleaned_up(&s);
 }
 
+/// The Pandas behind 50 ms of delay from the slave with the passivity layer on, per task axis:
+/// the delayed channel and the layer run in the processes as in the reference. (Delayed the
+/// other way too, the slave passes a joint limit within a quarter of a second, in both drivers
+/// alike: docs/results.md.)
+#[test]
+fn two_pandas_behind_a_delay_with_tdpa_through_processes_equal_the_reference() {
+    let dir = tempfile::tempdir().unwrap();
+    let (sim, run, code) = sim_and_run(
+        dir.path(),
+        &[
+            "scenarios/panda-wall.toml",
+            "--set",
+            "run.duration_s=1.5",
+            "--set",
+            "controller.passivity=\"tdpa\"",
+            "--fault",
+            "kind=delay,channel=slave/to-master,ticks=50,jitter_ticks=5",
+        ],
+    );
+    assert_eq!(code, 0);
+    assert_eq!(
+        std::fs::read(run.join("trace.csv")).unwrap(),
+        std::fs::read(sim.join("trace.csv")).unwrap(),
+        "trace.csv of teleop run differs from teleop sim's"
+    );
+    let s = summary(&run);
+    assert_eq!(s.outcome, OutcomeKind::Completed);
+    assert!(s.reference().unwrap().equal);
+    let dissipated = s
+        .metrics
+        .delay
+        .dissipated_energy
+        .expect("TDPA reports its energy");
+    assert!(dissipated > 0.0, "{dissipated}");
+    assert_cleaned_up(&s);
+}
+
 #[test]
 fn a_safe_stop_through_processes_equals_the_reference() {
     let dir = tempfile::tempdir().unwrap();

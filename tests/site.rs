@@ -311,6 +311,46 @@ fn lockstep_on_two_sites_equals_the_reference_on_both_with_tick_delays() {
     }
 }
 
+/// Two Pandas at a wall on two sites: the link carries the chains' six task coordinates and
+/// seven joints as it carries the planar arm's, and both sites equal `teleop sim`.
+#[test]
+fn two_pandas_on_two_sites_equal_the_reference_in_lockstep() {
+    let hosts = Hosts::new("panda");
+    let endpoint = format!("tcp/{}", listen_on_b(&hosts));
+    let run = strings(&[
+        "--mode",
+        "lockstep",
+        "scenarios/panda-wall.toml",
+        "--set",
+        "run.duration_s=0.5",
+    ]);
+    let (mut master, mut slave, f) = two_sites(&hosts, &run, &endpoint, &endpoint);
+    assert!(master.wait("the master site").success());
+    assert!(slave.wait("the slave site").success());
+    let reference = f._tmp.path().join("sim");
+    let status = teleop()
+        .arg("sim")
+        .args(&run[2..])
+        .arg("--out")
+        .arg(&reference)
+        .arg("--no-plots")
+        .arg("--no-mcap")
+        .stdout(Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let expected = trace(&reference);
+    assert!(String::from_utf8_lossy(&expected).starts_with("tick,t,x_m_1,x_m_2,x_m_3,"));
+    assert_eq!(trace(&f.master), expected, "the master site's trace");
+    assert_eq!(trace(&f.slave), expected, "the slave site's trace");
+    for dir in [&f.master, &f.slave] {
+        let sum = summary(dir);
+        assert_eq!(sum.outcome, OutcomeKind::Completed, "{}", dir.display());
+        assert!(sum.reference().unwrap().equal, "{}", dir.display());
+        assert_eq!(link(&sum).lost, 0);
+    }
+}
+
 #[test]
 fn realtime_through_a_relay_with_delay_and_jitter_completes_with_tdpa() {
     let hosts = Hosts::new("relay");

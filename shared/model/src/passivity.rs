@@ -4,7 +4,9 @@
 //! 4-channel rest only while fresh. The equation labels (P1)–(P12) below are that page's.
 
 use crate::controller::Side;
-use crate::signals::{Bilateral, Kinematics, PassivityReport, SentEnergy, TaskVector, translation};
+use crate::signals::{
+    Bilateral, Kinematics, PassivityReport, SentEnergy, TaskVector, translation, translational,
+};
 
 /// Drift compensation gain `K_δ` of (P9), 1/s: the virtual master returns to the master position
 /// received with this rate, as far as the port's energy allows.
@@ -168,11 +170,14 @@ impl Tdpa {
                         damping: TaskVector::zeros(),
                     }
                 } else {
-                    // (P12): no kinematic coupling to old samples; the hand meets a damper.
+                    // (P12): no kinematic coupling to old samples; the hand meets a damper,
+                    // on the tip's translation only: N·s/m is no gain for its rotation, and a
+                    // chain's wrist, a hundred times lighter, would be made unstable by it at
+                    // a 1 ms tick.
                     Passivated {
                         kinematics: None,
                         force: port.output,
-                        damping: -local.v * MASTER_DAMPING,
+                        damping: translational(-local.v * MASTER_DAMPING),
                     }
                 }
             }
