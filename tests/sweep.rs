@@ -207,6 +207,53 @@ fn a_row_equals_teleop_sim_of_its_set_up() {
     }
 }
 
+/// A sweep of two Pandas (a URDF scenario): its rows are the chain runs `teleop sim` gives, on
+/// x1, the wall's normal, and its figures are drawn.
+#[test]
+fn a_sweep_of_the_pandas_rows_equal_teleop_sim() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sweep");
+    teleop()
+        .args(["sweep", "delay", "scenarios/panda-wall.toml"])
+        .args(["--set", "run.duration_s=0.5"])
+        .args(["--grid", "controller=proposed"])
+        .args(["--grid", "passivity=off,tdpa"])
+        .args(["--grid", "delay_ms=0,10"])
+        .args(["--grid", "loss=0"])
+        .args(["--grid", "environment=own"])
+        .arg("--out")
+        .arg(&out)
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("4 set-ups"));
+    let (_, rows) = read_rows(&out);
+    assert_eq!(rows.len(), 4);
+    assert!(rows.iter().all(|r| r["outcome"] == "completed"), "{rows:?}");
+    assert!(out.join("plots").join("tracking-own-loss0.png").exists());
+    let row = rows
+        .iter()
+        .find(|r| r["passivity"] == "tdpa" && r["delay_ms"] == "10.0");
+    let row = row.expect("the TDPA row at 10 ms");
+    let run = dir.path().join("sim");
+    let command = format!(
+        "{} sim {} --no-plots --no-mcap --out {}",
+        env!("CARGO_BIN_EXE_teleop"),
+        row["sim_args"],
+        run.display()
+    );
+    let status = std::process::Command::new("sh")
+        .args(["-c", &command])
+        .stdout(std::process::Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success(), "{command}");
+    let m = crate::common::summary(&run).metrics.delay;
+    let csv: f64 = row["position_error_rms"].parse().unwrap();
+    assert_eq!(csv, m.position_error_rms_aligned[0], "{command}");
+    let dissipated: f64 = row["dissipated_energy"].parse().unwrap();
+    assert!(dissipated > 0.0, "{row:?}");
+}
+
 #[test]
 fn a_set_up_the_scenario_refuses_is_a_row_not_an_error() {
     let dir = tempfile::tempdir().unwrap();

@@ -143,16 +143,6 @@ impl BaseArgs {
             ),
         };
         let scenario = Scenario::parse(&text, &origin, &dir, &self.overrides)?;
-        // The sweep's rows and figures are the planar arm's.
-        if let Some(side) = scenario.urdf_side() {
-            return Err(ScenarioError {
-                origin,
-                key: Some(format!("{side}.urdf")),
-                reason: "a sweep's rows and figures are the planar arm's; a URDF arm runs in \
-                    `teleop sim`"
-                    .into(),
-            });
-        }
         Ok(Base {
             name: Scenario::name_of(self.scenario.as_deref()),
             text,
