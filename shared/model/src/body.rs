@@ -8,7 +8,7 @@
 use nalgebra::{DVector, Rotation3, Vector2, Vector3};
 
 use crate::arm::ArmModel;
-use crate::chain::{Chain, Pose};
+use crate::chain::{Chain, ChainData, Pose};
 use crate::chain_plant::ChainPlant;
 use crate::controller::{ControlInputs, Controller, Side};
 use crate::gains::{ControllerConfig, ControllerKind};
@@ -122,8 +122,11 @@ pub struct ChainBody {
     plant: ChainPlant,
     law: ChainLaw,
     limits: JointLimits,
-    /// The law's torques of this tick (zero in a safe state), clamped to the efforts.
+    /// The law's torques of this tick (in a safe state, the hold against gravity), clamped to
+    /// the efforts.
     tau: DVector<f64>,
+    /// The workspace of the safe state's gravity hold.
+    hold: ChainData,
 }
 
 /// The chain laws, as `controller.kind` picks them.
@@ -191,6 +194,7 @@ impl Body {
                 Body::Chain(Box::new(ChainBody {
                     limits: JointLimits::of(&c.chain),
                     tau: DVector::zeros(c.chain.dof()),
+                    hold: ChainData::new(&c.chain),
                     plant: ChainPlant::new(c.chain.clone(), &c.q0, period_s, substeps),
                     law,
                 }))
@@ -279,10 +283,22 @@ impl Body {
         }
     }
 
-    /// No joint torques this tick (a safe state commands through the tip only).
+    /// A safe state's joint torques this tick: for a chain, its weight as its law knows it,
+    /// `ĝ(q) = g(q; π̂)` (the law's own parameters), so that the arm does not fall while the tip's
+    /// damper brings it to rest; none where `ĝ` is not finite (estimates gone bad). The planar
+    /// arm, in the horizontal plane, commands through the tip only.
     pub fn rest(&mut self) {
         if let Body::Chain(c) = self {
-            c.tau.fill(0.0);
+            let c = &mut **c;
+            let g =
+                c.plant
+                    .chain()
+                    .gravity_torques_with(&mut c.hold, c.law.parameters(), c.plant.q());
+            if g.iter().all(|t| t.is_finite()) {
+                c.tau.copy_from(g);
+            } else {
+                c.tau.fill(0.0);
+            }
         }
     }
 
