@@ -435,7 +435,9 @@ impl Supervision {
                 self.check_ending(out);
             }
             Event::SafeStop { robot, tick, trip } => {
-                if !matches!(self.phase, Phase::Starting) {
+                // Only a running run ends as a safe stop: in one that is ending, a death decided
+                // the outcome, and a survivor's safe stop is its reaction to it.
+                if matches!(self.phase, Phase::Running { .. }) {
                     self.stop(Outcome::SafeStop { tick, robot, trip }, out);
                 }
             }
@@ -1505,6 +1507,27 @@ mod tests {
         );
         // Ctrl-C or more deaths after the decision change nothing.
         assert!(feed(&mut m, Event::Interrupted).is_empty());
+    }
+
+    #[test]
+    fn a_survivors_safe_stop_after_a_death_leaves_the_run_failed() {
+        let (mut m, at, _) = operator_killed_at_700();
+        // The slave's watchdog, tripped by the silence the death left, in the same wake-up or
+        // later: the death has decided the run.
+        let out = feed(
+            &mut m,
+            Event::SafeStop {
+                robot: "slave",
+                tick: 760,
+                trip: Trip::Watchdog,
+            },
+        );
+        assert_eq!(stopped(&out), None);
+        let out = feed(&mut m, progress(at + 230 * MS, 700));
+        assert_eq!(
+            reason(&out),
+            "the operator process ended (killed by signal 9) at tick 700"
+        );
     }
 
     #[test]

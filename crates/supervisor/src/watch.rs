@@ -251,25 +251,6 @@ pub fn watch(
             last_heard: recorder.last_heard,
             next_tick: Process::ALL.map(|p| recorder.first_missing_tick(p)),
         }));
-        // A site whose link is silent completes no row, so the reference's rule above never
-        // sees its robot's safe state: the robot's own word and the other site's silence do.
-        if recorder.safe_stop.is_none()
-            && !told_safe_stop
-            && let Some((robot, tick, trip)) = partitioned(respawn, recorder, now)
-        {
-            told_safe_stop = true;
-            events.push_back(Event::SafeStop { robot, tick, trip });
-        }
-        if let Some(s) = recorder.safe_stop
-            && !told_safe_stop
-        {
-            told_safe_stop = true;
-            events.push_back(Event::SafeStop {
-                robot: s.robot,
-                tick: s.tick,
-                trip: s.trip,
-            });
-        }
         // Taken before this wake-up's deaths are handed over: each answer follows its exit.
         for (death, cleaned) in cleaner.answers() {
             let cleaned = cleaned.unwrap_or_else(|| {
@@ -298,6 +279,29 @@ pub fn watch(
                 pid,
                 at: now,
                 status,
+            });
+        }
+        // After this wake-up's deaths, which were reaped before the drain: a survivor's safe
+        // stop that a death caused is taken in after the death has decided the run (a loaded
+        // test run saw a killed environment's run end as the slave's watchdog, not as failed).
+        //
+        // A site whose link is silent completes no row, so the reference's rule above never
+        // sees its robot's safe state: the robot's own word and the other site's silence do.
+        if recorder.safe_stop.is_none()
+            && !told_safe_stop
+            && let Some((robot, tick, trip)) = partitioned(respawn, recorder, now)
+        {
+            told_safe_stop = true;
+            events.push_back(Event::SafeStop { robot, tick, trip });
+        }
+        if let Some(s) = recorder.safe_stop
+            && !told_safe_stop
+        {
+            told_safe_stop = true;
+            events.push_back(Event::SafeStop {
+                robot: s.robot,
+                tick: s.tick,
+                trip: s.trip,
             });
         }
         if shutdown::requested().is_some() {
