@@ -7,7 +7,7 @@
 //! test), else `python3`, and the tests skip, saying so, if that has no `mcap` module
 //! (`common::mcap`, which tests/site.rs reads the two sites' files with too).
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use serde_json::Value;
@@ -18,6 +18,29 @@ use crate::common;
 use common::mcap::{assert_complete, python, read, topics};
 use common::{long_run, processes_of, run_writing, teleop, wait_for_intervals, wait_until};
 
+/// `teleop run --mode lockstep` and `teleop sim` of the scenario arguments `args`, without
+/// figures, into `dir/run` and `dir/sim`, both succeeded.
+fn lockstep_and_sim(dir: &Path, args: &[&str]) -> (PathBuf, PathBuf) {
+    let (run, sim) = (dir.join("run"), dir.join("sim"));
+    let ran = teleop()
+        .args(["run", "--mode", "lockstep", "--no-plots"])
+        .args(args)
+        .arg("--out")
+        .arg(&run)
+        .output()
+        .unwrap();
+    assert!(ran.status.success(), "{ran:?}");
+    let simulated = teleop()
+        .args(["sim", "--no-plots"])
+        .args(args)
+        .arg("--out")
+        .arg(&sim)
+        .output()
+        .unwrap();
+    assert!(simulated.status.success(), "{simulated:?}");
+    (run, sim)
+}
+
 #[test]
 #[cfg_attr(
     teleop_no_python_mcap,
@@ -26,17 +49,7 @@ use common::{long_run, processes_of, run_writing, teleop, wait_for_intervals, wa
 fn run_and_sim_write_run_mcap_that_pythons_reader_reads() {
     let python = python();
     let dir = tempfile::tempdir().unwrap();
-    let (run, sim) = (dir.path().join("run"), dir.path().join("sim"));
-    let args = ["--no-plots", "--set", "run.duration_s=1", "--out"];
-    let ran = teleop()
-        .args(["run", "--mode", "lockstep"])
-        .args(args)
-        .arg(&run)
-        .output()
-        .unwrap();
-    assert!(ran.status.success(), "{ran:?}");
-    let simulated = teleop().arg("sim").args(args).arg(&sim).output().unwrap();
-    assert!(simulated.status.success(), "{simulated:?}");
+    let (run, sim) = lockstep_and_sim(dir.path(), &["--set", "run.duration_s=1"]);
 
     let from_run = read(&python, &run.join("run.mcap"), false);
     let from_sim = read(&python, &sim.join("run.mcap"), false);
@@ -74,8 +87,8 @@ fn run_and_sim_write_run_mcap_that_pythons_reader_reads() {
     // Turned off, no file.
     let off = dir.path().join("off");
     let ran = teleop()
-        .args(["run", "--mode", "lockstep", "--no-mcap"])
-        .args(args)
+        .args(["run", "--mode", "lockstep", "--no-mcap", "--no-plots"])
+        .args(["--set", "run.duration_s=1", "--out"])
         .arg(&off)
         .output()
         .unwrap();
@@ -167,23 +180,10 @@ fn a_killed_supervisor_leaves_run_mcap_readable_to_its_last_chunk_and_recover_co
 fn a_run_of_urdf_arms_writes_their_link_frames_and_a_layout_that_draws_them() {
     let python = python();
     let dir = tempfile::tempdir().unwrap();
-    let (run, sim) = (dir.path().join("run"), dir.path().join("sim"));
-    let args = [
-        "scenarios/panda-wall.toml",
-        "--no-plots",
-        "--set",
-        "run.duration_s=0.5",
-        "--out",
-    ];
-    let ran = teleop()
-        .args(["run", "--mode", "lockstep"])
-        .args(args)
-        .arg(&run)
-        .output()
-        .unwrap();
-    assert!(ran.status.success(), "{ran:?}");
-    let simulated = teleop().arg("sim").args(args).arg(&sim).output().unwrap();
-    assert!(simulated.status.success(), "{simulated:?}");
+    let (run, sim) = lockstep_and_sim(
+        dir.path(),
+        &["scenarios/panda-wall.toml", "--set", "run.duration_s=0.5"],
+    );
 
     for folder in [&run, &sim] {
         // Every message of every topic validates against its schema (read_mcap.py).

@@ -241,36 +241,45 @@ fn link(summary: &Summary) -> &teleop_record::summary::LinkFigures {
         .expect("a site's summary has its link's figures")
 }
 
-#[test]
-fn lockstep_on_two_sites_equals_the_reference_on_both_with_tick_delays() {
-    let hosts = Hosts::new("lock");
-    let endpoint = format!("tcp/{}", listen_on_b(&hosts));
-    let run = strings(&[
-        "--mode",
-        "lockstep",
-        "--set",
-        "run.duration_s=1.5",
-        "--fault",
-        "kind=delay,channel=master/to-slave,ticks=5",
-        "--fault",
-        "kind=delay,channel=slave/to-master,ticks=3,jitter_ticks=2",
-    ]);
-    let (mut master, mut slave, f) = two_sites(&hosts, &run, &endpoint, &endpoint);
+/// Both sites in lockstep with the scenario arguments `args` over TCP, run to their end, and
+/// `teleop sim` of the same set-up: the sites' folders and the reference's trace.
+fn lockstep_on_two_sites_and_sim(hosts: &Hosts, args: &[&str]) -> (TwoSites, Vec<u8>) {
+    let endpoint = format!("tcp/{}", listen_on_b(hosts));
+    let mut run = strings(&["--mode", "lockstep"]);
+    run.extend(strings(args));
+    let (mut master, mut slave, f) = two_sites(hosts, &run, &endpoint, &endpoint);
     assert!(master.wait("the master site").success());
     assert!(slave.wait("the slave site").success());
-
     let reference = f._tmp.path().join("sim");
     let status = teleop()
         .arg("sim")
-        .args(&run[2..])
+        .args(args)
         .arg("--out")
         .arg(&reference)
         .arg("--no-plots")
+        .arg("--no-mcap")
         .stdout(Stdio::null())
         .status()
         .unwrap();
     assert!(status.success());
     let expected = trace(&reference);
+    (f, expected)
+}
+
+#[test]
+fn lockstep_on_two_sites_equals_the_reference_on_both_with_tick_delays() {
+    let hosts = Hosts::new("lock");
+    let (f, expected) = lockstep_on_two_sites_and_sim(
+        &hosts,
+        &[
+            "--set",
+            "run.duration_s=1.5",
+            "--fault",
+            "kind=delay,channel=master/to-slave,ticks=5",
+            "--fault",
+            "kind=delay,channel=slave/to-master,ticks=3,jitter_ticks=2",
+        ],
+    );
     assert_eq!(trace(&f.master), expected, "the master site's trace");
     assert_eq!(trace(&f.slave), expected, "the slave site's trace");
     let (m, s) = (summary(&f.master), summary(&f.slave));
@@ -316,30 +325,10 @@ fn lockstep_on_two_sites_equals_the_reference_on_both_with_tick_delays() {
 #[test]
 fn two_pandas_on_two_sites_equal_the_reference_in_lockstep() {
     let hosts = Hosts::new("panda");
-    let endpoint = format!("tcp/{}", listen_on_b(&hosts));
-    let run = strings(&[
-        "--mode",
-        "lockstep",
-        "scenarios/panda-wall.toml",
-        "--set",
-        "run.duration_s=0.5",
-    ]);
-    let (mut master, mut slave, f) = two_sites(&hosts, &run, &endpoint, &endpoint);
-    assert!(master.wait("the master site").success());
-    assert!(slave.wait("the slave site").success());
-    let reference = f._tmp.path().join("sim");
-    let status = teleop()
-        .arg("sim")
-        .args(&run[2..])
-        .arg("--out")
-        .arg(&reference)
-        .arg("--no-plots")
-        .arg("--no-mcap")
-        .stdout(Stdio::null())
-        .status()
-        .unwrap();
-    assert!(status.success());
-    let expected = trace(&reference);
+    let (f, expected) = lockstep_on_two_sites_and_sim(
+        &hosts,
+        &["scenarios/panda-wall.toml", "--set", "run.duration_s=0.5"],
+    );
     assert!(String::from_utf8_lossy(&expected).starts_with("tick,t,x_m_1,x_m_2,x_m_3,"));
     assert_eq!(trace(&f.master), expected, "the master site's trace");
     assert_eq!(trace(&f.slave), expected, "the slave site's trace");

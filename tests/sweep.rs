@@ -7,6 +7,7 @@ use std::path::Path;
 
 use assert_cmd::Command;
 use predicates::prelude::*;
+use teleop_record::summary::Summary;
 
 fn teleop() -> Command {
     Command::cargo_bin("teleop").unwrap()
@@ -161,6 +162,23 @@ fn the_rows_do_not_depend_on_the_number_of_workers() {
     );
 }
 
+/// `row`'s `sim_args` rerun by `teleop sim` into `run`: how it exited, its summary, and the
+/// command (for messages).
+fn rerun(row: &HashMap<String, String>, run: &Path) -> (std::process::ExitStatus, Summary, String) {
+    let command = format!(
+        "{} sim {} --no-plots --no-mcap --out {}",
+        env!("CARGO_BIN_EXE_teleop"),
+        row["sim_args"],
+        run.display()
+    );
+    let status = std::process::Command::new("sh")
+        .args(["-c", &command])
+        .stdout(std::process::Stdio::null())
+        .status()
+        .unwrap();
+    (status, crate::common::summary(run), command)
+}
+
 /// Each row's `sim_args` rerun by `teleop sim`: the same outcome, stop and aligned figures.
 #[test]
 fn a_row_equals_teleop_sim_of_its_set_up() {
@@ -173,18 +191,7 @@ fn a_row_equals_teleop_sim_of_its_set_up() {
         let run = dir
             .path()
             .join(format!("sim-{}-{}", row["controller"], row["environment"]));
-        let command = format!(
-            "{} sim {} --no-plots --out {}",
-            env!("CARGO_BIN_EXE_teleop"),
-            row["sim_args"],
-            run.display()
-        );
-        let status = std::process::Command::new("sh")
-            .args(["-c", &command])
-            .stdout(std::process::Stdio::null())
-            .status()
-            .unwrap();
-        let s = crate::common::summary(&run);
+        let (status, s, command) = rerun(row, &run);
         assert_eq!(s.outcome.name(), row["outcome"], "{command}");
         assert_eq!(
             status.code(),
@@ -234,20 +241,9 @@ fn a_sweep_of_the_pandas_rows_equal_teleop_sim() {
         .iter()
         .find(|r| r["passivity"] == "tdpa" && r["delay_ms"] == "10.0");
     let row = row.expect("the TDPA row at 10 ms");
-    let run = dir.path().join("sim");
-    let command = format!(
-        "{} sim {} --no-plots --no-mcap --out {}",
-        env!("CARGO_BIN_EXE_teleop"),
-        row["sim_args"],
-        run.display()
-    );
-    let status = std::process::Command::new("sh")
-        .args(["-c", &command])
-        .stdout(std::process::Stdio::null())
-        .status()
-        .unwrap();
+    let (status, s, command) = rerun(row, &dir.path().join("sim"));
     assert!(status.success(), "{command}");
-    let m = crate::common::summary(&run).metrics.delay;
+    let m = s.metrics.delay;
     let csv: f64 = row["position_error_rms"].parse().unwrap();
     assert_eq!(csv, m.position_error_rms_aligned[0], "{command}");
     let dissipated: f64 = row["dissipated_energy"].parse().unwrap();

@@ -62,15 +62,16 @@ pub struct Quaternion {
     pub w: f64,
 }
 
-/// `foxglove.FrameTransform`: the child frame's pose in the parent's.
+/// `foxglove.FrameTransform`: the child frame's pose in the parent's (the frames' names
+/// borrowed from the arm that holds them).
 #[derive(Debug, Clone, Serialize, JsonSchema)]
-pub struct FrameTransform {
+pub struct FrameTransform<'a> {
     /// When the pose held.
     pub timestamp: Timestamp,
     /// The frame the pose is given in.
-    pub parent_frame_id: String,
+    pub parent_frame_id: &'a str,
     /// The frame it places.
-    pub child_frame_id: String,
+    pub child_frame_id: &'a str,
     /// The child's origin in the parent frame, m.
     pub translation: Vector,
     /// The child's orientation in the parent frame.
@@ -80,9 +81,9 @@ pub struct FrameTransform {
 /// `foxglove.FrameTransforms`.
 #[derive(Debug, Clone, Serialize, JsonSchema)]
 #[schemars(rename = "FrameTransforms")]
-pub struct FrameTransforms {
+pub struct FrameTransforms<'a> {
     /// One a frame.
-    pub transforms: Vec<FrameTransform>,
+    pub transforms: Vec<FrameTransform<'a>>,
 }
 
 /// One URDF arm's frames and the workspace to place them.
@@ -128,7 +129,7 @@ impl ArmFrames {
 
     /// Robot `robot`'s (0 master, 1 slave) frames at joint positions `q`, stamped `time_ns`:
     /// its root in `world`, each body and the tip in its root.
-    pub fn at(&mut self, robot: usize, q: &[f64], time_ns: u64) -> FrameTransforms {
+    pub fn at(&mut self, robot: usize, q: &[f64], time_ns: u64) -> FrameTransforms<'_> {
         let arm = &mut self.arms[robot];
         let timestamp = Timestamp {
             sec: (time_ns / 1_000_000_000) as u32,
@@ -136,27 +137,35 @@ impl ArmFrames {
         };
         let n = arm.chain.dof();
         let tip = *arm.chain.forward_kinematics(&mut arm.data, &q[..n]);
-        let place = Pose {
-            rotation: Matrix3::identity(),
-            translation: Vector3::new(0.0, arm.root_y, 0.0),
-        };
-        let frame = |parent: &str, child: &str, pose: &Pose| FrameTransform {
-            timestamp,
-            parent_frame_id: parent.to_string(),
-            child_frame_id: child.to_string(),
-            translation: Vector {
-                x: pose.translation.x,
-                y: pose.translation.y,
-                z: pose.translation.z,
-            },
-            rotation: quaternion(&pose.rotation),
-        };
-        let mut transforms = vec![frame(WORLD, &arm.root, &place)];
+        let place = Pose::from_translation(Vector3::new(0.0, arm.root_y, 0.0));
+        let arm = &*arm;
+        let root = arm.root.as_str();
+        let mut transforms = vec![frame(timestamp, WORLD, root, &place)];
         for (link, pose) in arm.links.iter().zip(arm.data.joint_poses()) {
-            transforms.push(frame(&arm.root, link, pose));
+            transforms.push(frame(timestamp, root, link, pose));
         }
-        transforms.push(frame(&arm.root, &arm.tip, &tip));
+        transforms.push(frame(timestamp, root, &arm.tip, &tip));
         FrameTransforms { transforms }
+    }
+}
+
+/// `child`'s `pose` in `parent`, at `timestamp`.
+fn frame<'a>(
+    timestamp: Timestamp,
+    parent: &'a str,
+    child: &'a str,
+    pose: &Pose,
+) -> FrameTransform<'a> {
+    FrameTransform {
+        timestamp,
+        parent_frame_id: parent,
+        child_frame_id: child,
+        translation: Vector {
+            x: pose.translation.x,
+            y: pose.translation.y,
+            z: pose.translation.z,
+        },
+        rotation: quaternion(&pose.rotation),
     }
 }
 

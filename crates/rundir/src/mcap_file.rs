@@ -503,11 +503,8 @@ impl McapFile {
             publish_time: sample.header.publish_ns,
         };
         sequence[robot] = sequence[robot].wrapping_add(1);
-        self.json.clear();
-        serde_json::to_writer(&mut self.json, &message)?;
-        self.writer
-            .write_to_known_channel(&header, &self.json)
-            .context("writing run.mcap")
+        // The message borrows its frames' names from `self.links`: written by the fields.
+        write_json(&mut self.writer, &mut self.json, header, &message)
     }
 
     /// One tick of `teleop sim`: each channel's sample as its role published it (before any
@@ -584,11 +581,7 @@ impl McapFile {
     }
 
     fn write(&mut self, header: MessageHeader, message: &impl Serialize) -> Result<()> {
-        self.json.clear();
-        serde_json::to_writer(&mut self.json, message)?;
-        self.writer
-            .write_to_known_channel(&header, &self.json)
-            .context("writing run.mcap")
+        write_json(&mut self.writer, &mut self.json, header, message)
     }
 
     /// Writes the messages held, ends the open chunk and writes it out: what a killed writer
@@ -626,6 +619,20 @@ impl McapFile {
 
 /// Metadata `run`: the run's id as its run folder's files spell it (`summary.json`,
 /// `run.json`).
+/// `message`'s JSON, made in `json` (reused), as one message of `header`'s channel.
+fn write_json(
+    writer: &mut Writer<BufWriter<File>>,
+    json: &mut Vec<u8>,
+    header: MessageHeader,
+    message: &impl Serialize,
+) -> Result<()> {
+    json.clear();
+    serde_json::to_writer(&mut *json, message)?;
+    writer
+        .write_to_known_channel(&header, json)
+        .context("writing run.mcap")
+}
+
 fn run_metadata(run_id: u64) -> Metadata {
     Metadata {
         name: "run".to_string(),

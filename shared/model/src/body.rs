@@ -323,25 +323,32 @@ impl Body {
         }
     }
 
-    /// The joints' state, torques and estimated masses (zeros for the planar arm, whose
-    /// estimates are `theta`).
+    /// The joints' state and estimated masses before this tick's control (zeros for the planar
+    /// arm, whose estimates are `theta`); `with_torques` adds what the control commanded.
     pub fn report(&self) -> ArmReport {
         match self {
             Body::Planar(_) => ArmReport::default(),
             Body::Chain(c) => {
                 let mut report = ArmReport {
                     joints: c.plant.q().len() as u32,
-                    clamped: c.limits.clamped(),
                     ..ArmReport::default()
                 };
                 fill(&mut report.q, c.plant.q());
-                fill(&mut report.torque, c.tau.as_slice());
                 for (i, body) in c.law.parameters().chunks_exact(10).enumerate() {
                     report.masses[i] = body[0];
                 }
                 report
             }
         }
+    }
+
+    /// `report` with this tick's joint torques as commanded and clamped (after `advance`).
+    pub fn with_torques(&self, mut report: ArmReport) -> ArmReport {
+        if let Body::Chain(c) = self {
+            report.clamped = c.limits.clamped();
+            fill(&mut report.torque, c.tau.as_slice());
+        }
+        report
     }
 }
 

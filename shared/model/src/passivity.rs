@@ -5,7 +5,7 @@
 
 use crate::controller::Side;
 use crate::signals::{
-    Bilateral, Kinematics, PassivityReport, SentEnergy, TaskVector, translation, translational,
+    Bilateral, Kinematics, PassivityReport, SentEnergy, TaskVector, tip_damping, translation,
 };
 
 /// Drift compensation gain `K_δ` of (P9), 1/s: the virtual master returns to the master position
@@ -170,14 +170,11 @@ impl Tdpa {
                         damping: TaskVector::zeros(),
                     }
                 } else {
-                    // (P12): no kinematic coupling to old samples; the hand meets a damper,
-                    // on the tip's translation only: N·s/m is no gain for its rotation, and a
-                    // chain's wrist, a hundred times lighter, would be made unstable by it at
-                    // a 1 ms tick.
+                    // (P12): no kinematic coupling to old samples; the hand meets a damper.
                     Passivated {
                         kinematics: None,
                         force: port.output,
-                        damping: translational(-local.v * MASTER_DAMPING),
+                        damping: tip_damping(&local.v, MASTER_DAMPING),
                     }
                 }
             }

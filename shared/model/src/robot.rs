@@ -15,8 +15,8 @@ use crate::passivity::Tdpa;
 use crate::plant::Plant;
 use crate::safety::{Guard, SafetyConfig};
 use crate::signals::{
-    ArmReport, Bilateral, Health, Kinematics, PassivityReport, TaskVector, Telemetry, Trip,
-    Validate,
+    Bilateral, Health, Kinematics, PassivityReport, TaskVector, Telemetry, Trip, Validate,
+    tip_damping,
 };
 
 /// The constant facts a robot is built from.
@@ -64,7 +64,8 @@ pub trait SideRules {
     fn index(&mut self, remote: &Bilateral) -> TaskVector;
     /// The offset this robot sends its partner, m.
     fn sent_index(&self) -> TaskVector;
-    /// The command of the safe state; `damping` is `-B_safe v(k)`, `local_force` the last
+    /// The command of the safe state; `damping` is `-B_safe v(k)` on the tip's translation
+    /// (`tip_damping`), `local_force` the last
     /// valid local force.
     fn safe_command(
         &mut self,
@@ -256,12 +257,12 @@ impl Robot {
                 .check(self.body.q(), limit, &local, &partner_x, age);
         }
         let theta = self.body.theta();
-        // q(k) and the estimates this tick's control uses, as `theta`; the torque is known
-        // once the body has commanded it.
-        let at_start = self.body.report();
+        // q(k) and the estimates this tick's control uses, as `theta`; the torques are added
+        // once the body has commanded them.
+        let arm = self.body.report();
         // A partner in its safe state is not tracked either.
         let safe = self.tripped.is_some() || self.safe || self.remote.safe;
-        let damping = -local.v * self.safe_damping;
+        let damping = tip_damping(&local.v, self.safe_damping);
         let mut extra = TaskVector::zeros();
         let mut command = if safe {
             self.body.rest();
@@ -316,11 +317,7 @@ impl Robot {
                 .passivity
                 .as_ref()
                 .map_or(PassivityReport::default(), Tdpa::report),
-            arm: ArmReport {
-                q: at_start.q,
-                masses: at_start.masses,
-                ..self.body.report()
-            },
+            arm: self.body.with_torques(arm),
         }
     }
 }

@@ -39,6 +39,14 @@ pub fn translational(v: TaskVector) -> TaskVector {
     TaskVector::new(v[0], v[1], v[2], 0.0, 0.0, 0.0)
 }
 
+/// A damper on the tip, `−b v` with `b` in N·s/m, on its translation only: N·s/m is no gain for
+/// an angular velocity, and a chain's wrist, a hundred times lighter than a link, is made
+/// unstable at a 1 ms tick by one (a Panda in its safe state at 20 N·s/m diverged within half a
+/// second). The safe state's damper and the passivity layer's (P12) are this one.
+pub fn tip_damping(v: &TaskVector, b: f64) -> TaskVector {
+    translational(-v * b)
+}
+
 /// What a robot reports of its tip at tick `k` (docs/model.md §3): base frame, SI units. The
 /// channels carry `Kinematics` of task vectors (the default); the planar arm's closed form works
 /// on `PlanarKinematics` and converts at its edge.

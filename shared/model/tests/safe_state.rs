@@ -1,5 +1,5 @@
 //! A chain robot in its safe state (docs/model.md §9.9): it holds its weight as its law knows it
-//! (`ĝ(q) = g(q; π̂)`) while the tip's damper stops it. With its estimates at the truth a Panda at
+//! (`ĝ(q) = g(q; π̂)`) while the tip's damper, on the translation, stops it. With its estimates at the truth a Panda at
 //! rest stays where it is; with half of them it sinks, under the half of its weight it does not
 //! know of.
 
@@ -8,8 +8,9 @@ use std::path::PathBuf;
 use teleop_model::body::{ArmSetup, Body, ChainSetup};
 use teleop_model::chain::Chain;
 use teleop_model::controller::Side;
-use teleop_model::gains::{ControllerConfig, InertiaMode};
-use teleop_model::signals::TaskVector;
+use teleop_model::gains::ControllerConfig;
+use teleop_model::safety::SafetyConfig;
+use teleop_model::signals::tip_damping;
 use teleop_model::task::{
     ChainControllerConfig, ParameterBounds, Posture, TaskGains, TaskKind, rates_per_kind,
 };
@@ -27,21 +28,8 @@ fn body(scale: f64) -> Body {
     let estimates: Vec<f64> = chain.parameters().iter().map(|p| scale * p).collect();
     let controller = ChainControllerConfig {
         task: TaskKind::Translation,
-        gains: TaskGains {
-            alpha: 1.0,
-            kmv: 20.0,
-            ksv: 20.0,
-            kmp: 100.0,
-            ksp: 100.0,
-            c2: 0.2,
-            c3: 0.2,
-            inertia: InertiaMode::Adaptive,
-            lambda: 20.0,
-            kd: 300.0,
-            pd_kp: 1000.0,
-            pd_damping: 100.0,
-            orientation_length: 0.1,
-        },
+        // The gains do not act: a safe state commands no control law.
+        gains: TaskGains::from_config(&ControllerConfig::default()),
         posture: Posture {
             q0: Q0.to_vec(),
             kp: 400.0,
@@ -66,27 +54,36 @@ fn body(scale: f64) -> Body {
     )
 }
 
-/// How far the tip has moved after `ticks` of the safe state (its hold, no tip force).
-fn sink(mut body: Body, ticks: usize) -> f64 {
+/// How far the tip has moved after `ticks` of the safe state as a robot commands it: the hold
+/// and the tip's damper at the default `safety.safe_damping`, no contact. `None` once the state
+/// is no longer finite.
+fn sink(mut body: Body, ticks: usize) -> Option<f64> {
+    let b = SafetyConfig::default().safe_damping;
     let start = body.sense().x;
     for _ in 0..ticks {
         body.rest();
-        body.advance(&TaskVector::zeros());
+        let damper = tip_damping(&body.sense().v, b);
+        body.advance(&damper);
     }
-    let end = body.sense().x;
-    (0..3)
-        .map(|i| (end[i] - start[i]).powi(2))
-        .sum::<f64>()
-        .sqrt()
+    let end = body.sense();
+    let finite = end.x.iter().chain(end.v.iter()).all(|e| e.is_finite());
+    finite.then(|| {
+        (0..3)
+            .map(|i| (end.x[i] - start[i]).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    })
 }
 
 #[test]
 fn a_panda_in_its_safe_state_holds_the_weight_its_law_knows() {
-    let known = sink(body(1.0), 500);
-    let half = sink(body(0.5), 500);
+    let known = sink(body(1.0), 500).expect("the held Panda stays finite");
     assert!(
         known < 1e-9,
         "with the true parameters the tip moved {known} m"
     );
+    // Sinking, it moves, and the damper stays stable on its wrist (a damper on the rotation
+    // too made this run diverge).
+    let half = sink(body(0.5), 500).expect("the sinking Panda stays finite");
     assert!(half > 0.01, "with half of them the tip moved only {half} m");
 }
