@@ -342,6 +342,9 @@ pub struct Supervision {
     first_safe: [Option<u64>; 2],
     /// `Event::StartAt`'s time, once it came.
     given_t0: Option<Nanos>,
+    /// A survivor's safe stop that came while a kill or crash this machine injected had not yet
+    /// shown as a death, and the time by which the death is to show (else it ends the run).
+    held: Option<(Outcome, Nanos)>,
 }
 
 impl Supervision {
@@ -376,6 +379,7 @@ impl Supervision {
             },
             first_safe: [None; 2],
             given_t0: None,
+            held: None,
         }
     }
 
@@ -436,9 +440,16 @@ impl Supervision {
             }
             Event::SafeStop { robot, tick, trip } => {
                 // Only a running run ends as a safe stop: in one that is ending, a death decided
-                // the outcome, and a survivor's safe stop is its reaction to it.
+                // the outcome, and a survivor's safe stop is its reaction to it. One that comes
+                // before the death of a process this machine killed (a starved supervisor reaps
+                // late) waits for the death, as long as a reaction may take.
                 if matches!(self.phase, Phase::Running { .. }) {
-                    self.stop(Outcome::SafeStop { tick, robot, trip }, out);
+                    let outcome = Outcome::SafeStop { tick, robot, trip };
+                    if self.dying() {
+                        self.held = Some((outcome, self.seen.at + self.rules.reaction_ns));
+                    } else {
+                        self.stop(outcome, out);
+                    }
                 }
             }
             Event::ChildExited {
@@ -558,6 +569,13 @@ impl Supervision {
             return;
         }
         self.inject(out);
+        if let Some((_, by)) = self.held
+            && at >= by
+            && let Some((outcome, _)) = self.held.take()
+        {
+            self.stop(outcome, out);
+            return;
+        }
         if p.recorded >= self.rules.ticks {
             self.stop(Outcome::Completed, out);
             return;
@@ -743,6 +761,11 @@ impl Supervision {
             });
             // `Restart` once the dead nodes are removed (`cleaned`).
             child.cleaning = Some(Cleaning { pid, report: None });
+            // A survivor that safe-stopped meanwhile ends the run all the same: it does not
+            // resume.
+            if let Some((outcome, _)) = self.held.take() {
+                self.stop(outcome, out);
+            }
             return;
         }
         let how = status.describe();
@@ -779,8 +802,19 @@ impl Supervision {
                 until: at + self.rules.reaction_ns,
             };
         }
+        // The death decided the run: a survivor's safe stop held for it was its reaction.
+        self.held = None;
         self.check_all_down(out);
         self.check_ending(out);
+    }
+
+    /// Whether a kill or crash this machine injected has not yet shown as a death.
+    fn dying(&self) -> bool {
+        self.rules.faults.iter().zip(&self.faults).any(|(p, s)| {
+            matches!(p.kind, FaultKind::Kill | FaultKind::Crash)
+                && s.injected.is_some()
+                && !s.seen_dead
+        })
     }
 
     /// The dead nodes of `process`'s incarnation `pid` are removed: its report entry goes out with
@@ -1528,6 +1562,51 @@ mod tests {
             reason(&out),
             "the operator process ended (killed by signal 9) at tick 700"
         );
+    }
+
+    /// A run without restarts whose operator is killed at tick 700: the machine, the time the
+    /// kill was sent.
+    fn operator_kill_sent_at_700() -> (Supervision, Nanos) {
+        let mut r = rules();
+        r.restart = false;
+        r.faults = vec![PlannedFault {
+            kind: FaultKind::Kill,
+            process: Process::Operator,
+            at_tick: 700,
+            duration_ns: None,
+        }];
+        let mut m = started(r);
+        let at = T0 + 700 * MS;
+        let out = feed(&mut m, progress(at, 700));
+        assert!(matches!(out[0], Action::Signal { .. }), "{out:?}");
+        (m, at)
+    }
+
+    #[test]
+    fn a_safe_stop_before_the_death_of_a_killed_process_waits_for_it() {
+        let stop = Event::SafeStop {
+            robot: "slave",
+            tick: 760,
+            trip: Trip::Watchdog,
+        };
+        // The starved supervisor drains the slave's watchdog before it reaps the operator.
+        let (mut m, at) = operator_kill_sent_at_700();
+        assert_eq!(stopped(&feed(&mut m, stop.clone())), None);
+        let out = died(&mut m, Process::Operator, PIDS[0], at + 60 * MS);
+        assert_eq!(ended(&out)[0].reaction, "stop the run");
+        assert_eq!(stopped(&out), None);
+        // Past the reaction time from the death, the death's outcome, not the safe stop's.
+        let out = feed(&mut m, progress(at + 290 * MS, 700));
+        assert_eq!(
+            reason(&out),
+            "the operator process ended (killed by signal 9) at tick 700"
+        );
+        // No death shows: the safe stop ends the run once a reaction's time has passed.
+        let (mut m, at) = operator_kill_sent_at_700();
+        assert_eq!(stopped(&feed(&mut m, stop)), None);
+        assert_eq!(stopped(&feed(&mut m, progress(at + 229 * MS, 700))), None);
+        let out = feed(&mut m, progress(at + 230 * MS, 700));
+        assert_eq!(stopped(&out).map(Outcome::word), Some("safe-stop"));
     }
 
     #[test]
