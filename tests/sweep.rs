@@ -89,6 +89,9 @@ fn a_small_grid_writes_its_rows_summary_and_figures() {
         "dissipated_energy",
         "drift_master",
         "drift_slave",
+        "follow_ratio",
+        "felt_force_error",
+        "felt_force_shift_ticks",
         "sim_args",
     ] {
         assert!(header.iter().any(|h| h == column), "no column {column}");
@@ -118,6 +121,13 @@ fn a_small_grid_writes_its_rows_summary_and_figures() {
     // 100 N pull drive the proposed master out of its workspace on the first negative half-wave.
     assert_eq!(rows[0]["outcome"], "completed");
     assert!(rows[0]["force_error_rms"].parse::<f64>().unwrap() > 0.0);
+    // At 0 ms the proposed controller is transparent: the slave follows the hand's motion whole
+    // and the master renders the contact force (the shift window is 0 ms wide, so s = 0).
+    let follow: f64 = rows[0]["follow_ratio"].parse().unwrap();
+    assert!((follow - 1.0).abs() < 1e-3, "{follow}");
+    let felt: f64 = rows[0]["felt_force_error"].parse().unwrap();
+    assert!(felt < 0.1, "{felt}");
+    assert_eq!(rows[0]["felt_force_shift_ticks"], "0");
     assert_eq!(rows[2]["outcome"], "safe-stop");
     assert_eq!(rows[2]["stop_trip"], "workspace");
     assert!(!rows[2]["stop_tick"].is_empty());

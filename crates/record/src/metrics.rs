@@ -2,6 +2,7 @@
 //! error `x_m - x_s` and the force error `f_h - f_e`; `delay` adds the figures of a delayed run.
 
 pub mod delay;
+pub mod feel;
 
 use serde::{Deserialize, Serialize};
 use teleop_model::signals::PassivityReport;
@@ -9,6 +10,7 @@ use teleop_scenario::Scenario;
 
 use crate::trace::{TASK, TraceRow, TraceShape};
 pub use delay::{DelayAccumulator, DelayMetrics};
+pub use feel::{Feel, FeelAccumulator};
 
 /// One figure per task coordinate of the trace (two for the planar arm, three or six for a URDF
 /// arm's task), written as a JSON array of that length.
@@ -82,6 +84,73 @@ impl TryFrom<Vec<f64>> for Axes {
 
 impl From<Axes> for Vec<f64> {
     fn from(a: Axes) -> Vec<f64> {
+        a.as_slice().to_vec()
+    }
+}
+
+/// A figure per task coordinate that an axis may lack (a ratio over a motion that did not
+/// happen, an error over a contact never made): a JSON array with `null` there.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(
+    try_from = "Vec<T>",
+    into = "Vec<T>",
+    bound = "T: Copy + Default + Serialize + serde::de::DeserializeOwned"
+)]
+pub struct PerAxis<T: Copy + Default> {
+    values: [T; TASK],
+    len: usize,
+}
+
+impl<T: Copy + Default> PerAxis<T> {
+    /// `len` axes, each `T::default()`.
+    pub fn none(len: usize) -> Self {
+        assert!(len <= TASK, "at most {TASK} axes");
+        PerAxis {
+            values: [T::default(); TASK],
+            len,
+        }
+    }
+
+    /// The figures, one per axis.
+    pub fn as_slice(&self) -> &[T] {
+        &self.values[..self.len]
+    }
+}
+
+/// The planar arm's two.
+impl<T: Copy + Default> Default for PerAxis<T> {
+    fn default() -> Self {
+        PerAxis::none(2)
+    }
+}
+
+impl<T: Copy + Default> std::ops::Index<usize> for PerAxis<T> {
+    type Output = T;
+    fn index(&self, i: usize) -> &T {
+        &self.as_slice()[i]
+    }
+}
+
+impl<T: Copy + Default> std::ops::IndexMut<usize> for PerAxis<T> {
+    fn index_mut(&mut self, i: usize) -> &mut T {
+        &mut self.values[..self.len][i]
+    }
+}
+
+impl<T: Copy + Default> TryFrom<Vec<T>> for PerAxis<T> {
+    type Error = String;
+    fn try_from(v: Vec<T>) -> Result<Self, String> {
+        if v.is_empty() || v.len() > TASK {
+            return Err(format!("1 to {TASK} axes, got {}", v.len()));
+        }
+        let mut axes = PerAxis::none(v.len());
+        axes.values[..v.len()].copy_from_slice(&v);
+        Ok(axes)
+    }
+}
+
+impl<T: Copy + Default> From<PerAxis<T>> for Vec<T> {
+    fn from(a: PerAxis<T>) -> Vec<T> {
         a.as_slice().to_vec()
     }
 }

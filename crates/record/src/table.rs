@@ -91,6 +91,27 @@ pub fn metrics_table(metrics: &RunMetrics) -> Table {
         1e3,
         "mm",
     );
+    let feel = &d.feel;
+    row(
+        "follow ratio, span of x_s / span of x_m".into(),
+        feel.follow_ratio.as_slice().to_vec(),
+        1.0,
+        "1",
+    );
+    row(
+        "felt-force error, −f_m(k) against f_e(k+s)".into(),
+        feel.felt_force_error.as_slice().to_vec(),
+        1.0,
+        "1",
+    );
+    let mut cells = vec!["felt-force error's shift s (ticks)".to_string()];
+    cells.extend(
+        feel.felt_force_shift_ticks
+            .as_slice()
+            .iter()
+            .map(|s| s.map(|s| s.to_string()).unwrap_or_default()),
+    );
+    t.add_row(cells);
     t
 }
 

@@ -1,4 +1,4 @@
-//! The study's figures, each as PNG and SVG: the tracking figures against the delay (one figure a
+//! The study's figures, each as PNG and SVG: the tracking and feel figures against the delay (one figure a
 //! condition — environment, loss, jitter, burst — one line a controller and passivity layer), and
 //! the stability region (delay × environment cells, completed or safe stop; one panel a controller).
 
@@ -50,14 +50,15 @@ fn err<E: std::fmt::Debug>(what: &str) -> impl Fn(E) -> anyhow::Error + '_ {
     move |e| anyhow!("drawing {what}: {e:?}")
 }
 
-/// One controller's line: per grid delay, the three figures of a completed run, or `None`
+/// One controller's line: per grid delay, the five figures of a completed run (NaN where a run
+/// has none: no contact, no motion), or `None`
 /// (a safe stop or refusal: the line breaks there, since a stopped run's errors are over a
 /// different stretch of time and would mislead).
 struct Line {
     label: String,
     color: RGBColor,
     dashed: bool,
-    points: Vec<(f64, Option<[f64; 3]>)>,
+    points: Vec<(f64, Option<[f64; 5]>)>,
 }
 
 struct TrackingFigure {
@@ -73,7 +74,7 @@ const LEGEND_COLUMNS: usize = 3;
 const LEGEND_ROW: u32 = 26;
 
 /// The three panels: which figure, its title, its y label.
-const TRACKING_PANELS: [(&str, &str); 3] = [
+const TRACKING_PANELS: [(&str, &str); 5] = [
     (
         "Position error RMS, x_m(k−D) − x_s(k), x1",
         "position error RMS (mm)",
@@ -83,6 +84,14 @@ const TRACKING_PANELS: [(&str, &str); 3] = [
         "force error RMS (N)",
     ),
     ("Peak contact force max |f_e|", "peak force (N)"),
+    (
+        "Follow ratio, span of x_s / span of x_m, x1 (1 is best)",
+        "follow ratio",
+    ),
+    (
+        "Felt-force error, −f_m(k) against f_e(k+s), best s, x1 (0 is best)",
+        "felt-force error",
+    ),
 ];
 
 impl Figure for TrackingFigure {
@@ -100,7 +109,7 @@ impl Figure for TrackingFigure {
         let body = root
             .titled(&self.title, ("sans-serif", 24))
             .map_err(err("the title"))?;
-        // One legend for the three panels, above them: inside a panel it would hide points.
+        // One legend for the panels, above them: inside a panel it would hide points.
         let (legend, body) = body.split_vertically(self.legend_height());
         self.legend(&legend)?;
         let panels = body.split_evenly((TRACKING_PANELS.len(), 1));
@@ -241,7 +250,7 @@ fn one_two_five(x: f64) -> String {
 }
 
 /// The runs of consecutive completed points of one metric.
-fn segments(points: &[(f64, Option<[f64; 3]>)], metric: usize) -> Vec<Vec<(f64, f64)>> {
+fn segments(points: &[(f64, Option<[f64; 5]>)], metric: usize) -> Vec<Vec<(f64, f64)>> {
     let mut out: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
     for &(x, v) in points {
         match v.map(|v| v[metric]).filter(|v| v.is_finite()) {
@@ -466,6 +475,8 @@ pub fn draw_all(
                     m.position_error_rms_aligned[0] * 1e3,
                     m.force_error_rms_aligned[0],
                     m.peak_contact_force,
+                    m.feel.follow_ratio[0].unwrap_or(f64::NAN),
+                    m.feel.felt_force_error[0].unwrap_or(f64::NAN),
                 ]),
                 _ => None,
             };

@@ -57,6 +57,12 @@ pub struct Row {
     pub min_energy: Option<f64>,
     /// Energy the passivity layer dissipated, both robots, J.
     pub dissipated_energy: Option<f64>,
+    /// The slave's peak-to-peak motion over the master's on x1.
+    pub follow_ratio: Option<f64>,
+    /// The felt-force error on x1 (docs/delay.md §6): `−f_m` against the remote `f_e`.
+    pub felt_force_error: Option<f64>,
+    /// The shift of `f_e` that gave it, ticks.
+    pub felt_force_shift_ticks: Option<i64>,
     /// The master's drift at the end, m.
     pub drift_master: Option<f64>,
     /// The slave's drift at the end, m.
@@ -105,6 +111,9 @@ impl Row {
             peak_force: metrics.map(|m| m.peak_contact_force),
             min_energy: metrics.and_then(|m| m.min_observed_energy),
             dissipated_energy: metrics.and_then(|m| m.dissipated_energy),
+            follow_ratio: metrics.and_then(|m| m.feel.follow_ratio[0]),
+            felt_force_error: metrics.and_then(|m| m.feel.felt_force_error[0]),
+            felt_force_shift_ticks: metrics.and_then(|m| m.feel.felt_force_shift_ticks[0]),
             drift_master: metrics.and_then(|m| m.drift_at_end).map(|d| d.master),
             drift_slave: metrics.and_then(|m| m.drift_at_end).map(|d| d.slave),
             reason: ran.reason(),

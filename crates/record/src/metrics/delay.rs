@@ -9,6 +9,7 @@ use teleop_model::signals::PassivityReport;
 use teleop_scenario::{Channel, Scenario};
 
 use super::Axes;
+use super::feel::{Feel, FeelAccumulator};
 use crate::trace::{TASK, TraceRow, TraceShape};
 
 /// The configured delay of one channel, tick by tick: the sum of the `ticks` of the delay faults
@@ -155,6 +156,10 @@ pub struct DelayMetrics {
     pub dissipated_energy: Option<f64>,
     /// Each robot's position drift at the last tick, m.
     pub drift_at_end: Option<PerRobot>,
+    /// What the operator feels: follow ratio and felt-force error per axis (absent from a
+    /// summary written before they were).
+    #[serde(flatten, default)]
+    pub feel: Feel,
 }
 
 /// Builds `DelayMetrics` tick by tick, from rows in tick order.
@@ -168,6 +173,7 @@ pub struct DelayAccumulator {
     force: SquareSum,
     peak_force: f64,
     min_observed: Option<f64>,
+    feel: FeelAccumulator,
     /// The last tick's reports, master and slave.
     last: [PassivityReport; 2],
 }
@@ -194,6 +200,7 @@ impl DelayAccumulator {
         shape: TraceShape,
     ) -> Self {
         DelayAccumulator {
+            feel: FeelAccumulator::new(shape, force_delay.total(), position_delay.total()),
             x_m: Lagged::new(position_delay.total()),
             f_e: Lagged::new(force_delay.total()),
             position_delay,
@@ -222,6 +229,7 @@ impl DelayAccumulator {
         self.peak_force = self.peak_force.max(f[0].hypot(f[1]).hypot(f[2]));
         let lowest = master.observed.min(slave.observed);
         self.min_observed = Some(self.min_observed.map_or(lowest, |m| m.min(lowest)));
+        self.feel.push(row);
         self.last = [*master, *slave];
     }
 
@@ -240,6 +248,7 @@ impl DelayAccumulator {
                 master: master.drift,
                 slave: slave.drift,
             }),
+            feel: self.feel.finish(),
         }
     }
 }
