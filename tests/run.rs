@@ -134,6 +134,10 @@ fn two_pandas_behind_a_delay_with_tdpa_through_processes_equal_the_reference() {
             "run.duration_s=1.5",
             "--set",
             "controller.passivity=\"tdpa\"",
+            // No reserve: in 1.5 s the deficits stay within the default one, and this run is
+            // here to put the passivity controllers themselves through the processes.
+            "--set",
+            "controller.passivity_reserve_j=0",
             "--fault",
             "kind=delay,channel=slave/to-master,ticks=50,jitter_ticks=5",
         ],

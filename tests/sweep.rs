@@ -233,6 +233,8 @@ fn a_sweep_of_the_pandas_rows_equal_teleop_sim() {
     teleop()
         .args(["sweep", "delay", "scenarios/panda-wall.toml"])
         .args(["--set", "run.duration_s=0.5"])
+        // No reserve, so that the passivity controllers act within the half second.
+        .args(["--set", "controller.passivity_reserve_j=0"])
         .args(["--grid", "controller=proposed"])
         .args(["--grid", "passivity=off,tdpa"])
         .args(["--grid", "delay_ms=0,10"])

@@ -73,6 +73,9 @@ pub struct ControllerConfig {
     pub kind: ControllerKind,
     /// The passivity layer around the bilateral channel.
     pub passivity: Passivity,
+    /// The passivity layer's initial energy reserve at each port, J (docs/passivity.md §6,
+    /// (P13)): what a port may output beyond what its partner has reported putting in.
+    pub passivity_reserve_j: f64,
     /// `α`, 1/s.
     pub alpha: f64,
     /// `K_mv`, 1/s.
@@ -121,11 +124,17 @@ const PD_KP: f64 = 1000.0;
 /// The price is a heavy handle: the operator's force goes mostly into this damping.
 const PD_DAMPING: f64 = 1100.0;
 
+/// Default passivity reserve, J: above the one-tick lag's largest deficit at zero delay on the
+/// scenarios measured (`T P_max`: 13 mJ on the paper's, 73 mJ against the 10 kN/m wall,
+/// docs/passivity.md §6), so that at zero delay the layer has nothing to correct.
+pub const PASSIVITY_RESERVE_J: f64 = 0.1;
+
 impl Default for ControllerConfig {
     fn default() -> Self {
         ControllerConfig {
             kind: ControllerKind::Proposed,
             passivity: Passivity::Off,
+            passivity_reserve_j: PASSIVITY_RESERVE_J,
             alpha: 0.1,
             kmv: 1.0,
             ksv: 1.0,

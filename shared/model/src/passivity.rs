@@ -23,9 +23,12 @@ pub const MASTER_DAMPING: f64 = 200.0;
 /// (P5–P6): it switches the port's output off instead, which outputs no energy either.
 pub const GUARD: f64 = 1e-24;
 
-/// The energies of one port, J (P1–P2).
+/// The energies of one port, J (P1–P2, P13).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct PortEnergy {
+    /// The reserve (P13): the initial credit, plus what this robot's own damper absorbed (P14).
+    /// The port may output this much beyond what the other end reported putting in.
+    pub reserve: f64,
     /// `E_in(k) = T Σ max(P, 0)`: what entered the network here.
     pub input: f64,
     /// `E_out(k) = T Σ max(−P, 0)` of the power after the passivity controller: what left it
@@ -49,7 +52,8 @@ pub struct PortStep {
 impl PortEnergy {
     /// One tick of a port whose network output is `out` and whose conjugate, set by the
     /// termination, is `conjugate`; the power `P = out·conjugate` is positive into the network
-    /// (P3). `remote_input` is the newest `E_in` of the two-port's other end held (P4). A deficit
+    /// (P3). `remote_input` is the newest `E_in` of the two-port's other end held (P4), to which
+    /// the port's reserve is added (P13). A deficit
     /// is dissipated exactly by `out ← out + γ conjugate`, `γ = −E_obs / (T |conjugate|²)`: the
     /// `α` of a force output (P5) and the `β` of a velocity output (P6).
     pub fn step(
@@ -60,7 +64,8 @@ impl PortEnergy {
         period_s: f64,
     ) -> PortStep {
         let power = out.dot(&conjugate);
-        let observed = remote_input - self.output - period_s * (-power).max(0.0);
+        let available = remote_input + self.reserve;
+        let observed = available - self.output - period_s * (-power).max(0.0);
         let (out, dissipated) = if observed >= 0.0 {
             (out, 0.0)
         } else {
@@ -80,7 +85,7 @@ impl PortEnergy {
         self.dissipated += dissipated;
         PortStep {
             output: out,
-            observed: remote_input - self.output,
+            observed: available - self.output,
             dissipated,
         }
     }
@@ -121,13 +126,17 @@ pub struct Tdpa {
 }
 
 impl Tdpa {
-    /// The layer of the robot on `side`; `period_s` is `T`; `four_channel` as in [`Tdpa`].
-    pub fn new(side: Side, period_s: f64, four_channel: bool) -> Self {
+    /// The layer of the robot on `side`; `period_s` is `T`; `four_channel` as in [`Tdpa`];
+    /// `reserve_j` the port's initial credit (P13).
+    pub fn new(side: Side, period_s: f64, four_channel: bool, reserve_j: f64) -> Self {
         Tdpa {
             side,
             period_s,
             four_channel,
-            port: PortEnergy::default(),
+            port: PortEnergy {
+                reserve: reserve_j,
+                ..PortEnergy::default()
+            },
             remote_input: 0.0,
             drift: TaskVector::zeros(),
             correction: TaskVector::zeros(),
@@ -171,10 +180,15 @@ impl Tdpa {
                     }
                 } else {
                     // (P12): no kinematic coupling to old samples; the hand meets a damper.
+                    // (P14): what it absorbs this tick goes to the port's reserve.
+                    let damping = tip_damping(&local.v, MASTER_DAMPING);
+                    let absorbed = t * (-damping.dot(&local.v)).max(0.0);
+                    self.port.reserve += absorbed;
+                    self.observed += absorbed;
                     Passivated {
                         kinematics: None,
                         force: port.output,
-                        damping: tip_damping(&local.v, MASTER_DAMPING),
+                        damping,
                     }
                 }
             }
@@ -253,9 +267,8 @@ mod tests {
     #[test]
     fn a_port_with_energy_to_spare_passes_its_output_unchanged() {
         let mut port = PortEnergy {
-            input: 0.0,
             output: 0.4,
-            dissipated: 0.0,
+            ..PortEnergy::default()
         };
         // P = −100 · 0.2 = −20 W: 0.02 J out this tick, 0.1 J available.
         let s = port.step(0.5, xy(-100.0, 0.0), xy(0.2, 0.0), T);
@@ -271,9 +284,8 @@ mod tests {
         // α = 0.01 / (1e-3 · 0.25) = 40 N·s/m; f ← (−40, −20) + 40 (0.3, 0.4) = (−28, −4) N;
         // P = −28·0.3 − 4·0.4 = −10 W: the port outputs 0.01 J, exactly what it had.
         let mut port = PortEnergy {
-            input: 0.0,
             output: 0.4,
-            dissipated: 0.0,
+            ..PortEnergy::default()
         };
         let s = port.step(0.41, xy(-40.0, -20.0), xy(0.3, 0.4), T);
         assert!((s.output - xy(-28.0, -4.0)).norm() < 1e-9, "{s:?}");
@@ -289,14 +301,32 @@ mod tests {
         // E_obs = −0.003 J, β = 0.003 / (1e-3 · 2500) = 1.2e-3 m/(N·s),
         // v ← 0.1 + 1.2e-3 · (−50) = 0.04 m/s, P = −2 W.
         let mut port = PortEnergy {
-            input: 0.0,
             output: 0.4,
-            dissipated: 0.0,
+            ..PortEnergy::default()
         };
         let s = port.step(0.402, xy(0.1, 0.0), xy(-50.0, 0.0), T);
         assert!((s.output - xy(0.04, 0.0)).norm() < 1e-12, "{s:?}");
         assert!(close(s.dissipated, 0.003));
         assert!(close(port.output, 0.402));
+    }
+
+    #[test]
+    fn a_reserve_is_spent_before_the_passivity_controller_acts() {
+        // The force-output case above with 0.015 J of reserve: 0.025 J available, 0.02 J out.
+        let mut port = PortEnergy {
+            output: 0.4,
+            reserve: 0.015,
+            ..PortEnergy::default()
+        };
+        let s = port.step(0.41, xy(-40.0, -20.0), xy(0.3, 0.4), T);
+        assert_eq!(s.output, xy(-40.0, -20.0));
+        assert_eq!(s.dissipated, 0.0);
+        assert!(close(s.observed, 0.005), "{s:?}");
+        // The next tick the same output finds 0.005 J: the controller dissipates the rest.
+        let s = port.step(0.41, xy(-40.0, -20.0), xy(0.3, 0.4), T);
+        assert!(close(s.dissipated, 0.015), "{s:?}");
+        assert!(s.observed.abs() < 1e-15, "{s:?}");
+        assert!(close(port.output, 0.425));
     }
 
     #[test]
@@ -317,7 +347,7 @@ mod tests {
         assert!(s.observed >= 0.0);
     }
 
-    fn setup(side: Side, delay: usize) -> RobotSetup {
+    fn setup_with(side: Side, delay: usize, passivity: Passivity) -> RobotSetup {
         let arm = ArmModel::PAPER;
         let q0 = Vector2::new(30f64.to_radians(), 135f64.to_radians());
         RobotSetup {
@@ -327,7 +357,7 @@ mod tests {
             period_s: T,
             substeps: 4,
             controller: ControllerConfig {
-                passivity: Passivity::Tdpa,
+                passivity,
                 ..ControllerConfig::default()
             },
             safety: SafetyConfig::default(),
@@ -342,10 +372,20 @@ mod tests {
         ticks: u64,
         delay: usize,
         loss: f64,
+        check: impl FnMut(u64, &Robot, &Robot, [Health; 2]),
+    ) {
+        run_with(Passivity::Tdpa, ticks, delay, loss, check)
+    }
+
+    fn run_with(
+        passivity: Passivity,
+        ticks: u64,
+        delay: usize,
+        loss: f64,
         mut check: impl FnMut(u64, &Robot, &Robot, [Health; 2]),
     ) {
-        let mut master = Robot::new(&setup(Side::Master, delay));
-        let mut slave = Robot::new(&setup(Side::Slave, delay));
+        let mut master = Robot::new(&setup_with(Side::Master, delay, passivity));
+        let mut slave = Robot::new(&setup_with(Side::Slave, delay, passivity));
         let (xm0, xs0) = (master.sense().x, slave.sense().x);
         // The shared link model, as both drivers use it (docs/delay.md §1).
         let link = |stream| {
@@ -388,22 +428,56 @@ mod tests {
     #[test]
     fn the_channel_never_outputs_more_than_entered_it_over_a_delayed_lossy_run() {
         let mut acted = 0.0;
+        let mut refilled = false;
         run(4000, 50, 0.05, |k, master, slave, _| {
             let (m, s) = (master.passivity().unwrap(), slave.passivity().unwrap());
             let (pm, ps) = (m.port(), s.port());
             // What entered at one end and is not yet known at the other is in transit.
             let stored = (pm.input - s.remote_input()) + (ps.input - m.remote_input());
-            let balance = pm.input + ps.input - pm.output - ps.output - stored;
+            // (P15): out ≤ in + the reserves, over the two-port and at each end.
+            let balance =
+                pm.input + ps.input + pm.reserve + ps.reserve - pm.output - ps.output - stored;
             assert!(balance >= -1e-9, "tick {k}: {balance} J");
             assert!(stored >= -1e-12, "tick {k}: stored {stored} J");
             for (side, layer) in [("master", m), ("slave", s)] {
-                let observed = layer.remote_input() - layer.port().output;
+                let port = layer.port();
+                let observed = layer.remote_input() + port.reserve - port.output;
                 assert!(observed >= -1e-9, "tick {k}, {side}: E_obs {observed} J");
+                let reported = layer.report().observed;
+                assert!(close(reported, observed), "tick {k}, {side}: {reported} J");
             }
+            // Only the master's damper refills a reserve, and only while its samples are old.
+            assert_eq!(ps.reserve, crate::gains::PASSIVITY_RESERVE_J, "tick {k}");
+            refilled |= pm.reserve > crate::gains::PASSIVITY_RESERVE_J;
             acted = pm.dissipated + ps.dissipated;
         });
-        // The run did exercise the passivity controllers.
+        // The run did exercise the passivity controllers and the master's damper.
         assert!(acted > 0.0);
+        assert!(refilled);
+    }
+
+    /// With its reserve the layer is invisible at zero delay: the one-tick lag's deficit never
+    /// exceeds it, no passivity controller acts, and both robots move exactly as without it.
+    #[test]
+    fn at_zero_delay_the_reserve_leaves_the_robots_as_without_the_layer() {
+        let mut off = Vec::new();
+        run_with(Passivity::Off, 6000, 0, 0.0, |_, master, slave, _| {
+            off.push((master.sense().x, slave.sense().x));
+        });
+        run(6000, 0, 0.0, |k, master, slave, _| {
+            assert_eq!(
+                (master.sense().x, slave.sense().x),
+                off[k as usize],
+                "tick {k}"
+            );
+            for robot in [master, slave] {
+                assert_eq!(
+                    robot.passivity().unwrap().port().dissipated,
+                    0.0,
+                    "tick {k}"
+                );
+            }
+        });
     }
 
     /// Both robots check divergence under the layer too (the master's hand runs ahead of the

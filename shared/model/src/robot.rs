@@ -143,6 +143,7 @@ impl Robot {
                     setup.side,
                     setup.period_s,
                     setup.controller.kind == ControllerKind::Proposed,
+                    setup.controller.passivity_reserve_j,
                 )),
             },
             body,

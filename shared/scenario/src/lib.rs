@@ -702,6 +702,19 @@ mod tests {
     }
 
     #[test]
+    fn a_passivity_reserve_must_be_finite_and_not_negative() {
+        assert!(parse("", &["controller.passivity_reserve_j=0"]).is_ok());
+        for bad in ["-0.1", "inf", "nan"] {
+            let e = parse("", &[&format!("controller.passivity_reserve_j={bad}")]).unwrap_err();
+            assert_eq!(
+                e.key.as_deref(),
+                Some("controller.passivity_reserve_j"),
+                "{e}"
+            );
+        }
+    }
+
+    #[test]
     fn delays_and_bursts_are_bounded_by_the_run_and_the_link_buffer() {
         let fault = |rest: &str| format!("fault=[{{channel=\"master/to-slave\",{rest}}}]");
         let refused = |rest: &str, set: &[&str]| {

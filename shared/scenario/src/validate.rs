@@ -245,6 +245,7 @@ fn validate_controller(c: &Checker, k: &ControllerConfig) -> Check {
         ("controller.kd", k.kd),
         ("controller.pd_kp", k.pd_kp),
         ("controller.pd_damping", k.pd_damping),
+        ("controller.passivity_reserve_j", k.passivity_reserve_j),
     ] {
         c.non_negative(key, v)?;
     }
