@@ -387,3 +387,67 @@ fn more_failures_than_the_policy_allows_stop_the_run() {
     assert_eq!(ended(&s).len(), 2);
     assert_cleaned_up(&s);
 }
+
+/// Five stalls of the link, each five watchdogs long, in one run with recovery: each time both
+/// robots go to their safe state and come back, and the master's re-indexing offset returns to
+/// zero between stalls, so that the offsets do not add up (docs/faults.md, "Recovery"). Without
+/// the return the robots ended this run 77 mm apart; with it, 6 mm.
+#[test]
+fn five_stalls_with_recovery_leave_the_robots_together() {
+    use teleop_model::signals::Health;
+    let mut overrides = vec!["safety.recover=true".to_string()];
+    let stalls = [2.0, 5.0, 8.0, 11.0, 14.0];
+    for at in stalls {
+        for channel in ["master/to-slave", "slave/to-master"] {
+            overrides.push(format!(
+                "fault+={{kind=\"drop\",channel=\"{channel}\",probability=1.0,at_s={at},duration_s=0.1}}"
+            ));
+        }
+    }
+    let overrides: Vec<&str> = overrides.iter().map(String::as_str).collect();
+    let scenario = common::reference::shipped("paper-fig4", &overrides);
+    assert_eq!(scenario.safety.watchdog_ticks, 20);
+    let mut rows = Vec::new();
+    // Per robot, the ticks it entered its safe state and left it.
+    let mut entered = [Vec::new(), Vec::new()];
+    let mut left = [Vec::new(), Vec::new()];
+    let mut was_safe = [false; 2];
+    let outcome = teleop_reference::simulate_ticks(&scenario, |row, master, slave| {
+        rows.push(*row);
+        for (i, t) in [master, slave].into_iter().enumerate() {
+            let safe = t.health == Health::SafeState;
+            if safe && !was_safe[i] {
+                entered[i].push(row.tick);
+            }
+            if !safe && was_safe[i] {
+                left[i].push(row.tick);
+            }
+            was_safe[i] = safe;
+        }
+    });
+    assert_eq!(outcome, teleop_reference::Outcome::Completed);
+    assert_eq!(rows.len(), 20_000);
+    for i in 0..2 {
+        // Into the safe state a watchdog into each stall, out of it a watchdog after its end.
+        assert_eq!(entered[i].len(), 5, "robot {i}: {:?}", entered[i]);
+        assert_eq!(left[i].len(), 5, "robot {i}: {:?}", left[i]);
+        for (j, at) in stalls.iter().enumerate() {
+            let k = (at * 1000.0) as u64;
+            assert!(
+                (k..k + 100).contains(&entered[i][j]),
+                "robot {i}: {entered:?}"
+            );
+            assert!(
+                (k + 100..k + 200).contains(&left[i][j]),
+                "robot {i}: {left:?}"
+            );
+        }
+    }
+    let gap = |r: &teleop_record::trace::TraceRow| (r.x_m[0] - r.x_s[0]).hypot(r.x_m[1] - r.x_s[1]);
+    // The last second, six seconds after the last recovery: together within 20 mm.
+    let worst = rows[19_000..].iter().map(gap).fold(0.0, f64::max);
+    assert!(
+        worst < 0.02,
+        "|x_m - x_s| up to {worst} m in the last second"
+    );
+}

@@ -2,11 +2,13 @@
 //! `handle` (publish `master/handle`), `to_slave` (on `operator/force`, publish
 //! `master/to-slave`), `step` (on `slave/to-master`: control, integrate, telemetry).
 //!
-//! What is the master's own: after a recovery it re-indexes, as after a clutch, and sends the
-//! offset to the slave; its safe state is damping only; the hand's force pushes its plant.
+//! What is the master's own: after a recovery it re-indexes, as after a clutch, sends the offset
+//! to the slave and then returns it to zero at a bounded rate, so that recoveries do not add up;
+//! its safe state is damping only; the hand's force pushes its plant.
 
 use teleop_model::controller::Side;
 use teleop_model::link::Arrival;
+use teleop_model::passivity::{DRIFT_GAIN, DRIFT_SPEED};
 use teleop_model::robot::{ResumeState, Robot, SideRules};
 use teleop_model::signals::{Bilateral, Kinematics, TaskVector, Telemetry};
 use teleop_model::step::RobotTick;
@@ -21,9 +23,37 @@ pub struct Master {
 
 /// The master's re-indexing offset `x_m - x_s`, set when it leaves the safe state (zero until
 /// then): it tracks the slave's motion from there rather than lunge to where it went meanwhile.
-#[derive(Debug, Clone, Copy, Default)]
+/// The offset then returns to zero as the passivity layer's drift does (docs/faults.md,
+/// "Recovery"): `o ← o − T sat(K_δ o)`, at most `DRIFT_SPEED` a second on the translation and
+/// on the rotation each, so that master and slave meet again without a jump and the offsets of
+/// several recoveries do not add up.
+#[derive(Debug, Clone, Copy)]
 struct Clutch {
     offset: TaskVector,
+    period_s: f64,
+}
+
+impl Clutch {
+    fn new(period_s: f64) -> Clutch {
+        Clutch {
+            offset: TaskVector::zeros(),
+            period_s,
+        }
+    }
+
+    /// One tick of the offset's return to zero.
+    fn settle(&mut self) {
+        for part in [0, 3] {
+            let mut back = -self.offset.fixed_rows::<3>(part) * DRIFT_GAIN;
+            let speed = back.norm();
+            if speed > DRIFT_SPEED {
+                back *= DRIFT_SPEED / speed;
+            }
+            self.offset
+                .fixed_rows_mut::<3>(part)
+                .axpy(self.period_s, &back, 1.0);
+        }
+    }
 }
 
 impl SideRules for Clutch {
@@ -34,8 +64,13 @@ impl SideRules for Clutch {
 
     fn left_safe_state(&mut self) {}
 
+    /// This tick's offset; the next tick's is nearer zero.
     fn index(&mut self, _remote: &Bilateral) -> TaskVector {
-        self.offset
+        let now = self.offset;
+        if now != TaskVector::zeros() {
+            self.settle();
+        }
+        now
     }
 
     fn sent_index(&self) -> TaskVector {
@@ -62,7 +97,7 @@ impl Master {
     pub fn new(scenario: &Scenario) -> Self {
         Master {
             robot: Robot::new(&scenario.robot_setup(Side::Master)),
-            clutch: Clutch::default(),
+            clutch: Clutch::new(scenario.run.period_s()),
         }
     }
 
@@ -70,7 +105,7 @@ impl Master {
     pub fn resume(scenario: &Scenario, state: &ResumeState) -> Self {
         Master {
             robot: Robot::resume(&scenario.robot_setup(Side::Master), state),
-            clutch: Clutch::default(),
+            clutch: Clutch::new(scenario.run.period_s()),
         }
     }
 
