@@ -18,6 +18,7 @@ pub mod controller;
 pub mod gains;
 pub mod integrator;
 pub mod link;
+pub mod mediation;
 pub mod operator;
 pub mod passivity;
 pub mod pd;
