@@ -95,6 +95,11 @@ pub struct BodyInputs {
     pub remote_age: u64,
 }
 
+/// The rate at which a chain's safe state damps each joint, 1/s: `M̂_ii` times it is the joint's
+/// damping, so every joint's speed decays with a time constant of 50 ms whatever its inertia,
+/// and `T` times it, 0.02 at 1 kHz, is far inside what an explicit tick keeps stable (2).
+pub const REST_RATE: f64 = 20.0;
+
 /// The arm and its controller.
 #[derive(Debug, Clone)]
 #[expect(
@@ -285,18 +290,24 @@ impl Body {
 
     /// A safe state's joint torques this tick: for a chain, its weight as its law knows it,
     /// `ĝ(q) = g(q; π̂)` (the law's own parameters), so that the arm does not fall while the tip's
-    /// damper brings it to rest; none where `ĝ` is not finite (estimates gone bad). The planar
-    /// arm, in the horizontal plane, commands through the tip only.
+    /// damper brings it to rest, and a damper on every joint, `−REST_RATE M̂_ii q̇_i`, so that
+    /// the motions the tip does not show (the null space) stop too; none where they are not
+    /// finite (estimates gone bad). The planar arm, in the horizontal plane, commands through the
+    /// tip only.
     pub fn rest(&mut self) {
         if let Body::Chain(c) = self {
             let c = &mut **c;
-            let g =
-                c.plant
-                    .chain()
-                    .gravity_torques_with(&mut c.hold, c.law.parameters(), c.plant.q());
-            if g.iter().all(|t| t.is_finite()) {
-                c.tau.copy_from(g);
-            } else {
+            let (chain, q, qd) = (c.plant.chain(), c.plant.q(), c.plant.qd());
+            let pi = c.law.parameters();
+            // Each joint damped at a rate of its own inertia, `−REST_RATE M̂_ii q̇_i`: the tip's
+            // damper cannot see the motion of the null space (a Panda's elbow), which would
+            // otherwise go on in a safe state.
+            let m = chain.crba_with(&mut c.hold, pi, q);
+            for i in 0..c.tau.len() {
+                c.tau[i] = -REST_RATE * m[(i, i)] * qd[i];
+            }
+            c.tau += chain.gravity_torques_with(&mut c.hold, pi, q);
+            if !c.tau.iter().all(|t| t.is_finite()) {
                 c.tau.fill(0.0);
             }
         }

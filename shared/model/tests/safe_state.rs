@@ -5,12 +5,12 @@
 
 use std::path::PathBuf;
 
-use teleop_model::body::{ArmSetup, Body, ChainSetup};
+use teleop_model::body::{ArmSetup, Body, BodyInputs, ChainSetup};
 use teleop_model::chain::Chain;
 use teleop_model::controller::Side;
 use teleop_model::gains::ControllerConfig;
 use teleop_model::safety::SafetyConfig;
-use teleop_model::signals::tip_damping;
+use teleop_model::signals::{Kinematics, TaskVector, tip_damping};
 use teleop_model::task::{
     ChainControllerConfig, ParameterBounds, Posture, TaskGains, TaskKind, rates_per_kind,
 };
@@ -24,6 +24,11 @@ fn panda() -> Chain {
 
 /// A Panda at rest at `Q0` whose law starts from `scale` times the true parameters.
 fn body(scale: f64) -> Body {
+    body_adapting(scale, 1.0)
+}
+
+/// `body`, with the law's adaptation rates scaled by `rate`.
+fn body_adapting(scale: f64, rate: f64) -> Body {
     let chain = panda();
     let estimates: Vec<f64> = chain.parameters().iter().map(|p| scale * p).collect();
     let controller = ChainControllerConfig {
@@ -36,7 +41,7 @@ fn body(scale: f64) -> Body {
             kv: 40.0,
         },
         bounds: ParameterBounds::around(&estimates, 2.0, 0.2),
-        rates: rates_per_kind(chain.dof(), 1.0, 0.1, 0.01),
+        rates: rates_per_kind(chain.dof(), rate, 0.1 * rate, 0.01 * rate),
         estimates,
     };
     let setup = ArmSetup::Chain(Box::new(ChainSetup {
@@ -86,4 +91,55 @@ fn a_panda_in_its_safe_state_holds_the_weight_its_law_knows() {
     // too made this run diverge).
     let half = sink(body(0.5), 500).expect("the sinking Panda stays finite");
     assert!(half > 0.01, "with half of them the tip moved only {half} m");
+}
+
+/// A Panda stopped while it moves: the law pulls its tip 5 cm along x for 0.3 s (its posture task
+/// and the arm's dynamics stir the null space too), then the safe state holds it. Every joint
+/// comes to rest, the elbow's self-motion included, which the tip's damper alone cannot see.
+/// The law does not adapt here, so that the hold knows the true weight (an adapted `π̂` would
+/// leave the arm sinking slowly, as above).
+#[test]
+fn a_panda_stopped_in_motion_comes_to_rest_in_every_joint() {
+    let mut body = body_adapting(1.0, 0.0);
+    for _ in 0..300 {
+        let local = body.sense();
+        let remote = Kinematics {
+            x: local.x + TaskVector::x() * 0.05,
+            ..Kinematics::default()
+        };
+        let wrench = body.command(&BodyInputs {
+            local,
+            remote,
+            local_force: TaskVector::zeros(),
+            remote_force: TaskVector::zeros(),
+            remote_age: 0,
+        });
+        body.advance(&wrench);
+    }
+    let speed = |a: &[f64], b: &[f64]| {
+        a.iter()
+            .zip(b)
+            .map(|(a, b)| ((a - b) / 0.001).abs())
+            .fold(0.0, f64::max)
+    };
+    let q = |body: &Body| body.report().q.as_slice()[..7].to_vec();
+    let before = q(&body);
+    let b = SafetyConfig::default().safe_damping;
+    body.rest();
+    body.advance(&tip_damping(&body.sense().v, b));
+    let moving = speed(&q(&body), &before);
+    assert!(moving > 0.05, "the law moved it at {moving} rad/s only");
+    let mut last = q(&body);
+    for _ in 0..1000 {
+        last = q(&body);
+        body.rest();
+        let damper = tip_damping(&body.sense().v, b);
+        body.advance(&damper);
+    }
+    let resting = speed(&q(&body), &last);
+    // 5e-9 rad/s; with the tip's damper alone, 2e-3.
+    assert!(
+        resting < 1e-6,
+        "a joint still turns at {resting} rad/s after 1 s"
+    );
 }
