@@ -179,7 +179,8 @@ pub struct RoleArgs {
     /// A restarted process: the first tick it runs.
     #[arg(long)]
     pub resume_tick: Option<u64>,
-    /// A restarted robot: `x1,x2,v1,v2,θ1,θ2,θ3` as the run recorded them.
+    /// A restarted robot: `x1,x2,v1,v2,θ1,θ2,θ3` as the run recorded them, then a URDF arm's
+    /// `q1,…,qn`.
     #[arg(long, allow_hyphen_values = true)]
     pub resume_state: Option<String>,
     /// Lock its memory (`--rt`): locks end at exec, so the role takes them itself.

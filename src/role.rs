@@ -35,6 +35,8 @@ pub fn main(args: RoleArgs) -> Result<ExitCode> {
                 x: [at(0), at(1)],
                 v: [at(2), at(3)],
                 theta: [at(4), at(5), at(6)],
+                joints: s.len().saturating_sub(PLANAR_STATE),
+                q: std::array::from_fn(|i| at(PLANAR_STATE + i)),
             },
         }
     });
@@ -54,17 +56,22 @@ pub fn main(args: RoleArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// `x1,x2,v1,v2,θ1,θ2,θ3`.
+/// The values of `x1,x2,v1,v2,θ1,θ2,θ3`, before a URDF arm's joints.
+const PLANAR_STATE: usize = 7;
+
+/// `x1,x2,v1,v2,θ1,θ2,θ3`, then a URDF arm's `q1,…,qn` (n up to 7).
 fn parse_state(s: &str) -> Result<Vec<f64>, String> {
     let values: Vec<f64> = s
         .split(',')
         .map(|v| v.trim().parse::<f64>().map_err(|e| format!("`{v}`: {e}")))
         .collect::<Result<_, _>>()?;
-    if values.len() == 7 {
+    let most = PLANAR_STATE + teleop_model::signals::MAX_JOINTS;
+    if (PLANAR_STATE..=most).contains(&values.len()) {
         Ok(values)
     } else {
         Err(format!(
-            "expected 7 values x1,x2,v1,v2,θ1,θ2,θ3, got {}",
+            "expected x1,x2,v1,v2,θ1,θ2,θ3 and up to {} joints, {PLANAR_STATE} to {most} values, got {}",
+            teleop_model::signals::MAX_JOINTS,
             values.len()
         ))
     }
@@ -126,4 +133,19 @@ pub fn run(
         }
     };
     Ok(exit?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_resume_state_is_the_planar_seven_values_then_up_to_seven_joints() {
+        assert_eq!(parse_state("1,2,3,4,5,6,7").unwrap().len(), 7);
+        assert_eq!(parse_state("-1,2,3,4,5,6,7,0.1,0.2").unwrap().len(), 9);
+        assert_eq!(parse_state(&["0"; 14].join(",")).unwrap().len(), 14);
+        for bad in ["1,2,3,4,5,6", &["0"; 15].join(","), "1,2,3,4,5,6,x"] {
+            assert!(parse_state(bad).is_err(), "{bad}");
+        }
+    }
 }

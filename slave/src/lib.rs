@@ -173,4 +173,35 @@ mod tests {
         let sent = slave.to_master(Arrival::fresh(TaskVector::zeros())).index;
         assert_eq!(sent, -from_master.index);
     }
+
+    /// A restarted URDF slave resumes at the joints the run recorded, at rest and in its safe
+    /// state, not at its start pose.
+    #[test]
+    fn a_restarted_panda_resumes_at_its_recorded_joints() {
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/panda-wall.toml");
+        let scenario = Scenario::load(&path, &[]).unwrap();
+        let start = Slave::new(&scenario).tool().x;
+        let mut q = [0.0; teleop_model::signals::MAX_JOINTS];
+        let q0 = match &scenario.robot_setup(Side::Slave).arm {
+            teleop_model::body::ArmSetup::Chain(c) => c.q0.clone(),
+            _ => panic!("the Panda is a chain"),
+        };
+        q[..7].copy_from_slice(&q0);
+        q[0] += 0.2;
+        let state = ResumeState {
+            joints: 7,
+            q,
+            ..ResumeState::default()
+        };
+        let resumed = Slave::resume(&scenario, &state);
+        let tip = resumed.tool();
+        // Turned 0.2 rad about the base: the tip is elsewhere, at the same height, at rest.
+        assert!((tip.x - start).norm() > 0.05, "{} against {}", tip.x, start);
+        assert!((tip.x[2] - start[2]).abs() < 1e-12);
+        assert_eq!(tip.v, TaskVector::zeros());
+        // A state without joints (or of another arm) leaves it at its start.
+        let planar = Slave::resume(&scenario, &ResumeState::default());
+        assert_eq!(planar.tool().x, start);
+    }
 }

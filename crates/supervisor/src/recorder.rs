@@ -225,7 +225,7 @@ pub struct Recorder {
     site: bool,
     /// Per channel in `Channel::ALL` order: the last tick received.
     channel_tick: [Option<u64>; 8],
-    /// Per robot (master, slave): the last tip (x, v) and estimates recorded.
+    /// Per robot (master, slave): the last tip (x, v), estimates and joints recorded.
     pub last_robot: [teleop_model::robot::ResumeState; 2],
     /// Ticks whose rows can never complete (a process was down): skipped in the trace.
     skip: Vec<(u64, u64)>,
@@ -442,7 +442,7 @@ impl Recorder {
                 } else {
                     (row.x_s, row.v_s) = (s.x, s.v);
                 }
-                // What a restarted planar arm resumes from (a URDF arm resumes at its start).
+                // What a restarted planar arm resumes from (a URDF arm, from its `q` below).
                 (self.last_robot[r].x, self.last_robot[r].v) = ([s.x[0], s.x[1]], [s.v[0], s.v[1]]);
             }
         }
@@ -499,6 +499,10 @@ impl Recorder {
                 }
                 partial.passivity[r] = telemetry.passivity;
                 self.last_robot[r].theta = s.theta;
+                // What a restarted URDF arm resumes from (a valid sample holds at most 7).
+                let joints = (s.joints as usize).min(s.q.len());
+                self.last_robot[r].joints = joints;
+                self.last_robot[r].q[..joints].copy_from_slice(&s.q[..joints]);
                 self.health[r] = (s.health, s.trip);
                 let (Some(local), Some(remote)) = (
                     spec.producer.input(Carries::Force),

@@ -628,6 +628,7 @@ fn resume_args(process: Process, from_tick: u64, recorder: &Recorder) -> Vec<Str
             s.x.iter()
                 .chain(&s.v)
                 .chain(&s.theta)
+                .chain(&s.q[..s.joints])
                 .map(|v| v.to_string())
                 .collect();
         // One argument with `=`: a negative first value must not read as a flag.

@@ -207,6 +207,14 @@ impl Body {
         }
     }
 
+    /// A chain's plant (`None` for the planar arm).
+    pub fn chain_plant_mut(&mut self) -> Option<&mut ChainPlant> {
+        match self {
+            Body::Planar(_) => None,
+            Body::Chain(c) => Some(&mut c.plant),
+        }
+    }
+
     /// The planar body, for what only the closed form has (a restart's inverse kinematics).
     pub fn planar_mut(&mut self) -> Option<&mut PlanarBody> {
         match self {

@@ -54,6 +54,17 @@ impl ChainPlant {
         plant
     }
 
+    /// Puts the arm at `q`, at rest, as a plant just made there (a restarted process resumes
+    /// so).
+    pub fn reset_to(&mut self, q: &[f64]) {
+        let n = self.chain.dof();
+        assert_eq!(q.len(), n, "q for {n} joints");
+        self.state.fill(0.0);
+        self.state.rows_mut(0, n).copy_from_slice(q);
+        self.qdd.fill(0.0);
+        self.measure();
+    }
+
     /// The true arm.
     pub fn chain(&self) -> &Chain {
         &self.chain

@@ -51,6 +51,10 @@ pub struct ResumeState {
     pub v: [f64; 2],
     /// Estimates.
     pub theta: [f64; 3],
+    /// A URDF arm's joints: how many entries of `q` hold one (0 for the planar arm).
+    pub joints: usize,
+    /// A URDF arm's `q`, rad (m for a prismatic joint), root first: where it resumes, at rest.
+    pub q: [f64; crate::signals::MAX_JOINTS],
 }
 
 /// The rules in which master and slave differ, implemented by their crates.
@@ -154,8 +158,8 @@ impl Robot {
     /// and estimates `theta`. It starts in its safe state, holding where it is, and re-joins
     /// through the watchdog's recovery, so it never jumps to where its partner went meanwhile.
     ///
-    /// A chain arm has no closed-form inverse kinematics: it resumes at its start, at rest, with
-    /// `π̂(0)`, in its safe state all the same.
+    /// A chain arm resumes at the joints recorded (`state.q`), at rest, with `π̂(0)`, in its safe
+    /// state all the same; a state without its joints leaves it at its start.
     pub fn resume(setup: &RobotSetup, state: &ResumeState) -> Self {
         let mut robot = Robot::new(setup);
         if let (ArmSetup::Planar { model, q0 }, Some(body)) = (&setup.arm, robot.body.planar_mut())
@@ -171,6 +175,13 @@ impl Robot {
                 *body.plant_mut() = Plant::new_at(*model, q, qd, setup.period_s, setup.substeps);
             }
             body.controller_mut().set_theta(state.theta.into());
+        }
+        // A chain resumes where it was, at rest (its speed died with the process), with the
+        // estimates it started from: the recording keeps a body's mass, not its ten parameters.
+        if let (ArmSetup::Chain(chain), Some(plant)) = (&setup.arm, robot.body.chain_plant_mut())
+            && state.joints == chain.chain.dof()
+        {
+            plant.reset_to(&state.q[..state.joints]);
         }
         robot.safe = true;
         robot
