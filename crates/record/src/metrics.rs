@@ -13,83 +13,9 @@ pub use delay::{DelayAccumulator, DelayMetrics};
 pub use feel::{Feel, FeelAccumulator};
 
 /// One figure per task coordinate of the trace (two for the planar arm, three or six for a URDF
-/// arm's task), written as a JSON array of that length.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(try_from = "Vec<f64>", into = "Vec<f64>")]
-pub struct Axes {
-    values: [f64; TASK],
-    len: usize,
-}
-
-impl Axes {
-    /// `len` zeros.
-    pub fn zeros(len: usize) -> Axes {
-        assert!(len <= TASK, "at most {TASK} axes");
-        Axes {
-            values: [0.0; TASK],
-            len,
-        }
-    }
-
-    /// The figures, one per axis.
-    pub fn as_slice(&self) -> &[f64] {
-        &self.values[..self.len]
-    }
-
-    /// Each figure mapped by `f`.
-    pub fn map(&self, f: impl Fn(f64) -> f64) -> Axes {
-        let mut out = *self;
-        out.values[..self.len].iter_mut().for_each(|v| *v = f(*v));
-        out
-    }
-}
-
-/// The planar arm's two.
-impl Default for Axes {
-    fn default() -> Axes {
-        Axes::zeros(2)
-    }
-}
-
-impl<const N: usize> PartialEq<[f64; N]> for Axes {
-    fn eq(&self, other: &[f64; N]) -> bool {
-        self.as_slice() == other
-    }
-}
-
-impl std::ops::Index<usize> for Axes {
-    type Output = f64;
-    fn index(&self, i: usize) -> &f64 {
-        &self.as_slice()[i]
-    }
-}
-
-impl std::ops::IndexMut<usize> for Axes {
-    fn index_mut(&mut self, i: usize) -> &mut f64 {
-        &mut self.values[..self.len][i]
-    }
-}
-
-impl TryFrom<Vec<f64>> for Axes {
-    type Error = String;
-    fn try_from(v: Vec<f64>) -> Result<Axes, String> {
-        if v.is_empty() || v.len() > TASK {
-            return Err(format!("1 to {TASK} axes, got {}", v.len()));
-        }
-        let mut axes = Axes::zeros(v.len());
-        axes.values[..v.len()].copy_from_slice(&v);
-        Ok(axes)
-    }
-}
-
-impl From<Axes> for Vec<f64> {
-    fn from(a: Axes) -> Vec<f64> {
-        a.as_slice().to_vec()
-    }
-}
-
-/// A figure per task coordinate that an axis may lack (a ratio over a motion that did not
-/// happen, an error over a contact never made): a JSON array with `null` there.
+/// arm's task), written as a JSON array of that length; `PerAxis<Option<f64>>` where an axis may
+/// lack its figure (a ratio over a motion that did not happen, an error over a contact never
+/// made), `null` there.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(
     try_from = "Vec<T>",
@@ -101,9 +27,12 @@ pub struct PerAxis<T: Copy + Default> {
     len: usize,
 }
 
+/// The figures every axis has.
+pub type Axes = PerAxis<f64>;
+
 impl<T: Copy + Default> PerAxis<T> {
     /// `len` axes, each `T::default()`.
-    pub fn none(len: usize) -> Self {
+    pub fn of_default(len: usize) -> Self {
         assert!(len <= TASK, "at most {TASK} axes");
         PerAxis {
             values: [T::default(); TASK],
@@ -115,12 +44,32 @@ impl<T: Copy + Default> PerAxis<T> {
     pub fn as_slice(&self) -> &[T] {
         &self.values[..self.len]
     }
+
+    /// Each figure mapped by `f`.
+    pub fn map(&self, f: impl Fn(T) -> T) -> Self {
+        let mut out = *self;
+        out.values[..self.len].iter_mut().for_each(|v| *v = f(*v));
+        out
+    }
+}
+
+impl Axes {
+    /// `len` zeros.
+    pub fn zeros(len: usize) -> Axes {
+        Axes::of_default(len)
+    }
 }
 
 /// The planar arm's two.
 impl<T: Copy + Default> Default for PerAxis<T> {
     fn default() -> Self {
-        PerAxis::none(2)
+        PerAxis::of_default(2)
+    }
+}
+
+impl<T: Copy + Default + PartialEq, const N: usize> PartialEq<[T; N]> for PerAxis<T> {
+    fn eq(&self, other: &[T; N]) -> bool {
+        self.as_slice() == other
     }
 }
 
@@ -143,7 +92,7 @@ impl<T: Copy + Default> TryFrom<Vec<T>> for PerAxis<T> {
         if v.is_empty() || v.len() > TASK {
             return Err(format!("1 to {TASK} axes, got {}", v.len()));
         }
-        let mut axes = PerAxis::none(v.len());
+        let mut axes = PerAxis::of_default(v.len());
         axes.values[..v.len()].copy_from_slice(&v);
         Ok(axes)
     }

@@ -128,9 +128,9 @@ impl FeelAccumulator {
     /// The figures of the rows taken in.
     pub fn finish(&self) -> Feel {
         let mut feel = Feel {
-            follow_ratio: PerAxis::none(self.task),
-            felt_force_error: PerAxis::none(self.task),
-            felt_force_shift_ticks: PerAxis::none(self.task),
+            follow_ratio: PerAxis::of_default(self.task),
+            felt_force_error: PerAxis::of_default(self.task),
+            felt_force_shift_ticks: PerAxis::of_default(self.task),
         };
         for i in 0..self.task {
             let master = self.span_m[i].1 - self.span_m[i].0;
