@@ -3,6 +3,7 @@
 
 pub mod delay;
 pub mod feel;
+mod ring;
 
 use serde::{Deserialize, Serialize};
 use teleop_model::signals::PassivityReport;

@@ -10,6 +10,7 @@ use teleop_scenario::{Channel, Scenario};
 
 use super::Axes;
 use super::feel::{Feel, FeelAccumulator};
+use super::ring::Ring;
 use crate::trace::{TASK, TraceRow, TraceShape};
 
 /// The configured delay of one channel, tick by tick: the sum of the `ticks` of the delay faults
@@ -59,26 +60,25 @@ impl ConfiguredDelay {
     }
 }
 
-/// A per-axis signal's last `len` values by tick, to read `s(k - D)` back.
+/// A per-axis signal's last values by tick, to read `s(k - D)` back.
 #[derive(Debug, Clone)]
 struct Lagged {
     /// The tick-0 value: what a consumer holds while `k < D` (the link hands it the first
     /// sample then), so the alignment before the first delayed sample matches what it tracks.
     first: Option<[f64; TASK]>,
-    ring: Vec<Option<(u64, [f64; TASK])>>,
+    ring: Ring,
 }
 
 impl Lagged {
     fn new(most: u64) -> Self {
         Lagged {
             first: None,
-            ring: vec![None; most as usize + 1],
+            ring: Ring::new(most),
         }
     }
 
     fn push(&mut self, k: u64, v: [f64; TASK]) {
-        let len = self.ring.len() as u64;
-        self.ring[(k % len) as usize] = Some((k, v));
+        self.ring.push(k, v);
         self.first.get_or_insert(v);
     }
 
@@ -87,11 +87,7 @@ impl Lagged {
         if d > k {
             return self.first;
         }
-        let len = self.ring.len() as u64;
-        match self.ring[((k - d) % len) as usize] {
-            Some((tick, v)) if tick == k - d => Some(v),
-            _ => None,
-        }
+        self.ring.back(k, d).copied()
     }
 }
 

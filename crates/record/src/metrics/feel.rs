@@ -6,6 +6,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::PerAxis;
+use super::ring::Ring;
 use crate::trace::{TASK, TraceRow, TraceShape};
 
 /// The remote contact is on along an axis while `|f_e|` on it exceeds this, N (N·m).
@@ -27,35 +28,6 @@ pub struct Feel {
 
 /// Per axis `(Σ e², Σ f_e²)` of the felt-force error at one shift.
 type Sums = [(f64, f64); TASK];
-
-/// One signal's last values by tick, to pair `f_m` and `f_e` across a shift.
-#[derive(Debug, Clone)]
-struct Ring {
-    slots: Vec<Option<(u64, [f64; TASK])>>,
-}
-
-impl Ring {
-    fn new(most_back: u64) -> Ring {
-        Ring {
-            slots: vec![None; most_back as usize + 1],
-        }
-    }
-
-    fn push(&mut self, k: u64, v: [f64; TASK]) {
-        let len = self.slots.len() as u64;
-        self.slots[(k % len) as usize] = Some((k, v));
-    }
-
-    /// The value of tick `k − back`, if that row came (a trace may skip rows).
-    fn back(&self, k: u64, back: u64) -> Option<&[f64; TASK]> {
-        let tick = k.checked_sub(back)?;
-        let len = self.slots.len() as u64;
-        match &self.slots[(tick % len) as usize] {
-            Some((t, v)) if *t == tick => Some(v),
-            _ => None,
-        }
-    }
-}
 
 /// Builds `Feel` a row at a time, rows in tick order. Each shift's sums are taken in the order of
 /// the tick `k` of `f_m(k)`, so the figures equal those of the whole trace summed at the end.
