@@ -8,7 +8,7 @@
 
 use teleop_model::controller::Side;
 use teleop_model::link::Arrival;
-use teleop_model::passivity::{DRIFT_GAIN, DRIFT_SPEED};
+use teleop_model::passivity::drift_return;
 use teleop_model::robot::{ResumeState, Robot, SideRules};
 use teleop_model::signals::{Bilateral, Kinematics, TaskVector, Telemetry};
 use teleop_model::step::RobotTick;
@@ -24,9 +24,8 @@ pub struct Master {
 /// The master's re-indexing offset `x_m - x_s`, set when it leaves the safe state (zero until
 /// then): it tracks the slave's motion from there rather than lunge to where it went meanwhile.
 /// The offset then returns to zero as the passivity layer's drift does (docs/faults.md,
-/// "Recovery"): `o ← o − T sat(K_δ o)`, at most `DRIFT_SPEED` a second on the translation and
-/// on the rotation each, so that master and slave meet again without a jump and the offsets of
-/// several recoveries do not add up.
+/// "Recovery"): `o ← o − T sat(K_δ o)` with the layer's own `drift_return`, so that master and
+/// slave meet again without a jump and the offsets of several recoveries do not add up.
 #[derive(Debug, Clone, Copy)]
 struct Clutch {
     offset: TaskVector,
@@ -43,16 +42,7 @@ impl Clutch {
 
     /// One tick of the offset's return to zero.
     fn settle(&mut self) {
-        for part in [0, 3] {
-            let mut back = -self.offset.fixed_rows::<3>(part) * DRIFT_GAIN;
-            let speed = back.norm();
-            if speed > DRIFT_SPEED {
-                back *= DRIFT_SPEED / speed;
-            }
-            self.offset
-                .fixed_rows_mut::<3>(part)
-                .axpy(self.period_s, &back, 1.0);
-        }
+        self.offset += drift_return(&self.offset) * self.period_s;
     }
 }
 

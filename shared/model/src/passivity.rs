@@ -23,6 +23,18 @@ pub const MASTER_DAMPING: f64 = 200.0;
 /// (P5–P6): it switches the port's output off instead, which outputs no energy either.
 pub const GUARD: f64 = 1e-24;
 
+/// The velocity that returns a drift `δ` to zero, `−sat(K_δ δ)` of (P9): at the gain
+/// `DRIFT_GAIN`, shortened to `DRIFT_SPEED` by the Euclidean norm when it is faster. Also how
+/// the master's re-indexing offset returns after a recovery.
+pub fn drift_return(drift: &TaskVector) -> TaskVector {
+    let mut back = -drift * DRIFT_GAIN;
+    let speed = back.norm();
+    if speed > DRIFT_SPEED {
+        back *= DRIFT_SPEED / speed;
+    }
+    back
+}
+
 /// The energies of one port, J (P1–P2, P13).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct PortEnergy {
@@ -195,10 +207,7 @@ impl Tdpa {
             Side::Slave => {
                 // (P9): drift compensation proposed to the velocity-output port (P6), ṽ_m
                 // against −f_e, P = −f_e·ṽ_m; the virtual master follows ṽ_m (P8, P10).
-                let mut back = -self.drift * DRIFT_GAIN;
-                if back.norm() > DRIFT_SPEED {
-                    back *= DRIFT_SPEED / back.norm();
-                }
+                let back = drift_return(&self.drift);
                 let port = self
                     .port
                     .step(self.remote_input, r.v + back, -*local_force, t);
