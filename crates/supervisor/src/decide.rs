@@ -1517,12 +1517,20 @@ mod tests {
     /// A run without restarts whose operator is killed at tick 700: the machine, the time of
     /// the death and what the death gave.
     fn operator_killed_at_700() -> (Supervision, Nanos, Vec<Action>) {
+        let (mut m, at, _) = no_restart_at_700(Vec::new());
+        let out = died(&mut m, Process::Operator, PIDS[0], at);
+        (m, at, out)
+    }
+
+    /// A run without restarts, with `faults` planned, at tick 700: the machine, the time, and
+    /// what it did then.
+    fn no_restart_at_700(faults: Vec<PlannedFault>) -> (Supervision, Nanos, Vec<Action>) {
         let mut r = rules();
         r.restart = false;
+        r.faults = faults;
         let mut m = started(r);
         let at = T0 + 700 * MS;
-        feed(&mut m, progress(at, 700));
-        let out = died(&mut m, Process::Operator, PIDS[0], at);
+        let out = feed(&mut m, progress(at, 700));
         (m, at, out)
     }
 
@@ -1567,17 +1575,12 @@ mod tests {
     /// A run without restarts whose operator is killed at tick 700: the machine, the time the
     /// kill was sent.
     fn operator_kill_sent_at_700() -> (Supervision, Nanos) {
-        let mut r = rules();
-        r.restart = false;
-        r.faults = vec![PlannedFault {
+        let (m, at, out) = no_restart_at_700(vec![PlannedFault {
             kind: FaultKind::Kill,
             process: Process::Operator,
             at_tick: 700,
             duration_ns: None,
-        }];
-        let mut m = started(r);
-        let at = T0 + 700 * MS;
-        let out = feed(&mut m, progress(at, 700));
+        }]);
         assert!(matches!(out[0], Action::Signal { .. }), "{out:?}");
         (m, at)
     }
