@@ -58,14 +58,14 @@ fn assert_interrupted(dir: &Path) -> u64 {
 fn a_killed_supervisor_leaves_a_folder_the_next_run_completes() {
     let dir = tempfile::tempdir().unwrap();
     let out = std::path::absolute(dir.path().join("run")).unwrap();
-    // Realtime, long enough that it is still going when killed; a 100-tick watchdog so that a
-    // stall of the shared machine does not end it first.
-    let mut supervisor = long_run(&out, 100, 120);
+    // Realtime, long enough that it is still going when killed; a one-second watchdog so that a
+    // stall of the loaded shared machine does not end it first.
+    let mut supervisor = long_run(&out, 1000, 120);
     // Killed once the latency log holds a second of every channel and two intervals more, so
     // that its rows were flushed at least once and there is a complete interval line besides
     // the one the test tears.
     let hlog = out.join("latency.hlog");
-    wait_for_intervals(&hlog, 2 + Channel::ALL.len());
+    wait_for_intervals(&mut supervisor, &out, 2 + Channel::ALL.len());
     let id = run_writing(&out).expect("the run records its folder in its iceoryx2 root");
     supervisor.0.kill().unwrap();
     supervisor.0.wait().unwrap();

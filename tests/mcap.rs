@@ -105,12 +105,13 @@ fn a_killed_supervisor_leaves_run_mcap_readable_to_its_last_chunk_and_recover_co
     let python = python();
     let dir = tempfile::tempdir().unwrap();
     let out = std::path::absolute(dir.path().join("run")).unwrap();
-    // Realtime, long enough that it is still going when killed; a 100-tick watchdog so that a
-    // stall of the shared machine does not end it first.
-    let mut supervisor = long_run(&out, 100, 120);
+    // Realtime, long enough that it is still going when killed; a one-second watchdog so that a
+    // stall of the loaded shared machine (100 ticks once ended a CI run early) does not end it
+    // first.
+    let mut supervisor = long_run(&out, 1000, 120);
     // Killed once two seconds of latency are in latency.hlog: run.mcap's chunks have been
     // ended (once a second) at least twice by then.
-    wait_for_intervals(&out.join("latency.hlog"), 2 * CHANNELS.len());
+    wait_for_intervals(&mut supervisor, &out, 2 * CHANNELS.len());
     let id = run_writing(&out).expect("the run records its folder in its iceoryx2 root");
     supervisor.0.kill().unwrap();
     supervisor.0.wait().unwrap();

@@ -6,7 +6,7 @@
 
 use std::collections::BTreeMap;
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 
 use base64::Engine;
@@ -57,10 +57,12 @@ impl Drop for Supervisor {
     }
 }
 
-/// Starts `teleop run` in the background: realtime for `duration_s`, into `out`, without plots or
-/// output, with a watchdog of `watchdog_ticks` so that a stall of the shared machine does not end
-/// it first.
+/// Starts `teleop run` in the background: realtime for `duration_s`, into `out`, without plots,
+/// with a watchdog of `watchdog_ticks` so that a stall of the shared machine does not end it
+/// first. Its output goes to `out` + `.log` beside the folder, so that a run that ended early
+/// can say why ([`wait_for_intervals`] shows it).
 pub fn long_run(out: &Path, watchdog_ticks: u32, duration_s: u32) -> Supervisor {
+    let log = std::fs::File::create(run_log(out)).unwrap();
     Supervisor(
         teleop()
             .args(["run", "--no-plots", "--mode", "realtime"])
@@ -70,11 +72,16 @@ pub fn long_run(out: &Path, watchdog_ticks: u32, duration_s: u32) -> Supervisor 
             .arg(format!("run.duration_s={duration_s}"))
             .arg("--out")
             .arg(out)
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
+            .stdout(log.try_clone().unwrap())
+            .stderr(log)
             .spawn()
             .unwrap(),
     )
+}
+
+/// Where [`long_run`] keeps the output of the run into `out`.
+fn run_log(out: &Path) -> std::path::PathBuf {
+    out.with_extension("log")
 }
 
 /// The run whose iceoryx2 root records `folder` as its run folder.
@@ -84,14 +91,20 @@ pub fn run_writing(folder: &Path) -> Option<u64> {
         .find(|&id| teleop_transport::stale::run_folder(id).as_deref() == Some(folder))
 }
 
-/// Waits (up to 120 s, a hang guard) until the interval log `hlog` holds `n` intervals (lines
-/// `Tag=…`, one a channel a second).
-pub fn wait_for_intervals(hlog: &Path, n: usize) {
+/// Waits (up to 120 s, a hang guard) until the interval log of the [`long_run`] into `out` holds
+/// `n` intervals (lines `Tag=…`, one a channel a second). A run that ends first fails the wait at
+/// once, with its exit status and its output.
+pub fn wait_for_intervals(run: &mut Supervisor, out: &Path, n: usize) {
+    let hlog = out.join("latency.hlog");
     wait_until(
         &format!("{n} latency intervals"),
         Duration::from_secs(120),
         || {
-            std::fs::read(hlog).is_ok_and(|log| {
+            if let Some(status) = run.0.try_wait().unwrap() {
+                let said = std::fs::read_to_string(run_log(out)).unwrap_or_default();
+                panic!("the run ended ({status}) before {n} latency intervals:\n{said}");
+            }
+            std::fs::read(&hlog).is_ok_and(|log| {
                 let intervals = log
                     .split(|&b| b == b'\n')
                     .filter(|l| l.starts_with(b"Tag="));
