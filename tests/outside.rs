@@ -195,5 +195,5 @@ fn taps_ctypes_structures_are_the_rust_layouts() {
         assert_eq!(fields, rust, "{}", layout.type_name);
         checked += 1;
     }
-    assert_eq!(checked, 5, "the header and the four channel payloads");
+    assert_eq!(checked, 6, "the header and the five channel payloads");
 }

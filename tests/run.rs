@@ -160,6 +160,51 @@ fn two_pandas_behind_a_delay_with_tdpa_through_processes_equal_the_reference() {
     assert_cleaned_up(&s);
 }
 
+/// Model-mediated teleoperation behind 50 ms each way against the wall: the slave's estimate
+/// crosses `slave/contact` with `slave/to-master`'s delay, and the master renders it, in the
+/// processes as in the reference.
+#[test]
+fn mediation_behind_a_delay_through_processes_equals_the_reference() {
+    let dir = tempfile::tempdir().unwrap();
+    let (sim, run, code) = sim_and_run(
+        dir.path(),
+        &[
+            "scenarios/hard-wall.toml",
+            "--set",
+            "run.duration_s=4",
+            "--set",
+            "controller.mediation=\"model\"",
+            "--fault",
+            "kind=delay,channel=master/to-slave,ticks=50",
+            "--fault",
+            "kind=delay,channel=slave/to-master,ticks=50",
+        ],
+    );
+    assert_eq!(code, 0);
+    let trace = std::fs::read_to_string(run.join("trace.csv")).unwrap();
+    assert_eq!(
+        trace,
+        std::fs::read_to_string(sim.join("trace.csv")).unwrap(),
+        "trace.csv of teleop run differs from teleop sim's"
+    );
+    let s = summary(&run);
+    assert_eq!(s.outcome, OutcomeKind::Completed);
+    assert!(s.reference().unwrap().equal);
+    let contact = &s.channels[&Channel::SlaveContact];
+    assert_eq!(contact.received, Some(4000), "{contact:?}");
+    assert_eq!(contact.rejected, Some(0), "{contact:?}");
+    // The second press is rendered: the master pushes the hand back while the slave, 50 ms
+    // later, presses the wall.
+    let rows = read_csv(&trace).unwrap();
+    let rendered = rows
+        .iter()
+        .zip(rows.iter().skip(50))
+        .filter(|(now, later)| now.tick > 3000 && now.f_m[0] < -5.0 && later.f_e[0] > 5.0)
+        .count();
+    assert!(rendered > 100, "{rendered} rendered ticks in contact");
+    assert_cleaned_up(&s);
+}
+
 #[test]
 fn a_safe_stop_through_processes_equals_the_reference() {
     let dir = tempfile::tempdir().unwrap();

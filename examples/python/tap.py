@@ -84,6 +84,17 @@ class BilateralSample(Layout):
     ]
 
 
+class ContactSample(Layout):
+    _fields_ = [
+        ("header", Header),
+        ("normal", F3),
+        ("offset", ctypes.c_double),
+        ("stiffness", ctypes.c_double),
+        ("damping", ctypes.c_double),
+        ("confidence", ctypes.c_double),
+    ]
+
+
 class TelemetrySample(Layout):
     _fields_ = [
         ("header", Header),
@@ -115,7 +126,8 @@ class TelemetrySample(Layout):
 
 
 PAYLOADS = {
-    t.type_name(): t for t in (KinematicsSample, ForceSample, BilateralSample, TelemetrySample)
+    t.type_name(): t
+    for t in (KinematicsSample, ForceSample, BilateralSample, ContactSample, TelemetrySample)
 }
 
 

@@ -10,7 +10,7 @@ use teleop_model::controller::Side;
 use teleop_model::link::Arrival;
 use teleop_model::passivity::drift_return;
 use teleop_model::robot::{ResumeState, Robot, SideRules};
-use teleop_model::signals::{Bilateral, Kinematics, TaskVector, Telemetry};
+use teleop_model::signals::{Bilateral, ContactEstimate, Kinematics, TaskVector, Telemetry};
 use teleop_model::step::RobotTick;
 use teleop_scenario::Scenario;
 
@@ -109,6 +109,12 @@ impl Master {
         self.robot.measure_force(f_h, self.clutch.sent_index())
     }
 
+    /// Before tick step 4: `slave/contact(k)`, the slave's contact estimate, rendered with
+    /// `controller.mediation` (ignored without).
+    pub fn take_contact(&mut self, contact: Arrival<ContactEstimate>) {
+        self.robot.take_contact(contact);
+    }
+
     /// Tick step 4: given `slave/to-master(k)`, compute `f_m(k)`, integrate to `k+1`.
     pub fn step(&mut self, from_slave: Arrival<Bilateral>) -> Telemetry {
         self.robot.step(from_slave, &mut self.clutch)
@@ -121,6 +127,9 @@ impl RobotTick for Master {
     }
     fn measure(&mut self, f_h: Arrival<TaskVector>) -> Bilateral {
         self.to_slave(f_h)
+    }
+    fn take_contact(&mut self, contact: Arrival<ContactEstimate>) {
+        Master::take_contact(self, contact);
     }
     fn step(&mut self, from_slave: Arrival<Bilateral>) -> Telemetry {
         Master::step(self, from_slave)

@@ -9,7 +9,7 @@
 use teleop_model::controller::Side;
 use teleop_model::link::Arrival;
 use teleop_model::robot::{ResumeState, Robot, SideRules};
-use teleop_model::signals::{Bilateral, Kinematics, TaskVector, Telemetry};
+use teleop_model::signals::{Bilateral, ContactEstimate, Kinematics, TaskVector, Telemetry};
 use teleop_model::step::RobotTick;
 use teleop_scenario::Scenario;
 
@@ -105,6 +105,12 @@ impl Slave {
         self.robot.measure_force(f_e, self.hold.sent_index())
     }
 
+    /// Tick step 3, after `to_master`: `slave/contact(k)`, its estimate of the contact it
+    /// touches (`None` without `controller.mediation`, and before a contact).
+    pub fn contact(&self) -> ContactEstimate {
+        self.robot.contact_estimate()
+    }
+
     /// Tick step 4: given `master/to-slave(k)`, compute `f_s(k)`, integrate to `k+1`.
     pub fn step(&mut self, from_master: Arrival<Bilateral>) -> Telemetry {
         self.robot.step(from_master, &mut self.hold)
@@ -117,6 +123,9 @@ impl RobotTick for Slave {
     }
     fn measure(&mut self, f_e: Arrival<TaskVector>) -> Bilateral {
         self.to_master(f_e)
+    }
+    fn contact(&self) -> ContactEstimate {
+        Slave::contact(self)
     }
     fn step(&mut self, from_master: Arrival<Bilateral>) -> Telemetry {
         Slave::step(self, from_master)

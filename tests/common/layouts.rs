@@ -2,9 +2,9 @@
 //! for the tests that hold docs/clients.md and tap.py's ctypes structures against them.
 
 use teleop_transport::payload::{
-    BilateralSample, ChannelStatus, ForceSample, Header, HopSample, KinematicsSample, LinkSample,
-    ReadySample, RecordedSample, RobotStatus, StartSample, StatusSample, TelemetrySample,
-    type_name_of,
+    BilateralSample, ChannelStatus, ContactSample, ForceSample, Header, HopSample,
+    KinematicsSample, LinkSample, ReadySample, RecordedSample, RobotStatus, StartSample,
+    StatusSample, TelemetrySample, type_name_of,
 };
 
 /// One struct as Rust has it: `type_name`, size, and per field (name, offset, size, type).
@@ -70,6 +70,14 @@ pub fn rust_layouts() -> Vec<Layout> {
             f,
             index,
             energy
+        }),
+        layout!(ContactSample {
+            header,
+            normal,
+            offset,
+            stiffness,
+            damping,
+            confidence
         }),
         layout!(TelemetrySample {
             header,

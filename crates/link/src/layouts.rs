@@ -1,8 +1,10 @@
-//! The wire layouts of the four payload types the link carries: each `#[repr(C)]` struct's
+//! The wire layouts of the five payload types the link carries: each `#[repr(C)]` struct's
 //! fields in order, checked against the struct at compile time (`layout_hash!`), so that a
 //! payload changed on one site and not the other is refused, never misread.
 
-use teleop_transport::payload::{BilateralSample, ForceSample, KinematicsSample, TelemetrySample};
+use teleop_transport::payload::{
+    BilateralSample, ContactSample, ForceSample, KinematicsSample, TelemetrySample,
+};
 
 macro_rules! with_header {
     ($ty:ty as $name:literal { $($rest:tt)* }) => {
@@ -42,6 +44,15 @@ pub const BILATERAL: u64 = with_header!(BilateralSample as "teleop::BilateralSam
     f: [f64; 6],
     index: [f64; 6],
     energy: f64,
+});
+
+/// `ContactSample`.
+pub const CONTACT: u64 = with_header!(ContactSample as "teleop::ContactSample" {
+    normal: [f64; 3],
+    offset: f64,
+    stiffness: f64,
+    damping: f64,
+    confidence: f64,
 });
 
 /// `TelemetrySample`.

@@ -26,8 +26,8 @@ use teleop_scenario::Channel;
 use teleop_scenario::topology::{Carries, LINK_FIGURES, LINK_HOPS, READY, SITE_READY, START};
 use teleop_transport::clock::monotonic_ns;
 use teleop_transport::payload::{
-    BilateralSample, ForceSample, HopSample, KinematicsSample, LinkSample, Payload, Pins,
-    PublisherId, READY_LINK, ReadySample, StartSample, TelemetrySample,
+    BilateralSample, ContactSample, ForceSample, HopSample, KinematicsSample, LinkSample, Payload,
+    Pins, PublisherId, READY_LINK, ReadySample, StartSample, TelemetrySample,
 };
 use teleop_transport::port::{Inbox, Outbox};
 use teleop_transport::service::{RECORDER_BUFFER, Session};
@@ -532,6 +532,7 @@ struct Outgoing {
     kinematics: Vec<Local<KinematicsSample>>,
     forces: Vec<Local<ForceSample>>,
     telemetry: Vec<Local<TelemetrySample>>,
+    contact: Vec<Local<ContactSample>>,
     /// Per channel (`Channel::ALL` order), the publisher of its samples from this site.
     wires: Vec<Wire>,
     buf: [u8; 512],
@@ -553,6 +554,7 @@ impl Outgoing {
         let local = |c: &Channel| site.processes().contains(&c.spec().producer);
         let mut hot = None;
         let (mut kinematics, mut forces, mut telemetry) = (Vec::new(), Vec::new(), Vec::new());
+        let mut contact = Vec::new();
         for c in Channel::ALL.iter().filter(|c| local(c)) {
             let c = *c;
             match c.spec().carries {
@@ -575,6 +577,11 @@ impl Outgoing {
                     iox.open_channel(c)?.quiet_subscriber(buffer)?,
                     layouts::TELEMETRY,
                 )),
+                Carries::Contact => contact.push(Local::new(
+                    c,
+                    iox.open_channel(c)?.quiet_subscriber(buffer)?,
+                    layouts::CONTACT,
+                )),
             }
         }
         Ok(Outgoing {
@@ -582,6 +589,7 @@ impl Outgoing {
             kinematics,
             forces,
             telemetry,
+            contact,
             wires: Channel::ALL
                 .into_iter()
                 .map(|c| declare(session, data_key(site, c)))
@@ -601,6 +609,7 @@ impl Outgoing {
         self.kinematics.iter_mut().for_each(|l| pin(l, pins));
         self.forces.iter_mut().for_each(|l| pin(l, pins));
         self.telemetry.iter_mut().for_each(|l| pin(l, pins));
+        self.contact.iter_mut().for_each(|l| pin(l, pins));
     }
 
     fn wait(&self, timeout_ns: u64) {
@@ -617,6 +626,10 @@ impl Outgoing {
             lost += d;
         };
         add(self.hot.send(&wires[self.hot.channel.index()], buf)?);
+        // Published beside the bilateral sample, for the same robot's next step.
+        for l in &mut self.contact {
+            add(l.send(&wires[l.channel.index()], buf)?);
+        }
         for l in &mut self.kinematics {
             add(l.send(&wires[l.channel.index()], buf)?);
         }
@@ -640,6 +653,7 @@ impl Outgoing {
             + self.kinematics.iter().map(|l| l.drops.dropped).sum::<u64>()
             + self.forces.iter().map(|l| l.drops.dropped).sum::<u64>()
             + self.telemetry.iter().map(|l| l.drops.dropped).sum::<u64>()
+            + self.contact.iter().map(|l| l.drops.dropped).sum::<u64>()
     }
 
     /// Warns of the drops not yet said, unless a warning was less than a second ago (`last`:
@@ -667,6 +681,7 @@ impl Outgoing {
         self.telemetry
             .iter()
             .for_each(|l| name(l.channel, &l.drops));
+        self.contact.iter().for_each(|l| name(l.channel, &l.drops));
         warn!(
             dropped = total - self.warned,
             total,
@@ -772,6 +787,7 @@ struct Incoming {
     forces: Vec<(Channel, Receiver<ForceSample>, Outbox<ForceSample>)>,
     bilateral: Vec<(Channel, Receiver<BilateralSample>, Outbox<BilateralSample>)>,
     telemetry: Vec<(Channel, Receiver<TelemetrySample>, Outbox<TelemetrySample>)>,
+    contact: Vec<(Channel, Receiver<ContactSample>, Outbox<ContactSample>)>,
     /// Messages that named no stream of the peer's.
     unknown: u64,
 }
@@ -784,6 +800,7 @@ impl Incoming {
             forces: Vec::new(),
             bilateral: Vec::new(),
             telemetry: Vec::new(),
+            contact: Vec::new(),
             unknown: 0,
         };
         for c in Channel::ALL.iter().filter(|c| remote(c)) {
@@ -809,6 +826,11 @@ impl Incoming {
                     Receiver::new(stream(c, layouts::TELEMETRY)),
                     iox.open_channel(c)?.publisher()?,
                 )),
+                Carries::Contact => me.contact.push((
+                    c,
+                    Receiver::new(stream(c, layouts::CONTACT)),
+                    iox.open_channel(c)?.publisher()?,
+                )),
             }
         }
         Ok(me)
@@ -826,6 +848,9 @@ impl Incoming {
             pins[c.index()] = o.id();
         }
         for (c, _, o) in &self.telemetry {
+            pins[c.index()] = o.id();
+        }
+        for (c, _, o) in &self.contact {
             pins[c.index()] = o.id();
         }
         pins
@@ -872,7 +897,8 @@ impl Incoming {
         let known = carry(&mut self.bilateral, channel, bytes, clock, now, report)?
             || carry(&mut self.kinematics, channel, bytes, clock, now, report)?
             || carry(&mut self.forces, channel, bytes, clock, now, report)?
-            || carry(&mut self.telemetry, channel, bytes, clock, now, report)?;
+            || carry(&mut self.telemetry, channel, bytes, clock, now, report)?
+            || carry(&mut self.contact, channel, bytes, clock, now, report)?;
         if !known {
             self.unknown += 1;
         }
@@ -890,6 +916,7 @@ impl Incoming {
         reset(&mut self.forces);
         reset(&mut self.bilateral);
         reset(&mut self.telemetry);
+        reset(&mut self.contact);
     }
 
     /// The counts of `LinkSample`.
@@ -908,6 +935,7 @@ impl Incoming {
         add(&self.forces, f);
         add(&self.bilateral, f);
         add(&self.telemetry, f);
+        add(&self.contact, f);
     }
 }
 

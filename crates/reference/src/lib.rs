@@ -5,7 +5,9 @@
 use teleop_environment::Environment;
 use teleop_master::Master;
 use teleop_model::link::Link;
-use teleop_model::signals::{Bilateral, Health, Kinematics, TaskVector, Telemetry, Trip};
+use teleop_model::signals::{
+    Bilateral, ContactEstimate, Health, Kinematics, TaskVector, Telemetry, Trip,
+};
 use teleop_operator::Operator;
 use teleop_scenario::{Channel, Scenario};
 use teleop_slave::Slave;
@@ -48,6 +50,8 @@ pub struct Tick {
     pub forces: [TaskVector; 2],
     /// `master/to-slave` and `slave/to-master`.
     pub bilateral: [Bilateral; 2],
+    /// `slave/contact`.
+    pub contact: ContactEstimate,
 }
 
 /// The reference run as a stepper: one tick per `step`, so that a caller can advance it beside
@@ -65,7 +69,7 @@ pub struct Simulation {
     outcome: Option<Outcome>,
 }
 
-/// The six links of the tick order, one per channel that carries a sample between two roles.
+/// The seven links of the tick order, one per channel that carries a sample between two roles.
 struct Links {
     handle: Link<Kinematics>,
     tool: Link<Kinematics>,
@@ -73,6 +77,7 @@ struct Links {
     environment_force: Link<TaskVector>,
     to_slave: Link<Bilateral>,
     to_master: Link<Bilateral>,
+    contact: Link<ContactEstimate>,
 }
 
 impl Simulation {
@@ -86,6 +91,7 @@ impl Simulation {
                 environment_force: scenario.link(Channel::EnvironmentForce),
                 to_slave: scenario.link(Channel::MasterToSlave),
                 to_master: scenario.link(Channel::SlaveToMaster),
+                contact: scenario.link(Channel::SlaveContact),
             },
             master: Master::new(scenario),
             slave: Slave::new(scenario),
@@ -123,7 +129,9 @@ impl Simulation {
         let to_master = self
             .slave
             .to_master(links.environment_force.deliver(k, f_e));
+        let contact = self.slave.contact();
         // 4. control and integration
+        self.master.take_contact(links.contact.deliver(k, contact));
         let tm = self.master.step(links.to_master.deliver(k, to_master));
         let ts = self.slave.step(links.to_slave.deliver(k, to_slave));
 
@@ -156,6 +164,7 @@ impl Simulation {
             tips: [handle, tool],
             forces: [f_h, f_e],
             bilateral: [to_slave, to_master],
+            contact,
         })
     }
 

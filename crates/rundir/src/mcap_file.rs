@@ -27,7 +27,8 @@ use serde_json::ser::{CharEscape, CompactFormatter, Formatter};
 use teleop_scenario::topology::{CHANNELS, Carries};
 use teleop_scenario::{Channel, Process, Scenario};
 use teleop_transport::payload::{
-    BilateralSample, ForceSample, Header, KinematicsSample, Payload, TelemetrySample, carried,
+    BilateralSample, ContactSample, ForceSample, Header, KinematicsSample, Payload,
+    TelemetrySample, carried,
 };
 
 use crate::frames::{self, ArmFrames};
@@ -280,6 +281,7 @@ fn payload_schema(carries: Carries) -> (String, Schema) {
         Carries::Force => schema_of::<ForceSample>(),
         Carries::Bilateral => schema_of::<BilateralSample>(),
         Carries::Telemetry => schema_of::<TelemetrySample>(),
+        Carries::Contact => schema_of::<ContactSample>(),
     };
     let kept = serde_json::to_value(KeptHeader::default()).expect("integers serialise");
     let kept = kept.as_object().expect("a struct is an object");
@@ -436,6 +438,9 @@ impl McapFile {
                     self.write_sample(channel, &sample, q.log_time)?;
                     self.write_links(channel, &sample, q.log_time)?;
                 }
+                Carries::Contact => {
+                    self.write_sample(channel, &read::<ContactSample>(b), q.log_time)?
+                }
             }
         }
         queue.clear();
@@ -549,6 +554,11 @@ impl McapFile {
                     let t = [&tick.master, &tick.slave][robot];
                     let mut s = TelemetrySample::from_telemetry(t);
                     s.header = header(0);
+                    self.sample(c, &s, ns)?;
+                }
+                Carries::Contact => {
+                    let (mut s, flags) = ContactSample::of(&tick.contact);
+                    s.header = header(flags);
                     self.sample(c, &s, ns)?;
                 }
             }

@@ -14,7 +14,8 @@ use teleop_scenario::{Channel, Process, Scenario};
 use teleop_transport::clock::monotonic_ns;
 use teleop_transport::payload::PublisherId;
 use teleop_transport::payload::{
-    BilateralSample, ForceSample, Header, HopSample, KinematicsSample, Payload, TelemetrySample,
+    BilateralSample, ContactSample, ForceSample, Header, HopSample, KinematicsSample, Payload,
+    TelemetrySample,
 };
 use teleop_transport::port::{Foreign, Inbox};
 use teleop_transport::service::{RECORDER_BUFFER, Session};
@@ -29,17 +30,22 @@ use teleop_reference::{Outcome, Simulation, stop_reason};
 use teleop_rundir::mcap_file::{ChannelLatency, LatencySecond, McapFile};
 
 /// The part of a row that `channel`'s sample fills: one bit per channel that feeds the trace.
-const fn part(channel: Channel) -> u8 {
-    1 << channel as u8
+const fn part(channel: Channel) -> u16 {
+    1 << channel as u16
 }
 
-/// Every part: a row is complete once each channel that feeds the trace has given its sample
-/// (the bilateral channels' contents are in the robots' own rows already).
-const COMPLETE: u8 = {
+/// Whether a channel's samples fill a part of the trace's rows: the bilateral channels'
+/// contents are in the robots' own rows already, and the contact estimate is not in the trace.
+const fn feeds_trace(carries: Carries) -> bool {
+    !matches!(carries, Carries::Bilateral | Carries::Contact)
+}
+
+/// Every part: a row is complete once each channel that feeds the trace has given its sample.
+const COMPLETE: u16 = {
     let mut all = 0;
     let mut i = 0;
     while i < CHANNELS.len() {
-        if !matches!(CHANNELS[i].carries, Carries::Bilateral) {
+        if feeds_trace(CHANNELS[i].carries) {
             all |= part(CHANNELS[i].channel);
         }
         i += 1;
@@ -62,6 +68,9 @@ macro_rules! each_inbox {
         for ($spec, $inbox) in $subs.telemetry.$iter() {
             $body;
         }
+        for ($spec, $inbox) in $subs.contact.$iter() {
+            $body;
+        }
     };
 }
 
@@ -72,6 +81,7 @@ struct Subscriptions {
     forces: Vec<(&'static ChannelSpec, Inbox<ForceSample>)>,
     bilateral: Vec<(&'static ChannelSpec, Inbox<BilateralSample>)>,
     telemetry: Vec<(&'static ChannelSpec, Inbox<TelemetrySample>)>,
+    contact: Vec<(&'static ChannelSpec, Inbox<ContactSample>)>,
     /// `LINK_HOPS`, on a site: the hops of its own bilateral samples, as the other site's link
     /// reported them.
     hops: Option<Inbox<HopSample>>,
@@ -87,6 +97,7 @@ impl Subscriptions {
                 Carries::Force => subs.forces.push((spec, quiet(session, c)?)),
                 Carries::Bilateral => subs.bilateral.push((spec, quiet(session, c)?)),
                 Carries::Telemetry => subs.telemetry.push((spec, quiet(session, c)?)),
+                Carries::Contact => subs.contact.push((spec, quiet(session, c)?)),
             }
         }
         Ok(subs)
@@ -100,8 +111,8 @@ impl Subscriptions {
     }
 
     /// Per channel: samples rejected as foreign, and the latest of them.
-    fn foreign(&self) -> [(u64, Option<Foreign>); 8] {
-        let mut out = [(0, None); 8];
+    fn foreign(&self) -> [(u64, Option<Foreign>); CHANNELS.len()] {
+        let mut out = [(0, None); CHANNELS.len()];
         each_inbox!(self, iter, |spec, inbox| out[spec.channel.index()] =
             (inbox.foreign, inbox.last_foreign));
         out
@@ -123,7 +134,7 @@ fn quiet<T: Payload>(session: &Session, channel: Channel) -> Result<Inbox<T>> {
 #[derive(Debug, Clone, Copy, Default)]
 struct Partial {
     row: TraceRow,
-    parts: u8,
+    parts: u16,
     master: Health,
     slave: Health,
     /// The robots' passivity reports (master, slave), for the delay metrics.
@@ -201,11 +212,11 @@ pub struct Recorder {
     /// Latency per channel, tagged in `Channel::ALL` order.
     pub latency: IntervalLog,
     /// Per channel counts, in `Channel::ALL` order.
-    pub counts: [ChannelCount; 8],
+    pub counts: [ChannelCount; CHANNELS.len()],
     /// Figures per process: operator, master, slave, environment.
     pub processes: [ProcessFigures; 4],
     /// Inputs held late, per channel, in `Channel::ALL` order.
-    pub late: [u64; 8],
+    pub late: [u64; CHANNELS.len()],
     /// The first row whose robot tripped, once it is complete.
     pub safe_stop: Option<SafeStop>,
     /// Per process: when the recorder last heard from it (CLOCK_MONOTONIC ns, 0: never).
@@ -215,16 +226,16 @@ pub struct Recorder {
     /// Per robot, its health at `first_safe` (safe state, or what tripped).
     pub first_unhealthy: [Option<Health>; 2],
     /// Samples rejected by validation at their consumer, per channel in `Channel::ALL` order.
-    pub rejected: [u64; 8],
+    pub rejected: [u64; CHANNELS.len()],
     /// Samples rejected as foreign at their consumer, per channel in `Channel::ALL` order.
-    pub foreign: [u64; 8],
+    pub foreign: [u64; CHANNELS.len()],
     /// `safety.recover`: whether a safe state ends the trace.
     pub recover: bool,
     /// One site of two (`teleop site`): rows a link's lost samples leave incomplete are given up
     /// as soon as they cannot complete.
     site: bool,
     /// Per channel in `Channel::ALL` order: the last tick received.
-    channel_tick: [Option<u64>; 8],
+    channel_tick: [Option<u64>; CHANNELS.len()],
     /// Per robot (master, slave): the last tip (x, v), estimates and joints recorded.
     pub last_robot: [teleop_model::robot::ResumeState; 2],
     /// Ticks whose rows can never complete (a process was down): skipped in the trace.
@@ -262,9 +273,9 @@ struct Told {
     /// When that was (CLOCK_MONOTONIC ns).
     given_up_at: u64,
     /// Per channel in `Channel::ALL` order: its consumer's validation rejections were said.
-    rejected: [bool; 8],
+    rejected: [bool; CHANNELS.len()],
     /// Per channel: its foreign samples were said.
-    foreign: [bool; 8],
+    foreign: [bool; CHANNELS.len()],
 }
 
 /// Rows given up again are said at most this often, ns.
@@ -320,16 +331,16 @@ impl Recorder {
             latency: IntervalLog::create(&dir.join("latency.hlog"), &tags)?,
             counts: Default::default(),
             processes: [(); 4].map(|_| ProcessFigures::new()),
-            late: [0; 8],
+            late: [0; CHANNELS.len()],
             safe_stop: None,
             last_heard: [0; 4],
             first_safe: [None; 2],
             first_unhealthy: [None; 2],
-            rejected: [0; 8],
-            foreign: [0; 8],
+            rejected: [0; CHANNELS.len()],
+            foreign: [0; CHANNELS.len()],
             recover,
             site,
-            channel_tick: [None; 8],
+            channel_tick: [None; CHANNELS.len()],
             last_robot: Default::default(),
             skip: Vec::new(),
             skipped: 0,
@@ -532,6 +543,15 @@ impl Recorder {
             // codes this build does not know, another run's samples) is the channel's count.
             self.rejected[spec.channel.index()] = inbox.rejected();
         }
+        for (spec, inbox) in &mut subs.contact {
+            // Consumed by the master, which reports no latency of it: the channel's histogram
+            // is the recorder's receipt, as for the telemetry channels.
+            while let Some((s, latency)) = inbox.try_receive()? {
+                self.log(spec.channel, &s)?;
+                self.book(spec, s.header(), now);
+                self.latency.record(spec.channel.index(), latency);
+            }
+        }
         // Last: the other site reports a hop before this site's link republishes the sample that
         // answers it, so a row completed in this pass has its hop in by now.
         if let Some(hops) = &mut subs.hops {
@@ -581,7 +601,7 @@ impl Recorder {
         let p = &mut self.window[i];
         p.row.tick = h.tick;
         p.row.t = h.tick as f64 * self.period_s;
-        if spec.carries != Carries::Bilateral {
+        if feeds_trace(spec.carries) {
             p.parts |= part(spec.channel);
         }
         Some(i)
@@ -592,7 +612,7 @@ impl Recorder {
     /// has delivered a later tick already. On a site a link carries each stream in order, so a
     /// sample it skipped (lost on the network, or while the other site's link restarted) never
     /// comes.
-    fn never_completes(&self, tick: u64, parts: u8) -> bool {
+    fn never_completes(&self, tick: u64, parts: u16) -> bool {
         Channel::ALL
             .into_iter()
             .filter(|&c| COMPLETE & part(c) != 0 && parts & part(c) == 0)
@@ -624,7 +644,7 @@ impl Recorder {
     fn robot_figures(
         log: &mut IntervalLog,
         figures: &mut ProcessFigures,
-        late: &mut [u64; 8],
+        late: &mut [u64; CHANNELS.len()],
         s: &TelemetrySample,
         own_latency: u64,
         [local, remote, telemetry]: [Channel; 3],
@@ -646,7 +666,7 @@ impl Recorder {
     }
 
     fn consumer_counts(
-        rejected: &mut [u64; 8],
+        rejected: &mut [u64; CHANNELS.len()],
         (first_safe, first_unhealthy): (&mut Option<u64>, &mut Option<Health>),
         s: &TelemetrySample,
         [local, remote]: [Channel; 2],
@@ -666,7 +686,7 @@ impl Recorder {
 
     /// Per channel in `Channel::ALL` order: foreign samples rejected, the most any subscriber
     /// did (the consumer's count, or the recorder's own), and the latest the recorder saw.
-    pub fn foreign_samples(&self) -> [(u64, Option<Foreign>); 8] {
+    pub fn foreign_samples(&self) -> [(u64, Option<Foreign>); CHANNELS.len()] {
         let mut out = self.subs.foreign();
         for (c, (n, _)) in out.iter_mut().enumerate() {
             *n = (*n).max(self.foreign[c]);

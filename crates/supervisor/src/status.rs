@@ -3,6 +3,7 @@
 //! A viewer reads only this, so watching a run costs its roles nothing.
 
 use anyhow::Result;
+use teleop_scenario::topology::CHANNELS;
 use teleop_scenario::{Mode, Process, Scenario};
 use teleop_transport::payload::{
     ChannelStatus, NEVER, RobotStatus, STATE_ENDED, STATE_RUNNING, STATE_STARTING, STATUS_FAULTS,
@@ -29,7 +30,7 @@ pub struct Status {
     /// CLOCK_MONOTONIC of the next publication, ns.
     next_ns: u64,
     /// Per channel, samples received at the last close of a second, and when that was.
-    received_at_second: [u64; 8],
+    received_at_second: [u64; CHANNELS.len()],
     second_ns: u64,
     /// Entries of the fault log already turned into lines.
     faults_seen: usize,
@@ -61,7 +62,7 @@ impl Status {
             outbox: service.publisher()?,
             sample,
             next_ns: now,
-            received_at_second: [0; 8],
+            received_at_second: [0; CHANNELS.len()],
             second_ns: now,
             faults_seen: 0,
         })

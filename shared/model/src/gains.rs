@@ -31,6 +31,19 @@ pub enum Passivity {
     Tdpa,
 }
 
+/// Whether the master renders a model of the remote contact (docs/mediation.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+pub enum Mediation {
+    /// The slave's force comes back over the channel (Lawrence's four channels).
+    #[default]
+    Off,
+    /// Model-mediated: the slave estimates the contact and sends the model on `slave/contact`;
+    /// the master renders it locally and sends its position only.
+    Model,
+}
+
 /// How the proposed controller forms `M̂`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -76,6 +89,8 @@ pub struct ControllerConfig {
     /// The passivity layer's initial energy reserve at each port, J (docs/passivity.md §6,
     /// (P13)): what a port may output beyond what its partner has reported putting in.
     pub passivity_reserve_j: f64,
+    /// Model-mediated teleoperation (docs/mediation.md), with the settings of `[mediation]`.
+    pub mediation: Mediation,
     /// `α`, 1/s.
     pub alpha: f64,
     /// `K_mv`, 1/s.
@@ -135,6 +150,7 @@ impl Default for ControllerConfig {
             kind: ControllerKind::Proposed,
             passivity: Passivity::Off,
             passivity_reserve_j: PASSIVITY_RESERVE_J,
+            mediation: Mediation::Off,
             alpha: 0.1,
             kmv: 1.0,
             ksv: 1.0,

@@ -370,6 +370,7 @@ mod tests {
                 ..ControllerConfig::default()
             },
             safety: SafetyConfig::default(),
+            mediation: crate::mediation::MediationConfig::default(),
             partner_delay_ticks: delay as u64,
         }
     }

@@ -9,14 +9,15 @@ use nalgebra::Vector2;
 
 use crate::body::{ArmSetup, Body, BodyInputs};
 use crate::controller::Side;
-use crate::gains::{ControllerConfig, ControllerKind, Passivity};
+use crate::gains::{ControllerConfig, ControllerKind, Mediation, Passivity};
 use crate::link::Arrival;
+use crate::mediation::{ContactEstimator, MediationConfig, ModelRenderer};
 use crate::passivity::Tdpa;
 use crate::plant::Plant;
 use crate::safety::{Guard, SafetyConfig};
 use crate::signals::{
-    Bilateral, Health, Kinematics, PassivityReport, TaskVector, Telemetry, Trip, Validate,
-    tip_damping,
+    Bilateral, ContactEstimate, Health, Kinematics, PassivityReport, TaskVector, Telemetry, Trip,
+    Validate, tip_damping, translation,
 };
 
 /// The constant facts a robot is built from.
@@ -36,6 +37,8 @@ pub struct RobotSetup {
     pub controller: ControllerConfig,
     /// Guard, watchdog and safe states.
     pub safety: SafetyConfig,
+    /// The contact estimator's and renderer's settings (used with `controller.mediation`).
+    pub mediation: MediationConfig,
     /// The bound of the delay on the channel from the partner, ticks
     /// (`Scenario::delay_bound_ticks`): how far back the guard keeps this robot's own tip, to
     /// compare the partner's samples with where this robot was when they were published.
@@ -104,14 +107,38 @@ pub struct Robot {
     tripped: Option<Trip>,
     /// The passivity layer around the bilateral channel (`controller.passivity`).
     passivity: Option<Tdpa>,
+    /// Model-mediated teleoperation's half on this side (`controller.mediation`).
+    mediation: Option<Mediating>,
+}
+
+/// Each side's half of model-mediated teleoperation (docs/mediation.md).
+#[derive(Debug, Clone)]
+enum Mediating {
+    /// The slave estimates the contact it touches from its own tip and `f_e`.
+    Estimate(ContactEstimator),
+    /// The master renders the newest valid estimate that reached it.
+    Render {
+        renderer: ModelRenderer,
+        held: ContactEstimate,
+    },
 }
 
 impl Robot {
     /// The robot of `setup`, at rest at its start.
     pub fn new(setup: &RobotSetup) -> Self {
+        let mediated = setup.controller.mediation == Mediation::Model;
+        // A mediated slave tracks the delayed master with gains of its own (docs/mediation.md).
+        let controller = match (mediated, setup.side) {
+            (true, Side::Slave) => ControllerConfig {
+                ksp: setup.mediation.tracking_kp,
+                ksv: setup.mediation.tracking_kv,
+                ..setup.controller.clone()
+            },
+            _ => setup.controller.clone(),
+        };
         let body = Body::new(
             &setup.arm,
-            &setup.controller,
+            &controller,
             setup.side,
             setup.period_s,
             setup.substeps,
@@ -149,6 +176,16 @@ impl Robot {
                     setup.controller.kind == ControllerKind::Proposed,
                     setup.controller.passivity_reserve_j,
                 )),
+            },
+            mediation: match (setup.controller.mediation, setup.side) {
+                (Mediation::Off, _) => None,
+                (Mediation::Model, Side::Slave) => {
+                    Some(Mediating::Estimate(ContactEstimator::new(setup.mediation)))
+                }
+                (Mediation::Model, Side::Master) => Some(Mediating::Render {
+                    renderer: ModelRenderer::new(setup.mediation),
+                    held: None,
+                }),
             },
             body,
         }
@@ -209,6 +246,10 @@ impl Robot {
         self.silent_local = match local_force.sample {
             Some(f) if f.is_valid() => {
                 self.local_force = f;
+                if let Some(Mediating::Estimate(estimator)) = &mut self.mediation {
+                    let tip = self.body.sense();
+                    estimator.update(&translation(&tip.x), &translation(&tip.v), &translation(&f));
+                }
                 local_force.overdue
             }
             Some(_) => self.silent_local.saturating_add(1),
@@ -222,6 +263,35 @@ impl Robot {
             safe: self.safe || self.tripped.is_some(),
             index,
             energy: self.passivity.as_ref().map(Tdpa::sent).unwrap_or_default(),
+        }
+    }
+
+    /// Step 3 at the slave with mediation: its contact estimate for `slave/contact`, after this
+    /// tick's `f_e` (`None` before a contact, and from a robot that estimates nothing).
+    pub fn contact_estimate(&self) -> ContactEstimate {
+        match &self.mediation {
+            Some(Mediating::Estimate(estimator)) => estimator.model(),
+            _ => None,
+        }
+    }
+
+    /// Before step 4 at the master with mediation: what `slave/contact` holds at tick `k`. A
+    /// valid estimate replaces the held one (the renderer decides when it may be felt); an
+    /// invalid one is ignored, and no new one keeps the last.
+    pub fn take_contact(&mut self, contact: Arrival<ContactEstimate>) {
+        if let (Some(Mediating::Render { held, .. }), Some(estimate)) =
+            (&mut self.mediation, contact.sample)
+            && estimate.is_valid()
+        {
+            *held = estimate;
+        }
+    }
+
+    /// The renderer's state, at a master with mediation.
+    pub fn renderer(&self) -> Option<&ModelRenderer> {
+        match &self.mediation {
+            Some(Mediating::Render { renderer, .. }) => Some(renderer),
+            _ => None,
         }
     }
 
@@ -276,14 +346,36 @@ impl Robot {
         let safe = self.tripped.is_some() || self.safe || self.remote.safe;
         let damping = tip_damping(&local.v, self.safe_damping);
         let mut extra = TaskVector::zeros();
+        let mut mediated_force = None;
         let mut command = if safe {
             self.body.rest();
             rules.safe_command(&local, &self.local_force, damping)
         } else {
             // The layer stands between the channel and the controller: the controller sees the
-            // passivated remote signals, never the raw ones (docs/passivity.md).
-            let (remote, remote_force) = match &mut self.passivity {
-                Some(layer) => {
+            // passivated remote signals, never the raw ones (docs/passivity.md). Mediation
+            // takes its place (docs/mediation.md §4): no force crosses the channel then.
+            let (remote, remote_force) = match (&mut self.mediation, &mut self.passivity) {
+                (Some(Mediating::Render { renderer, held }), _) => {
+                    // The master's own tip in the slave's frame meets the model; (5) with the
+                    // partner where this robot is, at rest, and the hand's force taken as the
+                    // rendered one leaves `f_m = Ĉ v_m − f̂_e`: the actuator renders the
+                    // model to the hand (an impedance display), its own dynamics cancelled as
+                    // in (5).
+                    let x = local.x - index;
+                    renderer.offer(*held, &translation(&x));
+                    let f = renderer.force(&translation(&x), &translation(&local.v));
+                    let rendered = TaskVector::new(f.x, f.y, f.z, 0.0, 0.0, 0.0);
+                    mediated_force = Some(rendered);
+                    let own = Kinematics {
+                        x,
+                        v: local.v,
+                        a: TaskVector::zeros(),
+                    };
+                    (own, rendered)
+                }
+                // The slave tracks the (delayed) master with no force coupling: Δf = 0 in (6).
+                (Some(Mediating::Estimate(_)), _) => (self.remote.kinematics, self.remote.force),
+                (None, Some(layer)) => {
                     let p = layer.step(&local, &self.local_force, &self.remote, age);
                     extra = p.damping;
                     let uncoupled = Kinematics {
@@ -292,7 +384,7 @@ impl Robot {
                     };
                     (p.kinematics.unwrap_or(uncoupled), p.force)
                 }
-                None => (self.remote.kinematics, self.remote.force),
+                (None, None) => (self.remote.kinematics, self.remote.force),
             };
             self.body.command(&BodyInputs {
                 local,
@@ -300,7 +392,7 @@ impl Robot {
                     x: remote.x + index,
                     ..remote
                 },
-                local_force: self.local_force,
+                local_force: mediated_force.unwrap_or(self.local_force),
                 remote_force,
                 remote_age: age,
             }) + extra
@@ -384,6 +476,7 @@ pub(crate) mod tests {
             substeps: 4,
             controller: ControllerConfig::default(),
             safety: SafetyConfig::default(),
+            mediation: crate::mediation::MediationConfig::default(),
             partner_delay_ticks: 0,
         }
     }
@@ -534,6 +627,45 @@ pub(crate) mod tests {
         // divergence (recovery re-indexes from wherever the robots are then).
         assert!((robot.sense().x - setup.partner_start).norm() > 0.005);
         assert_eq!(health, Health::SafeState);
+    }
+
+    /// With mediation the master renders the slave's estimate at its own tip, whatever the
+    /// slave's sample says of the slave: at rest 2 mm inside a 10 kN/m plane it commands the
+    /// plane's 20 N against the hand, and nothing once the estimate is unsure.
+    #[test]
+    fn a_mediated_master_renders_the_estimate_at_its_own_tip() {
+        let mut setup = setup();
+        setup.controller.mediation = Mediation::Model;
+        let mut robot = Robot::new(&setup);
+        let tip = translation(&robot.sense().x);
+        let plane = |confidence| {
+            Some(crate::mediation::PlaneModel {
+                normal: nalgebra::Vector3::x(),
+                offset: tip.x - 0.002,
+                stiffness: 10_000.0,
+                damping: 50.0,
+                confidence,
+            })
+        };
+        // The slave far away: no coupling to it under mediation.
+        let far = Bilateral {
+            kinematics: Kinematics {
+                x: robot.sense().x + xy(0.0, 0.05),
+                ..Kinematics::default()
+            },
+            ..Bilateral::default()
+        };
+        robot.measure_force(Arrival::fresh(TaskVector::zeros()), TaskVector::zeros());
+        robot.take_contact(Arrival::fresh(plane(0.9)));
+        let t = robot.step(Arrival::fresh(far), &mut Plain(1.0));
+        assert_eq!(t.health, Health::Nominal);
+        assert!((t.command - xy(-20.0, 0.0)).norm() < 1e-9, "{}", t.command);
+        assert!(robot.renderer().unwrap().rendered().is_some());
+        // An unsure estimate is free space; the switch back releases the spring's energy.
+        robot.measure_force(Arrival::fresh(TaskVector::zeros()), TaskVector::zeros());
+        robot.take_contact(Arrival::fresh(plane(0.1)));
+        let t = robot.step(Arrival::fresh(far), &mut Plain(1.0));
+        assert!(t.command.norm() < 1e-3, "{}", t.command);
     }
 
     #[test]

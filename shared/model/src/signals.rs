@@ -95,6 +95,8 @@ pub mod bounds {
     pub const ACCELERATION_M_S2: f64 = 1e6;
     /// Largest plausible force component, N.
     pub const FORCE_N: f64 = 1e5;
+    /// Largest plausible contact stiffness (N/m) or damping (N·s/m) an estimate may carry.
+    pub const STIFFNESS_N_M: f64 = 1e9;
 }
 
 fn within(values: &[f64], bound: f64) -> bool {
@@ -223,6 +225,34 @@ impl Trip {
                 "an input was silent or invalid for safety.watchdog_ticks (safe state, no recovery allowed)"
             }
         }
+    }
+}
+
+/// What `slave/contact` carries: the slave's estimate of the contact it touches
+/// (docs/mediation.md), `None` before its first contact or with mediation off.
+pub type ContactEstimate = Option<crate::mediation::PlaneModel>;
+
+impl Validate for ContactEstimate {
+    /// No estimate is valid; an estimate is when its numbers are finite and physical: a unit
+    /// normal, a confidence in `[0, 1]`, a surface within the workspace's bound. Its stiffness
+    /// may be anything finite (a fit's transient); the renderer refuses what it cannot render.
+    fn is_valid(&self) -> bool {
+        self.is_none_or(|m| {
+            within(m.normal.as_slice(), 1.0 + 1e-9)
+                && (m.normal.norm() - 1.0).abs() < 1e-6
+                && within(&[m.offset], bounds::POSITION_M)
+                && within(&[m.stiffness, m.damping], bounds::STIFFNESS_N_M)
+                && (0.0..=1.0).contains(&m.confidence)
+        })
+    }
+    fn corrupt(&mut self, value: f64) {
+        *self = Some(crate::mediation::PlaneModel {
+            normal: nalgebra::Vector3::new(value, -value, value),
+            offset: -value,
+            stiffness: value,
+            damping: -value,
+            confidence: value,
+        });
     }
 }
 

@@ -2,7 +2,7 @@
 //! (`teleop-tick`) and the in-process reference drive them, so both call the same code.
 
 use crate::link::Arrival;
-use crate::signals::{Bilateral, Kinematics, TaskVector, Telemetry};
+use crate::signals::{Bilateral, ContactEstimate, Kinematics, TaskVector, Telemetry};
 
 /// A robot's tick in three phases (master: handle, to-slave, step; slave: tool, to-master, step).
 pub trait RobotTick {
@@ -11,6 +11,13 @@ pub trait RobotTick {
     /// Step 3: what the local force sensor's channel holds in, the sample for the other robot
     /// out.
     fn measure(&mut self, local_force: Arrival<TaskVector>) -> Bilateral;
+    /// Step 3, after `measure`: what this robot publishes on its contact channel, if it has one
+    /// (the slave's estimate, docs/mediation.md).
+    fn contact(&self) -> ContactEstimate {
+        None
+    }
+    /// Before step 4: what its contact channel holds, if it subscribes to one (the master).
+    fn take_contact(&mut self, _contact: Arrival<ContactEstimate>) {}
     /// Step 4: control from what the remote channel holds, integrate to `k+1`.
     fn step(&mut self, remote: Arrival<Bilateral>) -> Telemetry;
 }

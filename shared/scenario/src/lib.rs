@@ -14,8 +14,9 @@ pub use forces::parse_force_csv;
 pub use load::{PAPER_FIG4, ScenarioError, parse_value};
 pub use robots::{TaskConfig, TaskKindConfig, with_payload};
 pub use teleop_model::gains::{
-    ControllerConfig, ControllerKind, InertiaMode, Passivity, PerParameter,
+    ControllerConfig, ControllerKind, InertiaMode, Mediation, Passivity, PerParameter,
 };
+pub use teleop_model::mediation::MediationConfig;
 pub use teleop_model::safety::SafetyConfig;
 pub use topology::{Channel, Process};
 pub use validate::MAX_DELAY_TICKS;
@@ -63,6 +64,9 @@ pub struct Scenario {
     /// Safety guard and watchdog.
     #[serde(default)]
     pub safety: SafetyConfig,
+    /// The contact estimator and renderer of `controller.mediation = "model"`.
+    #[serde(default)]
+    pub mediation: MediationConfig,
     /// What the supervisor does when a process fails.
     #[serde(default)]
     pub supervisor: SupervisorConfig,
@@ -491,6 +495,7 @@ impl Scenario {
             substeps: self.run.substeps,
             controller: self.controller.clone(),
             safety: self.safety.clone(),
+            mediation: self.mediation,
             partner_delay_ticks: self.delay_bound_ticks(match side {
                 Side::Master => Channel::SlaveToMaster,
                 Side::Slave => Channel::MasterToSlave,
@@ -519,10 +524,17 @@ impl Scenario {
     /// both drivers, so that their runs stay equal.
     pub fn link<T: Copy + Default + Validate>(&self, channel: Channel) -> Link<T> {
         let period_s = self.run.period_s();
+        // A channel that travels beside another (`path`) shares its network: that one's delay
+        // and loss. A `corrupt` fault stays on the channel it names.
+        let path = channel.spec().path;
+        let shared = |f: &Fault| matches!(f.kind, FaultKind::Delay | FaultKind::Drop);
         let impairments = self
             .faults
             .iter()
-            .filter(|f| f.channel == Some(channel))
+            .filter(|f| {
+                f.channel == Some(channel)
+                    || (path != channel && f.channel == Some(path) && shared(f))
+            })
             .filter_map(|f| {
                 let (start, end) = f.tick_window(period_s);
                 Some(Impairment {
@@ -710,6 +722,46 @@ mod tests {
                 e.key.as_deref(),
                 Some("controller.passivity_reserve_j"),
                 "{e}"
+            );
+        }
+    }
+
+    #[test]
+    fn mediation_settings_out_of_range_are_refused_by_key() {
+        assert!(parse("", &["controller.mediation=\"model\""]).is_ok());
+        for (set, key) in [
+            ("controller.mediation=\"oracle\"", "controller.mediation"),
+            ("mediation.forgetting=0", "mediation.forgetting"),
+            ("mediation.forgetting=1.5", "mediation.forgetting"),
+            ("mediation.forgetting=nan", "mediation.forgetting"),
+            (
+                "mediation.confidence_threshold=-0.1",
+                "mediation.confidence_threshold",
+            ),
+            (
+                "mediation.confidence_threshold=1.01",
+                "mediation.confidence_threshold",
+            ),
+            (
+                "mediation.switching_reserve_j=-1",
+                "mediation.switching_reserve_j",
+            ),
+            (
+                "mediation.switching_reserve_j=inf",
+                "mediation.switching_reserve_j",
+            ),
+        ] {
+            let e = parse("", &[set]).unwrap_err();
+            assert_eq!(e.key.as_deref(), Some(key), "{set}: {e}");
+        }
+        assert!(parse("", &["mediation.forgetting=1"]).is_ok());
+        // Mediation renders through the proposed law and takes the passivity layer's place.
+        for other in ["controller.kind=\"pd\"", "controller.passivity=\"tdpa\""] {
+            let e = parse("", &["controller.mediation=\"model\"", other]).unwrap_err();
+            assert_eq!(
+                e.key.as_deref(),
+                Some("controller.mediation"),
+                "{other}: {e}"
             );
         }
     }

@@ -83,6 +83,9 @@ pub enum Carries {
     Bilateral,
     /// A robot's internal state and timing for one tick.
     Telemetry,
+    /// The slave's estimate of the contact it touches (docs/mediation.md), for the master to
+    /// render.
+    Contact,
 }
 
 /// Which event a channel's publisher notifies.
@@ -111,6 +114,9 @@ pub struct ChannelSpec {
     pub wakes: Wakes,
     /// Stable id: seeds the channel's random draws, so they never depend on declaration order.
     pub stream: u64,
+    /// The channel whose link faults (delay, loss) this one shares, itself for most: a channel
+    /// that travels beside a bilateral one between the robots sees the network that one sees.
+    pub path: Channel,
 }
 
 /// The channels of docs/runtime.md §1.
@@ -132,12 +138,14 @@ pub enum Channel {
     MasterTelemetry,
     /// Slave telemetry.
     SlaveTelemetry,
+    /// The slave's contact estimate, slave → master (model-mediated teleoperation).
+    SlaveContact,
 }
 
 use Process::{Environment, Master, Operator, Slave};
 
 /// Every channel, in the order of `Channel`'s variants.
-pub const CHANNELS: [ChannelSpec; 8] = [
+pub const CHANNELS: [ChannelSpec; 9] = [
     ChannelSpec {
         channel: Channel::MasterHandle,
         name: "master/handle",
@@ -146,6 +154,7 @@ pub const CHANNELS: [ChannelSpec; 8] = [
         consumers: &[Operator],
         wakes: Wakes::Own,
         stream: 0,
+        path: Channel::MasterHandle,
     },
     ChannelSpec {
         channel: Channel::SlaveTool,
@@ -155,6 +164,7 @@ pub const CHANNELS: [ChannelSpec; 8] = [
         consumers: &[Environment],
         wakes: Wakes::Own,
         stream: 1,
+        path: Channel::SlaveTool,
     },
     ChannelSpec {
         channel: Channel::OperatorForce,
@@ -164,6 +174,7 @@ pub const CHANNELS: [ChannelSpec; 8] = [
         consumers: &[Master],
         wakes: Wakes::Own,
         stream: 2,
+        path: Channel::OperatorForce,
     },
     ChannelSpec {
         channel: Channel::EnvironmentForce,
@@ -173,6 +184,7 @@ pub const CHANNELS: [ChannelSpec; 8] = [
         consumers: &[Slave],
         wakes: Wakes::Own,
         stream: 3,
+        path: Channel::EnvironmentForce,
     },
     ChannelSpec {
         channel: Channel::MasterToSlave,
@@ -182,6 +194,7 @@ pub const CHANNELS: [ChannelSpec; 8] = [
         consumers: &[Slave],
         wakes: Wakes::Own,
         stream: 4,
+        path: Channel::MasterToSlave,
     },
     ChannelSpec {
         channel: Channel::SlaveToMaster,
@@ -191,6 +204,7 @@ pub const CHANNELS: [ChannelSpec; 8] = [
         consumers: &[Master],
         wakes: Wakes::Own,
         stream: 5,
+        path: Channel::SlaveToMaster,
     },
     ChannelSpec {
         channel: Channel::MasterTelemetry,
@@ -200,6 +214,7 @@ pub const CHANNELS: [ChannelSpec; 8] = [
         consumers: &[],
         wakes: Wakes::Own,
         stream: 6,
+        path: Channel::MasterTelemetry,
     },
     ChannelSpec {
         channel: Channel::SlaveTelemetry,
@@ -209,6 +224,17 @@ pub const CHANNELS: [ChannelSpec; 8] = [
         consumers: &[],
         wakes: Wakes::Own,
         stream: 7,
+        path: Channel::SlaveTelemetry,
+    },
+    ChannelSpec {
+        channel: Channel::SlaveContact,
+        name: "slave/contact",
+        carries: Carries::Contact,
+        producer: Slave,
+        consumers: &[Master],
+        wakes: Wakes::Own,
+        stream: 8,
+        path: Channel::SlaveToMaster,
     },
 ];
 
@@ -253,8 +279,8 @@ pub const SUPERVISOR_INBOX: &str = "supervisor/inbox";
 
 impl Channel {
     /// Every channel.
-    pub const ALL: [Channel; 8] = {
-        let mut all = [Channel::MasterHandle; 8];
+    pub const ALL: [Channel; CHANNELS.len()] = {
+        let mut all = [Channel::MasterHandle; CHANNELS.len()];
         let mut i = 0;
         while i < CHANNELS.len() {
             all[i] = CHANNELS[i].channel;

@@ -1,8 +1,8 @@
 //! Refuses scenarios that cannot describe a physical run: every check names its key.
 
 use super::{
-    ArmConfig, Channel, ControllerConfig, ControllerKind, Fault, FaultKind, OperatorConfig,
-    Scenario, ScenarioError,
+    ArmConfig, Channel, ControllerConfig, ControllerKind, Fault, FaultKind, Mediation,
+    MediationConfig, OperatorConfig, Passivity, Scenario, ScenarioError,
 };
 use teleop_model::contact::ContactModel;
 use teleop_model::operator::ForceProfile;
@@ -102,6 +102,7 @@ impl Scenario {
         validate_arm(&c, "master", &self.master, min_sin)?;
         validate_arm(&c, "slave", &self.slave, min_sin)?;
         validate_controller(&c, &self.controller)?;
+        validate_mediation(&c, &self.controller, &self.mediation)?;
         validate_operator(&c, &self.operator)?;
         validate_environment(&c, &self.environment)?;
         c.positive(
@@ -229,6 +230,48 @@ fn validate_arm(c: &Checker, side: &str, arm: &ArmConfig, min_abs_sin_q2: f64) -
                 arm.q0_deg[1]
             ),
         ));
+    }
+    Ok(())
+}
+
+/// `[mediation]` is checked whether or not mediation is on: a setting out of range is a mistake
+/// either way.
+fn validate_mediation(c: &Checker, k: &ControllerConfig, m: &MediationConfig) -> Check {
+    c.finite("mediation.forgetting", m.forgetting)?;
+    if !(m.forgetting > 0.0 && m.forgetting <= 1.0) {
+        return Err(c.fail(
+            "mediation.forgetting",
+            format!("must be within (0, 1] (got {})", m.forgetting),
+        ));
+    }
+    c.finite("mediation.confidence_threshold", m.confidence_threshold)?;
+    if !(0.0..=1.0).contains(&m.confidence_threshold) {
+        return Err(c.fail(
+            "mediation.confidence_threshold",
+            format!("must be within [0, 1] (got {})", m.confidence_threshold),
+        ));
+    }
+    c.non_negative("mediation.switching_reserve_j", m.switching_reserve_j)?;
+    c.non_negative("mediation.contact_force", m.contact_force)?;
+    if k.mediation == Mediation::Model {
+        if k.kind != ControllerKind::Proposed {
+            return Err(c.fail(
+                "controller.mediation",
+                format!(
+                    "\"model\" renders the contact through the proposed controller's force \
+                     term; controller.kind = {:?} has none (use \"proposed\")",
+                    k.kind
+                ),
+            ));
+        }
+        if k.passivity != Passivity::Off {
+            return Err(c.fail(
+                "controller.mediation",
+                "\"model\" takes the passivity layer's place (no force crosses the channel); \
+                 set controller.passivity = \"off\""
+                    .into(),
+            ));
+        }
     }
     Ok(())
 }

@@ -8,7 +8,8 @@ use super::{
 };
 use teleop_transport::clock::monotonic_ns;
 use teleop_transport::payload::{
-    BilateralSample, FLAG_LATE_INPUT, ForceSample, KinematicsSample, Pins, TelemetrySample,
+    BilateralSample, ContactSample, FLAG_LATE_INPUT, ForceSample, KinematicsSample, Pins,
+    TelemetrySample,
 };
 use teleop_transport::service::{ROLE_BUFFER, Session};
 
@@ -30,6 +31,10 @@ pub struct RobotChannels {
     pub remote_in: Channel,
     /// Its telemetry.
     pub telemetry: Channel,
+    /// The contact estimate it publishes (the slave) or takes in (the master).
+    pub contact_out: Option<Channel>,
+    /// See `contact_out`.
+    pub contact_in: Option<Channel>,
 }
 
 impl RobotChannels {
@@ -42,6 +47,8 @@ impl RobotChannels {
             remote_out: process.output(Carries::Bilateral)?,
             remote_in: process.input(Carries::Bilateral)?,
             telemetry: process.output(Carries::Telemetry)?,
+            contact_out: process.output(Carries::Contact),
+            contact_in: process.input(Carries::Contact),
         })
     }
 }
@@ -70,6 +77,19 @@ pub fn run_robot(
     let mut remote_in = session
         .open_channel::<BilateralSample>(channels.remote_in)?
         .subscriber(ROLE_BUFFER)?;
+    let mut contact_out = match channels.contact_out {
+        Some(c) => Some(session.open_channel::<ContactSample>(c)?.publisher()?),
+        None => None,
+    };
+    let mut contact_in = match channels.contact_in {
+        Some(c) => Some((
+            session
+                .open_channel::<ContactSample>(c)?
+                .subscriber(ROLE_BUFFER)?,
+            scenario.link(c),
+        )),
+        None => None,
+    };
     let run = &scenario.run;
     let mut backpressure = Backpressure::open(session, run.mode)?;
     let mut local_link = scenario.link(channels.local_in);
@@ -78,12 +98,18 @@ pub fn run_robot(
     outputs[channels.sense.index()] = sense_out.id();
     outputs[channels.remote_out.index()] = remote_out.id();
     outputs[channels.telemetry.index()] = telemetry_out.id();
+    if let (Some(c), Some(out)) = (channels.contact_out, &contact_out) {
+        outputs[c.index()] = out.id();
+    }
     let start = match wait_start(session, channels.process, outputs)? {
         Ok(start) => start,
         Err(exit) => return Ok(exit),
     };
     local_in.pin_to(start.board.clone(), channels.local_in.index());
     remote_in.pin_to(start.board.clone(), channels.remote_in.index());
+    if let (Some(c), Some((inbox, _))) = (channels.contact_in, &mut contact_in) {
+        inbox.pin_to(start.board.clone(), c.index());
+    }
     let pacing = Pacing::new(run.mode, start.t0_ns, run.period_us);
     let (mut late_inputs, mut deadline_misses) = (0u64, 0u64);
     let crash = crash_tick(scenario, channels.process);
@@ -117,6 +143,10 @@ pub fn run_robot(
             outgoing.into(),
             flags | BilateralSample::flags_of(&outgoing),
         )?;
+        if let Some(out) = &mut contact_out {
+            let (sample, estimate) = ContactSample::of(&robot.contact());
+            out.publish(k, sample, flags | estimate)?;
+        }
 
         let (remote, remote_latency_ns) =
             match remote_in.wait_for_newest(k, pacing.deadline(k, REMOTE_BUDGET)) {
@@ -138,6 +168,17 @@ pub fn run_robot(
                 }
                 Err(e) => return on_wait_error(e),
             };
+        if let Some((inbox, link)) = &mut contact_in {
+            // Published with the remote sample, so due by the same deadline; late, the link
+            // serves the tick from what did arrive, as for the remote sample.
+            let arrival = match inbox.wait_for_newest(k, pacing.deadline(k, REMOTE_BUDGET)) {
+                Ok(Some((s, _))) if s.header.tick == k => link.deliver(k, s.estimate()),
+                Ok(Some((s, _))) => link.deliver_late(k, s.header.tick, s.estimate()),
+                Ok(None) => link.take(k),
+                Err(e) => return on_wait_error(e),
+            };
+            robot.take_contact(arrival);
+        }
         let compute_start = monotonic_ns();
         let telemetry = robot.step(remote);
         let end = monotonic_ns();
@@ -153,9 +194,15 @@ pub fn run_robot(
             late_inputs,
             deadline_misses,
             local_rejected: local_link.invalid + local_in.rejected(),
-            remote_rejected: remote_link.invalid + remote_in.rejected(),
+            // The contact channel comes from the same partner: its refusals count as remote.
+            remote_rejected: remote_link.invalid
+                + remote_in.rejected()
+                + contact_in
+                    .as_ref()
+                    .map_or(0, |(inbox, link)| link.invalid + inbox.rejected()),
             local_foreign: local_in.foreign,
-            remote_foreign: remote_in.foreign,
+            remote_foreign: remote_in.foreign
+                + contact_in.as_ref().map_or(0, |(inbox, _)| inbox.foreign),
             ..TelemetrySample::from_telemetry(&telemetry)
         };
         telemetry_out.publish(k, sample, flags)?;

@@ -10,9 +10,10 @@ use nalgebra::Vector3;
 use schemars::JsonSchema;
 use serde::Serialize;
 
+use teleop_model::mediation::PlaneModel;
 use teleop_model::signals::{
-    ArmReport, Bilateral, Health, JointVector, Kinematics, MAX_JOINTS, PassivityReport, SentEnergy,
-    TaskVector, Telemetry, Trip,
+    ArmReport, Bilateral, ContactEstimate, Health, JointVector, Kinematics, MAX_JOINTS,
+    PassivityReport, SentEnergy, TaskVector, Telemetry, Trip,
 };
 use teleop_scenario::topology::{CHANNELS, Carries};
 
@@ -172,6 +173,64 @@ pub struct BilateralSample {
 }
 payload!(BilateralSample, 288);
 
+/// `slave/contact`: the slave's estimate of the contact it touches (docs/mediation.md), a plane
+/// `f_e = max(0, K δ + B n·v) n` while `δ = n·x − d > 0`, in the slave's base frame.
+#[repr(C)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable, ZeroCopySend, Serialize, JsonSchema,
+)]
+#[type_name("teleop::ContactSample")]
+pub struct ContactSample {
+    /// Header; `FLAG_ESTIMATE` set when the sample holds an estimate (none before the first
+    /// contact, or with mediation off: the fields below are zero then).
+    pub header: Header,
+    /// `n`, the unit normal into the obstacle, translation (x, y, z).
+    pub normal: [f64; 3],
+    /// `d`, the surface's position along `n`, m.
+    pub offset: f64,
+    /// `K`, N/m.
+    pub stiffness: f64,
+    /// `B`, N·s/m.
+    pub damping: f64,
+    /// In `[0, 1]`: how well the model predicted the forces it was fitted to.
+    pub confidence: f64,
+}
+payload!(ContactSample, 96);
+
+/// A `slave/contact` sample holds an estimate.
+pub const FLAG_ESTIMATE: u32 = 4;
+
+impl ContactSample {
+    /// The sample of `estimate` and its header flag.
+    pub fn of(estimate: &ContactEstimate) -> (Self, u32) {
+        match estimate {
+            None => (ContactSample::default(), 0),
+            Some(m) => (
+                ContactSample {
+                    header: Header::default(),
+                    normal: m.normal.into(),
+                    offset: m.offset,
+                    stiffness: m.stiffness,
+                    damping: m.damping,
+                    confidence: m.confidence,
+                },
+                FLAG_ESTIMATE,
+            ),
+        }
+    }
+
+    /// The model's view.
+    pub fn estimate(&self) -> ContactEstimate {
+        (self.header.flags & FLAG_ESTIMATE != 0).then(|| PlaneModel {
+            normal: Vector3::from(self.normal),
+            offset: self.offset,
+            stiffness: self.stiffness,
+            damping: self.damping,
+            confidence: self.confidence,
+        })
+    }
+}
+
 /// `master/telemetry`, `slave/telemetry`: a robot's internal state and timing for one tick.
 #[repr(C)]
 #[derive(
@@ -276,7 +335,7 @@ pub struct StartSample {
     /// The only publisher each channel's subscribers accept.
     pub pins: Pins,
 }
-payload!(StartSample, 192);
+payload!(StartSample, 208);
 
 /// The recorder's progress on `supervisor/recorded`: ticks done with, `0..ticks`.
 #[repr(C)]
@@ -307,7 +366,7 @@ pub struct ReadySample {
     /// handed out, in this host's clock (0: none; the supervisor chooses `t0`).
     pub t0_ns: u64,
 }
-payload!(ReadySample, 184);
+payload!(ReadySample, 200);
 
 /// `ReadySample::process` of a `link`'s first word: the peer answered and runs the same
 /// scenario (its words for the other site's roles follow).
@@ -384,6 +443,7 @@ pub fn carried(carries: Carries) -> (&'static str, usize) {
         Carries::Force => of::<ForceSample>(),
         Carries::Bilateral => of::<BilateralSample>(),
         Carries::Telemetry => of::<TelemetrySample>(),
+        Carries::Contact => of::<ContactSample>(),
     }
 }
 
@@ -490,7 +550,7 @@ pub struct StatusSample {
     /// what the status costs the run.
     pub cost_ns: u64,
 }
-payload!(StatusSample, 1168);
+payload!(StatusSample, 1240);
 
 impl Default for StatusSample {
     fn default() -> Self {

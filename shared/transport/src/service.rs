@@ -13,8 +13,8 @@ use super::ChannelError;
 pub use super::kind::Ipc;
 use super::kind::{Kind, Runtime};
 use super::payload::{
-    BilateralSample, ForceSample, KinematicsSample, Payload, PublisherId, TelemetrySample,
-    publisher_id,
+    BilateralSample, ContactSample, ForceSample, KinematicsSample, Payload, PublisherId,
+    TelemetrySample, publisher_id,
 };
 use super::port::{Inbox, Outbox};
 use teleop_scenario::topology::{
@@ -386,6 +386,8 @@ pub enum ChannelService<S: Kind = Runtime> {
     Bilateral(Service<BilateralSample, S>),
     /// A robot's telemetry.
     Telemetry(Service<TelemetrySample, S>),
+    /// The slave's contact estimate.
+    Contact(Service<ContactSample, S>),
 }
 
 impl<S: Kind> Session<S> {
@@ -398,6 +400,7 @@ impl<S: Kind> Session<S> {
             Carries::Force => ChannelService::Force(self.create(name)?),
             Carries::Bilateral => ChannelService::Bilateral(self.create(name)?),
             Carries::Telemetry => ChannelService::Telemetry(self.create(name)?),
+            Carries::Contact => ChannelService::Contact(self.create(name)?),
         })
     }
 }
@@ -410,6 +413,7 @@ impl<S: Kind> ChannelService<S> {
             ChannelService::Force(s) => s.publishers(),
             ChannelService::Bilateral(s) => s.publishers(),
             ChannelService::Telemetry(s) => s.publishers(),
+            ChannelService::Contact(s) => s.publishers(),
         }
     }
 }

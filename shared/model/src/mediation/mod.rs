@@ -51,8 +51,10 @@ impl PlaneModel {
     }
 }
 
-/// The estimator's and the renderer's settings.
+/// The estimator's and the renderer's settings, the scenario's `[mediation]`.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
 pub struct MediationConfig {
     /// `λ` in `(0, 1]`: the weight of the past in the fit, per tick (1: never forget).
     pub forgetting: f64,
@@ -62,6 +64,11 @@ pub struct MediationConfig {
     pub contact_force: f64,
     /// The energy the renderer may put into the hand by switching models, J: its reserve.
     pub switching_reserve_j: f64,
+    /// The slave's position gain `K_sp` while it tracks the delayed master, 1/s² (in place of
+    /// `controller.ksp`: no force error pulls the slave along then).
+    pub tracking_kp: f64,
+    /// The slave's velocity gain `K_sv` while it tracks the delayed master, 1/s.
+    pub tracking_kv: f64,
 }
 
 impl Default for MediationConfig {
@@ -71,6 +78,8 @@ impl Default for MediationConfig {
             confidence_threshold: 0.5,
             contact_force: 1.0,
             switching_reserve_j: 0.1,
+            tracking_kp: 400.0,
+            tracking_kv: 40.0,
         }
     }
 }
