@@ -1,9 +1,9 @@
 //! The master's local rendering of the slave's contact estimate (docs/mediation.md §3): the
 //! operator feels the modelled plane at once, with no delay. A new estimate replaces the rendered
 //! one only if the energy the switch would put into the virtual spring, `U_new(x) − U_old(x)`,
-//! is covered by the switching reserve; otherwise the old model stays until the switch is cheap
-//! (the tip out of the obstacle, where it costs nothing). So the switches together never give
-//! the hand more than the reserve plus what earlier switches took out.
+//! is covered by the switching reserve; otherwise it is rendered with its surface moved out to
+//! where it holds no more than the rendered one, until the switch is cheap. So the switches
+//! together never give the hand more than the reserve plus what earlier switches took out.
 
 use nalgebra::Vector3;
 
@@ -47,9 +47,27 @@ impl ModelRenderer {
             return true;
         }
         let potential = |m: &Option<PlaneModel>| m.map_or(0.0, |m| m.potential(x));
-        let cost = potential(&candidate) - potential(&self.rendered);
+        let held = potential(&self.rendered);
+        let mut cost = potential(&candidate) - held;
         if cost > self.reserve {
+            // Too dear where it is: rendered from where the tip is instead, its surface moved
+            // out along its normal until its spring holds what the rendered one holds now
+            // (M9b). That costs nothing; the true surface is offered again every tick, and
+            // taken once the tip has withdrawn enough for the reserve to pay for it.
             self.refused += 1;
+            let shifted = candidate.map(|mut m| {
+                m.offset = m.normal.dot(x) - (2.0 * held / m.stiffness).sqrt();
+                m
+            });
+            if shifted == self.rendered {
+                return false;
+            }
+            cost = potential(&shifted) - held;
+            if cost > self.reserve {
+                return false;
+            }
+            self.reserve -= cost;
+            self.rendered = shifted;
             return false;
         }
         // A switch that releases spring energy credits it: a later one may spend it.
@@ -117,14 +135,25 @@ mod tests {
     }
 
     #[test]
-    fn a_switch_that_would_push_the_hand_out_waits_until_it_is_paid_for() {
+    fn a_switch_that_would_push_the_hand_out_starts_from_the_tip_until_it_is_paid_for() {
         let mut r = renderer();
         let deep = Vector3::new(0.11, 0.0, 0.0);
         // Appearing around a tip 1 cm inside: ½ 10⁴ 10⁻⁴ = 0.5 J, more than the 0.1 J reserve.
+        // Rendered from the tip instead, at no cost: pushing 1 mm further meets 10 N.
         assert!(!r.offer(Some(wall(0.1, 10_000.0, 0.9)), &deep));
-        assert_eq!(r.rendered(), None);
         assert_eq!(r.refused(), 1);
-        // 2 mm inside it costs 0.02 J: taken, and paid from the reserve.
+        assert!((r.rendered().unwrap().offset - 0.11).abs() < 1e-12);
+        assert_eq!(r.reserve(), 0.1);
+        let further = r.force(&Vector3::new(0.111, 0.0, 0.0), &Vector3::zeros());
+        assert!((further.x - 10.0).abs() < 1e-6, "{further}");
+        // Inside the moved surface it stays where it is (the spring keeps what it holds).
+        assert!(!r.offer(
+            Some(wall(0.1, 10_000.0, 0.9)),
+            &Vector3::new(0.111, 0.0, 0.0)
+        ));
+        assert!((r.rendered().unwrap().offset - 0.11).abs() < 1e-12);
+        // Withdrawn to 2 mm inside the estimate, the true surface costs 0.02 J: taken, and
+        // paid from the reserve.
         let shallow = Vector3::new(0.102, 0.0, 0.0);
         assert!(r.offer(Some(wall(0.1, 10_000.0, 0.9)), &shallow));
         assert!((r.reserve() - 0.08).abs() < 1e-12, "{}", r.reserve());
