@@ -67,12 +67,17 @@ impl From<Environment> for String {
     }
 }
 
+/// The passivity axis's value for model-mediated teleoperation: no layer and
+/// `controller.mediation = "model"` (docs/mediation.md), run with the proposed controller only
+/// (the scenario refuses it with any other).
+pub const MEDIATION: &str = "model";
+
 /// The axes of a study. Every set-up delays both bilateral channels alike.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Grid {
     /// `controller.kind` values.
     pub controller: Vec<String>,
-    /// `controller.passivity` values.
+    /// `controller.passivity` values, and `model` (`MEDIATION`).
     pub passivity: Vec<String>,
     /// One-way delay of each bilateral channel, ms.
     pub delay_ms: Vec<f64>,
@@ -90,7 +95,7 @@ impl Default for Grid {
     fn default() -> Self {
         Grid {
             controller: ["proposed", "baseline", "pd"].map(String::from).to_vec(),
-            passivity: ["off", "tdpa"].map(String::from).to_vec(),
+            passivity: ["off", "tdpa", MEDIATION].map(String::from).to_vec(),
             delay_ms: vec![0.0, 5.0, 10.0, 25.0, 50.0, 100.0, 250.0, 500.0],
             jitter_ms: vec![0.0],
             loss: vec![0.0, 0.05],
@@ -136,7 +141,14 @@ impl Grid {
             }
             match canonical {
                 "controller" => grid.controller = words::<ControllerKind>(key, &values)?,
-                "passivity" => grid.passivity = words::<Passivity>(key, &values)?,
+                "passivity" => {
+                    // `model` is no layer: mediation in the layer's place.
+                    let layers: Vec<&str> =
+                        values.iter().copied().filter(|v| *v != MEDIATION).collect();
+                    words::<Passivity>(key, &layers)?;
+                    grid.passivity = values.iter().map(|v| v.to_string()).collect();
+                    distinct(key, &grid.passivity)?;
+                }
                 "delay_ms" => {
                     // Ascending, whatever the order given: the series and figures run along it.
                     grid.delay_ms = numbers(key, &values, parse_ms)?;
@@ -196,6 +208,9 @@ impl Grid {
         let mut out = Vec::new();
         for controller in &self.controller {
             for passivity in &self.passivity {
+                if passivity == MEDIATION && controller != "proposed" {
+                    continue;
+                }
                 for &environment in &self.environment {
                     for &loss in &self.loss {
                         for &burst_ticks in &self.burst_ticks {
@@ -342,10 +357,13 @@ impl SetUp {
     /// The `--set` overrides that make this set-up from the base scenario (what `teleop sim
     /// --set …` takes, so each row of a sweep can be rerun and looked at).
     pub fn overrides(&self) -> Vec<String> {
-        let mut out = vec![
-            format!("controller.kind=\"{}\"", self.controller),
-            format!("controller.passivity=\"{}\"", self.passivity),
-        ];
+        let mut out = vec![format!("controller.kind=\"{}\"", self.controller)];
+        if self.passivity == MEDIATION {
+            out.push("controller.passivity=\"off\"".into());
+            out.push("controller.mediation=\"model\"".into());
+        } else {
+            out.push(format!("controller.passivity=\"{}\"", self.passivity));
+        }
         // A delay fault needs ticks ≥ 1: zero delay is no fault (and jitter on zero delay is
         // refused by the scenario, which the sweep records).
         if self.delay_ticks > 0 || self.jitter_ticks > 0 {
@@ -411,7 +429,19 @@ mod tests {
     #[test]
     fn the_default_grid_has_every_axis_of_the_study() {
         let g = Grid::default();
-        assert_eq!(g.setups(1000).len(), 3 * 2 * 8 * 2 * 2);
+        // Mediation with the proposed controller only.
+        assert_eq!(g.setups(1000).len(), (3 * 2 + 1) * 8 * 2 * 2);
+        let mediated: Vec<_> = g
+            .setups(1000)
+            .into_iter()
+            .filter(|s| s.passivity == MEDIATION)
+            .collect();
+        assert!(mediated.iter().all(|s| s.controller == "proposed"));
+        assert!(
+            mediated[0]
+                .overrides()
+                .contains(&"controller.mediation=\"model\"".to_string())
+        );
     }
 
     #[test]
@@ -434,9 +464,9 @@ mod tests {
                 Environment::Wall(5000.0)
             ]
         );
-        assert_eq!(g.passivity, ["off", "tdpa"]);
+        assert_eq!(g.passivity, ["off", "tdpa", "model"]);
         let setups = g.setups(500);
-        assert_eq!(setups.len(), 2 * 2 * 2 * 2 * 3);
+        assert_eq!(setups.len(), (2 * 2 + 1) * 2 * 2 * 3);
         // Delay innermost, ms to ticks at 500 µs.
         assert_eq!((setups[1].delay_ms, setups[1].delay_ticks), (2.5, 5));
     }

@@ -36,7 +36,8 @@ pub struct SweepArgs {
 enum Study {
     /// Run a grid of set-ups on all cores; write sweep.csv, summary.json and figures into DIR.
     ///
-    /// Default grid: controller {proposed, baseline, pd} × passivity {off, tdpa} × one-way delay
+    /// Default grid: controller {proposed, baseline, pd} × passivity {off, tdpa, model} (`model`:
+    /// model-mediated, no layer, proposed only) × one-way delay
     /// {0, 5, 10, 25, 50, 100, 250, 500} ms on both bilateral channels × loss {0, 5 %} on both ×
     /// environment {the scenario's own, a 10 kN/m wall}; `--grid` replaces an axis. Each set-up
     /// is the scenario with `--set` overrides (its `sim_args` column reruns it with `teleop sim`).
@@ -77,7 +78,8 @@ struct DelayArgs {
     #[arg(long)]
     out: PathBuf,
     /// Replace one axis of the grid, e.g. `--grid delay_ms=0,10,50` (repeatable, one key
-    /// each). Keys: controller, passivity (names, checked per set-up by the scenario);
+    /// each). Keys: controller, passivity (names, checked per set-up by the scenario, or `model`
+    /// for mediation);
     /// delay_ms, jitter_ms (ms, ≥ 0, rounded to ticks); loss (fraction or percentage: 0.05,
     /// 5%); burst_ticks (≥ 1); stiffness or environment (`own`, or a wall's stiffness in N/m:
     /// 10000 or wall-10000, with scenarios/hard-wall.toml's geometry and damping).
