@@ -57,7 +57,9 @@ fn err<E: std::fmt::Debug>(what: &str) -> impl Fn(E) -> anyhow::Error + '_ {
 struct Line {
     label: String,
     color: RGBColor,
-    dashed: bool,
+    /// Solid for a controller alone; dashes (length, gap, px) for a passivity layer, short ones
+    /// for mediation.
+    dash: Option<(u32, u32)>,
     points: Vec<(f64, Option<[f64; 5]>)>,
 }
 
@@ -139,19 +141,22 @@ impl TrackingFigure {
                 (row * LEGEND_ROW as i32) + LEGEND_ROW as i32 / 2,
             );
             let style = line.color.stroke_width(2);
-            if line.dashed {
-                for dash in [0, 12, 24] {
+            if let Some((on, gap)) = line.dash {
+                let (on, gap) = (on as i32, gap as i32);
+                let mut at = 0;
+                while at < 31 {
                     area.draw(&PathElement::new(
-                        vec![(x + dash, y), (x + dash + 7, y)],
+                        vec![(x + at, y), (x + (at + on).min(31), y)],
                         style,
                     ))
                     .map_err(err("the legend"))?;
+                    at += on + gap;
                 }
             } else {
                 area.draw(&PathElement::new(vec![(x, y), (x + 31, y)], style))
                     .map_err(err("the legend"))?;
             }
-            let marker = if line.dashed {
+            let marker = if line.dash.is_some() {
                 line.color.stroke_width(2)
             } else {
                 line.color.filled()
@@ -211,9 +216,9 @@ impl TrackingFigure {
         for line in &self.lines {
             let style = line.color.stroke_width(2);
             for segment in segments(&line.points, metric) {
-                if line.dashed {
+                if let Some((on, gap)) = line.dash {
                     chart
-                        .draw_series(DashedLineSeries::new(segment.clone(), 9, 5, style))
+                        .draw_series(DashedLineSeries::new(segment.clone(), on, gap, style))
                         .map_err(err(title))?;
                 } else {
                     chart
@@ -221,7 +226,7 @@ impl TrackingFigure {
                         .map_err(err(title))?;
                 }
                 // Hollow markers for the passivity variants, filled for the controllers alone.
-                let marker = if line.dashed {
+                let marker = if line.dash.is_some() {
                     line.color.stroke_width(2)
                 } else {
                     line.color.filled()
@@ -489,7 +494,11 @@ pub fn draw_all(
                 lines.push(Line {
                     label: label.clone(),
                     color: COLORS[ci % COLORS.len()],
-                    dashed: s.passivity != "off",
+                    dash: match s.passivity.as_str() {
+                        "off" => None,
+                        crate::grid::MEDIATION => Some((3, 4)),
+                        _ => Some((9, 5)),
+                    },
                     points: Vec::new(),
                 });
             }
@@ -574,7 +583,10 @@ pub fn draw_all(
                             .collect()
                     })
                     .collect();
-                let title = format!("{controller}, passivity {passivity}");
+                let title = match passivity.as_str() {
+                    crate::grid::MEDIATION => format!("{controller}, mediation (no layer)"),
+                    _ => format!("{controller}, passivity {passivity}"),
+                };
                 panels.push((title, cells));
             }
         }
