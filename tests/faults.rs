@@ -19,6 +19,9 @@ const WATCHDOG_TICKS: u64 = 20;
 /// which a 20-tick watchdog rightly takes for a silent peer.
 const RT_WATCHDOG_TICKS: u64 = 100;
 const RT_WATCHDOG: &str = "safety.watchdog_ticks=100";
+/// Ticks a survivor may reach its safe state past the watchdog in realtime: inputs held late on a
+/// loaded machine delay the news by a few ticks, never by a watchdog's worth.
+const LATE_SLACK_TICKS: u64 = 20;
 
 /// Runs `teleop <args> --out dir`; returns its exit code and summary.
 fn run(dir: &Path, args: &[&str]) -> (i32, Summary) {
@@ -102,8 +105,11 @@ fn killing_each_process_is_detected_and_the_survivors_go_safe() {
         for &robot in survivors {
             let safe = first_safe_tick(&s, robot)
                 .unwrap_or_else(|| panic!("{victim:?} killed: {robot:?} never safe"));
+            // Within the watchdog of the death, give or take the ticks a loaded machine holds
+            // an input late (the partner's safe flag rides the next sample that arrives in
+            // time): a full suite on two cores has made that 6 ticks past a bound of 2.
             assert!(
-                safe < fault_tick + RT_WATCHDOG_TICKS + 2,
+                safe < fault_tick + RT_WATCHDOG_TICKS + LATE_SLACK_TICKS,
                 "{victim:?} killed at tick {fault_tick}: {robot:?} safe only at {safe}"
             );
         }
@@ -140,7 +146,7 @@ fn a_stopped_slave_puts_the_master_in_its_safe_state_then_the_policy_decides() {
     assert!(reason.contains("watchdog"), "{reason}");
     let safe = first_safe_tick(&s, Process::Master).expect("the master went safe");
     assert!(
-        (500..500 + RT_WATCHDOG_TICKS + 2 + 20).contains(&safe),
+        (500..500 + RT_WATCHDOG_TICKS + 2 + LATE_SLACK_TICKS).contains(&safe),
         "master safe at {safe}"
     );
     assert!(

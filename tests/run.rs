@@ -193,6 +193,14 @@ fn mediation_behind_a_delay_through_processes_equals_the_reference() {
     let contact = &s.channels[&Channel::SlaveContact];
     assert_eq!(contact.received, Some(4000), "{contact:?}");
     assert_eq!(contact.rejected, Some(0), "{contact:?}");
+    // The recorder's figures of the estimate are the reference's, and it found the wall.
+    let estimate = s
+        .metrics
+        .estimate
+        .expect("a mediated run reports its estimate");
+    assert_eq!(Some(estimate), summary(&sim).metrics.estimate);
+    assert!(estimate.stiffness_error.unwrap() < 1e-3, "{estimate:?}");
+    assert!(estimate.surface_error.unwrap() < 1e-6, "{estimate:?}");
     // The second press is rendered: the master pushes the hand back while the slave, 50 ms
     // later, presses the wall.
     let rows = read_csv(&trace).unwrap();

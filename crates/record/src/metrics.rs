@@ -2,15 +2,17 @@
 //! error `x_m - x_s` and the force error `f_h - f_e`; `delay` adds the figures of a delayed run.
 
 pub mod delay;
+pub mod estimate;
 pub mod feel;
 mod ring;
 
 use serde::{Deserialize, Serialize};
-use teleop_model::signals::PassivityReport;
+use teleop_model::signals::{ContactEstimate, PassivityReport};
 use teleop_scenario::Scenario;
 
 use crate::trace::{TASK, TraceRow, TraceShape};
 pub use delay::{DelayAccumulator, DelayMetrics};
+pub use estimate::{EstimateAccumulator, EstimateMetrics};
 pub use feel::{Feel, FeelAccumulator};
 
 /// One figure per task coordinate of the trace (two for the planar arm, three or six for a URDF
@@ -115,6 +117,9 @@ pub struct RunMetrics {
     /// Delay-aligned errors, peak force, passivity energies and drift.
     #[serde(flatten)]
     pub delay: DelayMetrics,
+    /// With mediation: the slave's last contact estimate against the wall.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub estimate: Option<EstimateMetrics>,
 }
 
 /// Everything `metrics` holds, gathered a row at a time: what the recorder, `teleop sim` and a
@@ -123,6 +128,7 @@ pub struct RunMetrics {
 pub struct RunAccumulator {
     tracking: TrackingAccumulator,
     delay: DelayAccumulator,
+    estimate: Option<EstimateAccumulator>,
 }
 
 impl RunAccumulator {
@@ -131,6 +137,15 @@ impl RunAccumulator {
         RunAccumulator {
             tracking: TrackingAccumulator::new(TraceShape::of(scenario)),
             delay: DelayAccumulator::for_scenario(scenario),
+            estimate: EstimateAccumulator::for_scenario(scenario),
+        }
+    }
+
+    /// Takes in the slave's contact estimate of the row pushed last (ignored without
+    /// mediation).
+    pub fn push_contact(&mut self, estimate: &ContactEstimate) {
+        if let Some(e) = &mut self.estimate {
+            e.push(estimate);
         }
     }
 
@@ -150,6 +165,7 @@ impl RunAccumulator {
         RunMetrics {
             tracking: self.tracking.finish(),
             delay: self.delay.finish(),
+            estimate: self.estimate.as_ref().map(EstimateAccumulator::finish),
         }
     }
 }

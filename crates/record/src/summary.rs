@@ -670,6 +670,7 @@ mod tests {
                 }),
                 ..Default::default()
             },
+            estimate: None,
         };
         let outcome = Outcome::Failed {
             reason: "slave: killed by signal 9".into(),

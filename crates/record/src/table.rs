@@ -91,6 +91,26 @@ pub fn metrics_table(metrics: &RunMetrics) -> Table {
         1e3,
         "mm",
     );
+    if let Some(e) = &metrics.estimate {
+        row(
+            "contact estimate, stiffness K̂".into(),
+            known(e.stiffness),
+            1.0,
+            "N/m",
+        );
+        row(
+            "contact estimate, |K̂ − K| / K".into(),
+            known(e.stiffness_error),
+            1.0,
+            "1",
+        );
+        row(
+            "contact estimate, surface error |d̂ − d|".into(),
+            known(e.surface_error),
+            1e3,
+            "mm",
+        );
+    }
     let feel = &d.feel;
     row(
         "follow ratio, span of x_s / span of x_m".into(),

@@ -45,6 +45,7 @@ pub fn run(scenario: &Scenario, name: &str, dir: &Path, mcap: bool) -> Result<Si
         }
         figure_rows.push(&tick.row);
         metrics.push(&tick.row, &tick.master.passivity, &tick.slave.passivity);
+        metrics.push_contact(&tick.contact);
     }
     trace.finish()?;
     if let Some(file) = mcap {

@@ -8,7 +8,7 @@ use std::time::Duration;
 
 use anyhow::Result;
 use hdrhistogram::Histogram;
-use teleop_model::signals::{Health, PassivityReport, Trip};
+use teleop_model::signals::{ContactEstimate, Health, PassivityReport, Trip};
 use teleop_scenario::topology::{CHANNELS, Carries, ChannelSpec, LINK_HOPS};
 use teleop_scenario::{Channel, Process, Scenario};
 use teleop_transport::clock::monotonic_ns;
@@ -139,6 +139,8 @@ struct Partial {
     slave: Health,
     /// The robots' passivity reports (master, slave), for the delay metrics.
     passivity: [PassivityReport; 2],
+    /// The slave's contact estimate (`slave/contact`), for the estimate's metrics.
+    contact: ContactEstimate,
 }
 
 /// The timing figures of one process.
@@ -548,7 +550,9 @@ impl Recorder {
             // is the recorder's receipt, as for the telemetry channels.
             while let Some((s, latency)) = inbox.try_receive()? {
                 self.log(spec.channel, &s)?;
-                self.book(spec, s.header(), now);
+                if let Some(i) = self.book(spec, s.header(), now) {
+                    self.window[i].contact = s.estimate();
+                }
                 self.latency.record(spec.channel.index(), latency);
             }
         }
@@ -746,6 +750,7 @@ impl Recorder {
         }
         self.rows_written += 1;
         self.metrics.push(&p.row, &p.passivity[0], &p.passivity[1]);
+        self.metrics.push_contact(&p.contact);
         self.figure_rows.push(&p.row);
         self.last_row = p.row;
         // Compared as the rows come, so that no trace has to be kept for it. A skipped tick is

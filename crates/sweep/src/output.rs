@@ -63,6 +63,10 @@ pub struct Row {
     pub felt_force_error: Option<f64>,
     /// The shift of `f_e` that gave it, ticks.
     pub felt_force_shift_ticks: Option<i64>,
+    /// With mediation: the slave's last contact estimate's `|K̂ − K| / K` against the wall.
+    pub estimate_stiffness_error: Option<f64>,
+    /// With mediation: its surface's distance from the wall's, m.
+    pub estimate_surface_error: Option<f64>,
     /// The master's drift at the end, m.
     pub drift_master: Option<f64>,
     /// The slave's drift at the end, m.
@@ -76,6 +80,10 @@ pub struct Row {
 impl Row {
     /// The row of `setup`, which `ran`.
     pub fn new(base: &Base, setup: &SetUp, ran: &Ran) -> Row {
+        let estimate = match ran {
+            Ran::Ran { estimate, .. } => *estimate,
+            _ => None,
+        };
         let metrics = match ran {
             Ran::Ran { metrics, .. } => Some(metrics),
             _ => None,
@@ -114,6 +122,8 @@ impl Row {
             follow_ratio: metrics.and_then(|m| m.feel.follow_ratio[0]),
             felt_force_error: metrics.and_then(|m| m.feel.felt_force_error[0]),
             felt_force_shift_ticks: metrics.and_then(|m| m.feel.felt_force_shift_ticks[0]),
+            estimate_stiffness_error: estimate.and_then(|e| e.stiffness_error),
+            estimate_surface_error: estimate.and_then(|e| e.surface_error),
             drift_master: metrics.and_then(|m| m.drift_at_end).map(|d| d.master),
             drift_slave: metrics.and_then(|m| m.drift_at_end).map(|d| d.slave),
             reason: ran.reason(),

@@ -11,8 +11,10 @@ use teleop_model::signals::Trip;
 use teleop_scenario::Scenario;
 
 use super::grid::SetUp;
-use teleop_record::metrics::{DelayAccumulator, DelayMetrics};
-use teleop_reference::{Outcome, simulate_ticks};
+use teleop_record::metrics::{
+    DelayAccumulator, DelayMetrics, EstimateAccumulator, EstimateMetrics,
+};
+use teleop_reference::{Outcome, Simulation};
 
 /// The scenario every set-up starts from: its text (so that each set-up is parsed and validated
 /// as `teleop sim` would), where it came from, and the user's `--set` overrides.
@@ -49,6 +51,8 @@ pub enum Ran {
         ticks: u64,
         /// Its delay metrics.
         metrics: DelayMetrics,
+        /// With mediation: the slave's last contact estimate against the wall.
+        estimate: Option<EstimateMetrics>,
     },
     /// The simulation panicked (a bug, recorded so that the other set-ups still run).
     Failed(String),
@@ -137,15 +141,21 @@ pub fn run_one(base: &Base, setup: &SetUp) -> Ran {
     // say so in its row.
     let run = std::panic::catch_unwind(|| {
         let mut metrics = DelayAccumulator::for_scenario(&scenario);
+        let mut estimate = EstimateAccumulator::for_scenario(&scenario);
         let mut ticks = 0;
-        let outcome = simulate_ticks(&scenario, |row, master, slave| {
-            metrics.push(row, &master.passivity, &slave.passivity);
+        let mut simulation = Simulation::new(&scenario);
+        while let Some(tick) = simulation.step() {
+            metrics.push(&tick.row, &tick.master.passivity, &tick.slave.passivity);
+            if let Some(e) = &mut estimate {
+                e.push(&tick.contact);
+            }
             ticks += 1;
-        });
+        }
         Ran::Ran {
-            outcome,
+            outcome: simulation.finish(),
             ticks,
             metrics: metrics.finish(),
+            estimate: estimate.as_ref().map(EstimateAccumulator::finish),
         }
     });
     run.unwrap_or_else(|panic| {
