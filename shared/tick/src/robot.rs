@@ -138,15 +138,17 @@ pub fn run_robot(
                 Err(e) => return on_wait_error(e),
             };
         let outgoing = robot.measure(local_force);
+        // Before the bilateral sample, which wakes the partner: it then finds this one there
+        // and does not sleep a second time for it.
+        if let Some(out) = &mut contact_out {
+            let (sample, estimate) = ContactSample::of(&robot.contact());
+            out.publish(k, sample, flags | estimate)?;
+        }
         remote_out.publish(
             k,
             outgoing.into(),
             flags | BilateralSample::flags_of(&outgoing),
         )?;
-        if let Some(out) = &mut contact_out {
-            let (sample, estimate) = ContactSample::of(&robot.contact());
-            out.publish(k, sample, flags | estimate)?;
-        }
 
         let (remote, remote_latency_ns) =
             match remote_in.wait_for_newest(k, pacing.deadline(k, REMOTE_BUDGET)) {
@@ -169,8 +171,8 @@ pub fn run_robot(
                 Err(e) => return on_wait_error(e),
             };
         if let Some((inbox, link)) = &mut contact_in {
-            // Published with the remote sample, so due by the same deadline; late, the link
-            // serves the tick from what did arrive, as for the remote sample.
+            // Published just before the remote sample, so there by now but for a network; late,
+            // the link serves the tick from what did arrive, as for the remote sample.
             let arrival = match inbox.wait_for_newest(k, pacing.deadline(k, REMOTE_BUDGET)) {
                 Ok(Some((s, _))) if s.header.tick == k => link.deliver(k, s.estimate()),
                 Ok(Some((s, _))) => link.deliver_late(k, s.header.tick, s.estimate()),
