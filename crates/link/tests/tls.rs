@@ -248,7 +248,15 @@ fn a_plain_tcp_peer_gets_no_session_from_a_tls_listener() {
         refused.is_err(),
         "a plain TCP session with a TLS listener opened"
     );
-    let log = recorder().take();
+    // The listener logs its refusal from its own task, which a loaded machine may run after
+    // the connecting end has given up: waited for (up to 20 s, a hang guard), not assumed.
+    let mut log = recorder().take();
+    let until = std::time::Instant::now() + std::time::Duration::from_secs(20);
+    while refusals_with(&log, "InvalidContentType").is_empty() && std::time::Instant::now() < until
+    {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+        log.extend(recorder().take());
+    }
     show("plain TCP", &log);
     assert!(
         !refusals_with(&log, "InvalidContentType").is_empty(),
