@@ -267,6 +267,16 @@ pub fn watch(
                 cleaned,
             });
         }
+        // A death decides the run before a safe stop seen in the same wake-up (below); clean
+        // exits do not: roles that ended on their own after a safe stop, reaped in the wake-up
+        // whose drain completed its row, end the run as that safe stop (a loaded test run saw
+        // such a run end as failed, "every process ended, but only 520 of 2000 ticks").
+        let deaths = exited
+            .iter()
+            .any(|(_, _, end)| end.is_some_and(|e| !e.clean()));
+        if !deaths {
+            push_safe_stop(respawn, recorder, now, &mut told_safe_stop, &mut events);
+        }
         for (process, pid, end) in exited {
             let Some(status) = end else { continue };
             // What a killed process left stays until someone removes it: tens of ms, which
@@ -281,29 +291,7 @@ pub fn watch(
                 status,
             });
         }
-        // After this wake-up's deaths, which were reaped before the drain: a survivor's safe
-        // stop that a death caused is taken in after the death has decided the run (a loaded
-        // test run saw a killed environment's run end as the slave's watchdog, not as failed).
-        //
-        // A site whose link is silent completes no row, so the reference's rule above never
-        // sees its robot's safe state: the robot's own word and the other site's silence do.
-        if recorder.safe_stop.is_none()
-            && !told_safe_stop
-            && let Some((robot, tick, trip)) = partitioned(respawn, recorder, now)
-        {
-            told_safe_stop = true;
-            events.push_back(Event::SafeStop { robot, tick, trip });
-        }
-        if let Some(s) = recorder.safe_stop
-            && !told_safe_stop
-        {
-            told_safe_stop = true;
-            events.push_back(Event::SafeStop {
-                robot: s.robot,
-                tick: s.tick,
-                trip: s.trip,
-            });
-        }
+        push_safe_stop(respawn, recorder, now, &mut told_safe_stop, &mut events);
         if shutdown::requested().is_some() {
             events.push_back(Event::Interrupted);
         }
@@ -320,6 +308,40 @@ pub fn watch(
     }
     bar.finish_and_clear();
     Ok(watched)
+}
+
+/// A safe stop the recorder's rows (or a partition) show, once.
+fn push_safe_stop(
+    respawn: &Respawn,
+    recorder: &Recorder,
+    now: u64,
+    told_safe_stop: &mut bool,
+    events: &mut VecDeque<Event>,
+) {
+    // Where a wake-up reaped a death, after it (the deaths were reaped before the drain): a
+    // survivor's safe stop that a death caused is taken in after the death has decided the run
+    // (a loaded test run saw a killed environment's run end as the slave's watchdog, not as
+    // failed).
+    //
+    // A site whose link is silent completes no row, so the reference's rule above never
+    // sees its robot's safe state: the robot's own word and the other site's silence do.
+    if recorder.safe_stop.is_none()
+        && !*told_safe_stop
+        && let Some((robot, tick, trip)) = partitioned(respawn, recorder, now)
+    {
+        *told_safe_stop = true;
+        events.push_back(Event::SafeStop { robot, tick, trip });
+    }
+    if let Some(s) = recorder.safe_stop
+        && !*told_safe_stop
+    {
+        *told_safe_stop = true;
+        events.push_back(Event::SafeStop {
+            robot: s.robot,
+            tick: s.tick,
+            trip: s.trip,
+        });
+    }
 }
 
 /// Does what the machine decided; returns what came of a restart.
