@@ -1,7 +1,7 @@
 //! The shipped URDF scenarios through the reference run, that is through the roles' own step
 //! functions (docs/results.md, "Two Pandas"): the proposed controller tracks the slave Panda to
 //! the master's far closer than the baseline does, its mass estimates stay in their box, and the
-//! slave pressed into panda-wall's wall feels it and sends it back.
+//! slave pressed into panda-wall's wall feels it and sends it back, where the master renders it.
 //!
 //! Unoptimised, 20 s of two Pandas take minutes, so these are ignored in the dev profile; the
 //! ci profile runs them in seconds:
@@ -31,6 +31,10 @@ struct Run {
     contact_force_rms: f64,
     /// Ticks in contact.
     contact_ticks: u64,
+    /// RMS of `f_e` along +x while in contact, and of `−f_m − f_e` (the master's rendered force
+    /// against the contact: the felt-force error's numerator at shift 0), N.
+    contact_rms: f64,
+    felt_rms: f64,
     /// The slave's estimated masses at the end, and the truth's.
     slave_masses: (Vec<f64>, Vec<f64>),
     /// Every tick nominal.
@@ -42,6 +46,7 @@ fn run(scenario: &Scenario) -> Run {
     let mut sim = Simulation::new(scenario);
     let (mut sum, mut ticks, mut nominal) = (0.0, 0u64, true);
     let (mut peak, mut contact_sq, mut contact_ticks) = (0.0f64, 0.0, 0u64);
+    let (mut f_e_sq, mut felt_sq) = (0.0, 0.0);
     let mut last = None;
     while let Some(tick) = sim.step() {
         let [m, s] = tick.tips;
@@ -54,6 +59,8 @@ fn run(scenario: &Scenario) -> Run {
             // Along the wall's normal (+x): the hand's other components meet no wall.
             contact_ticks += 1;
             contact_sq += (f_h[0] - f_e[0]).powi(2);
+            f_e_sq += f_e[0].powi(2);
+            felt_sq += (-tick.master.command[0] - f_e[0]).powi(2);
         }
         peak = peak.max(contact);
         if nominal
@@ -75,6 +82,8 @@ fn run(scenario: &Scenario) -> Run {
         peak_contact: peak,
         contact_force_rms: (contact_sq / contact_ticks.max(1) as f64).sqrt(),
         contact_ticks,
+        contact_rms: (f_e_sq / contact_ticks.max(1) as f64).sqrt(),
+        felt_rms: (felt_sq / contact_ticks.max(1) as f64).sqrt(),
         slave_masses: (arm.masses.as_slice()[..n].to_vec(), truth),
         nominal,
         ticks,
@@ -121,11 +130,13 @@ fn a_panda_pressed_into_the_wall_sends_its_force_back() {
     let r = run(&scenario("panda-wall.toml", &[]));
     println!(
         "panda-wall: RMS |x_m - x_s| {:.3} mm, {} ticks in contact, peak f_e {:.1} N, \
-         RMS f_h - f_e along x in contact {:.2} N",
+         RMS f_h - f_e along x in contact {:.2} N, RMS -f_m - f_e {:.2} N against RMS f_e {:.2} N",
         1e3 * r.rms,
         r.contact_ticks,
         r.peak_contact,
-        r.contact_force_rms
+        r.contact_force_rms,
+        r.felt_rms,
+        r.contact_rms
     );
     assert!(r.nominal);
     // The hand pushes forward half of each period: contact, and a force worth the name.
@@ -142,6 +153,15 @@ fn a_panda_pressed_into_the_wall_sends_its_force_back() {
         "RMS |f_h - f_e| {} N against a peak of {} N",
         r.contact_force_rms,
         r.peak_contact
+    );
+    // And the master's actuator renders it: what its joint torques amount to at the tip beyond
+    // the arm's weight (docs/model.md §9.9) pushes back against the hand with the contact's
+    // force (0.36 of it off, RMS, on 2026-12-25; a master that rendered nothing would be 1).
+    assert!(
+        r.felt_rms < 0.5 * r.contact_rms,
+        "RMS |-f_m - f_e| {} N against RMS f_e {} N",
+        r.felt_rms,
+        r.contact_rms
     );
 }
 

@@ -132,6 +132,12 @@ pub struct ChainBody {
     tau: DVector<f64>,
     /// The workspace of the safe state's gravity hold.
     hold: ChainData,
+    /// The tip wrench the law's torques of this tick render beyond the arm's weight (zero in a
+    /// safe state), for the record as the planar arm's command is.
+    tip: TaskVector,
+    /// `τ − g(q)`, then its tip wrench (m): workspaces of `tip`.
+    unweighted: DVector<f64>,
+    tip_m: DVector<f64>,
 }
 
 /// The chain laws, as `controller.kind` picks them.
@@ -148,6 +154,14 @@ impl ChainLaw {
             ChainLaw::Proposed(c) => c.command(s),
             ChainLaw::Baseline(c) => c.command(s),
             ChainLaw::Pd(c) => c.command(s),
+        }
+    }
+
+    fn tip_wrench(&self, tau: &DVector<f64>, out: &mut DVector<f64>) {
+        match self {
+            ChainLaw::Proposed(c) => c.tip_wrench(tau, out),
+            ChainLaw::Baseline(c) => c.tip_wrench(tau, out),
+            ChainLaw::Pd(c) => c.tip_wrench(tau, out),
         }
     }
 
@@ -200,6 +214,9 @@ impl Body {
                     limits: JointLimits::of(&c.chain),
                     tau: DVector::zeros(c.chain.dof()),
                     hold: ChainData::new(&c.chain),
+                    tip: TaskVector::zeros(),
+                    unweighted: DVector::zeros(c.chain.dof()),
+                    tip_m: DVector::zeros(c.controller.task.dim()),
                     plant: ChainPlant::new(c.chain.clone(), &c.q0, period_s, substeps),
                     law,
                 }))
@@ -291,6 +308,14 @@ impl Body {
                     remote_age: s.remote_age,
                 });
                 c.tau.copy_from(tau);
+                // What the torques render at the tip beyond the arm's own weight, J#ᵀ (τ − g):
+                // the planar arm's `f` of (5), (6), which moves in a horizontal plane. The
+                // plant's true weight, not the law's `ĝ`: what holds the arm up is not felt.
+                c.unweighted.copy_from(&c.tau);
+                c.unweighted -= c.plant.chain().gravity_torques(&mut c.hold, c.plant.q());
+                c.law.tip_wrench(&c.unweighted, &mut c.tip_m);
+                c.tip = TaskVector::zeros();
+                c.tip.rows_mut(0, c.tip_m.len()).copy_from(&c.tip_m);
                 TaskVector::zeros()
             }
         }
@@ -305,6 +330,7 @@ impl Body {
     pub fn rest(&mut self) {
         if let Body::Chain(c) = self {
             let c = &mut **c;
+            c.tip = TaskVector::zeros();
             let (chain, q, qd) = (c.plant.chain(), c.plant.q(), c.plant.qd());
             let pi = c.law.parameters();
             // Each joint damped at a rate of its own inertia, `−REST_RATE M̂_ii q̇_i`: the tip's
@@ -318,6 +344,18 @@ impl Body {
             if !c.tau.iter().all(|t| t.is_finite()) {
                 c.tau.fill(0.0);
             }
+        }
+    }
+
+    /// What the robot commanded at the tip this tick, for the record, given the tip `wrench` it
+    /// commanded: the planar arm's is all in that wrench (returned as it is, to the bit); a
+    /// chain's adds what its joint torques render there beyond the model's weight, `J#ᵀ (τ − ĝ)`
+    /// with the law's own inverse (docs/model.md §9.7), zero in a safe state (the joints'
+    /// dampers are not counted).
+    pub fn recorded_command(&self, wrench: TaskVector) -> TaskVector {
+        match self {
+            Body::Planar(_) => wrench,
+            Body::Chain(c) => wrench + c.tip,
         }
     }
 

@@ -414,7 +414,9 @@ impl Robot {
             None => Health::Nominal,
         };
         Telemetry {
-            command,
+            // What the robot commands at the tip: the wrench and, for a chain, what its joint
+            // torques amount to there (`f_m`, `f_s` of the trace).
+            command: self.body.recorded_command(command),
             theta,
             health,
             passivity: self

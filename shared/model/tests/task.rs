@@ -1,5 +1,5 @@
 //! The chain controllers of docs/model.md §9 on the planar arm equal the closed-form laws
-//! (task forces `J⁻ᵀ τ` to 1e-9 on random states, the same `Φ` on physical parameter directions,
+//! (task forces `J⁻ᵀ τ`, and the tip force each records, to 1e-9 on random states, the same `Φ` on physical parameter directions,
 //! the update (7)/(8)); the chain plant on planar2 is the closed-form plant; the guard refuses a
 //! step that leaves `M̂` indefinite; and the per-tick functions allocate nothing.
 
@@ -180,6 +180,13 @@ fn task_force(q: &[f64; 2], tau: &DVector<f64>) -> Vector2<f64> {
     j.transpose().try_inverse().unwrap() * Vector2::new(tau[0], tau[1])
 }
 
+/// A law's own `J#ᵀ τ` (`tip_wrench`), as a planar vector.
+fn tip_wrench(law: impl Fn(&DVector<f64>, &mut DVector<f64>), tau: &DVector<f64>) -> Vector2<f64> {
+    let mut out = DVector::zeros(2);
+    law(tau, &mut out);
+    Vector2::new(out[0], out[1])
+}
+
 fn close(a: &Vector2<f64>, b: &Vector2<f64>) -> bool {
     (a - b).amax() <= 1e-9 * (1.0 + b.amax())
 }
@@ -200,8 +207,15 @@ fn the_chain_proposed_law_on_planar2_is_the_closed_form_law() {
                 let mut closed = Proposed::new(&closed_cfg, side, 0.001);
                 let mut nd = ChainProposed::new(&chain, &cfg, side, 0.001);
                 let want = closed.command(&s.closed);
-                let got = task_force(&s.q, nd.command(&chain_inputs(&chain, &s)));
+                let tau = nd.command(&chain_inputs(&chain, &s)).clone();
+                let got = task_force(&s.q, &tau);
                 assert!(close(&got, &want), "{side:?} {inertia:?}: {got} vs {want}");
+                // What the trace records as the chain's command is the same tip force.
+                let tip = tip_wrench(|t, out| nd.tip_wrench(t, out), &tau);
+                assert!(
+                    close(&tip, &want),
+                    "{side:?} {inertia:?}: tip {tip} vs {want}"
+                );
 
                 // Φ on the physical directions: a gram more at the elbow or at the tip.
                 let scale = if side == Side::Master {
@@ -254,8 +268,11 @@ fn the_chain_pd_law_on_planar2_is_the_closed_form_law() {
             let closed = Pd::new(&closed_cfg, side, 0.001);
             let mut nd = ChainPd::new(&chain, &cfg, side, 0.001);
             let want = closed.command(&s.closed);
-            let got = task_force(&s.q, nd.command(&chain_inputs(&chain, &s)));
+            let tau = nd.command(&chain_inputs(&chain, &s)).clone();
+            let got = task_force(&s.q, &tau);
             assert!(close(&got, &want), "{side:?}: {got} vs {want}");
+            let tip = tip_wrench(|t, out| nd.tip_wrench(t, out), &tau);
+            assert!(close(&tip, &want), "{side:?}: tip {tip} vs {want}");
         }
     }
 }
@@ -273,8 +290,11 @@ fn the_chain_baseline_law_on_planar2_is_the_closed_form_law() {
             let mut closed = Baseline::new(&closed_cfg, side, 0.001);
             let mut nd = ChainBaseline::new(&chain, &cfg, side, 0.001);
             let want = closed.command(&s.closed);
-            let got = task_force(&s.q, nd.command(&chain_inputs(&chain, &s)));
+            let tau = nd.command(&chain_inputs(&chain, &s)).clone();
+            let got = task_force(&s.q, &tau);
             assert!(close(&got, &want), "{side:?}: {got} vs {want}");
+            let tip = tip_wrench(|t, out| nd.tip_wrench(t, out), &tau);
+            assert!(close(&tip, &want), "{side:?}: tip {tip} vs {want}");
         }
     }
 }

@@ -112,6 +112,14 @@ impl TaskInverse {
         *out += base;
     }
 
+    /// `out = J#ᵀ τ = (J_m W⁻¹ J_mᵀ)⁻¹ Xᵀ τ` (`tau` of length n, `out` of length m): the tip
+    /// wrench that joint torques amount to. `J#ᵀ Jᵀ = I` and `J#ᵀ Nᵀ = 0`, so of `τ = Jᵀ f + Nᵀ τ₀`
+    /// it gives back `f` and drops what the null space takes.
+    pub fn task_force(&self, tau: &DVector<f64>, out: &mut DVector<f64>) {
+        out.gemv_tr(1.0, &self.x, tau, 0.0);
+        cholesky_solve(&self.lambda_inv, out.as_mut_slice());
+    }
+
     /// `v ← N v = v − J# (J_m v)`: the part of `v` that does not move the task.
     pub fn project_null(&mut self, v: &mut DVector<f64>) {
         self.y.gemv(1.0, &self.j, v, 0.0);

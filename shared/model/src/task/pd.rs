@@ -84,6 +84,12 @@ impl ChainPd {
         self.task
     }
 
+    /// `out = J#ᵀ τ` with the dynamically consistent `J#` of the last `command` (`tau` n, `out` m): the tip wrench that
+    /// joint torques amount to, blind to the null space this law's posture acts in.
+    pub fn tip_wrench(&self, tau: &DVector<f64>, out: &mut DVector<f64>) {
+        self.inverse.task_force(tau, out);
+    }
+
     /// `τ(k)`. The remote tip is the sample as received; no force is used. Allocates nothing.
     pub fn command(&mut self, s: &ChainInputs) -> &DVector<f64> {
         let (n, m) = (self.chain.dof(), self.task.dim());

@@ -152,6 +152,12 @@ impl ChainProposed {
         self.task
     }
 
+    /// `out = J#ᵀ τ` with the dynamically consistent `J#` of the last `command` (`tau` n, `out` m): the tip wrench that
+    /// joint torques amount to, blind to the null space this law's posture acts in.
+    pub fn tip_wrench(&self, tau: &DVector<f64>, out: &mut DVector<f64>) {
+        self.inverse.task_force(tau, out);
+    }
+
     /// `τ(k)` by (5) or (6) in joint space, then `π̂(k+1)` by (7) or (8). Allocates nothing.
     pub fn command(&mut self, s: &ChainInputs) -> &DVector<f64> {
         let n = self.chain.dof();
