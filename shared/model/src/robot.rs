@@ -11,7 +11,7 @@ use crate::body::{ArmSetup, Body, BodyInputs};
 use crate::controller::Side;
 use crate::gains::{ControllerConfig, ControllerKind, Mediation, Passivity};
 use crate::link::Arrival;
-use crate::mediation::{ContactEstimator, MediationConfig, ModelRenderer};
+use crate::mediation::{ContactEstimator, MediationConfig, ModelRenderer, hold_back};
 use crate::passivity::Tdpa;
 use crate::plant::Plant;
 use crate::safety::{Guard, SafetyConfig};
@@ -160,6 +160,7 @@ impl Robot {
                 safe: false,
                 index: TaskVector::zeros(),
                 energy: Default::default(),
+                rendering: false,
             },
             local_force: TaskVector::zeros(),
             silent_remote: 0,
@@ -263,6 +264,7 @@ impl Robot {
             safe: self.safe || self.tripped.is_some(),
             index,
             energy: self.passivity.as_ref().map(Tdpa::sent).unwrap_or_default(),
+            rendering: self.renderer().is_some_and(ModelRenderer::renders_offer),
         }
     }
 
@@ -373,8 +375,17 @@ impl Robot {
                     };
                     (own, rendered)
                 }
-                // The slave tracks the (delayed) master with no force coupling: Δf = 0 in (6).
-                (Some(Mediating::Estimate(_)), _) => (self.remote.kinematics, self.remote.force),
+                // The slave tracks the (delayed) master with no force coupling: Δf = 0 in (6),
+                // but not into a contact the hand did not feel (docs/mediation.md §4).
+                (Some(Mediating::Estimate(estimator)), _) => {
+                    let mut reference = self.remote.kinematics;
+                    if !self.remote.rendering
+                        && let Some(model) = estimator.confident_model()
+                    {
+                        hold_back(&model, &mut reference, index, &self.remote.force);
+                    }
+                    (reference, self.remote.force)
+                }
                 (None, Some(layer)) => {
                     let p = layer.step(&local, &self.local_force, &self.remote, age);
                     extra = p.damping;

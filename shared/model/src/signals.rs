@@ -168,6 +168,9 @@ pub struct Bilateral {
     pub index: TaskVector,
     /// The sender's passivity layer's input energies (zero when it is off).
     pub energy: SentEnergy,
+    /// A mediated master renders a contact model to the hand (docs/mediation.md §4): what it
+    /// pushes into is felt. Always false from a slave and from a master that mediates nothing.
+    pub rendering: bool,
 }
 
 /// What a robot's passivity layer sends with its bilateral sample (docs/passivity.md, P7).

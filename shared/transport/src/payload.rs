@@ -72,6 +72,8 @@ layout!(Header, 40);
 pub const FLAG_LATE_INPUT: u32 = 1;
 /// The sender of a bilateral sample is in its safe state.
 pub const FLAG_SAFE: u32 = 2;
+/// The sender of a bilateral sample, a mediated master, renders a contact model to the hand.
+pub const FLAG_RENDERING: u32 = 8;
 
 /// A payload: a header and a body, plain bytes (`Pod`), so that it may be written where it lies
 /// in shared memory over whatever an earlier sample left there (`Outbox::publish_in_place`).
@@ -626,7 +628,9 @@ impl From<Bilateral> for BilateralSample {
 impl BilateralSample {
     /// The header flags that carry the sample's own state.
     pub fn flags_of(b: &Bilateral) -> u32 {
-        if b.safe { FLAG_SAFE } else { 0 }
+        let safe = if b.safe { FLAG_SAFE } else { 0 };
+        let rendering = if b.rendering { FLAG_RENDERING } else { 0 };
+        safe | rendering
     }
 }
 
@@ -642,6 +646,7 @@ impl BilateralSample {
             force: task(self.f),
             safe: self.header.flags & FLAG_SAFE != 0,
             index: task(self.index),
+            rendering: self.header.flags & FLAG_RENDERING != 0,
             energy: SentEnergy { input: self.energy },
         }
     }

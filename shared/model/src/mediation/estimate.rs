@@ -100,6 +100,15 @@ impl ContactEstimator {
         })
     }
 
+    /// The model, where it is confident enough to be rendered (`confidence_threshold`) and stiff.
+    pub fn confident_model(&self) -> Option<PlaneModel> {
+        self.model().filter(|m| {
+            m.confidence >= self.config.confidence_threshold
+                && m.stiffness > 0.0
+                && m.stiffness.is_finite()
+        })
+    }
+
     /// `1 − √(Σ λ^j e² / Σ λ^j f²)`, clamped to `[0, 1]`, with `e` each tick's prediction error
     /// before the update: 1 when the model predicts the force it then meets, 0 when it misses
     /// by as much as the force itself.

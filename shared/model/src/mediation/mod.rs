@@ -8,6 +8,8 @@ pub mod render;
 
 use nalgebra::Vector3;
 
+use crate::signals::{Kinematics, TaskVector, translation};
+
 pub use estimate::ContactEstimator;
 pub use render::ModelRenderer;
 
@@ -51,6 +53,32 @@ impl PlaneModel {
     }
 }
 
+/// The slave's reference held back from a contact the hand does not feel (docs/mediation.md
+/// §4): no deeper in `model` than the operator's push `f_h` would hold a tip against it,
+/// `δ ≤ (n·f_h)⁺ / K̂`, and not moving in any further. `index` maps the reference into the
+/// slave's frame, where the model is. Without it a slave behind a long delay follows an
+/// unresisted master into the wall: 1.1 kN against a 40 N hand at 500 ms (2026-12-25).
+pub fn hold_back(
+    model: &PlaneModel,
+    reference: &mut Kinematics,
+    index: TaskVector,
+    push: &TaskVector,
+) {
+    let n = model.normal;
+    let allowed = n.dot(&translation(push)).max(0.0) / model.stiffness;
+    let excess = model.depth(&translation(&(reference.x + index))) - allowed;
+    if excess <= 0.0 {
+        return;
+    }
+    let inward_v = n.dot(&translation(&reference.v)).max(0.0);
+    let inward_a = n.dot(&translation(&reference.a)).max(0.0);
+    for i in 0..3 {
+        reference.x[i] -= excess * n[i];
+        reference.v[i] -= inward_v * n[i];
+        reference.a[i] -= inward_a * n[i];
+    }
+}
+
 /// The estimator's and the renderer's settings, the scenario's `[mediation]`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -81,5 +109,63 @@ impl Default for MediationConfig {
             tracking_kp: 400.0,
             tracking_kv: 40.0,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn wall() -> PlaneModel {
+        PlaneModel {
+            normal: Vector3::x(),
+            offset: 0.1,
+            stiffness: 10_000.0,
+            damping: 50.0,
+            confidence: 0.99,
+        }
+    }
+
+    fn moving(x: f64, v: f64, a: f64) -> Kinematics {
+        Kinematics {
+            x: TaskVector::new(x, 0.2, 0.0, 0.0, 0.0, 0.0),
+            v: TaskVector::new(v, 0.3, 0.0, 0.0, 0.0, 0.0),
+            a: TaskVector::new(a, -0.4, 0.0, 0.0, 0.0, 0.0),
+        }
+    }
+
+    #[test]
+    fn a_reference_deep_in_an_unfelt_wall_is_held_where_the_hand_would_hold_it() {
+        // 5 cm in, pushed with 20 N: held 2 mm in (10 kN/m), no longer moving in; the motion
+        // along the wall is kept.
+        let push = TaskVector::new(20.0, 7.0, 0.0, 0.0, 0.0, 0.0);
+        let mut r = moving(0.15, 0.5, 3.0);
+        hold_back(&wall(), &mut r, TaskVector::zeros(), &push);
+        assert!((r.x[0] - 0.102).abs() < 1e-12, "{}", r.x);
+        assert_eq!((r.v[0], r.a[0]), (0.0, 0.0));
+        assert_eq!((r.x[1], r.v[1], r.a[1]), (0.2, 0.3, -0.4));
+        // In the partner's frame: the index maps it into the slave's, where the wall is.
+        let mut r = moving(0.15, 0.5, 3.0);
+        let index = TaskVector::new(-0.01, 0.0, 0.0, 0.0, 0.0, 0.0);
+        hold_back(&wall(), &mut r, index, &push);
+        assert!((r.x[0] + index[0] - 0.102).abs() < 1e-12, "{}", r.x);
+        // Withdrawing, it keeps its outward motion.
+        let mut r = moving(0.15, -0.5, -3.0);
+        hold_back(&wall(), &mut r, TaskVector::zeros(), &push);
+        assert_eq!((r.v[0], r.a[0]), (-0.5, -3.0));
+    }
+
+    #[test]
+    fn a_reference_the_hand_would_hold_there_or_outside_is_left_alone() {
+        let push = TaskVector::new(20.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        for x in [0.05, 0.1, 0.101, 0.102] {
+            let mut r = moving(x, 0.5, 3.0);
+            hold_back(&wall(), &mut r, TaskVector::zeros(), &push);
+            assert_eq!(r, moving(x, 0.5, 3.0), "at {x}");
+        }
+        // A hand pulling back holds nothing inside: the reference goes to the surface.
+        let mut r = moving(0.102, 0.5, 3.0);
+        hold_back(&wall(), &mut r, TaskVector::zeros(), &(-push));
+        assert!((r.x[0] - 0.1).abs() < 1e-12, "{}", r.x);
     }
 }

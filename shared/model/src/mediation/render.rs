@@ -19,6 +19,8 @@ pub struct ModelRenderer {
     reserve: f64,
     /// Offers refused because they would have cost more than the reserve.
     refused: u64,
+    /// The last offer is what the hand feels, as offered (not moved out, not free space).
+    as_offered: bool,
 }
 
 impl ModelRenderer {
@@ -29,6 +31,7 @@ impl ModelRenderer {
             rendered: None,
             reserve: config.switching_reserve_j,
             refused: 0,
+            as_offered: false,
         }
     }
 
@@ -36,6 +39,12 @@ impl ModelRenderer {
     /// estimate below the confidence threshold, or without a positive stiffness, is free space.
     /// Returns whether the rendered model is now the offered one.
     pub fn offer(&mut self, estimate: Option<PlaneModel>, x: &Vector3<f64>) -> bool {
+        let taken = self.switch(estimate, x);
+        self.as_offered = taken && self.rendered.is_some();
+        taken
+    }
+
+    fn switch(&mut self, estimate: Option<PlaneModel>, x: &Vector3<f64>) -> bool {
         let candidate = estimate.filter(|m| {
             m.confidence >= self.config.confidence_threshold
                 && m.stiffness > 0.0
@@ -80,6 +89,13 @@ impl ModelRenderer {
     /// hand is pushed back by its opposite).
     pub fn force(&self, x: &Vector3<f64>, v: &Vector3<f64>) -> Vector3<f64> {
         self.rendered.map_or_else(Vector3::zeros, |m| m.force(x, v))
+    }
+
+    /// Whether the hand feels the last estimate offered as it was offered: neither free space
+    /// nor a surface moved out to the tip. What the master says of itself to the slave, which
+    /// holds back from a contact the hand does not feel (docs/mediation.md §4).
+    pub fn renders_offer(&self) -> bool {
+        self.as_offered
     }
 
     /// The model rendered now.
@@ -142,6 +158,8 @@ mod tests {
         // Rendered from the tip instead, at no cost: pushing 1 mm further meets 10 N.
         assert!(!r.offer(Some(wall(0.1, 10_000.0, 0.9)), &deep));
         assert_eq!(r.refused(), 1);
+        // What the hand feels is not the estimate: the master says so to the slave.
+        assert!(!r.renders_offer());
         assert!((r.rendered().unwrap().offset - 0.11).abs() < 1e-12);
         assert_eq!(r.reserve(), 0.1);
         let further = r.force(&Vector3::new(0.111, 0.0, 0.0), &Vector3::zeros());
@@ -156,6 +174,7 @@ mod tests {
         // paid from the reserve.
         let shallow = Vector3::new(0.102, 0.0, 0.0);
         assert!(r.offer(Some(wall(0.1, 10_000.0, 0.9)), &shallow));
+        assert!(r.renders_offer());
         assert!((r.reserve() - 0.08).abs() < 1e-12, "{}", r.reserve());
         // Withdrawing the surface 1 mm releases 0.015 J, which the reserve keeps.
         assert!(r.offer(Some(wall(0.101, 10_000.0, 0.9)), &shallow));
@@ -168,6 +187,8 @@ mod tests {
         let out = Vector3::zeros();
         assert!(r.offer(Some(wall(0.1, 10_000.0, 0.2)), &out));
         assert_eq!(r.rendered(), None);
+        // Free space is not a contact the hand feels.
+        assert!(!r.renders_offer());
         assert!(r.offer(Some(wall(0.1, -5.0, 0.9)), &out));
         assert_eq!(r.rendered(), None);
         assert!(r.offer(Some(wall(f64::NAN, 10.0, 0.9)), &out));
