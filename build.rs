@@ -1,5 +1,5 @@
 //! Probes, once per build, what some integration tests need from the machine (tmux, Python with
-//! iceoryx2, mcap or Pinocchio, SCHED_FIFO, setpriv, network namespaces), so that a test that
+//! iceoryx2, mcap, Pinocchio or MuJoCo, SCHED_FIFO, setpriv, network namespaces), so that a test that
 //! cannot check what it names is *ignored with its reason* rather than passing without checking
 //! anything.
 //! Under CI (`CI` set) nothing is ignored: a missing tool fails the test that needs it.
@@ -9,7 +9,7 @@ use std::process::{Command, Stdio};
 /// A capability: the cfg set when it is missing, and how to probe for it.
 type Probe = (&'static str, fn() -> bool);
 
-const PROBES: [Probe; 7] = [
+const PROBES: [Probe; 8] = [
     ("teleop_no_tmux", || succeeds("tmux", &["-V"])),
     ("teleop_no_fifo", || succeeds("chrt", &["-f", "10", "true"])),
     ("teleop_no_setpriv", || succeeds("setpriv", &["--version"])),
@@ -22,6 +22,7 @@ const PROBES: [Probe; 7] = [
     ("teleop_no_python_pinocchio", || {
         python_has("pinocchio, numpy")
     }),
+    ("teleop_no_python_mujoco", || python_has("mujoco, numpy")),
 ];
 
 fn main() {

@@ -12,6 +12,7 @@ mod interrupted;
 mod intrusion;
 mod mcap;
 mod model_cmd;
+mod mujoco;
 mod netns;
 mod outside;
 mod paper;
