@@ -114,6 +114,9 @@ fn a_panda_stopped_in_motion_comes_to_rest_in_every_joint() {
             remote_force: TaskVector::zeros(),
             remote_age: 0,
         });
+        // What the trace records: the torques' tip force, pulling toward the target ahead.
+        let recorded = body.recorded_command(wrench);
+        assert!(recorded[0] > 0.0, "recorded {recorded}");
         body.advance(&wrench);
     }
     let speed = |a: &[f64], b: &[f64]| {
@@ -126,7 +129,10 @@ fn a_panda_stopped_in_motion_comes_to_rest_in_every_joint() {
     let before = q(&body);
     let b = SafetyConfig::default().safe_damping;
     body.rest();
-    body.advance(&tip_damping(&body.sense().v, b));
+    let damper = tip_damping(&body.sense().v, b);
+    // In the safe state only the tip's damper is recorded, not the joints' hold.
+    assert_eq!(body.recorded_command(damper), damper);
+    body.advance(&damper);
     let moving = speed(&q(&body), &before);
     assert!(moving > 0.05, "the law moved it at {moving} rad/s only");
     let mut last = q(&body);
