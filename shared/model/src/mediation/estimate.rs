@@ -100,13 +100,10 @@ impl ContactEstimator {
         })
     }
 
-    /// The model, where it is confident enough to be rendered (`confidence_threshold`) and stiff.
+    /// The model, where the master would render it (`PlaneModel::renderable`).
     pub fn confident_model(&self) -> Option<PlaneModel> {
-        self.model().filter(|m| {
-            m.confidence >= self.config.confidence_threshold
-                && m.stiffness > 0.0
-                && m.stiffness.is_finite()
-        })
+        self.model()
+            .filter(|m| m.renderable(self.config.confidence_threshold))
     }
 
     /// `1 − √(Σ λ^j e² / Σ λ^j f²)`, clamped to `[0, 1]`, with `e` each tick's prediction error

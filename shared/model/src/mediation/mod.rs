@@ -46,6 +46,16 @@ impl PlaneModel {
         self.normal * push.max(0.0)
     }
 
+    /// Whether it may be rendered: confident enough (`threshold`), stiff, and finite. Both halves
+    /// ask it, the renderer of what it offers the hand, the slave of what it holds back from.
+    pub fn renderable(&self, threshold: f64) -> bool {
+        self.confidence >= threshold
+            && self.stiffness > 0.0
+            && self.stiffness.is_finite()
+            && self.offset.is_finite()
+            && self.normal.iter().all(|c| c.is_finite())
+    }
+
     /// The energy its spring holds with the tip at `x`, `½ K δ²` inside, J.
     pub fn potential(&self, x: &Vector3<f64>) -> f64 {
         let depth = self.depth(x).max(0.0);

@@ -45,13 +45,7 @@ impl ModelRenderer {
     }
 
     fn switch(&mut self, estimate: Option<PlaneModel>, x: &Vector3<f64>) -> bool {
-        let candidate = estimate.filter(|m| {
-            m.confidence >= self.config.confidence_threshold
-                && m.stiffness > 0.0
-                && m.stiffness.is_finite()
-                && m.offset.is_finite()
-                && m.normal.iter().all(|c| c.is_finite())
-        });
+        let candidate = estimate.filter(|m| m.renderable(self.config.confidence_threshold));
         if candidate == self.rendered {
             return true;
         }
