@@ -1,7 +1,8 @@
 //! The environment the slave touches (docs/model.md §3.2). `f_e` is the force the slave applies
 //! to the environment, so it points into the obstacle; the slave feels `-f_e`.
 
-use crate::signals::{Kinematics, TaskVector, translational};
+use crate::mediation::PlaneModel;
+use crate::signals::{Kinematics, TaskVector, translation, translational};
 use crate::xyz::Xyz;
 
 /// A contact model, as written in the scenario's `[environment]` table.
@@ -88,6 +89,36 @@ impl Contact {
         }
     }
 
+    /// A wall's or Hunt–Crossley surface's position along its unit normal `n`: as given, or
+    /// through the slave's start.
+    fn surface(&self, n: &TaskVector, offset: Option<f64>) -> f64 {
+        offset.unwrap_or_else(|| n.dot(&self.anchor))
+    }
+
+    /// A wall as the plane a contact estimate models (docs/mediation.md §1), its surface where
+    /// `force` puts it, confidence 1: what an estimate is judged against. `None` for any other
+    /// environment.
+    pub fn wall_plane(&self) -> Option<PlaneModel> {
+        match self.model {
+            ContactModel::Wall {
+                normal,
+                offset,
+                stiffness,
+                damping,
+            } => {
+                let n = normal.task().normalize();
+                Some(PlaneModel {
+                    normal: translation(&n),
+                    offset: self.surface(&n, offset),
+                    stiffness,
+                    damping,
+                    confidence: 1.0,
+                })
+            }
+            _ => None,
+        }
+    }
+
     /// `f_e(k)` for the slave's tip at tick `k`.
     pub fn force(&self, tool: &Kinematics) -> TaskVector {
         match self.model {
@@ -102,7 +133,7 @@ impl Contact {
                 damping,
             } => {
                 let n = normal.task().normalize();
-                let delta = n.dot(&tool.x) - offset.unwrap_or_else(|| n.dot(&self.anchor));
+                let delta = n.dot(&tool.x) - self.surface(&n, offset);
                 if delta > 0.0 {
                     n * (stiffness * delta + damping * n.dot(&tool.v)).max(0.0)
                 } else {
@@ -117,7 +148,7 @@ impl Contact {
                 exponent,
             } => {
                 let n = normal.task().normalize();
-                let delta = n.dot(&tool.x) - offset.unwrap_or_else(|| n.dot(&self.anchor));
+                let delta = n.dot(&tool.x) - self.surface(&n, offset);
                 if delta > 0.0 {
                     let dp = delta.powf(exponent);
                     n * (stiffness * dp + damping * dp * n.dot(&tool.v)).max(0.0)

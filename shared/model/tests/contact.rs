@@ -3,7 +3,7 @@
 use nalgebra::Vector2;
 use proptest::prelude::*;
 use teleop_model::contact::{Contact, ContactModel};
-use teleop_model::signals::{Kinematics, TaskVector, from_planar};
+use teleop_model::signals::{Kinematics, TaskVector, from_planar, translation};
 use teleop_model::xyz::Xyz;
 
 fn xy(x: f64, y: f64) -> TaskVector {
@@ -44,6 +44,22 @@ proptest! {
         }
     }
 
+    /// The plane an estimate is judged against is the wall the slave meets: the same force at
+    /// every tip, its surface defaulting to the start as the wall's does.
+    #[test]
+    fn a_wall_is_the_plane_it_is_judged_as(
+        t in tool(), n1 in -1.0..1.0f64, n2 in -1.0..1.0f64, k in 0.0..1e5f64, b in 0.0..1e3f64,
+        offset in proptest::option::of(-0.5..0.5f64),
+    ) {
+        prop_assume!(n1.hypot(n2) > 1e-3);
+        let model = ContactModel::Wall { normal: Xyz::planar(n1, n2), offset, stiffness: k, damping: b };
+        let wall = Contact::new(model, xy(0.1, 0.2));
+        let plane = wall.wall_plane().expect("a wall is a plane");
+        let f = translation(&wall.force(&t));
+        let g = plane.force(&translation(&t.x), &translation(&t.v));
+        prop_assert!((f - g).norm() <= 1e-9 * (1.0 + f.norm()), "{f} against {g}");
+    }
+
     #[test]
     fn free_space_is_free(t in tool()) {
         prop_assert_eq!(Contact::new(ContactModel::Free {}, TaskVector::zeros()).force(&t), TaskVector::zeros());
@@ -77,4 +93,10 @@ fn wall_surface_defaults_to_the_start() {
     };
     assert_eq!(at(-0.06), TaskVector::zeros());
     assert!((at(-0.04) - xy(10.0, 0.0)).norm() < 1e-9);
+    // Only a wall is a plane.
+    assert!((wall.wall_plane().unwrap().offset + 0.05).abs() < 1e-15);
+    assert_eq!(
+        Contact::new(ContactModel::default(), anchor).wall_plane(),
+        None
+    );
 }

@@ -1,12 +1,12 @@
 //! How well the slave's contact estimate matches the scenario's wall, with mediation on
 //! (docs/mediation.md §5): the last estimate of the run against the plane the environment is.
 
-use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
-use teleop_model::contact::ContactModel;
+use teleop_model::contact::Contact;
 use teleop_model::controller::Side;
 use teleop_model::gains::Mediation;
-use teleop_model::signals::{ContactEstimate, translation};
+use teleop_model::mediation::PlaneModel;
+use teleop_model::signals::ContactEstimate;
 use teleop_scenario::Scenario;
 
 /// `summary.json`'s `metrics.estimate`: the slave's last contact estimate and, where the
@@ -28,18 +28,11 @@ pub struct EstimateMetrics {
     pub normal_error: Option<f64>,
 }
 
-/// The plane a wall environment is: unit normal, surface along it, stiffness.
-#[derive(Debug, Clone, Copy)]
-struct Truth {
-    normal: Vector3<f64>,
-    offset: f64,
-    stiffness: f64,
-}
-
 /// Keeps the estimate of the last tick taken in.
 #[derive(Debug, Clone)]
 pub struct EstimateAccumulator {
-    truth: Option<Truth>,
+    /// The wall, as the environment role places it (`Contact::wall_plane`).
+    truth: Option<PlaneModel>,
     last: ContactEstimate,
 }
 
@@ -49,24 +42,8 @@ impl EstimateAccumulator {
         if scenario.controller.mediation != Mediation::Model {
             return None;
         }
-        let truth = match &scenario.environment {
-            ContactModel::Wall {
-                normal,
-                offset,
-                stiffness,
-                ..
-            } => {
-                let n = normal.vector().normalize();
-                // As the contact model places it: through the slave's start unless given.
-                let start = translation(&scenario.arm(Side::Slave).start());
-                Some(Truth {
-                    normal: n,
-                    offset: offset.unwrap_or_else(|| n.dot(&start)),
-                    stiffness: *stiffness,
-                })
-            }
-            _ => None,
-        };
+        let truth =
+            Contact::new(scenario.environment, scenario.arm(Side::Slave).start()).wall_plane();
         Some(EstimateAccumulator { truth, last: None })
     }
 
@@ -104,7 +81,8 @@ impl EstimateAccumulator {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use teleop_model::mediation::PlaneModel;
+    use nalgebra::Vector3;
+    use teleop_model::contact::ContactModel;
 
     #[test]
     fn the_last_estimate_is_held_against_the_wall() {
