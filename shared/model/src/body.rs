@@ -132,12 +132,11 @@ pub struct ChainBody {
     tau: DVector<f64>,
     /// The workspace of the safe state's gravity hold.
     hold: ChainData,
-    /// The tip wrench the law's torques of this tick render beyond the arm's weight (zero in a
-    /// safe state), for the record as the planar arm's command is.
-    tip: TaskVector,
-    /// `τ − g(q)`, then its tip wrench (m): workspaces of `tip`.
+    /// `τ − g(q)`, the workspace of `tip`.
     unweighted: DVector<f64>,
-    tip_m: DVector<f64>,
+    /// The tip wrench (the task's m coordinates) the law's torques of this tick render beyond
+    /// the arm's weight, zero in a safe state: for the record, as the planar arm's command is.
+    tip: DVector<f64>,
 }
 
 /// The chain laws, as `controller.kind` picks them.
@@ -214,9 +213,8 @@ impl Body {
                     limits: JointLimits::of(&c.chain),
                     tau: DVector::zeros(c.chain.dof()),
                     hold: ChainData::new(&c.chain),
-                    tip: TaskVector::zeros(),
                     unweighted: DVector::zeros(c.chain.dof()),
-                    tip_m: DVector::zeros(c.controller.task.dim()),
+                    tip: DVector::zeros(c.controller.task.dim()),
                     plant: ChainPlant::new(c.chain.clone(), &c.q0, period_s, substeps),
                     law,
                 }))
@@ -313,9 +311,7 @@ impl Body {
                 // plant's true weight, not the law's `ĝ`: what holds the arm up is not felt.
                 c.unweighted.copy_from(&c.tau);
                 c.unweighted -= c.plant.chain().gravity_torques(&mut c.hold, c.plant.q());
-                c.law.tip_wrench(&c.unweighted, &mut c.tip_m);
-                c.tip = TaskVector::zeros();
-                c.tip.rows_mut(0, c.tip_m.len()).copy_from(&c.tip_m);
+                c.law.tip_wrench(&c.unweighted, &mut c.tip);
                 TaskVector::zeros()
             }
         }
@@ -330,7 +326,7 @@ impl Body {
     pub fn rest(&mut self) {
         if let Body::Chain(c) = self {
             let c = &mut **c;
-            c.tip = TaskVector::zeros();
+            c.tip.fill(0.0);
             let (chain, q, qd) = (c.plant.chain(), c.plant.q(), c.plant.qd());
             let pi = c.law.parameters();
             // Each joint damped at a rate of its own inertia, `−REST_RATE M̂_ii q̇_i`: the tip's
@@ -349,14 +345,15 @@ impl Body {
 
     /// What the robot commanded at the tip this tick, for the record, given the tip `wrench` it
     /// commanded: the planar arm's is all in that wrench (returned as it is, to the bit); a
-    /// chain's adds what its joint torques render there beyond the model's weight, `J#ᵀ (τ − ĝ)`
-    /// with the law's own inverse (docs/model.md §9.7), zero in a safe state (the joints'
+    /// chain's adds what its joint torques render there beyond the arm's weight, `J#ᵀ (τ − g)`
+    /// with the law's own inverse (docs/model.md §9.9), zero in a safe state (the joints'
     /// dampers are not counted).
-    pub fn recorded_command(&self, wrench: TaskVector) -> TaskVector {
-        match self {
-            Body::Planar(_) => wrench,
-            Body::Chain(c) => wrench + c.tip,
+    pub fn recorded_command(&self, mut wrench: TaskVector) -> TaskVector {
+        if let Body::Chain(c) = self {
+            let mut task = wrench.rows_mut(0, c.tip.len());
+            task += &c.tip;
         }
+        wrench
     }
 
     /// Whether this tick's joint torques are all finite (always, for the planar arm).

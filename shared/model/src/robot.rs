@@ -243,12 +243,12 @@ impl Robot {
         local_force: Arrival<TaskVector>,
         index: TaskVector,
     ) -> Bilateral {
+        let tip = self.body.sense();
         // Validated here too: a robot must hold whatever reaches it, not only what a link passed.
         self.silent_local = match local_force.sample {
             Some(f) if f.is_valid() => {
                 self.local_force = f;
                 if let Some(Mediating::Estimate(estimator)) = &mut self.mediation {
-                    let tip = self.body.sense();
                     estimator.update(&translation(&tip.x), &translation(&tip.v), &translation(&f));
                 }
                 local_force.overdue
@@ -257,7 +257,7 @@ impl Robot {
             None => local_force.overdue,
         };
         Bilateral {
-            kinematics: self.body.sense(),
+            kinematics: tip,
             force: self.local_force,
             // Only its own state: a partner-induced safe state must not echo back, or neither
             // side could ever recover.
