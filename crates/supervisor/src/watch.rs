@@ -291,7 +291,9 @@ pub fn watch(
                 status,
             });
         }
-        push_safe_stop(respawn, recorder, now, &mut told_safe_stop, &mut events);
+        if deaths {
+            push_safe_stop(respawn, recorder, now, &mut told_safe_stop, &mut events);
+        }
         if shutdown::requested().is_some() {
             events.push_back(Event::Interrupted);
         }

@@ -72,6 +72,8 @@ layout!(Header, 40);
 pub const FLAG_LATE_INPUT: u32 = 1;
 /// The sender of a bilateral sample is in its safe state.
 pub const FLAG_SAFE: u32 = 2;
+/// A `slave/contact` sample holds an estimate.
+pub const FLAG_ESTIMATE: u32 = 4;
 /// The sender of a bilateral sample, a mediated master, renders a contact model to the hand.
 pub const FLAG_RENDERING: u32 = 8;
 
@@ -198,9 +200,6 @@ pub struct ContactSample {
     pub confidence: f64,
 }
 payload!(ContactSample, 96);
-
-/// A `slave/contact` sample holds an estimate.
-pub const FLAG_ESTIMATE: u32 = 4;
 
 impl ContactSample {
     /// The sample of `estimate` and its header flag.
