@@ -5,48 +5,17 @@
 //! C q̇ + g, g, CRBA, the joint-torque regressor and the inertial parameters, each entry to 1e-9
 //! (tests/python/pinocchio_check.py says how near-zero entries are compared; docs/model.md §8.6).
 //!
-//! The Panda's tip is its hand (`panda_hand`), the frame a gripper or tool is mounted at, so the
-//! hand's own placement is checked too; the fingers are off the chain and locked at zero. The
-//! UR5's is `tool0`, the flange frame of the ROS-Industrial convention (`ee_link` is its older,
-//! differently turned twin).
-
-use std::path::{Path, PathBuf};
-use std::process::Command;
+//! The robots' tips are those of `chain_states::ROBOTS`; the Panda's hand's own placement is
+//! checked too, its fingers locked at zero.
 
 use serde_json::{Value, json};
 use teleop_model::chain::{Chain, ChainData, Pose};
-use teleop_urdf::chain_from_file;
 
 use crate::common;
+use crate::common::chain_states::{ROBOTS, Rng, cases, check_with, draw};
 
 /// States per robot.
 const STATES: usize = 300;
-
-/// The robots: file under assets/robots/, tip link, and a name for messages.
-const ROBOTS: [(&str, &str, &str); 3] = [
-    ("panda", "panda.urdf", "panda_hand"),
-    ("ur5", "ur5_robot.urdf", "tool0"),
-    ("planar2", "planar2.urdf", "tip"),
-];
-
-/// SplitMix64: seeded, so that a failure names a state that the next run draws again.
-struct Rng(u64);
-
-impl Rng {
-    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        lo + (hi - lo) * (((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64)
-    }
-
-    /// Within `[-bound, bound]`, or `[-fallback, fallback]` where there is no bound.
-    fn within(&mut self, bound: f64, fallback: f64) -> f64 {
-        let b = if bound.is_finite() { bound } else { fallback };
-        self.uniform(-b, b)
-    }
-}
 
 /// A pose as Pinocchio's side writes it: the rotation row by row, then the translation.
 fn pose(p: &Pose) -> Vec<f64> {
@@ -65,23 +34,9 @@ fn rows(nrows: usize, ncols: usize, at: impl Fn(usize, usize) -> f64) -> Vec<Vec
         .collect()
 }
 
-/// One state: positions within the limits (±π where there are none), speeds within the velocity
-/// limits (±3 where none), accelerations within ±10 (URDF 1.0 gives none); and every quantity.
+/// One state (`chain_states::draw`) and every quantity at it.
 fn state(chain: &Chain, data: &mut ChainData, rng: &mut Rng) -> Value {
-    let joints = chain.joints();
-    let q: Vec<f64> = joints
-        .iter()
-        .map(|j| match (j.limits.lower, j.limits.upper) {
-            (lo, hi) if lo.is_finite() && hi.is_finite() => rng.uniform(lo, hi),
-            _ => rng.within(f64::INFINITY, std::f64::consts::PI),
-        })
-        .collect();
-    let v: Vec<f64> = joints
-        .iter()
-        .map(|j| rng.within(j.limits.velocity, 3.0))
-        .collect();
-    let a: Vec<f64> = joints.iter().map(|_| rng.within(10.0, 10.0)).collect();
-
+    let (q, v, a) = draw(chain, rng);
     let tip = pose(chain.forward_kinematics(data, &q));
     let joint_poses: Vec<Vec<f64>> = data.joint_poses().iter().map(pose).collect();
     let n = chain.dof();
@@ -107,10 +62,6 @@ fn state(chain: &Chain, data: &mut ChainData, rng: &mut Rng) -> Value {
     })
 }
 
-fn robots_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/robots")
-}
-
 #[test]
 #[cfg_attr(
     teleop_no_python_pinocchio,
@@ -118,50 +69,8 @@ fn robots_dir() -> PathBuf {
 )]
 fn the_chain_matches_pinocchio_on_the_panda_the_ur5_and_planar2() {
     let python = common::python_with("pinocchio, numpy");
-    let mut rng = Rng(20_260_511);
-    let robots: Vec<Value> = ROBOTS
-        .iter()
-        .map(|(name, file, tip)| {
-            let urdf = robots_dir().join(file);
-            let chain = chain_from_file(&urdf, tip).unwrap_or_else(|e| panic!("{file}: {e}"));
-            let mut data = ChainData::new(&chain);
-            let states: Vec<Value> = (0..STATES)
-                .map(|_| state(&chain, &mut data, &mut rng))
-                .collect();
-            json!({
-                "name": name,
-                "urdf": urdf,
-                "tip": tip,
-                "gravity": chain.gravity(),
-                "joints": chain.joints().iter().map(|j| j.name.clone()).collect::<Vec<_>>(),
-                "parameters": chain.parameters(),
-                "states": states,
-            })
-        })
-        .collect();
-    let dir = tempfile::tempdir().unwrap();
-    let cases = dir.path().join("cases.json");
-    std::fs::write(
-        &cases,
-        serde_json::to_vec(&json!({ "robots": robots })).unwrap(),
-    )
-    .unwrap();
-
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/pinocchio_check.py");
-    let out = Command::new(&python)
-        .arg(script)
-        .arg(&cases)
-        .output()
-        .unwrap();
-    let report = String::from_utf8_lossy(&out.stdout);
-    // The worst error of each robot and quantity, for the log (`--nocapture`).
-    println!("{report}");
-    assert!(
-        out.status.success(),
-        "Pinocchio disagrees: {}\n{report}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let report: Value = serde_json::from_str(&report).unwrap();
+    let cases = cases(20_260_511, STATES, state);
+    let report = check_with(&python, "pinocchio_check.py", &cases, "Pinocchio");
     for (name, _, _) in ROBOTS {
         assert_eq!(report["states"][name], json!(STATES), "{report}");
         // Every quantity was compared, for every robot.

@@ -17,6 +17,7 @@ use teleop_record::summary::{Detected, Intrusion, ProcessEnded, Summary};
 use teleop_scenario::Process;
 use teleop_transport::service::run_files;
 
+pub mod chain_states;
 pub mod layouts;
 pub mod mcap;
 pub mod netns;

@@ -11,8 +11,8 @@ fingers) are welded, as the chain's reader does. MuJoCo also reads each joint's
 <dynamics damping>, a passive force the built-in plant does not have: reported, not compared.
 Point masses (planar2) get MuJoCo's smallest inertia floor, `boundinertia`, to load at all.
 
-An entry passes when |rust − mujoco| ≤ TOLERANCE · max(|mujoco|, FLOOR · scale, FLOOR), as in
-pinocchio_check.py. Prints a JSON report; exits 1 naming the worst entry if any fails.
+Entries are compared as entrywise.py says. Prints a JSON report; exits 1 naming the worst entry if
+any fails.
 """
 
 import json
@@ -22,8 +22,7 @@ import sys
 import mujoco
 import numpy as np
 
-TOLERANCE = 1e-9
-FLOOR = 1e-3
+from entrywise import Worst
 
 
 def mujoco_model(robot):
@@ -53,37 +52,30 @@ def mujoco_model(robot):
 
 def main():
     cases = json.load(open(sys.argv[1]))
-    report = {"states": {}, "worst": {}, "damping": {}}
-    failure = None
+    worst = Worst("mujoco")
+    report = {"mujoco": mujoco.__version__, "states": {}, "damping": {}}
     for robot in cases["robots"]:
         model = mujoco_model(robot)
         data = mujoco.MjData(model)
-        report["damping"][robot["name"]] = model.dof_damping.tolist()
-        worst = {}
+        name = robot["name"]
+        report["damping"][name] = model.dof_damping.tolist()
         for k, state in enumerate(robot["states"]):
             data.qpos[:] = state["q"]
             data.qvel[:] = state["v"]
             mujoco.mj_forward(model, data)
             inertia = np.zeros((model.nv, model.nv))
             mujoco.mj_fullM(model, data, inertia)
-            for name, ours, theirs in [
-                ("crba", state["crba"], inertia),
-                ("nonlinear_effects", state["nonlinear_effects"], data.qfrc_bias),
-            ]:
-                ours, theirs = np.asarray(ours, float), np.asarray(theirs, float)
-                scale = float(np.max(np.abs(theirs)))
-                bound = np.maximum(np.abs(theirs), max(FLOOR * scale, FLOOR))
-                error = float(np.max(np.abs(ours - theirs) / bound))
-                if not np.all(np.isfinite(ours)):
-                    error = float("inf")
-                worst[name] = max(worst.get(name, 0.0), error)
-                if error > TOLERANCE and (failure is None or error > failure[0]):
-                    failure = (error, f"{robot['name']} state {k} {name}: {ours} against {theirs}")
-        report["states"][robot["name"]] = len(robot["states"])
-        report["worst"][robot["name"]] = worst
+            worst.compare(name, k, "crba", state["crba"], inertia)
+            worst.compare(name, k, "nonlinear_effects", state["nonlinear_effects"], data.qfrc_bias)
+        report["states"][name] = len(robot["states"])
+    report["worst"] = {
+        robot: {q: {"error": e, "at": at} for q, (e, at) in sorted(quantities.items())}
+        for robot, quantities in worst.by_robot.items()
+    }
     print(json.dumps(report))
-    if failure:
-        sys.exit(f"relative error {failure[0]:.3g} > {TOLERANCE}: {failure[1]}")
+    if worst.failure is not None:
+        print(f"mismatch: {worst.failure[1]}", file=sys.stderr)
+        sys.exit(1)
 
 
 if __name__ == "__main__":

@@ -6,10 +6,7 @@ URDF reader welds), recomputes forward kinematics, the tip Jacobian (LOCAL_WORLD
 RNEA, C q̇ + g, g, CRBA, the joint-torque regressor and the inertial parameters, and compares
 every entry. Also checks Y_rust π_pinocchio = τ_pinocchio.
 
-An entry passes when |rust − pinocchio| ≤ TOLERANCE · max(|pinocchio|, FLOOR · scale, FLOOR),
-where scale is the largest |entry| of that quantity at that state: relative to the entry itself,
-and for near-zero entries (cancellations) relative to a thousandth of the quantity's size, with
-an absolute floor of 1e-12 where the whole quantity is below 1.
+Entries are compared as entrywise.py says.
 
 Prints a JSON report (the worst error per robot and quantity) on stdout; exits 1 naming the worst
 entry if any fails.
@@ -21,8 +18,7 @@ import sys
 import numpy as np
 import pinocchio as pin
 
-TOLERANCE = 1e-9
-FLOOR = 1e-3
+from entrywise import FLOOR, TOLERANCE, Worst
 
 
 def pinocchio_model(robot):
@@ -79,40 +75,10 @@ def pinocchio_state(model, data, tip, state):
     return out
 
 
-class Worst:
-    """The largest error seen per robot and quantity, and the worst entry overall."""
-
-    def __init__(self):
-        self.by_robot = {}
-        self.failure = None
-
-    def compare(self, robot, k, name, rust, reference):
-        rust, reference = np.asarray(rust, float), np.asarray(reference, float)
-        if rust.shape != reference.shape:
-            sys.exit(f"{robot} state {k} {name}: shape {rust.shape}, Pinocchio's {reference.shape}")
-        scale = float(np.max(np.abs(reference))) if reference.size else 0.0
-        bound = np.maximum(np.abs(reference), max(FLOOR * scale, FLOOR))
-        error = np.abs(rust - reference) / bound
-        if not np.all(np.isfinite(rust)):
-            error = np.where(np.isfinite(rust), error, np.inf)
-        at = np.unravel_index(int(np.argmax(error)), error.shape)
-        worst = float(error[at])
-        seen = self.by_robot.setdefault(robot, {})
-        if worst >= seen.get(name, (-1.0, ""))[0]:
-            where = f"state {k} {name}{list(map(int, at))}"
-            seen[name] = (worst, where)
-        if worst > TOLERANCE and (self.failure is None or worst > self.failure[0]):
-            self.failure = (
-                worst,
-                f"{robot} state {k} {name}{list(map(int, at))}: rust {float(rust[at])!r}, "
-                f"pinocchio {float(reference[at])!r} (relative error {worst:.3e} > {TOLERANCE})",
-            )
-
-
 def main():
     with open(sys.argv[1]) as f:
         cases = json.load(f)
-    worst = Worst()
+    worst = Worst("pinocchio")
     counts = {}
     for robot in cases["robots"]:
         model = pinocchio_model(robot)
