@@ -196,6 +196,13 @@ proptest! {
         let y = chain.regressor(&mut data, q.as_slice(), qd.as_slice(), qdd.as_slice()).clone();
         let pi = DVector::from_vec(chain.parameters());
         assert_relative_eq!(&y * &pi, tau, epsilon = 1e-11 * scale);
+        // The update's product without Y: Yᵀ u as Y's own transpose gives it.
+        let u = rng.vector(n, 3.0);
+        let want = y.transpose() * &u;
+        let got = chain
+            .regressor_transpose_mul(&mut data, q.as_slice(), qd.as_slice(), qdd.as_slice(), u.as_slice())
+            .clone();
+        assert_relative_eq!(got, want.clone(), epsilon = 1e-12 * (1.0 + want.amax()));
         // Block (j, i) is zero for j > i: a body loads only the joints between it and the root.
         for i in 0..n {
             for j in i + 1..n {

@@ -208,6 +208,7 @@ fn the_chain_proposed_law_on_planar2_is_the_closed_form_law() {
                 let mut nd = ChainProposed::new(&chain, &cfg, side, 0.001);
                 let want = closed.command(&s.closed);
                 let tau = nd.command(&chain_inputs(&chain, &s)).clone();
+                let phi = nd.phi(&chain_inputs(&chain, &s));
                 let got = task_force(&s.q, &tau);
                 assert!(close(&got, &want), "{side:?} {inertia:?}: {got} vs {want}");
                 // What the trace records as the chain's command is the same tip force.
@@ -237,13 +238,13 @@ fn the_chain_proposed_law_on_planar2_is_the_closed_form_law() {
                     + (s.closed.local.x - s.closed.remote.x) * closed_cfg.alpha;
                 let e = DVector::from_column_slice(e.as_slice());
                 let step =
-                    (nd.phi().transpose() * e).component_mul(&DVector::from_vec(cfg.rates.clone()));
+                    (phi.transpose() * e).component_mul(&DVector::from_vec(cfg.rates.clone()));
                 let want = DVector::from_vec(cfg.estimates.clone()) - step * 0.001;
                 let got = DVector::from_column_slice(nd.parameters());
                 assert!((&got - &want).amax() < 1e-15 * (1.0 + want.amax()), "π̂(1)");
                 for (d1, d2) in [(1e-3, 0.0), (0.0, 1e-3)] {
                     let dpi: Vec<f64> = point_masses(&chain, d1, d2);
-                    let got = nd.phi() * DVector::from_vec(dpi);
+                    let got = &phi * DVector::from_vec(dpi);
                     let want = phi_closed * Vector3::from(theta(d1, d2));
                     let got = Vector2::new(got[0], got[1]);
                     assert!(

@@ -87,6 +87,17 @@ fn panda(c: &mut Criterion) {
             )[(0, 0)]
         })
     });
+    group.bench_function("regressor_transpose_mul", |b| {
+        b.iter(|| {
+            chain.regressor_transpose_mul(
+                &mut data,
+                black_box(&states.q()),
+                black_box(&QD),
+                black_box(&QDD),
+                black_box(&QD),
+            )[0]
+        })
+    });
     group.bench_function("jdot_qdot", |b| {
         b.iter(|| chain.jdot_qdot(&mut data, black_box(&states.q()), black_box(&QD))[0])
     });

@@ -48,6 +48,8 @@ pub struct ChainData {
     pub(crate) mass: DMatrix<f64>,
     /// `Y(q, q̇, q̈)`, n × 10 n.
     pub(crate) regressor: DMatrix<f64>,
+    /// `Yᵀ u`, 10 n (`regressor_transpose_mul`).
+    pub(crate) regressor_product: DVector<f64>,
 }
 
 /// Which results of the joint poses hold for `q` (compared bit for bit: a state that is not
@@ -106,6 +108,7 @@ impl ChainData {
             gravity: DVector::zeros(n),
             mass: DMatrix::zeros(n, n),
             regressor: DMatrix::zeros(n, 10 * n),
+            regressor_product: DVector::zeros(10 * n),
         }
     }
 
@@ -153,5 +156,10 @@ impl ChainData {
     /// `Y(q, q̇, q̈)` (after `regressor`).
     pub fn regressor(&self) -> &DMatrix<f64> {
         &self.regressor
+    }
+
+    /// `Yᵀ u` (after `regressor_transpose_mul`).
+    pub fn regressor_transpose_product(&self) -> &DVector<f64> {
+        &self.regressor_product
     }
 }

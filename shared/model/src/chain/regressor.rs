@@ -10,7 +10,7 @@
 //! M q̈_r + C(q, q̇) q̇_r + g` with the Christoffel factorisation `C` (`Ṁ − 2C` skew-symmetric),
 //! which a Slotine–Li controller needs (docs/model.md §9.5).
 
-use nalgebra::{DMatrix, Matrix3x6, Matrix6, SMatrix, Vector3};
+use nalgebra::{DMatrix, DVector, Matrix3x6, Matrix6, SMatrix, Vector3};
 
 use super::data::ChainData;
 use super::model::{Chain, JointKind};
@@ -134,6 +134,40 @@ impl Chain {
             }
         }
         &data.regressor
+    }
+
+    /// `Yᵀ(q, q̇, q̈) u` (10 n) for a joint vector `u`, into `regressor_transpose_product()`,
+    /// without forming `Y`: an adaptive law's update needs only this product, and forming `Y`
+    /// costs a transform per block below the diagonal (O(n²)) where this is O(n).
+    ///
+    /// Column block `i` of `Yᵀ u` is `Σ_{j≤i} u_j B_iᵀ ⁱX_j S_j = B_iᵀ w_i` with
+    /// `w_i = ⁱX_{i−1} w_{i−1} + S_i u_i`: the velocity the bodies would have at joint velocities
+    /// `u`, so one more motion in RNEA's forward pass (docs/model.md §8.4).
+    pub fn regressor_transpose_mul<'d>(
+        &self,
+        data: &'d mut ChainData,
+        q: &[f64],
+        qd: &[f64],
+        qdd: &[f64],
+        u: &[f64],
+    ) -> &'d DVector<f64> {
+        super::check(self, data, &[q, qd, qdd, u]);
+        self.local_poses(data, q);
+        self.motions(data, Some(qd), Some(qdd));
+        let mut w = Motion::ZERO;
+        for (i, joint) in self.joints().iter().enumerate() {
+            w = data.local[i]
+                .inv_act_motion(&w)
+                .add(&joint.subspace().scaled(u[i]));
+            let b = body_regressor(&data.velocity[i], &data.acceleration[i]);
+            // The power of B's columns against w, as `S_jᵀ f` pairs a subspace with a force.
+            let share = w.linear.transpose() * b.fixed_view::<3, 10>(0, 0)
+                + w.angular.transpose() * b.fixed_view::<3, 10>(3, 0);
+            data.regressor_product
+                .fixed_rows_mut::<10>(10 * i)
+                .copy_from(&share.transpose());
+        }
+        &data.regressor_product
     }
 
     /// `Y(q, q̇, q̇_r, q̈_r)`, n × 10 n, into `regressor()`: `Y π = M(q) q̈_r + C(q, q̇) q̇_r + g(q)`

@@ -64,7 +64,8 @@ pub struct ChainProposed {
     qdd0: DVector<f64>,
     qdd_r: DVector<f64>,
     tau: DVector<f64>,
-    phi: DMatrix<f64>,
+    /// `scale · X W (Δv + α Δx)`, n: what `Yᵀ` multiplies in the update.
+    joint_error: DVector<f64>,
     step: DVector<f64>,
     fallbacks: u64,
     singular: u64,
@@ -110,7 +111,7 @@ impl ChainProposed {
             qdd0: DVector::zeros(n),
             qdd_r: DVector::zeros(n),
             tau: DVector::zeros(n),
-            phi: DMatrix::zeros(m, 10 * n),
+            joint_error: DVector::zeros(n),
             step: DVector::zeros(10 * n),
             fallbacks: 0,
             singular: 0,
@@ -132,9 +133,11 @@ impl ChainProposed {
         &self.estimates
     }
 
-    /// The last tick's `Φ` (m × 10 n).
-    pub fn phi(&self) -> &DMatrix<f64> {
-        &self.phi
+    /// `Φ` (m × 10 n) at `s`, with the `J M̂⁻¹` of the last `command`, which must have been at
+    /// `s`: for checks, not for the tick (it allocates, and the law never forms `Φ`).
+    pub fn phi(&mut self, s: &ChainInputs) -> DMatrix<f64> {
+        let y = self.chain.regressor(&mut self.data, s.q, s.qd, s.qdd);
+        self.inverse.weighted_transpose().transpose() * y * self.phi_scale
     }
 
     /// Ticks whose `M̂(π̂, q)` did not factor, so that `π̂(0)` stood in (docs/model.md §9.4).
@@ -250,16 +253,27 @@ impl ChainProposed {
         self.tau
             .gemv_tr(1.0, self.inverse.jacobian(), &self.force, 1.0);
 
-        // Φ = scale · J M̂⁻¹ Y(q, q̇, q̈), with J M̂⁻¹ = Xᵀ.                         (13), (14)
-        let y = self.chain.regressor(&mut self.data, s.q, s.qd, s.qdd);
-        self.phi
-            .gemm_tr(self.phi_scale, self.inverse.weighted_transpose(), y, 0.0);
         // π̂(k+1) = proj(π̂(k) − T L Φᵀ W (Δv + α Δx))                             (7), (8)
+        // with Φ = scale · J M̂⁻¹ Y(q, q̇, q̈) = scale · Xᵀ Y                          (13), (14)
+        // taken as Φᵀ e = Yᵀ (scale · X e): an n-vector for Yᵀ, never Φ or Y themselves.
         for i in 0..m {
             self.task_vec[i] = self.weights[i] * (self.dv[i] + self.alpha * self.dx[i]);
         }
-        self.step
-            .gemv_tr(self.period_s, &self.phi, &self.task_vec, 0.0);
+        self.joint_error.gemv(
+            self.phi_scale,
+            self.inverse.weighted_transpose(),
+            &self.task_vec,
+            0.0,
+        );
+        let yt_e = self.chain.regressor_transpose_mul(
+            &mut self.data,
+            s.q,
+            s.qd,
+            s.qdd,
+            self.joint_error.as_slice(),
+        );
+        self.step.copy_from(yt_e);
+        self.step *= self.period_s;
         self.step.component_mul_assign(&self.rates);
         match self.inertia {
             InertiaMode::Adaptive => {
