@@ -2,7 +2,6 @@
 //! round-trip exactly, so two drivers' traces can be compared byte for byte.
 
 use std::cell::Cell;
-use std::fmt::Write as _;
 use std::io::{self, Write};
 use std::rc::Rc;
 
@@ -143,7 +142,7 @@ pub struct TraceWriter<W: Write> {
     /// Set by `flush`: hand everything over now, not only once enough is kept.
     now: Rc<Cell<bool>>,
     /// One field's text, reused.
-    field: String,
+    field: Vec<u8>,
     /// Which columns it writes.
     shape: TraceShape,
 }
@@ -202,7 +201,7 @@ impl<W: Write> TraceWriter<W> {
         Ok(TraceWriter {
             csv,
             now,
-            field: String::new(),
+            field: Vec::new(),
             shape,
         })
     }
@@ -211,19 +210,17 @@ impl<W: Write> TraceWriter<W> {
     /// same bits (`0`, `-0`, `0.0000001`); csv's serde path prints through `ryu` (`0.0`, `1e-7`),
     /// which round-trips too but would change every trace's bytes.
     pub fn write(&mut self, row: &TraceRow) -> io::Result<()> {
-        self.put(row.tick)?;
+        self.field.clear();
+        write!(self.field, "{}", row.tick)?;
+        self.csv.write_field(&self.field)?;
         for v in row.values(self.shape) {
-            self.put(v)?;
+            self.field.clear();
+            crate::decimal::push(&mut self.field, v);
+            self.csv.write_field(&self.field)?;
         }
         // An empty record ends the one the fields began.
         self.csv.write_record(None::<&[u8]>)?;
         self.csv.flush()
-    }
-
-    fn put(&mut self, v: impl std::fmt::Display) -> io::Result<()> {
-        self.field.clear();
-        write!(self.field, "{v}").expect("writing to a String");
-        Ok(self.csv.write_field(&self.field)?)
     }
 
     /// Hands every row written so far to the underlying writer and flushes it.
