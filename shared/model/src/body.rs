@@ -12,6 +12,7 @@ use crate::chain::{Chain, ChainData, Pose};
 use crate::chain_plant::ChainPlant;
 use crate::controller::{ControlInputs, Controller, Side};
 use crate::gains::{ControllerConfig, ControllerKind};
+use crate::joint_plant::{DrivenPlant, JointPlant};
 use crate::plant::Plant;
 use crate::signals::{
     ArmReport, JointVector, Kinematics, MAX_JOINTS, TaskVector, Trip, from_planar, to_planar,
@@ -44,6 +45,19 @@ pub struct ChainSetup {
     pub q0: Vec<f64>,
     /// The task, gains, posture and estimates.
     pub controller: ChainControllerConfig,
+    /// What moves the arm.
+    pub plant: PlantSource,
+}
+
+/// What moves a chain robot's arm (docs/drivers.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum PlantSource {
+    /// The built-in simulation of `ChainSetup::chain`.
+    #[default]
+    Simulated,
+    /// A driver process: its joint state is read into the robot each tick, and the robot's
+    /// torques are its command (`joint_plant::DrivenPlant`).
+    Driven,
 }
 
 /// `(p, r)` of a pose: its translation and the rotation vector of its orientation.
@@ -124,7 +138,7 @@ pub struct PlanarBody {
 /// A chain arm: its plant, its law, its URDF limits and this tick's joint torques.
 #[derive(Debug, Clone)]
 pub struct ChainBody {
-    plant: ChainPlant,
+    plant: JointPlant,
     law: ChainLaw,
     limits: JointLimits,
     /// The law's torques of this tick (in a safe state, the hold against gravity), clamped to
@@ -215,7 +229,17 @@ impl Body {
                     hold: ChainData::new(&c.chain),
                     unweighted: DVector::zeros(c.chain.dof()),
                     tip: DVector::zeros(c.controller.task.dim()),
-                    plant: ChainPlant::new(c.chain.clone(), &c.q0, period_s, substeps),
+                    plant: match c.plant {
+                        PlantSource::Simulated => JointPlant::Simulated(ChainPlant::new(
+                            c.chain.clone(),
+                            &c.q0,
+                            period_s,
+                            substeps,
+                        )),
+                        PlantSource::Driven => {
+                            JointPlant::Driven(DrivenPlant::new(c.chain.clone(), &c.q0, period_s))
+                        }
+                    },
                     law,
                 }))
             }
@@ -223,7 +247,7 @@ impl Body {
     }
 
     /// A chain's plant (`None` for the planar arm).
-    pub fn chain_plant_mut(&mut self) -> Option<&mut ChainPlant> {
+    pub fn chain_plant_mut(&mut self) -> Option<&mut JointPlant> {
         match self {
             Body::Planar(_) => None,
             Body::Chain(c) => Some(&mut c.plant),
@@ -372,7 +396,7 @@ impl Body {
             Body::Chain(c) => {
                 let c = &mut **c;
                 c.limits.clamp_effort(c.tau.as_mut_slice());
-                c.plant.advance(&c.tau, wrench);
+                c.plant.write(&c.tau, wrench);
             }
         }
     }

@@ -17,6 +17,7 @@ pub mod contact;
 pub mod controller;
 pub mod gains;
 pub mod integrator;
+pub mod joint_plant;
 pub mod link;
 pub mod mediation;
 pub mod operator;

@@ -3,60 +3,21 @@
 //! rest stays where it is; with half of them it sinks, under the half of its weight it does not
 //! know of.
 
-use std::path::PathBuf;
+mod common;
 
-use teleop_model::body::{ArmSetup, Body, BodyInputs, ChainSetup};
-use teleop_model::chain::Chain;
-use teleop_model::controller::Side;
-use teleop_model::gains::ControllerConfig;
+use common::panda_body;
+use teleop_model::body::{Body, BodyInputs, PlantSource};
 use teleop_model::safety::SafetyConfig;
 use teleop_model::signals::{Kinematics, TaskVector, tip_damping};
-use teleop_model::task::{
-    ChainControllerConfig, ParameterBounds, Posture, TaskGains, TaskKind, rates_per_kind,
-};
 
-const Q0: [f64; 7] = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785];
-
-fn panda() -> Chain {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../assets/robots/panda.urdf");
-    teleop_urdf::chain_from_file(path, "panda_hand").unwrap()
-}
-
-/// A Panda at rest at `Q0` whose law starts from `scale` times the true parameters.
+/// A Panda at rest whose law starts from `scale` times the true parameters.
 fn body(scale: f64) -> Body {
     body_adapting(scale, 1.0)
 }
 
 /// `body`, with the law's adaptation rates scaled by `rate`.
 fn body_adapting(scale: f64, rate: f64) -> Body {
-    let chain = panda();
-    let estimates: Vec<f64> = chain.parameters().iter().map(|p| scale * p).collect();
-    let controller = ChainControllerConfig {
-        task: TaskKind::Translation,
-        // The gains do not act: a safe state commands no control law.
-        gains: TaskGains::from_config(&ControllerConfig::default()),
-        posture: Posture {
-            q0: Q0.to_vec(),
-            kp: 400.0,
-            kv: 40.0,
-        },
-        bounds: ParameterBounds::around(&estimates, 2.0, 0.2),
-        rates: rates_per_kind(chain.dof(), rate, 0.1 * rate, 0.01 * rate),
-        estimates,
-    };
-    let setup = ArmSetup::Chain(Box::new(ChainSetup {
-        chain,
-        q0: Q0.to_vec(),
-        controller,
-    }));
-    Body::new(
-        &setup,
-        &ControllerConfig::default(),
-        Side::Slave,
-        0.001,
-        1,
-        0.0,
-    )
+    panda_body(scale, rate, PlantSource::Simulated)
 }
 
 /// How far the tip has moved after `ticks` of the safe state as a robot commands it: the hold

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use super::{ArmConfig, ScenarioError};
-use teleop_model::body::ChainSetup;
+use teleop_model::body::{ChainSetup, PlantSource};
 use teleop_model::chain::{Chain, Inertia, Joint};
 use teleop_model::gains::ControllerConfig;
 use teleop_model::signals::MAX_JOINTS;
@@ -134,6 +134,7 @@ pub fn chain_setup(
         },
         chain: truth,
         q0,
+        plant: PlantSource::Simulated,
     })
 }
 
