@@ -2,10 +2,10 @@
 //! around `π̂(0)` and a guard that refuses a step after which `M̂` is no longer positive definite.
 //!
 //! A box keeps each parameter within bounds but not the bodies physically consistent, so `M̂` can
-//! lose definiteness inside it; the guard catches that with the Cholesky factorisation that the
-//! controller needs anyway.
+//! lose definiteness inside it; the guard catches that with a Cholesky factorisation of `M̂`,
+//! which a step whose bodies are all physically consistent does not need.
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::{DMatrix, DVector, Matrix4};
 
 use super::linalg::cholesky_in_place;
 use crate::chain::{Chain, ChainData};
@@ -78,6 +78,36 @@ impl ParameterBounds {
     }
 }
 
+/// Whether one body's ten parameters (`Chain::parameters()`'s order, the rotational inertia `I`
+/// about the joint frame's origin) are physically consistent: the pseudo-inertia
+/// `[[½ tr(I) 1 − I, h], [hᵀ, m]]`, the body's second moments `∫ (r rᵀ, r; rᵀ, 1) dm`, is
+/// positive definite (Wensing, Kim and Slotine, 2017). Then its spatial inertia is positive
+/// definite too, and a chain of such bodies has `M(q)` positive definite at every `q`.
+pub fn physically_consistent(body: &[f64]) -> bool {
+    let [m, hx, hy, hz, ixx, ixy, iyy, ixz, iyz, izz] =
+        body[..10].try_into().expect("ten parameters per body");
+    let half = 0.5 * (ixx + iyy + izz);
+    let pseudo = Matrix4::new(
+        half - ixx,
+        -ixy,
+        -ixz,
+        hx, //
+        -ixy,
+        half - iyy,
+        -iyz,
+        hy, //
+        -ixz,
+        -iyz,
+        half - izz,
+        hz, //
+        hx,
+        hy,
+        hz,
+        m,
+    );
+    pseudo.cholesky().is_some()
+}
+
 /// `π̂(k)` with its start, bounds and guard.
 #[derive(Debug, Clone)]
 pub struct Estimates {
@@ -139,8 +169,9 @@ impl Estimates {
         self.bounds.project(self.current.as_mut_slice());
     }
 
-    /// `π̂(k+1) = proj(π̂(k) − step)`, unless `M̂(π̂(k+1), q)` fails its Cholesky factorisation:
-    /// then the step is refused, `π̂` kept and the refusal counted. Returns whether it was taken.
+    /// `π̂(k+1) = proj(π̂(k) − step)`, unless one of its bodies is not physically consistent and
+    /// `M̂(π̂(k+1), q)` fails its Cholesky factorisation: then the step is refused, `π̂` kept and
+    /// the refusal counted. Returns whether it was taken.
     pub fn advance(
         &mut self,
         chain: &Chain,
@@ -151,9 +182,17 @@ impl Estimates {
         self.candidate.copy_from(&self.current);
         self.candidate -= step;
         self.bounds.project(self.candidate.as_mut_slice());
-        self.mass
-            .copy_from(chain.crba_with(data, self.candidate.as_slice(), q));
-        if cholesky_in_place(&mut self.mass) {
+        // Consistent bodies make M̂ positive definite at every q: nothing to factor.
+        let consistent = self
+            .candidate
+            .as_slice()
+            .chunks_exact(10)
+            .all(physically_consistent);
+        if consistent || {
+            self.mass
+                .copy_from(chain.crba_with(data, self.candidate.as_slice(), q));
+            cholesky_in_place(&mut self.mass)
+        } {
             std::mem::swap(&mut self.current, &mut self.candidate);
             true
         } else {
@@ -173,6 +212,36 @@ impl Estimates {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_body_with_mass_inside_its_inertia_is_consistent_and_others_are_not() {
+        // A 2 kg cylinder-like body 0.1 m from the origin along x: I about the origin is its
+        // own about the centre plus m (|c|² 1 − c cᵀ).
+        let (m, c) = (2.0, 0.1);
+        let body = [
+            m,
+            m * c,
+            0.0,
+            0.0,
+            0.01,
+            0.0,
+            0.01 + m * c * c,
+            0.0,
+            0.0,
+            0.01 + m * c * c,
+        ];
+        assert!(physically_consistent(&body));
+        let mut negative = body;
+        negative[0] = -1.0;
+        assert!(!physically_consistent(&negative));
+        // The same inertias with the centre of mass 1 m out: no mass distribution has them.
+        let mut far = body;
+        far[1] = m * 1.0;
+        assert!(!physically_consistent(&far));
+        // A point mass has no volume: consistent only in the limit, not strictly.
+        let point = [m, m * c, 0.0, 0.0, 0.0, 0.0, m * c * c, 0.0, 0.0, m * c * c];
+        assert!(!physically_consistent(&point));
+    }
 
     #[test]
     fn the_box_scales_by_kind_and_keeps_a_mass_floor() {
