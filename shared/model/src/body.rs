@@ -49,7 +49,7 @@ pub struct ChainSetup {
     pub plant: PlantSource,
 }
 
-/// What moves a chain robot's arm (docs/drivers.md).
+/// What moves a chain robot's arm (docs/model.md §9.9, the plant interface).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum PlantSource {
     /// The built-in simulation of `ChainSetup::chain`.

@@ -89,10 +89,30 @@ impl Contact {
         }
     }
 
-    /// A wall's or Hunt–Crossley surface's position along its unit normal `n`: as given, or
-    /// through the slave's start.
-    fn surface(&self, n: &TaskVector, offset: Option<f64>) -> f64 {
-        offset.unwrap_or_else(|| n.dot(&self.anchor))
+    /// A wall's or Hunt–Crossley surface: its unit normal `n` and its position along `n`, as
+    /// given or through the slave's start.
+    fn plane(&self, normal: Xyz, offset: Option<f64>) -> (TaskVector, f64) {
+        let n = normal.task().normalize();
+        let surface = offset.unwrap_or_else(|| n.dot(&self.anchor));
+        (n, surface)
+    }
+
+    /// A one-sided surface's force on `tool`: along its normal, `law(δ, n·v)` of the depth `δ`
+    /// and the inward speed while `δ > 0`, never pulling.
+    fn pressed(
+        &self,
+        normal: Xyz,
+        offset: Option<f64>,
+        tool: &Kinematics,
+        law: impl Fn(f64, f64) -> f64,
+    ) -> TaskVector {
+        let (n, surface) = self.plane(normal, offset);
+        let delta = n.dot(&tool.x) - surface;
+        if delta > 0.0 {
+            n * law(delta, n.dot(&tool.v)).max(0.0)
+        } else {
+            TaskVector::zeros()
+        }
     }
 
     /// A wall as the plane a contact estimate models (docs/mediation.md §1), its surface where
@@ -106,10 +126,10 @@ impl Contact {
                 stiffness,
                 damping,
             } => {
-                let n = normal.task().normalize();
+                let (n, surface) = self.plane(normal, offset);
                 Some(PlaneModel {
                     normal: translation(&n),
-                    offset: self.surface(&n, offset),
+                    offset: surface,
                     stiffness,
                     damping,
                     confidence: 1.0,
@@ -131,31 +151,19 @@ impl Contact {
                 offset,
                 stiffness,
                 damping,
-            } => {
-                let n = normal.task().normalize();
-                let delta = n.dot(&tool.x) - self.surface(&n, offset);
-                if delta > 0.0 {
-                    n * (stiffness * delta + damping * n.dot(&tool.v)).max(0.0)
-                } else {
-                    TaskVector::zeros()
-                }
-            }
+            } => self.pressed(normal, offset, tool, |delta, speed| {
+                stiffness * delta + damping * speed
+            }),
             ContactModel::HuntCrossley {
                 normal,
                 offset,
                 stiffness,
                 damping,
                 exponent,
-            } => {
-                let n = normal.task().normalize();
-                let delta = n.dot(&tool.x) - self.surface(&n, offset);
-                if delta > 0.0 {
-                    let dp = delta.powf(exponent);
-                    n * (stiffness * dp + damping * dp * n.dot(&tool.v)).max(0.0)
-                } else {
-                    TaskVector::zeros()
-                }
-            }
+            } => self.pressed(normal, offset, tool, |delta, speed| {
+                let dp = delta.powf(exponent);
+                stiffness * dp + damping * dp * speed
+            }),
         }
     }
 }

@@ -1,7 +1,7 @@
 //! The plant interface of a chain robot: what its controller reads of the arm once a tick (the
 //! joint state, the tip as sensed) and what it writes (joint torques), in the manner of
 //! ros2_control's `read()` / `write()`. The simulated arm (`ChainPlant`) is one implementation and
-//! the default; a device behind a driver process (`DrivenPlant`) is the other (docs/drivers.md).
+//! the default; a device behind a driver process (`DrivenPlant`) is the other (docs/model.md §9.9).
 
 use nalgebra::{DVector, Vector6};
 

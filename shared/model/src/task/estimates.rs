@@ -182,23 +182,24 @@ impl Estimates {
         self.candidate.copy_from(&self.current);
         self.candidate -= step;
         self.bounds.project(self.candidate.as_mut_slice());
-        // Consistent bodies make M̂ positive definite at every q: nothing to factor.
-        let consistent = self
-            .candidate
-            .as_slice()
-            .chunks_exact(10)
-            .all(physically_consistent);
-        if consistent || {
-            self.mass
-                .copy_from(chain.crba_with(data, self.candidate.as_slice(), q));
-            cholesky_in_place(&mut self.mass)
-        } {
+        if self.candidate_definite(chain, data, q) {
             std::mem::swap(&mut self.current, &mut self.candidate);
             true
         } else {
             self.refused += 1;
             false
         }
+    }
+
+    /// Whether `M̂(candidate, q)` is positive definite: always, when every body is physically
+    /// consistent; otherwise as its Cholesky factorisation says.
+    fn candidate_definite(&mut self, chain: &Chain, data: &mut ChainData, q: &[f64]) -> bool {
+        let pi = self.candidate.as_slice();
+        if pi.chunks_exact(10).all(physically_consistent) {
+            return true;
+        }
+        self.mass.copy_from(chain.crba_with(data, pi, q));
+        cholesky_in_place(&mut self.mass)
     }
 
     /// `π̂(k+1) = proj(π̂(k) − step)` with no guard: for a law whose `M̂` does not depend on `π̂`
