@@ -1,4 +1,4 @@
-//! docs/clients.md's payload tables against the Rust structs: every field's offset
+//! docs/clients.md's and docs/drivers.md's payload tables against the Rust structs: every field's offset
 //! (`offset_of!`), its type, each struct's size and `type_name`, and that the fields listed tile
 //! the struct, so that a field added, moved or retyped fails here until the doc says so.
 
@@ -11,11 +11,15 @@ use common::layouts::{rust_layouts, short};
 /// A documented struct: its size and per field (offset, name, type).
 type Documented = (usize, Vec<(usize, String, String)>);
 
-/// docs/clients.md's tables: a heading "`teleop::Name` (N bytes)", then rows
+/// The two pages' tables: a heading "`teleop::Name` (N bytes)", then rows
 /// "| offset | `field` | `type` | unit | meaning |".
 fn documented() -> BTreeMap<String, Documented> {
-    let doc =
-        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/clients.md")).unwrap();
+    let doc = ["clients.md", "drivers.md"]
+        .map(|page| {
+            let path = format!("{}/docs/{page}", env!("CARGO_MANIFEST_DIR"));
+            std::fs::read_to_string(path).unwrap()
+        })
+        .join("\n");
     let mut out: BTreeMap<String, Documented> = BTreeMap::new();
     let mut current: Option<String> = None;
     let unquote = |s: &str| s.trim().trim_matches('`').to_string();
@@ -76,7 +80,7 @@ fn every_payload_is_documented_as_the_compiler_lays_it_out() {
             .iter()
             .map(|(name, offset, _, ty)| (*offset, name.to_string(), ty.clone()))
             .collect();
-        assert_eq!(fields, &rust, "{} in docs/clients.md", layout.type_name);
+        assert_eq!(fields, &rust, "{} in docs/", layout.type_name);
     }
 }
 

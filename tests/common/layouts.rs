@@ -1,10 +1,10 @@
 //! The payload structs as the compiler lays them out (`offset_of!`, `size_of`, `type_name`),
-//! for the tests that hold docs/clients.md and tap.py's ctypes structures against them.
+//! for the tests that hold docs/clients.md, docs/drivers.md and tap.py's ctypes structures against them.
 
 use teleop_transport::payload::{
     BilateralSample, ChannelStatus, ContactSample, ForceSample, Header, HopSample,
-    KinematicsSample, LinkSample, ReadySample, RecordedSample, RobotStatus, StartSample,
-    StatusSample, TelemetrySample, type_name_of,
+    JointCommandSample, JointStateSample, KinematicsSample, LinkSample, ReadySample,
+    RecordedSample, RobotStatus, StartSample, StatusSample, TelemetrySample, type_name_of,
 };
 
 /// One struct as Rust has it: `type_name`, size, and per field (name, offset, size, type).
@@ -105,6 +105,21 @@ pub fn rust_layouts() -> Vec<Layout> {
             torque,
             masses,
             clamped
+        }),
+        layout!(JointStateSample {
+            header,
+            joints,
+            measured,
+            q,
+            qd,
+            wrench
+        }),
+        layout!(JointCommandSample {
+            header,
+            joints,
+            clamped,
+            tau,
+            wrench
         }),
         layout!(StartSample {
             header,

@@ -56,8 +56,12 @@ pub enum PlantSource {
     #[default]
     Simulated,
     /// A driver process: its joint state is read into the robot each tick, and the robot's
-    /// torques are its command (`joint_plant::DrivenPlant`).
-    Driven,
+    /// torques are its command (`joint_plant::DrivenPlant`). A driver silent or refused for
+    /// `watchdog_ticks` ticks in a row puts the robot in its safe state.
+    Driven {
+        /// `driver.watchdog_ticks`.
+        watchdog_ticks: u64,
+    },
 }
 
 /// `(p, r)` of a pose: its translation and the rotation vector of its orientation.
@@ -236,9 +240,9 @@ impl Body {
                             period_s,
                             substeps,
                         )),
-                        PlantSource::Driven => {
-                            JointPlant::Driven(DrivenPlant::new(c.chain.clone(), &c.q0, period_s))
-                        }
+                        PlantSource::Driven { watchdog_ticks } => JointPlant::Driven(
+                            DrivenPlant::new(c.chain.clone(), &c.q0, period_s, watchdog_ticks),
+                        ),
                     },
                     law,
                 }))
@@ -247,10 +251,27 @@ impl Body {
     }
 
     /// A chain's plant (`None` for the planar arm).
+    pub fn chain_plant(&self) -> Option<&JointPlant> {
+        match self {
+            Body::Planar(_) => None,
+            Body::Chain(c) => Some(&c.plant),
+        }
+    }
+
+    /// A chain's plant (`None` for the planar arm).
     pub fn chain_plant_mut(&mut self) -> Option<&mut JointPlant> {
         match self {
             Body::Planar(_) => None,
             Body::Chain(c) => Some(&mut c.plant),
+        }
+    }
+
+    /// Whether a driven arm's driver has been silent or refused for its watchdog's budget
+    /// (docs/drivers.md); never for a simulated arm.
+    pub fn plant_overdue(&self) -> bool {
+        match self {
+            Body::Planar(_) => false,
+            Body::Chain(c) => c.plant.overdue(),
         }
     }
 

@@ -7,6 +7,8 @@ use nalgebra::{DVector, Vector6};
 
 use crate::chain::{Chain, ChainData, Pose};
 use crate::chain_plant::ChainPlant;
+use crate::link::Arrival;
+use crate::signals::{JointState, Validate};
 use crate::task::TaskMotion;
 
 /// A chain robot's arm, as its controller sees it.
@@ -69,6 +71,15 @@ impl JointPlant {
         }
     }
 
+    /// Whether the arm's driver has been silent or refused for its watchdog's budget: the robot
+    /// is to go to its safe state. Never for the simulation.
+    pub fn overdue(&self) -> bool {
+        match self {
+            JointPlant::Simulated(_) => false,
+            JointPlant::Driven(p) => p.silent >= p.watchdog_ticks,
+        }
+    }
+
     /// Puts the arm at `q`, at rest (a restarted process resumes so). A driven arm is wherever
     /// its driver says, not at `q`: only its memory of the last tick is cleared, so that the
     /// first `q̈` after the gap is not a difference across it.
@@ -96,12 +107,19 @@ pub struct DrivenPlant {
     /// Whether a state has been read since the start: `q̈` needs two.
     started: bool,
     command: DVector<f64>,
+    /// Ticks by which the state held is older than its channel's configured delay, or since a
+    /// state was last accepted: the watchdog's measure.
+    silent: u64,
+    watchdog_ticks: u64,
+    /// States refused: unreadable, or of an arm with another number of joints.
+    pub refused: u64,
 }
 
 impl DrivenPlant {
     /// The side of a driven arm described by `chain`, believed at rest at `q0` until its driver
-    /// says where it is, at tick period `period_s`.
-    pub fn new(chain: Chain, q0: &[f64], period_s: f64) -> DrivenPlant {
+    /// says where it is, at tick period `period_s`; a driver silent for `watchdog_ticks` ticks
+    /// makes the plant `overdue`.
+    pub fn new(chain: Chain, q0: &[f64], period_s: f64, watchdog_ticks: u64) -> DrivenPlant {
         let n = chain.dof();
         assert_eq!(q0.len(), n, "q(0) for {n} joints");
         let mut plant = DrivenPlant {
@@ -114,6 +132,9 @@ impl DrivenPlant {
             period_s,
             started: false,
             command: DVector::zeros(n),
+            silent: 0,
+            watchdog_ticks,
+            refused: 0,
         };
         plant.read(q0, &vec![0.0; n]);
         plant.started = false;
@@ -142,6 +163,25 @@ impl DrivenPlant {
             self.qd.as_slice(),
             self.qdd.as_slice(),
         );
+    }
+
+    /// What the driver's channel holds at this tick (docs/drivers.md): a state of this arm is
+    /// read; a state that is unreadable or has another number of joints is refused and counted,
+    /// and the arm is believed where the last accepted one put it, as is a tick with nothing new.
+    /// Either counts toward the watchdog.
+    pub fn take(&mut self, state: Arrival<JointState>) {
+        let n = self.chain.dof();
+        self.silent = match state.sample {
+            Some(s) if s.is_valid() && s.joints == n => {
+                self.read(&s.q.as_slice()[..n], &s.qd.as_slice()[..n]);
+                state.overdue
+            }
+            Some(_) => {
+                self.refused += 1;
+                self.silent.saturating_add(1)
+            }
+            None => state.overdue,
+        };
     }
 
     /// The torques of the last `write`, N·m or N per joint: what the driver is to apply.

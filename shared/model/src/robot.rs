@@ -10,14 +10,15 @@ use nalgebra::Vector2;
 use crate::body::{ArmSetup, Body, BodyInputs};
 use crate::controller::Side;
 use crate::gains::{ControllerConfig, ControllerKind, Mediation, Passivity};
+use crate::joint_plant::JointPlant;
 use crate::link::Arrival;
 use crate::mediation::{ContactEstimator, MediationConfig, ModelRenderer, hold_back};
 use crate::passivity::Tdpa;
 use crate::plant::Plant;
 use crate::safety::{Guard, SafetyConfig};
 use crate::signals::{
-    Bilateral, ContactEstimate, Health, Kinematics, PassivityReport, TaskVector, Telemetry, Trip,
-    Validate, tip_damping, translation,
+    Bilateral, ContactEstimate, Health, JointState, Kinematics, PassivityReport, TaskVector,
+    Telemetry, Trip, Validate, tip_damping, translation,
 };
 
 /// The constant facts a robot is built from.
@@ -297,6 +298,33 @@ impl Robot {
         }
     }
 
+    /// Step 0 of a tick of a robot whose arm a driver moves (docs/drivers.md): what the driver's
+    /// channel holds at tick `k`, read into the plant before anything senses the tip. A state
+    /// refused or missing leaves the arm where the last one put it and counts toward the
+    /// driver's watchdog. A simulated arm has no driver: nothing is read.
+    pub fn read_plant(&mut self, state: Arrival<JointState>) {
+        if let Some(JointPlant::Driven(arm)) = self.body.chain_plant_mut() {
+            arm.take(state);
+        }
+    }
+
+    /// Driver states refused so far (0 for a simulated arm).
+    pub fn plant_refused(&self) -> u64 {
+        match self.body.chain_plant() {
+            Some(JointPlant::Driven(arm)) => arm.refused,
+            _ => 0,
+        }
+    }
+
+    /// The joint torques a driven arm's driver is to apply for this tick, after `step`; `None`
+    /// for a simulated arm.
+    pub fn plant_command(&self) -> Option<&[f64]> {
+        match self.body.chain_plant() {
+            Some(JointPlant::Driven(arm)) => Some(arm.command()),
+            _ => None,
+        }
+    }
+
     /// Step 4 of a tick: control from the tick-`k` inputs, then integrate to `k+1`. `remote` is
     /// what the other robot's channel holds at tick `k` (docs/delay.md §1): a new sample, or none
     /// (the last valid one is kept), with its age. Returns the telemetry of tick `k`.
@@ -315,12 +343,17 @@ impl Robot {
         // The watchdog: a side whose held sample is older than its configured delay by
         // `watchdog_ticks` puts the robot in its safe state; it leaves only when the scenario
         // allows recovery and both sides are back.
-        self.fresh = if self.silent_remote == 0 && self.silent_local == 0 {
-            self.fresh.saturating_add(1)
-        } else {
-            0
-        };
-        if self.silent_remote >= self.watchdog_ticks || self.silent_local >= self.watchdog_ticks {
+        self.fresh =
+            if self.silent_remote == 0 && self.silent_local == 0 && !self.body.plant_overdue() {
+                self.fresh.saturating_add(1)
+            } else {
+                0
+            };
+        // A driven arm's driver has a budget of its own (`driver.watchdog_ticks`).
+        if self.silent_remote >= self.watchdog_ticks
+            || self.silent_local >= self.watchdog_ticks
+            || self.body.plant_overdue()
+        {
             self.safe = true;
         } else if self.safe
             && self.recover

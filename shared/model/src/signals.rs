@@ -95,6 +95,11 @@ pub mod bounds {
     pub const ACCELERATION_M_S2: f64 = 1e6;
     /// Largest plausible force component, N.
     pub const FORCE_N: f64 = 1e5;
+    /// Largest plausible joint position, rad or m: many turns of a continuous joint, never a
+    /// sensor's garbage.
+    pub const JOINT: f64 = 1e3;
+    /// Largest plausible joint speed, rad/s or m/s.
+    pub const JOINT_SPEED: f64 = 1e3;
     /// Largest plausible contact stiffness (N/m) or damping (N·s/m) an estimate may carry.
     pub const STIFFNESS_N_M: f64 = 1e9;
 }
@@ -227,6 +232,53 @@ impl Trip {
             Trip::Watchdog => {
                 "an input was silent or invalid for safety.watchdog_ticks (safe state, no recovery allowed)"
             }
+        }
+    }
+}
+
+/// What a driver publishes of its arm once a tick (docs/drivers.md): the joint state at the
+/// tick's start and, where the device measures one, the wrench the world applies at its tip.
+/// Joints past `joints` are zero.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct JointState {
+    /// How many entries of `q` and `q̇` the arm fills.
+    pub joints: usize,
+    /// Joint positions, rad (m for a prismatic joint), root first.
+    pub q: JointVector,
+    /// Joint velocities, rad/s (m/s).
+    pub qd: JointVector,
+    /// The tip wrench the device measured (force, moment; base frame), if it measures one.
+    pub wrench: Option<TaskVector>,
+}
+
+impl Validate for JointState {
+    /// A state is readable when it fills between one and `MAX_JOINTS` joints, every number in
+    /// it is finite and plausible, and the joints past `joints` are zero (a state of the wrong
+    /// arm shows there). Whether it matches this arm's joint count and limits is the robot's
+    /// check, which knows the arm.
+    fn is_valid(&self) -> bool {
+        let n = self.joints;
+        (1..=MAX_JOINTS).contains(&n)
+            && within(&self.q.as_slice()[..n], bounds::JOINT)
+            && within(&self.qd.as_slice()[..n], bounds::JOINT_SPEED)
+            && self.q.as_slice()[n..].iter().all(|&v| v == 0.0)
+            && self.qd.as_slice()[n..].iter().all(|&v| v == 0.0)
+            && self.wrench.is_none_or(|w| w.is_valid())
+    }
+    fn corrupt(&mut self, value: f64) {
+        let n = self.joints.min(MAX_JOINTS);
+        for (i, (q, qd)) in self
+            .q
+            .iter_mut()
+            .zip(self.qd.iter_mut())
+            .take(n)
+            .enumerate()
+        {
+            let v = if i % 2 == 0 { value } else { -value };
+            (*q, *qd) = (v, v);
+        }
+        if let Some(w) = &mut self.wrench {
+            w.corrupt(value);
         }
     }
 }

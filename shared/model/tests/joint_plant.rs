@@ -6,12 +6,18 @@
 
 mod common;
 
-use common::{PERIOD_S, Q0, panda, panda_body};
+use common::{PERIOD_S, Q0, panda, panda_arm, panda_body};
 use nalgebra::DVector;
 use teleop_model::body::{Body, BodyInputs, PlantSource};
 use teleop_model::chain_plant::ChainPlant;
+use teleop_model::controller::Side;
+use teleop_model::gains::ControllerConfig;
 use teleop_model::joint_plant::JointPlant;
-use teleop_model::signals::{Kinematics, TaskVector};
+use teleop_model::link::Arrival;
+use teleop_model::mediation::MediationConfig;
+use teleop_model::robot::{Robot, RobotSetup, SideRules};
+use teleop_model::safety::SafetyConfig;
+use teleop_model::signals::{Bilateral, Health, JointState, JointVector, Kinematics, TaskVector};
 
 /// A Panda from half its parameters, its arm moved by `plant`.
 fn body(plant: PlantSource) -> Body {
@@ -51,7 +57,7 @@ fn torques(body: &Body) -> Vec<f64> {
 fn a_driven_panda_fed_its_simulation_commands_what_the_simulated_one_does() {
     let chain = panda();
     let mut simulated = body(PlantSource::Simulated);
-    let mut driven = body(PlantSource::Driven);
+    let mut driven = body(PlantSource::Driven { watchdog_ticks: 20 });
     // The driver: the same arm, integrated as the built-in plant integrates it.
     let mut driver = ChainPlant::new(chain.clone(), &Q0, PERIOD_S, 1);
     let contact = TaskVector::new(0.0, 0.0, 3.0, 0.0, 0.0, 0.0);
@@ -83,4 +89,122 @@ fn a_driven_panda_fed_its_simulation_commands_what_the_simulated_one_does() {
     // It moved: the comparison was not of an arm at rest.
     let moved = (simulated.sense().x - body(PlantSource::Simulated).sense().x).norm();
     assert!(moved > 1e-3, "the tip moved {moved} m");
+}
+
+/// A slave whose safe state is a damper and which never re-indexes.
+struct Damped;
+
+impl SideRules for Damped {
+    fn may_recover(&mut self, _: &Kinematics, _: &Bilateral) -> bool {
+        true
+    }
+    fn left_safe_state(&mut self) {}
+    fn index(&mut self, _: &Bilateral) -> TaskVector {
+        TaskVector::zeros()
+    }
+    fn sent_index(&self) -> TaskVector {
+        TaskVector::zeros()
+    }
+    fn safe_command(&mut self, _: &Kinematics, _: &TaskVector, damping: TaskVector) -> TaskVector {
+        damping
+    }
+    fn contact_force(&self, f: &TaskVector) -> TaskVector {
+        -*f
+    }
+}
+
+/// A driven Panda slave whose driver may be silent for `watchdog_ticks` ticks.
+fn driven_robot(watchdog_ticks: u64) -> Robot {
+    let start = body(PlantSource::Simulated).sense().x;
+    Robot::new(&RobotSetup {
+        side: Side::Slave,
+        arm: panda_arm(0.5, 1.0, PlantSource::Driven { watchdog_ticks }),
+        partner_start: start,
+        period_s: PERIOD_S,
+        substeps: 1,
+        controller: ControllerConfig::default(),
+        safety: SafetyConfig::default(),
+        mediation: MediationConfig::default(),
+        partner_delay_ticks: 0,
+    })
+}
+
+/// The arm at rest at `Q0`, as its driver reports it.
+fn at_rest() -> JointState {
+    let mut q = JointVector::zeros();
+    q.as_mut_slice()[..7].copy_from_slice(&Q0);
+    JointState {
+        joints: 7,
+        q,
+        qd: JointVector::zeros(),
+        wrench: None,
+    }
+}
+
+/// One tick of `robot` after its driver's channel held `state`: its health. The partner stands
+/// where this robot's tip is, the contact pushes nothing.
+fn tick(robot: &mut Robot, state: Arrival<JointState>) -> Health {
+    robot.read_plant(state);
+    let tip = robot.sense();
+    robot.measure_force(Arrival::fresh(TaskVector::zeros()), TaskVector::zeros());
+    let partner = Bilateral {
+        kinematics: tip,
+        ..Bilateral::default()
+    };
+    robot.step(Arrival::fresh(partner), &mut Damped).health
+}
+
+#[test]
+fn a_silent_driver_puts_its_robot_in_the_safe_state_after_its_watchdog_ticks() {
+    let mut robot = driven_robot(5);
+    for k in 0..50 {
+        assert_eq!(
+            tick(&mut robot, Arrival::fresh(at_rest())),
+            Health::Nominal,
+            "tick {k}"
+        );
+    }
+    // Silent from tick 50: overdue by 1 at tick 50, by 5 at tick 54.
+    for silent in 1..5 {
+        let health = tick(&mut robot, Arrival::silent_for(silent));
+        assert_eq!(health, Health::Nominal, "{silent} ticks silent");
+    }
+    assert_eq!(
+        tick(&mut robot, Arrival::silent_for(5)),
+        Health::SafeState,
+        "5 ticks silent"
+    );
+    // The safe state still commands the arm: a damper's torques, finite, for the driver.
+    let command = robot.plant_command().expect("a driven arm has a command");
+    assert!(command.iter().all(|t| t.is_finite()), "{command:?}");
+    assert_eq!(robot.plant_refused(), 0);
+}
+
+#[test]
+fn a_driver_state_that_is_not_this_arms_is_refused_counted_and_watched() {
+    let mut robot = driven_robot(3);
+    assert_eq!(tick(&mut robot, Arrival::fresh(at_rest())), Health::Nominal);
+    // Unreadable: a NaN speed, and an infinite measured wrench.
+    let mut nan = at_rest();
+    nan.qd[2] = f64::NAN;
+    let mut wild = at_rest();
+    wild.wrench = Some(TaskVector::repeat(f64::INFINITY));
+    // Readable, but an arm of six joints.
+    let mut six = at_rest();
+    six.joints = 6;
+    six.q[6] = 0.0;
+    for (i, state) in [nan, six, wild].into_iter().enumerate() {
+        let health = tick(&mut robot, Arrival::fresh(state));
+        let want = if i < 2 {
+            Health::Nominal
+        } else {
+            Health::SafeState
+        };
+        assert_eq!(health, want, "refusal {}", i + 1);
+    }
+    assert_eq!(robot.plant_refused(), 3);
+    // The arm is believed where the last accepted state put it.
+    let held = robot.sense().x;
+    let fresh = driven_robot(3).sense().x;
+    assert_eq!(held, fresh);
 }

@@ -12,7 +12,7 @@ use serde::Serialize;
 
 use teleop_model::mediation::PlaneModel;
 use teleop_model::signals::{
-    ArmReport, Bilateral, ContactEstimate, Health, JointVector, Kinematics, MAX_JOINTS,
+    ArmReport, Bilateral, ContactEstimate, Health, JointState, JointVector, Kinematics, MAX_JOINTS,
     PassivityReport, SentEnergy, TaskVector, Telemetry, Trip,
 };
 use teleop_scenario::topology::{CHANNELS, Carries};
@@ -296,6 +296,100 @@ pub struct TelemetrySample {
 // not which guard tripped. Such a sample is rejected like any other unusable one; so is one that
 // claims more joints than a payload holds.
 payload!(TelemetrySample, 416, valid: |s| s.health().is_some() && s.joints as usize <= MAX_JOINTS);
+
+/// `JointStateSample::measured`: `wrench` holds a tip wrench the device measured.
+pub const MEASURED_WRENCH: u32 = 1;
+
+/// A driver's joint state of tick `k` (docs/drivers.md): where its arm is at the tick's start.
+#[repr(C)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable, ZeroCopySend, Serialize, JsonSchema,
+)]
+#[type_name("teleop::JointStateSample")]
+pub struct JointStateSample {
+    /// Header.
+    pub header: Header,
+    /// How many entries of `q` and `qd` hold a joint, root first (more than 7: the sample is
+    /// rejected).
+    pub joints: u32,
+    /// `MEASURED_*` bits.
+    pub measured: u32,
+    /// `q(k)`, rad (m for a prismatic joint), in the URDF chain's order from the root.
+    pub q: [f64; MAX_JOINTS],
+    /// `q̇(k)`, rad/s (m/s).
+    pub qd: [f64; MAX_JOINTS],
+    /// The wrench the world applies at the tip (force N, then moment N·m; the chain root's
+    /// frame), when `measured` has `MEASURED_WRENCH`; zero otherwise.
+    pub wrench: Task,
+}
+payload!(JointStateSample, 208, valid: |s| s.joints as usize <= MAX_JOINTS);
+
+impl JointStateSample {
+    /// The model's joint state. Validity (finite, plausible, this arm's joint count) is the
+    /// robot's check (`Validate`, `DrivenPlant::take`), as for every channel.
+    pub fn state(&self) -> JointState {
+        JointState {
+            joints: self.joints as usize,
+            q: JointVector::from(self.q),
+            qd: JointVector::from(self.qd),
+            wrench: (self.measured & MEASURED_WRENCH != 0).then(|| task(self.wrench)),
+        }
+    }
+
+    /// The sample of a joint state, its header left to the publisher.
+    pub fn of(state: &JointState) -> Self {
+        JointStateSample {
+            joints: state.joints as u32,
+            measured: if state.wrench.is_some() {
+                MEASURED_WRENCH
+            } else {
+                0
+            },
+            q: state.q.into(),
+            qd: state.qd.into(),
+            wrench: state.wrench.as_ref().map(field).unwrap_or_default(),
+            ..JointStateSample::default()
+        }
+    }
+}
+
+/// A robot's torque command of tick `k` to its driver (docs/drivers.md): what to apply over
+/// `[t_k, t_k+1]`.
+#[repr(C)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable, ZeroCopySend, Serialize, JsonSchema,
+)]
+#[type_name("teleop::JointCommandSample")]
+pub struct JointCommandSample {
+    /// Header; `FLAG_SAFE` when the robot is in its safe state.
+    pub header: Header,
+    /// How many entries of `tau` hold a joint (more than 7: the sample is rejected).
+    pub joints: u32,
+    /// Entries of `tau` the URDF's effort limits clamped this tick.
+    pub clamped: u32,
+    /// `τ(k)`, N·m (N for a prismatic joint), within the URDF's efforts, root first.
+    pub tau: [f64; MAX_JOINTS],
+    /// The contact force the runtime's own environment put on the tip this tick (force N, then
+    /// moment N·m; the chain root's frame): for a driver with no contact of its own (a plain
+    /// simulation) to apply. A device, or an engine with its own contact, ignores it.
+    pub wrench: Task,
+}
+payload!(JointCommandSample, 152, valid: |s| s.joints as usize <= MAX_JOINTS);
+
+impl JointCommandSample {
+    /// The command of `tau` (at most `MAX_JOINTS` entries), `clamped` of them clamped, with the
+    /// runtime's contact `wrench`; its header left to the publisher.
+    pub fn of(tau: &[f64], clamped: u32, wrench: &TaskVector) -> Self {
+        let mut sample = JointCommandSample {
+            joints: tau.len() as u32,
+            clamped,
+            wrench: field(wrench),
+            ..JointCommandSample::default()
+        };
+        sample.tau[..tau.len()].copy_from_slice(tau);
+        sample
+    }
+}
 
 /// An iceoryx2 publisher id (`UniquePublisherId::value()`, a `u128`) as two words, low word
 /// first: a `u128` field would give the payloads 16-byte alignment and padding. `[0, 0]`: none
@@ -874,5 +968,46 @@ mod tests {
             ..TelemetrySample::default()
         };
         assert_eq!(three.telemetry(), None);
+    }
+
+    #[test]
+    fn a_joint_state_and_a_command_cross_as_they_were() {
+        let mut state = JointState {
+            joints: 6,
+            wrench: Some(TaskVector::new(1.0, -2.0, 3.0, 0.1, 0.2, -0.3)),
+            ..JointState::default()
+        };
+        for j in 0..6 {
+            state.q[j] = 0.1 * j as f64 - 0.2;
+            state.qd[j] = -0.5 * j as f64;
+        }
+        let sample = JointStateSample::of(&state);
+        assert!(sample.is_valid());
+        assert_eq!(sample.measured, MEASURED_WRENCH);
+        assert_eq!(sample.state(), state);
+        let unmeasured = JointState {
+            wrench: None,
+            ..state
+        };
+        assert_eq!(JointStateSample::of(&unmeasured).state(), unmeasured);
+
+        let tau = [1.5, -2.5, 87.0];
+        let command = JointCommandSample::of(&tau, 1, &TaskVector::zeros());
+        assert_eq!((command.joints, command.clamped), (3, 1));
+        assert_eq!(&command.tau[..3], &tau);
+        assert!(command.tau[3..].iter().all(|&t| t == 0.0));
+    }
+
+    #[test]
+    fn a_driver_sample_claiming_more_joints_than_it_holds_is_rejected() {
+        let state = JointStateSample {
+            joints: 8,
+            ..JointStateSample::default()
+        };
+        let command = JointCommandSample {
+            joints: 8,
+            ..JointCommandSample::default()
+        };
+        assert!(!state.is_valid() && !command.is_valid());
     }
 }

@@ -26,6 +26,19 @@ pub fn panda() -> Chain {
 /// A Panda slave whose law starts from `scale` times the true parameters and adapts at `rate`
 /// times the default rates, its arm moved by `plant`.
 pub fn panda_body(scale: f64, rate: f64, plant: PlantSource) -> Body {
+    Body::new(
+        &panda_arm(scale, rate, plant),
+        &ControllerConfig::default(),
+        Side::Slave,
+        PERIOD_S,
+        1,
+        0.0,
+    )
+}
+
+/// The arm of `panda_body`.
+#[allow(dead_code)] // not every test file builds a whole robot
+pub fn panda_arm(scale: f64, rate: f64, plant: PlantSource) -> ArmSetup {
     let chain = panda();
     let estimates: Vec<f64> = chain.parameters().iter().map(|p| scale * p).collect();
     let controller = ChainControllerConfig {
@@ -40,18 +53,10 @@ pub fn panda_body(scale: f64, rate: f64, plant: PlantSource) -> Body {
         rates: rates_per_kind(chain.dof(), rate, 0.1 * rate, 0.01 * rate),
         estimates,
     };
-    let setup = ArmSetup::Chain(Box::new(ChainSetup {
+    ArmSetup::Chain(Box::new(ChainSetup {
         chain,
         q0: Q0.to_vec(),
         controller,
         plant,
-    }));
-    Body::new(
-        &setup,
-        &ControllerConfig::default(),
-        Side::Slave,
-        PERIOD_S,
-        1,
-        0.0,
-    )
+    }))
 }
