@@ -1,9 +1,10 @@
 """teleop-model's chain against MuJoCo's model of the same URDF (tests/mujoco.rs).
 
-The MuJoCo driver of a later step loads a robot's URDF into MuJoCo and lets MuJoCo's physics be
-the plant. This checks that what MuJoCo builds from the shipped URDFs is the arm the built-in
-plant integrates: for every state the Rust side wrote, MuJoCo's joint-space inertia (mj_fullM)
-and bias force C q̇ + g (qfrc_bias, after mj_forward) equal the chain's CRBA and C q̇ + g.
+A MuJoCo driver loads a robot's URDF into MuJoCo and lets MuJoCo's physics be the plant; its
+builder is examples/drivers/mujoco_arm.py's, used here. This checks that what MuJoCo builds from
+the shipped URDFs is the arm the built-in plant integrates: for every state the Rust side wrote,
+MuJoCo's joint-space inertia (mj_fullM) and bias force C q̇ + g (qfrc_bias, after mj_forward)
+equal the chain's CRBA and C q̇ + g.
 
 MuJoCo's URDF import needs the meshes of <visual> and <collision>, which the repository does not
 ship (the chain needs only inertials): they are dropped. Joints off the chain (the Panda's
@@ -16,7 +17,7 @@ any fails.
 """
 
 import json
-import re
+import os
 import sys
 
 import mujoco
@@ -24,30 +25,15 @@ import numpy as np
 
 from entrywise import Worst
 
+# The driver's own builder: what is checked here is what a MuJoCo driver steps.
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "../../examples/drivers"))
+from mujoco_arm import build  # noqa: E402
+
 
 def mujoco_model(robot):
-    """MuJoCo's model of the URDF, meshes dropped, off-chain joints welded."""
-    urdf = open(robot["urdf"]).read()
-    urdf = re.sub(r"<visual>.*?</visual>", "", urdf, flags=re.S)
-    urdf = re.sub(r"<collision>.*?</collision>", "", urdf, flags=re.S)
-    chain = robot["joints"]
-
-    def weld(m):
-        name = re.search(r'name="([^"]+)"', m.group(0))
-        keep = name is None or name.group(1) in chain
-        return m.group(0) if keep else re.sub(r'type="\w+"', 'type="fixed"', m.group(0))
-
-    urdf = re.sub(r"<joint\b[^>]*>", weld, urdf)
-    # planar2's links are point masses, which MuJoCo refuses as moving bodies: a floor on the
-    # inertia of 1e-14 kg m² (MuJoCo's own compiler option) lets it load them and changes M by
-    # that much, far below the tolerance. The Panda's and the UR5's inertias are 1e-4 and more.
-    urdf = re.sub(r"(<robot\b[^>]*>)", r'\1<mujoco><compiler boundinertia="1e-14"/></mujoco>', urdf, 1)
-    model = mujoco.MjModel.from_xml_string(urdf)
-    names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(model.njnt)]
-    if names != chain:
-        sys.exit(f"{robot['name']}: MuJoCo's joints {names} are not the chain's {chain}")
-    model.opt.gravity[:] = [0.0, 0.0, -robot["gravity"]]
-    return model
+    """MuJoCo's model of the URDF, as the driver builds it (meshes dropped, off-chain joints
+    welded)."""
+    return build(robot["urdf"], robot["joints"], robot["gravity"])
 
 
 def main():
