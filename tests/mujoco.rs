@@ -127,3 +127,47 @@ fn the_mujoco_drivers_arm_moves_as_the_built_in_plant() {
         assert!(worst <= TOLERANCE_RAD, "{name}: {report}");
     }
 }
+
+/// The Panda pushed with 20 N at its tip toward a wall 2 cm ahead of it, in MuJoCo
+/// (tests/python/mujoco_wall_check.py): no force before it touches, and at rest against the
+/// wall the tip wrench the driver would publish balances the push to `BALANCE_N`.
+#[test]
+#[cfg_attr(
+    teleop_no_python_mujoco,
+    ignore = "no Python with mujoco and numpy (set TELEOP_PYTHON)"
+)]
+fn the_mujoco_drivers_wall_pushes_back_what_the_tip_pushes() {
+    let python = common::python_with("mujoco, numpy");
+    let (_, file, tip) = ROBOTS[0];
+    let urdf = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("assets/robots")
+        .join(file);
+    let chain = teleop_urdf::chain_from_file(&urdf, tip).unwrap();
+    let mut data = ChainData::new(&chain);
+    // panda-wall.toml's start; its wall's normal.
+    let q0 = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785];
+    let x0 = chain.forward_kinematics(&mut data, &q0).translation[0];
+    let case = json!({
+        "urdf": urdf,
+        "tip": tip,
+        "joints": chain.joints().iter().map(|j| j.name.clone()).collect::<Vec<_>>(),
+        "gravity": chain.gravity(),
+        "period_s": PERIOD_S,
+        "q0": q0,
+        "normal": [1.0, 0.0, 0.0],
+        "offset": x0 + 0.02,
+        "stiffness": 1e4,
+        "damping": 20.0,
+        "push": [20.0, 0.0, 0.0],
+        "ticks": 3_000,
+        "tolerance_n": BALANCE_N,
+    });
+    let report = check_with(&python, "mujoco_wall_check.py", &case, "MuJoCo's wall");
+    assert!(
+        report["first_contact_tick"].as_u64().unwrap() > 0,
+        "{report}"
+    );
+}
+
+/// How far the wall's force may be from the push at rest, N.
+const BALANCE_N: f64 = 0.2;
