@@ -98,17 +98,21 @@ pub fn check_with(python: &Path, script: &str, cases: &Value, what: &str) -> Val
     let script = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("tests/python")
         .join(script);
+    // In the temporary folder: MuJoCo writes its warnings (an unstable simulation) to
+    // MUJOCO_LOG.TXT in the working directory, which is then shown here, not left in the checkout.
     let out = Command::new(python)
         .arg(script)
         .arg(&path)
+        .current_dir(dir.path())
         .output()
         .unwrap();
     let report = String::from_utf8_lossy(&out.stdout);
     // The worst error of each robot and quantity, for the log (`--nocapture`).
     println!("{report}");
+    let log = std::fs::read_to_string(dir.path().join("MUJOCO_LOG.TXT")).unwrap_or_default();
     assert!(
         out.status.success(),
-        "{what} disagrees: {}\n{report}",
+        "{what} disagrees: {}\n{report}{log}",
         String::from_utf8_lossy(&out.stderr)
     );
     serde_json::from_str(&report).unwrap()
