@@ -343,16 +343,16 @@ impl Robot {
         // The watchdog: a side whose held sample is older than its configured delay by
         // `watchdog_ticks` puts the robot in its safe state; it leaves only when the scenario
         // allows recovery and both sides are back.
-        self.fresh =
-            if self.silent_remote == 0 && self.silent_local == 0 && !self.body.plant_overdue() {
-                self.fresh.saturating_add(1)
-            } else {
-                0
-            };
         // A driven arm's driver has a budget of its own (`driver.watchdog_ticks`).
+        let plant_overdue = self.body.plant_overdue();
+        self.fresh = if self.silent_remote == 0 && self.silent_local == 0 && !plant_overdue {
+            self.fresh.saturating_add(1)
+        } else {
+            0
+        };
         if self.silent_remote >= self.watchdog_ticks
             || self.silent_local >= self.watchdog_ticks
-            || self.body.plant_overdue()
+            || plant_overdue
         {
             self.safe = true;
         } else if self.safe
