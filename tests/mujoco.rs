@@ -57,7 +57,7 @@ const TICKS: usize = 2_000;
 const PERIOD_S: f64 = 0.001;
 
 /// The largest |Δq| allowed between MuJoCo's trajectory and the built-in plant's, rad (m). What
-/// the two gave when this was written, 2026-12-25: 5.3e-15 (Panda), 1.5e-14 (UR5) and 7.1e-15
+/// the two gave when this was written, 2026-12-25: 4.4e-14 (Panda), 6.7e-14 (UR5) and 7.1e-15
 /// (planar arm), the rounding of two RK4s of the same arm. The Panda's URDF joint damping
 /// (0.003 N·m·s, which the driver's arm drops) left in gives 9.2e-4 rad.
 const TOLERANCE_RAD: f64 = 1e-9;

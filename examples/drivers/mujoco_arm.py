@@ -156,9 +156,16 @@ class MujocoArm:
 
     def step(self, tau):
         """One tick under the joint torques `tau`, N·m (N), held over it; the quantities below
-        are then those of the new state."""
+        are then those of the new state.
+
+        What `mj_step` does for RK4 but its forward pass: that pass's position and velocity
+        stages were computed for this very state at the end of the last step (or by `reset`), so
+        only the acceleration stage, which `tau` enters, is run again. The state and the wrench
+        are those of `mj_step` to the bit. `mj_step`'s checks for a diverging simulation are
+        left out: a non-finite state reaches the robot, which refuses it (docs/drivers.md §5)."""
         self.data.qfrc_applied[:] = np.asarray(tau, dtype=float)
-        mujoco.mj_step(self.model, self.data)
+        mujoco.mj_forwardSkip(self.model, self.data, mujoco.mjtStage.mjSTAGE_VEL, 0)
+        mujoco.mj_RungeKutta(self.model, self.data, 4)
         mujoco.mj_forward(self.model, self.data)
 
     def tip_position(self):
