@@ -12,7 +12,7 @@ use teleop_model::chain::{Chain, ChainData};
 use teleop_model::chain_plant::ChainPlant;
 
 use crate::common;
-use crate::common::chain_states::{ROBOTS, Rng, cases, check_with, draw};
+use crate::common::chain_states::{ROBOTS, Rng, cases, check_with, draw, robot};
 
 /// States per robot.
 const STATES: usize = 100;
@@ -109,17 +109,9 @@ fn trajectory(chain: &Chain, data: &mut ChainData, rng: &mut Rng) -> Value {
 )]
 fn the_mujoco_drivers_arm_moves_as_the_built_in_plant() {
     let python = common::python_with("mujoco, numpy");
+    // One "state" per robot: its trajectory.
     let mut cases = cases(20_261_226, 1, trajectory);
-    let robots = cases["robots"].as_array_mut().unwrap();
-    for robot in robots.iter_mut() {
-        // One trajectory per robot: its fields beside the robot's own.
-        let run = robot["states"][0].clone();
-        for key in ["q0", "gravity_torques", "law", "q"] {
-            robot[key] = run[key].clone();
-        }
-        robot["states"] = json!([]);
-        robot["period_s"] = json!(PERIOD_S);
-    }
+    cases["period_s"] = json!(PERIOD_S);
     cases["tolerance"] = json!(TOLERANCE_RAD);
     let report = check_with(&python, "mujoco_plant_check.py", &cases, "MuJoCo's arm");
     for (name, _, _) in ROBOTS {
@@ -138,30 +130,25 @@ fn the_mujoco_drivers_arm_moves_as_the_built_in_plant() {
 )]
 fn the_mujoco_drivers_wall_pushes_back_what_the_tip_pushes() {
     let python = common::python_with("mujoco, numpy");
-    let (_, file, tip) = ROBOTS[0];
-    let urdf = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("assets/robots")
-        .join(file);
-    let chain = teleop_urdf::chain_from_file(&urdf, tip).unwrap();
+    let (name, file, tip) = ROBOTS[0];
+    let (chain, mut case) = robot(name, file, tip);
     let mut data = ChainData::new(&chain);
     // panda-wall.toml's start; its wall's normal.
     let q0 = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785];
     let x0 = chain.forward_kinematics(&mut data, &q0).translation[0];
-    let case = json!({
-        "urdf": urdf,
-        "tip": tip,
-        "joints": chain.joints().iter().map(|j| j.name.clone()).collect::<Vec<_>>(),
-        "gravity": chain.gravity(),
-        "period_s": PERIOD_S,
-        "q0": q0,
-        "normal": [1.0, 0.0, 0.0],
-        "offset": x0 + 0.02,
-        "stiffness": 1e4,
-        "damping": 20.0,
-        "push": [20.0, 0.0, 0.0],
-        "ticks": 3_000,
-        "tolerance_n": BALANCE_N,
-    });
+    for (key, value) in [
+        ("period_s", json!(PERIOD_S)),
+        ("q0", json!(q0)),
+        ("normal", json!([1.0, 0.0, 0.0])),
+        ("offset", json!(x0 + 0.02)),
+        ("stiffness", json!(1e4)),
+        ("damping", json!(20.0)),
+        ("push", json!([20.0, 0.0, 0.0])),
+        ("ticks", json!(3_000)),
+        ("tolerance_n", json!(BALANCE_N)),
+    ] {
+        case[key] = value;
+    }
     let report = check_with(&python, "mujoco_wall_check.py", &case, "MuJoCo's wall");
     assert!(
         report["first_contact_tick"].as_u64().unwrap() > 0,

@@ -57,33 +57,42 @@ pub fn draw(chain: &Chain, rng: &mut Rng) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     (q, v, a)
 }
 
+/// A robot of `ROBOTS` (`file` under assets/robots/, tip link `tip`): its chain and what an
+/// outside check needs to build the same arm (its URDF, tip, gravity, joints, parameters).
+pub fn robot(name: &str, file: &str, tip: &str) -> (Chain, Value) {
+    let urdf = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("assets/robots")
+        .join(file);
+    let chain = chain_from_file(&urdf, tip).unwrap_or_else(|e| panic!("{file}: {e}"));
+    let description = json!({
+        "name": name,
+        "urdf": urdf,
+        "tip": tip,
+        "gravity": chain.gravity(),
+        "joints": chain.joints().iter().map(|j| j.name.clone()).collect::<Vec<_>>(),
+        "parameters": chain.parameters(),
+    });
+    (chain, description)
+}
+
 /// The cases of every robot of `ROBOTS`, in order, with `states` states each, seeded by `seed`:
-/// what the robot is (its URDF, tip, gravity, joints, parameters) and what `state` computes.
+/// what the robot is (`robot`) and what `state` computes.
 pub fn cases(
     seed: u64,
     states: usize,
     mut state: impl FnMut(&Chain, &mut ChainData, &mut Rng) -> Value,
 ) -> Value {
-    let robots_dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/robots");
     let mut rng = Rng(seed);
     let robots: Vec<Value> = ROBOTS
         .iter()
         .map(|(name, file, tip)| {
-            let urdf = robots_dir.join(file);
-            let chain = chain_from_file(&urdf, tip).unwrap_or_else(|e| panic!("{file}: {e}"));
+            let (chain, mut description) = robot(name, file, tip);
             let mut data = ChainData::new(&chain);
             let states: Vec<Value> = (0..states)
                 .map(|_| state(&chain, &mut data, &mut rng))
                 .collect();
-            json!({
-                "name": name,
-                "urdf": urdf,
-                "tip": tip,
-                "gravity": chain.gravity(),
-                "joints": chain.joints().iter().map(|j| j.name.clone()).collect::<Vec<_>>(),
-                "parameters": chain.parameters(),
-                "states": states,
-            })
+            description["states"] = json!(states);
+            description
         })
         .collect();
     json!({ "robots": robots })

@@ -24,21 +24,24 @@ def main():
     cases = json.load(open(sys.argv[1]))
     report = {"worst": {}}
     failure = None
+    period = cases["period_s"]
     for robot in cases["robots"]:
-        arm = MujocoArm(robot["urdf"], robot["joints"], robot["gravity"], robot["period_s"])
-        q0 = np.asarray(robot["q0"], float)
-        hold = np.asarray(robot["gravity_torques"], float)
-        law = robot["law"]
+        # The robot's one "state" is its trajectory.
+        run = robot["states"][0]
+        arm = MujocoArm(robot["urdf"], robot["joints"], robot["gravity"], period)
+        q0 = np.asarray(run["q0"], float)
+        hold = np.asarray(run["gravity_torques"], float)
+        law = run["law"]
         kp, kd = np.asarray(law["kp"], float), np.asarray(law["kd"], float)
         arm.reset(q0)
         phase = np.arange(len(q0), dtype=float)
         worst, at = 0.0, None
-        for k, want in enumerate(robot["q"]):
+        for k, want in enumerate(run["q"]):
             error = np.abs(arm.q - np.asarray(want, float))
             j = int(np.argmax(error))
             if error[j] > worst:
                 worst, at = float(error[j]), f"tick {k} joint {j}"
-            t = k * robot["period_s"]
+            t = k * period
             target = q0 + law["amplitude"] * np.sin(2.0 * math.pi * law["frequency"] * t + phase)
             tau = hold + kp * (target - arm.q) - kd * arm.qd
             arm.step(tau)
