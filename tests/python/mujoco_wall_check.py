@@ -3,8 +3,8 @@
 The arm starts at rest a few centimetres in front of a wall (`normal`, `offset`: the runtime's
 plane) and is pushed at its tip toward it with a constant force `push`, its own weight and
 Coriolis forces cancelled from MuJoCo's state each tick, its motion damped (the tip in task space,
-each joint by its own inertia). Until the tip reaches the surface the tip wrench must be zero; at
-rest against it, the wall's force must balance the push. Prints a JSON report; exits 1 with the
+each joint by its own inertia). The first force must come with the tip at the surface (within
+`SURFACE_M`); at rest against it, the wall's force must balance the push. Prints a JSON report; exits 1 with the
 reason if either fails.
 """
 
@@ -17,6 +17,10 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "../../examples/drivers"))
 from mujoco_arm import MujocoArm  # noqa: E402
+
+# How far from the surface the tip's origin may be when the first force comes, m: the step it
+# travels in a tick, with room.
+SURFACE_M = 1e-3
 
 # Damping of the tip, N·s/m, and of each joint as a rate, 1/s (times its own inertia).
 TIP_DAMPING = 100.0
@@ -33,15 +37,14 @@ def main():
     arm.reset(case["q0"])
     push = np.asarray(case["push"], float)
     inertia = np.zeros((arm.model.nv, arm.model.nv))
-    first_contact, early_force = None, 0.0
+    first_contact, contact_depth = None, None
     for k in range(case["ticks"]):
         wrench = arm.tip_wrench()
-        depth = float(normal @ arm.tip_position()) - case["offset"]
-        if first_contact is None:
-            if np.any(wrench != 0.0):
-                first_contact = k
-            elif depth < -1e-3:
-                early_force = max(early_force, float(np.abs(wrench).max()))
+        if first_contact is None and np.any(wrench != 0.0):
+            # Where the tip's origin was when the first force came: at the surface, if the wall
+            # and the tip's sphere are where they are meant to be.
+            first_contact = k
+            contact_depth = float(normal @ arm.tip_position()) - case["offset"]
         jac = arm.tip_jacobian()
         mujoco.mj_fullM(arm.model, arm.data, inertia)
         tip_v = jac @ arm.qd
@@ -51,7 +54,7 @@ def main():
     wrench = arm.tip_wrench()
     report = {
         "first_contact_tick": first_contact,
-        "force_before_contact": early_force,
+        "depth_at_first_contact_m": contact_depth,
         "final_force": wrench[:3].tolist(),
         "balance_error": float(np.linalg.norm(wrench[:3] + push)),
         "depth_m": float(normal @ arm.tip_position()) - case["offset"],
@@ -60,8 +63,8 @@ def main():
     print(json.dumps(report))
     if first_contact is None:
         sys.exit("the tip never touched the wall")
-    if early_force != 0.0:
-        sys.exit(f"a force of {early_force} N before the tip reached the wall")
+    if abs(contact_depth) > SURFACE_M:
+        sys.exit(f"the first force came with the tip {contact_depth} m from the surface")
     if report["balance_error"] > case["tolerance_n"]:
         sys.exit(f"the wall's force {wrench[:3]} does not balance the push {push}")
 

@@ -203,8 +203,7 @@ fn a_driver_state_that_is_not_this_arms_is_refused_counted_and_watched() {
         assert_eq!(health, want, "refusal {}", i + 1);
     }
     assert_eq!(robot.plant_refused(), 3);
-    // The arm is believed where the last accepted state put it.
-    let held = robot.sense().x;
-    let fresh = driven_robot(3).sense().x;
-    assert_eq!(held, fresh);
+    // The arm is believed where, and as fast as, the last accepted state put it: none of the
+    // refused speeds, positions or wrenches reached the tip (a NaN would make this unequal).
+    assert_eq!(robot.sense(), driven_robot(3).sense());
 }
