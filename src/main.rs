@@ -2,6 +2,7 @@
 //! each command does is in the crates under crates/, shared/ and the role crates.
 
 mod args;
+mod driver;
 mod error;
 mod logging;
 mod model;
@@ -78,6 +79,10 @@ enum Command {
     /// One role process of a run (started by `teleop run`).
     #[command(hide = true)]
     Role(RoleArgs),
+    /// The built-in simulation of a URDF arm as a driver (docs/drivers.md): what a scenario's
+    /// `driver.command = ["teleop", "driver"]` starts. It learns its run from TELEOP_RUN_ID,
+    /// TELEOP_SCENARIO and TELEOP_ROBOT, which the supervisor sets.
+    Driver,
 }
 
 fn main() -> ExitCode {
@@ -110,6 +115,7 @@ fn run(command: Command, log_filter: String) -> Result<ExitCode, Error> {
             Ok(teleop_bench::peer::main(&args).map(|()| ExitCode::SUCCESS)?)
         }
         Command::Role(args) => Ok(role::main(args)?),
+        Command::Driver => Ok(driver::main()?),
     }
 }
 

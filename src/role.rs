@@ -131,6 +131,12 @@ pub fn run(
                 _ => teleop_tick::run_robot(&mut slave(), &session, &channels, &scenario, first),
             }
         }
+        Process::MasterDriver | Process::SlaveDriver => {
+            anyhow::bail!(
+                "{} is a driver, not a role: `teleop driver`",
+                process.name()
+            )
+        }
     };
     Ok(exit?)
 }

@@ -65,7 +65,7 @@ fn a_killed_supervisor_leaves_a_folder_the_next_run_completes() {
     // that its rows were flushed at least once and there is a complete interval line besides
     // the one the test tears.
     let hlog = out.join("latency.hlog");
-    wait_for_intervals(&mut supervisor, &out, 2 + Channel::ALL.len());
+    wait_for_intervals(&mut supervisor, &out, 2 + common::between_roles().count());
     let id = run_writing(&out).expect("the run records its folder in its iceoryx2 root");
     supervisor.0.kill().unwrap();
     supervisor.0.wait().unwrap();
@@ -85,7 +85,7 @@ fn a_killed_supervisor_leaves_a_folder_the_next_run_completes() {
     assert!(!rows.is_empty(), "nothing flushed before the kill");
     let log = complete_lines(&hlog);
     let counts = hlog_counts_of(&log);
-    assert_eq!(counts.len(), Channel::ALL.len(), "{counts:?}");
+    assert_eq!(counts.len(), common::between_roles().count(), "{counts:?}");
 
     // `teleop recover` on a copy no run knows of: deterministic. Its latency log gets a torn
     // last line, the half of a complete interval, which recovery leaves out.

@@ -97,7 +97,7 @@ fn intruder_process() {
         .publisher()
         .unwrap();
     let mut outputs = Pins::default();
-    for c in Channel::ALL {
+    for c in common::between_roles() {
         if c.spec().producer == Process::Master {
             outputs[c.index()] = ready.id();
         }
@@ -357,7 +357,7 @@ fn a_foreign_publisher_on_a_live_run_is_refused_and_the_run_equals_the_reference
             == std::fs::read(out.join("trace.csv")).unwrap(),
         "trace.csv of the attacked run differs from teleop sim's"
     );
-    for channel in Channel::ALL {
+    for channel in common::between_roles() {
         let c = &s.channels[&channel];
         assert_eq!(c.foreign, Some(0), "{}: {c:?}", channel.name());
         assert_eq!(c.rejected, Some(0), "{}: {c:?}", channel.name());

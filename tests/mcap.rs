@@ -11,7 +11,6 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use serde_json::Value;
-use teleop_scenario::topology::CHANNELS;
 use teleop_transport::service::run_files;
 
 use crate::common;
@@ -111,7 +110,7 @@ fn a_killed_supervisor_leaves_run_mcap_readable_to_its_last_chunk_and_recover_co
     let mut supervisor = long_run(&out, 1000, 120);
     // Killed once two seconds of latency are in latency.hlog: run.mcap's chunks have been
     // ended (once a second) at least twice by then.
-    wait_for_intervals(&mut supervisor, &out, 2 * CHANNELS.len());
+    wait_for_intervals(&mut supervisor, &out, 2 * common::between_roles().count());
     let id = run_writing(&out).expect("the run records its folder in its iceoryx2 root");
     supervisor.0.kill().unwrap();
     supervisor.0.wait().unwrap();
@@ -138,8 +137,8 @@ fn a_killed_supervisor_leaves_run_mcap_readable_to_its_last_chunk_and_recover_co
     let streamed = read(&python, &copy.join("run.mcap"), true);
     let kept = streamed["validated"].as_u64().unwrap();
     let counts = streamed["messages"].as_object().unwrap();
-    for spec in &CHANNELS {
-        let topic = format!("/{}", spec.name);
+    for c in common::between_roles() {
+        let topic = format!("/{}", c.name());
         assert!(counts[&topic].as_u64() > Some(0), "nothing of {topic} kept");
     }
     assert_eq!(

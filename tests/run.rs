@@ -50,7 +50,7 @@ fn lockstep_run_equals_the_reference_byte_for_byte() {
     assert_eq!(s.outcome, OutcomeKind::Completed);
     assert_eq!(s.ticks, 3000);
     assert!(s.reference().unwrap().equal);
-    for channel in Channel::ALL {
+    for channel in common::between_roles() {
         let c = &s.channels[&channel];
         assert_eq!(c.latency.count, 3000, "{}: {c:?}", channel.name());
         assert_eq!(c.received, Some(3000), "{}: {c:?}", channel.name());
@@ -111,7 +111,7 @@ fn two_pandas_at_a_wall_through_processes_equal_the_reference() {
     let s = summary(&run);
     assert_eq!(s.outcome, OutcomeKind::Completed);
     assert!(s.reference().unwrap().equal);
-    for channel in Channel::ALL {
+    for channel in common::between_roles() {
         let c = &s.channels[&channel];
         assert_eq!(c.received, Some(1500), "{}: {c:?}", channel.name());
         assert_eq!(c.rejected, Some(0), "{}: {c:?}", channel.name());
@@ -327,8 +327,7 @@ fn the_latency_log_reads_back_with_its_tags_and_counts() {
         .unwrap();
     assert!(status.success());
     let counts = hlog_counts(&out);
-    let expected: std::collections::BTreeMap<String, u64> = Channel::ALL
-        .iter()
+    let expected: std::collections::BTreeMap<String, u64> = common::between_roles()
         .map(|c| (c.name().to_string(), 2000))
         .collect();
     assert_eq!(counts, expected);

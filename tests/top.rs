@@ -6,8 +6,6 @@
 use std::process::Command;
 use std::time::Duration;
 
-use teleop_scenario::topology::CHANNELS;
-
 use crate::common;
 use common::{assert_cleaned_up, long_run, run_writing, summary, teleop, wait_until};
 use teleop_record::outcome::OutcomeKind;
@@ -73,7 +71,7 @@ fn shows_every_line(screen: &str) -> bool {
             .lines()
             .any(|l| l.trim_start_matches('│').starts_with(name))
     };
-    CHANNELS.iter().all(|c| starts(c.name)) && starts("master ") && starts("slave ")
+    common::between_roles().all(|c| starts(c.name())) && starts("master ") && starts("slave ")
 }
 
 #[test]

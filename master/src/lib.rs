@@ -10,7 +10,9 @@ use teleop_model::controller::Side;
 use teleop_model::link::Arrival;
 use teleop_model::passivity::drift_return;
 use teleop_model::robot::{ResumeState, Robot, SideRules};
-use teleop_model::signals::{Bilateral, ContactEstimate, Kinematics, TaskVector, Telemetry};
+use teleop_model::signals::{
+    Bilateral, ContactEstimate, JointState, Kinematics, TaskVector, Telemetry,
+};
 use teleop_model::step::RobotTick;
 use teleop_scenario::Scenario;
 
@@ -122,6 +124,12 @@ impl Master {
 }
 
 impl RobotTick for Master {
+    fn read_plant(&mut self, state: Arrival<JointState>) {
+        self.robot.read_plant(state)
+    }
+    fn plant_command(&self) -> Option<(&[f64], TaskVector, u64)> {
+        self.robot.plant_output()
+    }
     fn sense(&self) -> Kinematics {
         self.handle()
     }

@@ -9,7 +9,9 @@
 use teleop_model::controller::Side;
 use teleop_model::link::Arrival;
 use teleop_model::robot::{ResumeState, Robot, SideRules};
-use teleop_model::signals::{Bilateral, ContactEstimate, Kinematics, TaskVector, Telemetry};
+use teleop_model::signals::{
+    Bilateral, ContactEstimate, JointState, Kinematics, TaskVector, Telemetry,
+};
 use teleop_model::step::RobotTick;
 use teleop_scenario::Scenario;
 
@@ -118,6 +120,12 @@ impl Slave {
 }
 
 impl RobotTick for Slave {
+    fn read_plant(&mut self, state: Arrival<JointState>) {
+        self.robot.read_plant(state)
+    }
+    fn plant_command(&self) -> Option<(&[f64], TaskVector, u64)> {
+        self.robot.plant_output()
+    }
     fn sense(&self) -> Kinematics {
         self.tool()
     }

@@ -5,7 +5,6 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use serde_json::Value;
-use teleop_scenario::topology::CHANNELS;
 
 use super::summary;
 
@@ -39,9 +38,12 @@ pub fn read(python: &Path, file: &Path, stream: bool) -> Value {
     serde_json::from_slice(&out.stdout).unwrap()
 }
 
-/// Every topic a run.mcap has: one per channel of the topology, then the recorder's own two.
+/// Every topic a run.mcap has: one per channel of the topology between roles (no scenario
+/// these tests run has a driver's), then the recorder's own two.
 pub fn topics() -> Vec<String> {
-    let mut topics: Vec<String> = CHANNELS.iter().map(|c| format!("/{}", c.name)).collect();
+    let mut topics: Vec<String> = super::between_roles()
+        .map(|c| format!("/{}", c.name()))
+        .collect();
     topics.extend(["/tracking".to_string(), "/latency".to_string()]);
     topics
 }

@@ -42,6 +42,14 @@ pub fn python_with(modules: &str) -> std::path::PathBuf {
     python
 }
 
+/// The channels every run has, between its roles: a driver's are there only where a robot's
+/// plant is external (docs/drivers.md), which no scenario these tests run has.
+pub fn between_roles() -> impl Iterator<Item = teleop_scenario::Channel> {
+    teleop_scenario::Channel::ALL
+        .into_iter()
+        .filter(|c| c.driven_robot().is_none())
+}
+
 /// The `teleop` binary under test.
 pub fn teleop() -> Command {
     Command::new(env!("CARGO_BIN_EXE_teleop"))

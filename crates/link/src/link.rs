@@ -551,7 +551,10 @@ impl Outgoing {
     /// Subscribes to each of `site`'s channels with room for `buffer` unread samples, and
     /// declares the wires.
     fn open(iox: &Session, session: &zenoh::Session, site: Site, buffer: usize) -> Result<Self> {
-        let local = |c: &Channel| site.processes().contains(&c.spec().producer);
+        // A driver's channels stay at its robot's site: they never cross.
+        let local = |c: &Channel| {
+            site.processes().contains(&c.spec().producer) && c.driven_robot().is_none()
+        };
         let mut hot = None;
         let (mut kinematics, mut forces, mut telemetry) = (Vec::new(), Vec::new(), Vec::new());
         let mut contact = Vec::new();
@@ -582,6 +585,7 @@ impl Outgoing {
                     iox.open_channel(c)?.quiet_subscriber(buffer)?,
                     layouts::CONTACT,
                 )),
+                Carries::JointState | Carries::JointCommand => {}
             }
         }
         Ok(Outgoing {
@@ -794,7 +798,9 @@ struct Incoming {
 
 impl Incoming {
     fn open(iox: &Session, site: Site) -> Result<Self> {
-        let remote = |c: &Channel| site.other().processes().contains(&c.spec().producer);
+        let remote = |c: &Channel| {
+            site.other().processes().contains(&c.spec().producer) && c.driven_robot().is_none()
+        };
         let mut me = Incoming {
             kinematics: Vec::new(),
             forces: Vec::new(),
@@ -831,6 +837,7 @@ impl Incoming {
                     Receiver::new(stream(c, layouts::CONTACT)),
                     iox.open_channel(c)?.publisher()?,
                 )),
+                Carries::JointState | Carries::JointCommand => {}
             }
         }
         Ok(me)

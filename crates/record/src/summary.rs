@@ -189,10 +189,14 @@ pub enum ProcessName {
     Link,
     /// The master role.
     Master,
+    /// The driver of the master's arm (an external plant).
+    MasterDriver,
     /// The operator role.
     Operator,
     /// The slave role.
     Slave,
+    /// The driver of the slave's arm (an external plant).
+    SlaveDriver,
 }
 
 impl ProcessName {
@@ -204,6 +208,8 @@ impl ProcessName {
             ProcessName::Master => Process::Master.name(),
             ProcessName::Operator => Process::Operator.name(),
             ProcessName::Slave => Process::Slave.name(),
+            ProcessName::MasterDriver => Process::MasterDriver.name(),
+            ProcessName::SlaveDriver => Process::SlaveDriver.name(),
         }
     }
 }
@@ -215,6 +221,8 @@ impl From<Process> for ProcessName {
             Process::Master => ProcessName::Master,
             Process::Slave => ProcessName::Slave,
             Process::Environment => ProcessName::Environment,
+            Process::MasterDriver => ProcessName::MasterDriver,
+            Process::SlaveDriver => ProcessName::SlaveDriver,
         }
     }
 }

@@ -81,8 +81,11 @@ struct Links {
 }
 
 impl Simulation {
-    /// The reference of `scenario`, before tick 0.
+    /// The reference of `scenario`, before tick 0. An external plant is simulated as the
+    /// built-in one (no driver runs in-process): what a run on a perfect driver equals.
     pub fn new(scenario: &Scenario) -> Self {
+        let built_in = scenario.with_built_in_plants();
+        let scenario = &built_in;
         Simulation {
             links: Links {
                 handle: scenario.link(Channel::MasterHandle),

@@ -27,8 +27,8 @@ use serde_json::ser::{CharEscape, CompactFormatter, Formatter};
 use teleop_scenario::topology::{CHANNELS, Carries};
 use teleop_scenario::{Channel, Process, Scenario};
 use teleop_transport::payload::{
-    BilateralSample, ContactSample, ForceSample, Header, KinematicsSample, Payload,
-    TelemetrySample, carried,
+    BilateralSample, ContactSample, ForceSample, Header, JointCommandSample, JointStateSample,
+    KinematicsSample, Payload, TelemetrySample, carried,
 };
 
 use crate::frames::{self, ArmFrames};
@@ -282,6 +282,8 @@ fn payload_schema(carries: Carries) -> (String, Schema) {
         Carries::Bilateral => schema_of::<BilateralSample>(),
         Carries::Telemetry => schema_of::<TelemetrySample>(),
         Carries::Contact => schema_of::<ContactSample>(),
+        Carries::JointState => schema_of::<JointStateSample>(),
+        Carries::JointCommand => schema_of::<JointCommandSample>(),
     };
     let kept = serde_json::to_value(KeptHeader::default()).expect("integers serialise");
     let kept = kept.as_object().expect("a struct is an object");
@@ -320,8 +322,9 @@ impl McapFile {
             let id = writer.add_schema(&name, "jsonschema", &bytes)?;
             Ok(writer.add_channel(id, topic, "json", &BTreeMap::new())?)
         };
+        // A topic per channel the run uses: a driver's only where a robot's plant is external.
         let mut topics = [0; CHANNELS.len()];
-        for spec in &CHANNELS {
+        for spec in CHANNELS.iter().filter(|s| s.channel.active_in(scenario)) {
             let topic = format!("/{}", spec.name);
             topics[spec.channel.index()] = add(&topic, payload_schema(spec.carries))?;
         }
@@ -440,6 +443,12 @@ impl McapFile {
                 }
                 Carries::Contact => {
                     self.write_sample(channel, &read::<ContactSample>(b), q.log_time)?
+                }
+                Carries::JointState => {
+                    self.write_sample(channel, &read::<JointStateSample>(b), q.log_time)?
+                }
+                Carries::JointCommand => {
+                    self.write_sample(channel, &read::<JointCommandSample>(b), q.log_time)?
                 }
             }
         }
@@ -561,6 +570,8 @@ impl McapFile {
                     s.header = header(flags);
                     self.sample(c, &s, ns)?;
                 }
+                // `teleop sim` moves every arm by the built-in simulation: no driver speaks.
+                Carries::JointState | Carries::JointCommand => {}
             }
         }
         self.row(&tick.row, ns)

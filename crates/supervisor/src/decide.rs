@@ -196,6 +196,13 @@ pub enum Event {
         /// Dead iceoryx2 nodes removed.
         cleaned: usize,
     },
+    /// A robot's driver was reaped (docs/drivers.md): it ends only when asked to.
+    DriverEnded {
+        /// `MasterDriver` or `SlaveDriver`.
+        driver: Process,
+        /// How it ended.
+        status: RoleEnd,
+    },
     /// SIGINT or SIGTERM reached the supervisor.
     Interrupted,
     /// Tick 0's time, handed out from elsewhere (`Rules::given_t0`).
@@ -463,6 +470,21 @@ impl Supervision {
                 pid,
                 cleaned,
             } => self.cleaned(process, pid, cleaned, out),
+            Event::DriverEnded { driver, status } => {
+                // A driver runs until it is stopped, after the roles: an end before leaves its
+                // robot without an arm, however clean. In lockstep the robot would wait for it
+                // forever; in realtime its watchdog puts it in its safe state, and the run is
+                // over as surely.
+                let robot = driver.driven().map_or("a robot", Process::name);
+                if !matches!(self.phase, Phase::Ending { .. }) {
+                    let reason = format!(
+                        "the {robot}'s driver ended ({}) after {} ticks",
+                        status.describe(),
+                        self.seen.recorded
+                    );
+                    self.stop(Outcome::Failed { reason }, out);
+                }
+            }
             Event::Interrupted => {
                 let outcome = match &self.phase {
                     Phase::Starting => Outcome::Failed {

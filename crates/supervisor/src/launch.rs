@@ -196,6 +196,58 @@ pub fn spawn_link(
     ))
 }
 
+/// Starts `driver`'s process of run `run_id` (docs/drivers.md §6): the scenario's
+/// `driver.command`, its first word `teleop` being this executable. It learns its run from its
+/// environment: `TELEOP_RUN_ID` (16 hex digits), `TELEOP_SCENARIO` (the resolved scenario) and
+/// `TELEOP_ROBOT` (`master` or `slave`). Placed as the roles are but on no particular CPU (a
+/// vendor's SDK runs its own threads).
+pub fn spawn_driver(
+    driver: Process,
+    command: &[String],
+    run_id: u64,
+    scenario: &Path,
+    placement: &Placement,
+) -> Result<RoleProcess> {
+    let robot = driver.driven().context("a driver moves a robot")?;
+    let (program, args) = command.split_first().context("a driver's command")?;
+    let program = match program.as_str() {
+        "teleop" => std::env::current_exe().context("locating the teleop executable")?,
+        other => other.into(),
+    };
+    let placement = Placement {
+        cpu: None,
+        ..placement.clone()
+    };
+    let mut command = Command::new(&program);
+    command
+        .args(args)
+        .env("TELEOP_RUN_ID", format!("{run_id:016x}"))
+        .env("TELEOP_SCENARIO", scenario)
+        .env("TELEOP_ROBOT", robot.name())
+        .stdin(Stdio::null());
+    placement.environment(&mut command);
+    // SIGTERM, not SIGKILL, when the supervisor dies: a driver must have the chance to stop
+    // its device (docs/drivers.md §5).
+    let setup = sys::ChildSetup {
+        parent_death_signal: Some(libc::SIGTERM),
+        ..placement.setup()
+    };
+    let child = sys::spawn(&mut command, &setup).with_context(|| {
+        format!(
+            "starting the {}'s driver `{}`",
+            robot.name(),
+            program.display()
+        )
+    })?;
+    super::reaper::children_changed();
+    Ok(RoleProcess::started(
+        driver,
+        Vec::new(),
+        child,
+        placement.rt,
+    ))
+}
+
 impl RoleProcess {
     fn started(process: Process, speaks_for: Vec<Process>, child: Child, rt: Option<i32>) -> Self {
         let sched = granted(child.id() as i32, rt);
@@ -222,6 +274,11 @@ impl RoleProcess {
     /// Whether this is a site's link.
     pub fn is_link(&self) -> bool {
         !self.speaks_for.is_empty()
+    }
+
+    /// Whether this is a robot's driver.
+    pub fn is_driver(&self) -> bool {
+        !self.process.is_role()
     }
 
     /// The child's pid.

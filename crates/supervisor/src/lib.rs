@@ -7,6 +7,7 @@
 
 mod cleaner;
 mod decide;
+mod driver;
 mod launch;
 mod realtime;
 mod reaper;
@@ -224,7 +225,25 @@ fn supervise(
         rt: options.rt,
         log_filter: options.log_filter.clone(),
     };
-    let mut children = Vec::new();
+    if options.site.is_some()
+        && Process::DRIVERS
+            .iter()
+            .any(|d| d.driven().and_then(|r| scenario.driver_of(r)).is_some())
+    {
+        anyhow::bail!(
+            "an external plant on two sites is not supported yet: run its site with the built-in \
+             plant, or the whole run on one host (docs/drivers.md)"
+        );
+    }
+    // The drivers first: a robot's arm must be there before its robot starts.
+    let mut children = driver::start_drivers(
+        scenario,
+        run_id,
+        &scenario_path,
+        &placement,
+        &mut control,
+        &mut recorder,
+    )?;
     let local = match &options.site {
         Some(site) => {
             // The link first: nothing else starts until the peer has answered with the same
@@ -357,6 +376,7 @@ fn supervise(
     let channels = Channel::ALL
         .iter()
         .zip(&totals)
+        .filter(|(c, _)| c.active_in(scenario))
         .map(|(c, h)| (c.name(), Percentiles::of(h)))
         .collect();
     summary::write_summary(dir, &summary)?;
@@ -376,6 +396,7 @@ fn supervise(
     let latency_curves = Channel::ALL
         .iter()
         .zip(&totals)
+        .filter(|(c, _)| c.active_in(scenario))
         .map(|(c, h)| (c.name().to_string(), latency::percentile_curve(h)))
         .collect();
     Ok(RunResult {
@@ -502,6 +523,9 @@ fn summarise(
     let ticks = recorder.rows_written();
     let mut summary = Summary::new(scenario, name, Driver::Run, ticks, outcome, metrics);
     for (i, channel) in Channel::ALL.iter().enumerate() {
+        if !channel.active_in(scenario) {
+            continue;
+        }
         let figures = ChannelFigures {
             latency: Percentiles::of(&recorder.latency.total(i)),
             received: Some(recorder.counts[i].received),
@@ -532,8 +556,9 @@ fn summarise(
         };
         summary.processes.roles.insert((*process).into(), figures);
     }
-    if let Some(link) = children.iter().find(|c| c.is_link()) {
-        let end = link.exit;
+    // A driver and a site's link: their process's figures; their ticks are not the run's.
+    for other in children.iter().filter(|c| c.is_link() || c.is_driver()) {
+        let (link, end) = (other, other.exit);
         let figures = RoleFigures {
             cpu_s: end.map(|e| e.cpu_s),
             max_rss_kib: link.peak_rss_kib,
@@ -545,7 +570,11 @@ fn summarise(
             tick: Percentiles::default(),
             scheduled: Some(realtime::of_child(link)),
         };
-        summary.processes.roles.insert(ProcessName::Link, figures);
+        let name = match other.is_link() {
+            true => ProcessName::Link,
+            false => other.process.into(),
+        };
+        summary.processes.roles.insert(name, figures);
     }
     summary.processes.supervisor = Some(Usage {
         scheduled: Some(own.scheduled()),

@@ -14,8 +14,8 @@ use teleop_scenario::{Channel, Process, Scenario};
 use teleop_transport::clock::monotonic_ns;
 use teleop_transport::payload::PublisherId;
 use teleop_transport::payload::{
-    BilateralSample, ContactSample, ForceSample, Header, HopSample, KinematicsSample, Payload,
-    TelemetrySample,
+    BilateralSample, ContactSample, ForceSample, Header, HopSample, JointCommandSample,
+    JointStateSample, KinematicsSample, Payload, TelemetrySample,
 };
 use teleop_transport::port::{Foreign, Inbox};
 use teleop_transport::service::{RECORDER_BUFFER, Session};
@@ -35,9 +35,13 @@ const fn part(channel: Channel) -> u16 {
 }
 
 /// Whether a channel's samples fill a part of the trace's rows: the bilateral channels'
-/// contents are in the robots' own rows already, and the contact estimate is not in the trace.
+/// contents are in the robots' own rows already; the contact estimate and a driver's channels
+/// are not in the trace (the telemetry has the joints and torques).
 const fn feeds_trace(carries: Carries) -> bool {
-    !matches!(carries, Carries::Bilateral | Carries::Contact)
+    !matches!(
+        carries,
+        Carries::Bilateral | Carries::Contact | Carries::JointState | Carries::JointCommand
+    )
 }
 
 /// Every part: a row is complete once each channel that feeds the trace has given its sample.
@@ -71,6 +75,12 @@ macro_rules! each_inbox {
         for ($spec, $inbox) in $subs.contact.$iter() {
             $body;
         }
+        for ($spec, $inbox) in $subs.joints.$iter() {
+            $body;
+        }
+        for ($spec, $inbox) in $subs.torque.$iter() {
+            $body;
+        }
     };
 }
 
@@ -82,15 +92,17 @@ struct Subscriptions {
     bilateral: Vec<(&'static ChannelSpec, Inbox<BilateralSample>)>,
     telemetry: Vec<(&'static ChannelSpec, Inbox<TelemetrySample>)>,
     contact: Vec<(&'static ChannelSpec, Inbox<ContactSample>)>,
+    joints: Vec<(&'static ChannelSpec, Inbox<JointStateSample>)>,
+    torque: Vec<(&'static ChannelSpec, Inbox<JointCommandSample>)>,
     /// `LINK_HOPS`, on a site: the hops of its own bilateral samples, as the other site's link
     /// reported them.
     hops: Option<Inbox<HopSample>>,
 }
 
 impl Subscriptions {
-    fn open(session: &Session) -> Result<Self> {
+    fn open(session: &Session, scenario: &Scenario) -> Result<Self> {
         let mut subs = Subscriptions::default();
-        for spec in &CHANNELS {
+        for spec in CHANNELS.iter().filter(|s| s.channel.active_in(scenario)) {
             let c = spec.channel;
             match spec.carries {
                 Carries::Kinematics => subs.kinematics.push((spec, quiet(session, c)?)),
@@ -98,6 +110,8 @@ impl Subscriptions {
                 Carries::Bilateral => subs.bilateral.push((spec, quiet(session, c)?)),
                 Carries::Telemetry => subs.telemetry.push((spec, quiet(session, c)?)),
                 Carries::Contact => subs.contact.push((spec, quiet(session, c)?)),
+                Carries::JointState => subs.joints.push((spec, quiet(session, c)?)),
+                Carries::JointCommand => subs.torque.push((spec, quiet(session, c)?)),
             }
         }
         Ok(subs)
@@ -313,7 +327,7 @@ impl Recorder {
             // The network hop of each bilateral direction, as the receiving link measured it.
             tags.extend(LINK_TAGS);
         }
-        let mut subs = Subscriptions::open(session)?;
+        let mut subs = Subscriptions::open(session, scenario)?;
         if site {
             subs.hops = Some(
                 session
@@ -556,6 +570,22 @@ impl Recorder {
                 self.latency.record(spec.channel.index(), latency);
             }
         }
+        // A driver's state and a robot's command: counted, logged, their receipt's latency
+        // histogrammed, as for the contact estimate.
+        for (spec, inbox) in &mut subs.joints {
+            while let Some((s, latency)) = inbox.try_receive()? {
+                self.log(spec.channel, &s)?;
+                self.book(spec, s.header(), now);
+                self.latency.record(spec.channel.index(), latency);
+            }
+        }
+        for (spec, inbox) in &mut subs.torque {
+            while let Some((s, latency)) = inbox.try_receive()? {
+                self.log(spec.channel, &s)?;
+                self.book(spec, s.header(), now);
+                self.latency.record(spec.channel.index(), latency);
+            }
+        }
         // Last: the other site reports a hop before this site's link republishes the sample that
         // answers it, so a row completed in this pass has its hop in by now.
         if let Some(hops) = &mut subs.hops {
@@ -594,7 +624,9 @@ impl Recorder {
         let c = spec.channel.index();
         self.counts[c].saw(h.seq);
         self.channel_tick[c] = Some(h.tick);
-        self.last_heard[spec.producer.index()] = now;
+        if spec.producer.is_role() {
+            self.last_heard[spec.producer.index()] = now;
+        }
         if h.tick >= self.ticks || h.tick < self.written {
             return None;
         }

@@ -122,6 +122,16 @@ pub fn watch(
         // Reaped before the drain: whatever a dead child published is read below.
         let mut exited = Vec::new();
         for c in children.iter_mut() {
+            if c.is_driver() {
+                if c.exit.is_none() && c.poll() {
+                    let status = c.exit.expect("reaped");
+                    events.push_back(Event::DriverEnded {
+                        driver: c.process,
+                        status,
+                    });
+                }
+                continue;
+            }
             if c.exit.is_none() && c.poll() {
                 // A link's end is the end, here, of the roles it speaks for.
                 let ended = if c.is_link() {
@@ -149,7 +159,7 @@ pub fn watch(
             let Some(&process) = Process::ALL.get(word.process as usize) else {
                 continue;
             };
-            let said = announce(process, &word, origin, children, recorder);
+            let said = announce(scenario, process, &word, origin, children, recorder);
             if said == Said::Forged && !intruders.contains(&(READY, origin, READY_WORD)) {
                 intruders.push((READY, origin, READY_WORD));
                 let recorded = recorder.complete_rows() as u64;
@@ -173,7 +183,7 @@ pub fn watch(
                         site_ready.publish(0, word, 0)?;
                     }
                 }
-                for c in outputs(process) {
+                for c in outputs(scenario, process) {
                     control.pins[c.index()] = word.outputs[c.index()];
                 }
                 debug!(process = process.name(), pid = word.pid, "ready");
@@ -543,11 +553,11 @@ fn child(children: &[RoleProcess], process: Process) -> &RoleProcess {
         .expect("every role has a child")
 }
 
-/// The channels `process` publishes.
-fn outputs(process: Process) -> impl Iterator<Item = Channel> {
+/// The channels `process` publishes in `scenario`'s run (a robot's torques only to a driver).
+fn outputs(scenario: &Scenario, process: Process) -> impl Iterator<Item = Channel> + '_ {
     Channel::ALL
         .into_iter()
-        .filter(move |c| c.spec().producer == process)
+        .filter(move |c| c.spec().producer == process && c.active_in(scenario))
 }
 
 /// What a ready word turned out to be.
@@ -567,6 +577,7 @@ enum Said {
 /// role's current child. If so, the recorder's subscribers are pinned to those publishers (before
 /// any start sample lets the role publish).
 fn announce(
+    scenario: &Scenario,
     process: Process,
     word: &ReadySample,
     origin: PublisherId,
@@ -574,13 +585,13 @@ fn announce(
     recorder: &mut Recorder,
 ) -> Said {
     let own = |id: PublisherId| publisher_id_value(id) != 0 && publisher_pid(id) == word.pid;
-    if !own(origin) || !outputs(process).all(|c| own(word.outputs[c.index()])) {
+    if !own(origin) || !outputs(scenario, process).all(|c| own(word.outputs[c.index()])) {
         return Said::Forged;
     }
     if word.pid != child(children, process).pid() as u32 {
         return Said::Stale;
     }
-    for c in outputs(process) {
+    for c in outputs(scenario, process) {
         recorder.pin(c, word.outputs[c.index()]);
     }
     Said::Taken
@@ -611,7 +622,11 @@ fn foreign_publishers(
     log: &mut Vec<FaultEntry>,
 ) {
     for (c, service) in Channel::ALL.into_iter().zip(channels) {
-        let producer = child(children, c.spec().producer).pid() as u32;
+        // A driver's channel in a run without that driver has no producer to tell from others.
+        let Some(producer) = children.iter().find(|r| r.is(c.spec().producer)) else {
+            continue;
+        };
+        let producer = producer.pid() as u32;
         for id in service.publishers() {
             let pid = publisher_pid(id);
             // A dead process's publisher stays until its node is cleaned: no threat.

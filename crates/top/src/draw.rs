@@ -288,7 +288,10 @@ mod tests {
             "{}",
             lines[1]
         );
-        for c in Channel::ALL {
+        for c in Channel::ALL
+            .into_iter()
+            .filter(|c| c.driven_robot().is_none())
+        {
             line_of(&lines, c.name());
         }
         let tool = Channel::SlaveTool.name();

@@ -124,9 +124,12 @@ impl View {
             tick: s.header.tick,
             ticks: s.ticks,
             elapsed_s: s.elapsed_ns as f64 / 1e9,
+            // A driver's channels only once they carry something: a run without an external
+            // plant has none, and the status does not say which runs have.
             channels: Channel::ALL
                 .into_iter()
                 .zip(&s.channels)
+                .filter(|(c, figures)| c.driven_robot().is_none() || figures.received > 0)
                 .map(|(c, figures)| ChannelLine {
                     name: c.name(),
                     figures: *figures,
@@ -181,7 +184,12 @@ mod tests {
         assert_eq!((v.mode, v.tick, v.ticks), ("realtime", 1234, 20_000));
         assert_eq!(v.phase, Phase::Running);
         let names: Vec<&str> = v.channels.iter().map(|c| c.name).collect();
-        assert_eq!(names, Channel::ALL.map(|c| c.name()));
+        let between_roles: Vec<&str> = Channel::ALL
+            .into_iter()
+            .filter(|c| c.driven_robot().is_none())
+            .map(|c| c.name())
+            .collect();
+        assert_eq!(names, between_roles);
         assert_eq!(v.robots[0].health, "nominal");
         assert_eq!(v.robots[0].first_safe_tick, None);
         assert_eq!(v.robots[1].health, "tripped: workspace");

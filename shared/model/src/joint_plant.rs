@@ -67,7 +67,10 @@ impl JointPlant {
     pub fn write(&mut self, tau: &DVector<f64>, wrench: &Vector6<f64>) {
         match self {
             JointPlant::Simulated(p) => p.advance(tau, wrench),
-            JointPlant::Driven(p) => p.command.copy_from(tau),
+            JointPlant::Driven(p) => {
+                p.command.copy_from(tau);
+                p.wrench = *wrench;
+            }
         }
     }
 
@@ -107,6 +110,9 @@ pub struct DrivenPlant {
     /// Whether a state has been read since the start: `q̈` needs two.
     started: bool,
     command: DVector<f64>,
+    /// The runtime's own contact wrench of the last `write`: for a driver that simulates the
+    /// arm without a contact of its own.
+    wrench: Vector6<f64>,
     /// Ticks by which the state held is older than its channel's configured delay, or since a
     /// state was last accepted: the watchdog's measure.
     silent: u64,
@@ -132,6 +138,7 @@ impl DrivenPlant {
             period_s,
             started: false,
             command: DVector::zeros(n),
+            wrench: Vector6::zeros(),
             silent: 0,
             watchdog_ticks,
             refused: 0,
@@ -187,5 +194,11 @@ impl DrivenPlant {
     /// The torques of the last `write`, N·m or N per joint: what the driver is to apply.
     pub fn command(&self) -> &[f64] {
         self.command.as_slice()
+    }
+
+    /// The tip wrench of the last `write` (force, moment; root frame): the runtime's contact,
+    /// which a driver with no contact of its own applies as the built-in plant does.
+    pub fn wrench(&self) -> &Vector6<f64> {
+        &self.wrench
     }
 }

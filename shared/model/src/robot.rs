@@ -325,6 +325,20 @@ impl Robot {
         }
     }
 
+    /// The driven arm's command of this tick, after `step`: its torques, the runtime's contact
+    /// wrench on the tip, and the torque entries the efforts have clamped so far; `None` for a
+    /// simulated arm.
+    pub fn plant_output(&self) -> Option<(&[f64], TaskVector, u64)> {
+        match self.body.chain_plant() {
+            Some(JointPlant::Driven(arm)) => Some((
+                arm.command(),
+                *arm.wrench(),
+                self.body.with_torques(Default::default()).clamped,
+            )),
+            _ => None,
+        }
+    }
+
     /// Step 4 of a tick: control from the tick-`k` inputs, then integrate to `k+1`. `remote` is
     /// what the other robot's channel holds at tick `k` (docs/delay.md §1): a new sample, or none
     /// (the last valid one is kept), with its age. Returns the telemetry of tick `k`.

@@ -2,10 +2,17 @@
 //! (`teleop-tick`) and the in-process reference drive them, so both call the same code.
 
 use crate::link::Arrival;
-use crate::signals::{Bilateral, ContactEstimate, Kinematics, TaskVector, Telemetry};
+use crate::signals::{Bilateral, ContactEstimate, JointState, Kinematics, TaskVector, Telemetry};
 
 /// A robot's tick in three phases (master: handle, to-slave, step; slave: tool, to-master, step).
 pub trait RobotTick {
+    /// Step 0, for an arm a driver moves (docs/drivers.md): what the driver's channel holds.
+    fn read_plant(&mut self, _state: Arrival<JointState>) {}
+    /// After step 4, for an arm a driver moves: the torques to apply over the tick, the
+    /// runtime's contact wrench on the tip, and the torque entries clamped so far.
+    fn plant_command(&self) -> Option<(&[f64], TaskVector, u64)> {
+        None
+    }
     /// Step 1: the tip, `x, v, a (k)`.
     fn sense(&self) -> Kinematics;
     /// Step 3: what the local force sensor's channel holds in, the sample for the other robot

@@ -154,6 +154,12 @@ pub struct ArmConfig {
     /// slave holds), not of its URDF.
     #[serde(skip_serializing_if = "is_zero")]
     pub payload_kg: f64,
+    /// What moves the arm: the built-in simulation, or a driver process (docs/drivers.md).
+    #[serde(skip_serializing_if = "PlantKind::is_simulated")]
+    pub plant: PlantKind,
+    /// The driver of an external plant: how to start it, how long it may be silent.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub driver: Option<DriverConfig>,
     /// The chain `urdf` and `tip` describe, read once when the scenario is loaded.
     #[serde(skip)]
     pub chain: Option<Chain>,
@@ -179,10 +185,46 @@ impl Default for ArmConfig {
             tip: None,
             q0: None,
             payload_kg: 0.0,
+            plant: PlantKind::Simulated,
+            driver: None,
             chain: None,
             root_link: None,
         }
     }
+}
+
+/// `[master] plant` and `[slave] plant`: what moves a URDF arm.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PlantKind {
+    /// The built-in rigid-body simulation of the URDF.
+    #[default]
+    Simulated,
+    /// A driver process: a device, or a simulator of its own (`driver`).
+    External,
+}
+
+impl PlantKind {
+    fn is_simulated(&self) -> bool {
+        *self == PlantKind::Simulated
+    }
+}
+
+/// `[master.driver]` and `[slave.driver]`: the process that moves an external plant
+/// (docs/drivers.md).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DriverConfig {
+    /// The driver's program and its arguments. `teleop` as the program is this build's own
+    /// executable (`teleop driver`, the built-in simulation of the arm as a driver).
+    pub command: Vec<String>,
+    /// Ticks without a readable state after which the robot goes to its safe state.
+    #[serde(default = "default_driver_watchdog")]
+    pub watchdog_ticks: u64,
+}
+
+fn default_driver_watchdog() -> u64 {
+    20
 }
 
 impl ArmConfig {
@@ -471,6 +513,31 @@ impl Scenario {
             .into_iter()
             .find(|(_, arm)| arm.urdf.is_some())
             .map(|(side, _)| side)
+    }
+
+    /// This scenario with every arm moved by the built-in simulation: the in-process
+    /// reference of a run whose plants are external.
+    pub fn with_built_in_plants(&self) -> Scenario {
+        let mut s = self.clone();
+        for arm in [&mut s.master, &mut s.slave] {
+            arm.plant = PlantKind::Simulated;
+            arm.driver = None;
+        }
+        s
+    }
+
+    /// The driver of robot `robot`'s arm, if its plant is external (`None` also for a process
+    /// that is no robot).
+    pub fn driver_of(&self, robot: Process) -> Option<&DriverConfig> {
+        let arm = match robot {
+            Process::Master => &self.master,
+            Process::Slave => &self.slave,
+            _ => return None,
+        };
+        match arm.plant {
+            PlantKind::External => arm.driver.as_ref(),
+            PlantKind::Simulated => None,
+        }
     }
 
     /// The arm on `side`'s configuration.

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use super::{ArmConfig, ScenarioError};
+use super::{ArmConfig, PlantKind, ScenarioError};
 use teleop_model::body::{ChainSetup, PlantSource};
 use teleop_model::chain::{Chain, Inertia, Joint};
 use teleop_model::gains::ControllerConfig;
@@ -134,7 +134,12 @@ pub fn chain_setup(
         },
         chain: truth,
         q0,
-        plant: PlantSource::Simulated,
+        plant: match (arm.plant, &arm.driver) {
+            (PlantKind::External, Some(driver)) => PlantSource::Driven {
+                watchdog_ticks: driver.watchdog_ticks,
+            },
+            _ => PlantSource::Simulated,
+        },
     })
 }
 
@@ -149,6 +154,7 @@ pub fn resolve(
     let fail = |key: String, reason: String| ScenarioError::at(origin, key, reason);
     let mut tasks = [None, None];
     for (i, (side, arm)) in arms.into_iter().enumerate() {
+        check_plant(side, arm).map_err(|(key, reason)| fail(key, reason))?;
         let Some(path) = &arm.urdf else {
             for (key, given) in [("tip", arm.tip.is_some()), ("q0", arm.q0.is_some())] {
                 if given {
@@ -292,4 +298,33 @@ pub fn resolve(
         }
     }
     Ok(())
+}
+
+/// `[side] plant` and `[side.driver]`: an external plant is a URDF arm's (the driver speaks its
+/// joints) and names its driver's command; a driver without one is a mistake, not a default.
+fn check_plant(side: &str, arm: &ArmConfig) -> Result<(), (String, String)> {
+    match (arm.plant, &arm.driver) {
+        (PlantKind::Simulated, None) => Ok(()),
+        (PlantKind::Simulated, Some(_)) => Err((
+            format!("{side}.driver"),
+            format!("only for an external plant: set {side}.plant = \"external\" too"),
+        )),
+        (PlantKind::External, _) if arm.urdf.is_none() => Err((
+            format!("{side}.plant"),
+            format!("an external plant is a URDF arm's: set {side}.urdf too"),
+        )),
+        (PlantKind::External, None) => Err((
+            format!("{side}.driver"),
+            "an external plant needs its driver: `command = [...]` (docs/drivers.md)".into(),
+        )),
+        (PlantKind::External, Some(d)) if d.command.first().is_none_or(|p| p.is_empty()) => Err((
+            format!("{side}.driver.command"),
+            "must name the driver's program".into(),
+        )),
+        (PlantKind::External, Some(d)) if d.watchdog_ticks == 0 => Err((
+            format!("{side}.driver.watchdog_ticks"),
+            "must be at least 1 tick".into(),
+        )),
+        (PlantKind::External, Some(_)) => Ok(()),
+    }
 }

@@ -17,6 +17,11 @@ pub enum Process {
     Slave,
     /// The contact model.
     Environment,
+    /// The driver of the master's arm (docs/drivers.md): no role, but a process of the run when
+    /// `[master] plant = "external"`; it publishes the arm's joints and takes its torques.
+    MasterDriver,
+    /// The driver of the slave's arm, as `MasterDriver` is the master's.
+    SlaveDriver,
 }
 
 impl Process {
@@ -28,6 +33,9 @@ impl Process {
         Process::Environment,
     ];
 
+    /// The drivers, master's first: a run has those whose robot's plant is external.
+    pub const DRIVERS: [Process; 2] = [Process::MasterDriver, Process::SlaveDriver];
+
     /// The process name used on the command line and in reports.
     pub fn name(self) -> &'static str {
         match self {
@@ -35,26 +43,52 @@ impl Process {
             Process::Master => "master",
             Process::Slave => "slave",
             Process::Environment => "environment",
+            Process::MasterDriver => "master-driver",
+            Process::SlaveDriver => "slave-driver",
         }
     }
 
-    /// Its position in `ALL`: the order of every per-process table.
+    /// Its position in `ALL`: the order of every per-role table. A driver's (4, 5) lies past
+    /// those tables: ask `is_role` first.
     pub fn index(self) -> usize {
         self as usize
     }
 
-    /// Master 0, slave 1: the order of every per-robot table; `None` for the reactive roles.
+    /// Whether this is one of the four roles (not a driver).
+    pub fn is_role(self) -> bool {
+        self.index() < Process::ALL.len()
+    }
+
+    /// Master 0, slave 1: the order of every per-robot table; `None` for the reactive roles
+    /// and the drivers.
     pub fn robot_index(self) -> Option<usize> {
         match self {
             Process::Master => Some(0),
             Process::Slave => Some(1),
-            Process::Operator | Process::Environment => None,
+            _ => None,
         }
     }
 
-    /// The process called `name`.
+    /// A robot's driver; `None` for a process that is no robot.
+    pub fn driver(self) -> Option<Process> {
+        Some(Process::DRIVERS[self.robot_index()?])
+    }
+
+    /// The robot whose arm a driver moves; `None` for a role.
+    pub fn driven(self) -> Option<Process> {
+        match self {
+            Process::MasterDriver => Some(Process::Master),
+            Process::SlaveDriver => Some(Process::Slave),
+            _ => None,
+        }
+    }
+
+    /// The role or driver called `name`.
     pub fn from_name(name: &str) -> Option<Process> {
-        Process::ALL.into_iter().find(|p| p.name() == name)
+        Process::ALL
+            .into_iter()
+            .chain(Process::DRIVERS)
+            .find(|p| p.name() == name)
     }
 
     /// The channel of `carries` this process publishes, if any.
@@ -86,6 +120,10 @@ pub enum Carries {
     /// The slave's estimate of the contact it touches (docs/mediation.md), for the master to
     /// render.
     Contact,
+    /// A driven arm's joint state, driver to robot (docs/drivers.md).
+    JointState,
+    /// A driven arm's torques, robot to driver.
+    JointCommand,
 }
 
 /// Which event a channel's publisher notifies.
@@ -140,12 +178,20 @@ pub enum Channel {
     SlaveTelemetry,
     /// The slave's contact estimate, slave → master (model-mediated teleoperation).
     SlaveContact,
+    /// The master's arm's joints, its driver → master (an external plant only).
+    MasterJoints,
+    /// The master's torques, master → its driver.
+    MasterTorque,
+    /// The slave's arm's joints, its driver → slave.
+    SlaveJoints,
+    /// The slave's torques, slave → its driver.
+    SlaveTorque,
 }
 
-use Process::{Environment, Master, Operator, Slave};
+use Process::{Environment, Master, MasterDriver, Operator, Slave, SlaveDriver};
 
 /// Every channel, in the order of `Channel`'s variants.
-pub const CHANNELS: [ChannelSpec; 9] = [
+pub const CHANNELS: [ChannelSpec; 13] = [
     ChannelSpec {
         channel: Channel::MasterHandle,
         name: "master/handle",
@@ -236,6 +282,46 @@ pub const CHANNELS: [ChannelSpec; 9] = [
         stream: 8,
         path: Channel::SlaveToMaster,
     },
+    ChannelSpec {
+        channel: Channel::MasterJoints,
+        name: "master-driver/joints",
+        carries: Carries::JointState,
+        producer: MasterDriver,
+        consumers: &[Master],
+        wakes: Wakes::Own,
+        stream: 9,
+        path: Channel::MasterJoints,
+    },
+    ChannelSpec {
+        channel: Channel::MasterTorque,
+        name: "master/torque",
+        carries: Carries::JointCommand,
+        producer: Master,
+        consumers: &[MasterDriver],
+        wakes: Wakes::Own,
+        stream: 10,
+        path: Channel::MasterTorque,
+    },
+    ChannelSpec {
+        channel: Channel::SlaveJoints,
+        name: "slave-driver/joints",
+        carries: Carries::JointState,
+        producer: SlaveDriver,
+        consumers: &[Slave],
+        wakes: Wakes::Own,
+        stream: 11,
+        path: Channel::SlaveJoints,
+    },
+    ChannelSpec {
+        channel: Channel::SlaveTorque,
+        name: "slave/torque",
+        carries: Carries::JointCommand,
+        producer: Slave,
+        consumers: &[SlaveDriver],
+        wakes: Wakes::Own,
+        stream: 12,
+        path: Channel::SlaveTorque,
+    },
 ];
 
 /// The supervisor's start signal: `t0` and the first tick, to every role at the start of the
@@ -304,6 +390,21 @@ impl Channel {
         self.spec().name
     }
 
+    /// The robot whose driver is at one end of this channel; `None` for a channel between roles.
+    pub fn driven_robot(self) -> Option<Process> {
+        let spec = self.spec();
+        spec.producer
+            .driven()
+            .or_else(|| spec.consumers.iter().find_map(|c| c.driven()))
+    }
+
+    /// Whether `scenario` uses this channel: every channel between roles, a driver's only when
+    /// its robot's plant is external.
+    pub fn active_in(self, scenario: &crate::Scenario) -> bool {
+        self.driven_robot()
+            .is_none_or(|robot| scenario.driver_of(robot).is_some())
+    }
+
     /// The channel called `name`.
     pub fn from_name(name: &str) -> Option<Channel> {
         CHANNELS.iter().find(|c| c.name == name).map(|c| c.channel)
@@ -370,6 +471,24 @@ mod tests {
         for spec in &CHANNELS {
             assert!(spec.name.starts_with(spec.producer.name()), "{}", spec.name);
         }
+    }
+
+    #[test]
+    fn each_robot_and_its_driver_share_a_state_and_a_command_channel() {
+        for robot in [Master, Slave] {
+            let driver = robot.driver().unwrap();
+            assert_eq!(driver.driven(), Some(robot));
+            let state = driver.output(Carries::JointState).unwrap();
+            assert_eq!(robot.input(Carries::JointState), Some(state));
+            let command = robot.output(Carries::JointCommand).unwrap();
+            assert_eq!(driver.input(Carries::JointCommand), Some(command));
+            for c in [state, command] {
+                assert_eq!(c.driven_robot(), Some(robot), "{}", c.name());
+            }
+        }
+        assert!(Channel::ALL[..9].iter().all(|c| c.driven_robot().is_none()));
+        assert!(Process::DRIVERS.iter().all(|d| !d.is_role()));
+        assert_eq!(Process::from_name("slave-driver"), Some(SlaveDriver));
     }
 
     #[test]

@@ -451,6 +451,15 @@ fn validate_fault(c: &Checker, i: usize, f: &Fault, duration_s: f64, run_ticks: 
     } else {
         require(f.process.is_some(), "process")?;
         forbid(f.channel.is_some(), "channel")?;
+        if let Some(p) = f.process.filter(|p| !p.is_role()) {
+            return Err(c.fail(
+                &key("process"),
+                format!(
+                    "{} is a driver, not a role: its faults are its own to inject (docs/drivers.md)",
+                    p.name()
+                ),
+            ));
+        }
     }
     require(
         kind != FaultKind::Stop || f.duration_s.is_some(),

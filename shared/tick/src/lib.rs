@@ -6,9 +6,11 @@
 //! wired by the topology.
 
 mod backpressure;
+mod driver;
 mod reactive;
 mod robot;
 
+pub use driver::{Arm, run_driver};
 pub use reactive::run_reactive;
 pub use robot::{RobotChannels, run_robot};
 

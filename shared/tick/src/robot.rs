@@ -6,10 +6,11 @@ use super::{
     LOCAL_BUDGET, Pacing, REMOTE_BUDGET, RobotTick, RoleError, RoleExit, crash_tick, on_wait_error,
     wait_start,
 };
+use teleop_model::signals::{Health, JointState};
 use teleop_transport::clock::monotonic_ns;
 use teleop_transport::payload::{
-    BilateralSample, ContactSample, FLAG_LATE_INPUT, ForceSample, KinematicsSample, Pins,
-    TelemetrySample,
+    BilateralSample, ContactSample, FLAG_LATE_INPUT, FLAG_SAFE, ForceSample, JointCommandSample,
+    JointStateSample, KinematicsSample, Pins, TelemetrySample,
 };
 use teleop_transport::service::{ROLE_BUFFER, Session};
 
@@ -35,6 +36,10 @@ pub struct RobotChannels {
     pub contact_out: Option<Channel>,
     /// See `contact_out`.
     pub contact_in: Option<Channel>,
+    /// Its driver's joint state, when its arm is external (docs/drivers.md).
+    pub joints_in: Channel,
+    /// Its torques, to its driver.
+    pub torque_out: Channel,
 }
 
 impl RobotChannels {
@@ -49,6 +54,8 @@ impl RobotChannels {
             telemetry: process.output(Carries::Telemetry)?,
             contact_out: process.output(Carries::Contact),
             contact_in: process.input(Carries::Contact),
+            joints_in: process.input(Carries::JointState)?,
+            torque_out: process.output(Carries::JointCommand)?,
         })
     }
 }
@@ -90,6 +97,19 @@ pub fn run_robot(
         )),
         None => None,
     };
+    // A driven arm: its driver's state in, its torques out (docs/drivers.md §4).
+    let mut driver = match scenario.driver_of(channels.process) {
+        Some(_) => Some((
+            session
+                .open_channel::<JointStateSample>(channels.joints_in)?
+                .subscriber(ROLE_BUFFER)?,
+            scenario.link::<JointState>(channels.joints_in),
+            session
+                .open_channel::<JointCommandSample>(channels.torque_out)?
+                .publisher()?,
+        )),
+        None => None,
+    };
     let run = &scenario.run;
     let mut backpressure = Backpressure::open(session, run.mode)?;
     let mut local_link = scenario.link(channels.local_in);
@@ -101,6 +121,9 @@ pub fn run_robot(
     if let (Some(c), Some(out)) = (channels.contact_out, &contact_out) {
         outputs[c.index()] = out.id();
     }
+    if let Some((_, _, out)) = &driver {
+        outputs[channels.torque_out.index()] = out.id();
+    }
     let start = match wait_start(session, channels.process, outputs)? {
         Ok(start) => start,
         Err(exit) => return Ok(exit),
@@ -109,6 +132,9 @@ pub fn run_robot(
     remote_in.pin_to(start.board.clone(), channels.remote_in.index());
     if let (Some(c), Some((inbox, _))) = (channels.contact_in, &mut contact_in) {
         inbox.pin_to(start.board.clone(), c.index());
+    }
+    if let Some((inbox, _, _)) = &mut driver {
+        inbox.pin_to(start.board.clone(), channels.joints_in.index());
     }
     let pacing = Pacing::new(run.mode, start.t0_ns, run.period_us);
     let (mut late_inputs, mut deadline_misses) = (0u64, 0u64);
@@ -123,6 +149,20 @@ pub fn run_robot(
         }
         let (start, wake_late_ns) = pacing.begin(k);
         let mut flags = 0;
+        if let Some((inbox, link, _)) = &mut driver {
+            // Step 0: where the arm is at t_k, by the local force's deadline; late, the last
+            // state is held and counted, and the driver's watchdog counts the tick.
+            let arrival = match inbox.wait_for(k, pacing.deadline(k, LOCAL_BUDGET)) {
+                Ok(Some((s, _))) => link.deliver(k, s.state()),
+                Ok(None) => {
+                    late_inputs += 1;
+                    flags |= FLAG_LATE_INPUT;
+                    link.take(k)
+                }
+                Err(e) => return on_wait_error(e),
+            };
+            robot.read_plant(arrival);
+        }
         sense_out.publish(k, robot.sense().into(), 0)?;
 
         let (local_force, local_latency_ns) =
@@ -183,6 +223,16 @@ pub fn run_robot(
         }
         let compute_start = monotonic_ns();
         let telemetry = robot.step(remote);
+        if let (Some((_, _, out)), Some((tau, wrench, clamped))) =
+            (&mut driver, robot.plant_command())
+        {
+            let safe = match telemetry.health {
+                Health::SafeState => FLAG_SAFE,
+                _ => 0,
+            };
+            let command = JointCommandSample::of(tau, clamped as u32, &wrench);
+            out.publish(k, command, flags | safe)?;
+        }
         let end = monotonic_ns();
         if pacing.missed(k, end) {
             deadline_misses += 1;
@@ -195,14 +245,20 @@ pub fn run_robot(
             tick_ns: end - start,
             late_inputs,
             deadline_misses,
-            local_rejected: local_link.invalid + local_in.rejected(),
+            // The driver's refusals are the robot's own side's, as the local force's are.
+            local_rejected: local_link.invalid
+                + local_in.rejected()
+                + driver
+                    .as_ref()
+                    .map_or(0, |(inbox, link, _)| link.invalid + inbox.rejected()),
             // The contact channel comes from the same partner: its refusals count as remote.
             remote_rejected: remote_link.invalid
                 + remote_in.rejected()
                 + contact_in
                     .as_ref()
                     .map_or(0, |(inbox, link)| link.invalid + inbox.rejected()),
-            local_foreign: local_in.foreign,
+            local_foreign: local_in.foreign
+                + driver.as_ref().map_or(0, |(inbox, _, _)| inbox.foreign),
             remote_foreign: remote_in.foreign
                 + contact_in.as_ref().map_or(0, |(inbox, _)| inbox.foreign),
             ..TelemetrySample::from_telemetry(&telemetry)

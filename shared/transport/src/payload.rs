@@ -430,7 +430,7 @@ pub struct StartSample {
     /// The only publisher each channel's subscribers accept.
     pub pins: Pins,
 }
-payload!(StartSample, 208);
+payload!(StartSample, 272);
 
 /// The recorder's progress on `supervisor/recorded`: ticks done with, `0..ticks`.
 #[repr(C)]
@@ -461,11 +461,12 @@ pub struct ReadySample {
     /// handed out, in this host's clock (0: none; the supervisor chooses `t0`).
     pub t0_ns: u64,
 }
-payload!(ReadySample, 200);
+payload!(ReadySample, 264);
 
 /// `ReadySample::process` of a `link`'s first word: the peer answered and runs the same
-/// scenario (its words for the other site's roles follow).
-pub const READY_LINK: u32 = 4;
+/// scenario (its words for the other site's roles follow). Past every role's and driver's
+/// index (`Process::index`).
+pub const READY_LINK: u32 = 100;
 
 /// `link/figures`: what a site's `link` has seen of the network, once a second and at its end.
 #[repr(C)]
@@ -539,6 +540,8 @@ pub fn carried(carries: Carries) -> (&'static str, usize) {
         Carries::Bilateral => of::<BilateralSample>(),
         Carries::Telemetry => of::<TelemetrySample>(),
         Carries::Contact => of::<ContactSample>(),
+        Carries::JointState => of::<JointStateSample>(),
+        Carries::JointCommand => of::<JointCommandSample>(),
     }
 }
 
@@ -645,7 +648,7 @@ pub struct StatusSample {
     /// what the status costs the run.
     pub cost_ns: u64,
 }
-payload!(StatusSample, 1240);
+payload!(StatusSample, 1528);
 
 impl Default for StatusSample {
     fn default() -> Self {

@@ -13,8 +13,8 @@ use super::ChannelError;
 pub use super::kind::Ipc;
 use super::kind::{Kind, Runtime};
 use super::payload::{
-    BilateralSample, ContactSample, ForceSample, KinematicsSample, Payload, PublisherId,
-    TelemetrySample, publisher_id,
+    BilateralSample, ContactSample, ForceSample, JointCommandSample, JointStateSample,
+    KinematicsSample, Payload, PublisherId, TelemetrySample, publisher_id,
 };
 use super::port::{Inbox, Outbox};
 use teleop_scenario::topology::{
@@ -388,6 +388,10 @@ pub enum ChannelService<S: Kind = Runtime> {
     Telemetry(Service<TelemetrySample, S>),
     /// The slave's contact estimate.
     Contact(Service<ContactSample, S>),
+    /// A driven arm's joint state.
+    JointState(Service<JointStateSample, S>),
+    /// A driven arm's torques.
+    JointCommand(Service<JointCommandSample, S>),
 }
 
 impl<S: Kind> Session<S> {
@@ -401,6 +405,8 @@ impl<S: Kind> Session<S> {
             Carries::Bilateral => ChannelService::Bilateral(self.create(name)?),
             Carries::Telemetry => ChannelService::Telemetry(self.create(name)?),
             Carries::Contact => ChannelService::Contact(self.create(name)?),
+            Carries::JointState => ChannelService::JointState(self.create(name)?),
+            Carries::JointCommand => ChannelService::JointCommand(self.create(name)?),
         })
     }
 }
@@ -414,6 +420,8 @@ impl<S: Kind> ChannelService<S> {
             ChannelService::Bilateral(s) => s.publishers(),
             ChannelService::Telemetry(s) => s.publishers(),
             ChannelService::Contact(s) => s.publishers(),
+            ChannelService::JointState(s) => s.publishers(),
+            ChannelService::JointCommand(s) => s.publishers(),
         }
     }
 }
