@@ -7,6 +7,7 @@ mod common;
 mod bench;
 mod cli;
 mod clients_doc;
+mod drivers;
 mod faults;
 mod interrupted;
 mod intrusion;

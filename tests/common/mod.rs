@@ -180,15 +180,20 @@ pub fn first_safe_tick(summary: &Summary, robot: Process) -> Option<u64> {
     })
 }
 
-/// Pids of live processes whose command line names run `run_id`.
+/// Pids of live processes whose command line names run `run_id`, or whose environment does
+/// (a driver learns its run from `TELEOP_RUN_ID`).
 pub fn processes_of(run_id: &str) -> Vec<u32> {
+    let driver = format!("TELEOP_RUN_ID={run_id}");
     std::fs::read_dir("/proc")
         .unwrap()
         .flatten()
         .filter_map(|e| e.file_name().to_str()?.parse::<u32>().ok())
         .filter(|pid| {
-            std::fs::read(format!("/proc/{pid}/cmdline"))
-                .is_ok_and(|c| String::from_utf8_lossy(&c).contains(run_id))
+            let names = |file: &str, what: &str| {
+                std::fs::read(format!("/proc/{pid}/{file}"))
+                    .is_ok_and(|c| String::from_utf8_lossy(&c).contains(what))
+            };
+            names("cmdline", run_id) || names("environ", &driver)
         })
         .collect()
 }

@@ -16,10 +16,6 @@ use super::launch::{Placement, RoleProcess, spawn_driver, stop_all};
 use super::recorder::Recorder;
 use super::watch::Control;
 
-/// How long a driver has from its start to its ready word: a device's SDK may take a while to
-/// reach its arm, but not forever.
-pub const READY_WITHIN: Duration = Duration::from_secs(20);
-
 /// Starts the drivers `scenario`'s external plants name and waits for each one's ready word,
 /// pinning the recorder and the start sample's table to its publisher. On failure every driver
 /// started is stopped and the error names the robot, the command and what happened.
@@ -40,7 +36,13 @@ pub fn start_drivers(
         let met = spawn_driver(driver, &config.command, run_id, scenario_path, placement).and_then(
             |child| {
                 drivers.push(child);
-                meet(drivers.last_mut().expect("just pushed"), control, recorder)
+                let within = Duration::from_secs_f64(config.ready_within_s);
+                meet(
+                    drivers.last_mut().expect("just pushed"),
+                    within,
+                    control,
+                    recorder,
+                )
             },
         );
         if let Err(e) = met {
@@ -64,10 +66,15 @@ fn outputs(driver: Process) -> impl Iterator<Item = Channel> {
 }
 
 /// Waits for `driver`'s ready word, keeping every other word for the watch.
-fn meet(driver: &mut RoleProcess, control: &mut Control, recorder: &mut Recorder) -> Result<()> {
+fn meet(
+    driver: &mut RoleProcess,
+    within: Duration,
+    control: &mut Control,
+    recorder: &mut Recorder,
+) -> Result<()> {
     let (pid, process) = (driver.pid() as u32, driver.process);
     let robot = process.driven().expect("a driver").name();
-    let until = monotonic_ns() + READY_WITHIN.as_nanos() as u64;
+    let until = monotonic_ns() + within.as_nanos() as u64;
     loop {
         control.ready.wait_wakeup(Some(20_000_000));
         while let Some((word, _)) = control.ready.try_receive()? {
@@ -102,8 +109,9 @@ fn meet(driver: &mut RoleProcess, control: &mut Control, recorder: &mut Recorder
         }
         if monotonic_ns() > until {
             bail!(
-                "the {robot}'s driver did not say it was ready within {} s",
-                READY_WITHIN.as_secs()
+                "the {robot}'s driver did not say it was ready within {} s \
+                 ({robot}.driver.ready_within_s)",
+                within.as_secs_f64()
             );
         }
     }

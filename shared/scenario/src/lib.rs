@@ -212,7 +212,7 @@ impl PlantKind {
 
 /// `[master.driver]` and `[slave.driver]`: the process that moves an external plant
 /// (docs/drivers.md).
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DriverConfig {
     /// The driver's program and its arguments. `teleop` as the program is this build's own
@@ -221,10 +221,18 @@ pub struct DriverConfig {
     /// Ticks without a readable state after which the robot goes to its safe state.
     #[serde(default = "default_driver_watchdog")]
     pub watchdog_ticks: u64,
+    /// How long the driver has from its start to its ready word, s: a device's SDK may take a
+    /// while to reach its arm, but a driver that never answers must not hold the run forever.
+    #[serde(default = "default_driver_ready_within")]
+    pub ready_within_s: f64,
 }
 
 fn default_driver_watchdog() -> u64 {
     20
+}
+
+fn default_driver_ready_within() -> f64 {
+    20.0
 }
 
 impl ArmConfig {

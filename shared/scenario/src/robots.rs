@@ -325,6 +325,14 @@ fn check_plant(side: &str, arm: &ArmConfig) -> Result<(), (String, String)> {
             format!("{side}.driver.watchdog_ticks"),
             "must be at least 1 tick".into(),
         )),
+        (PlantKind::External, Some(d))
+            if !(d.ready_within_s > 0.0 && d.ready_within_s <= 3600.0) =>
+        {
+            Err((
+                format!("{side}.driver.ready_within_s"),
+                format!("must be a time in (0, 3600] s (got {})", d.ready_within_s),
+            ))
+        }
         (PlantKind::External, Some(_)) => Ok(()),
     }
 }
