@@ -151,27 +151,22 @@ fn a_driver_that_does_not_start_or_never_answers_is_one_error_and_nothing_runs()
     );
 }
 
-#[test]
-fn a_driver_killed_mid_run_ends_the_run_naming_it() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("run");
+/// Starts `scenario` with `args`, kills its slave's driver once the trace has `bytes`, and
+/// returns the run's folder and the supervisor's exit code.
+fn kill_the_driver(dir: &Path, args: &[&str], bytes: u64) -> (PathBuf, Option<i32>) {
+    let out = dir.join("run");
     let mut supervisor = teleop()
         .arg("run")
         .arg(scenarios().join("panda-wall-driven.toml"))
-        .args([
-            "--set",
-            "run.duration_s=30",
-            "--no-plots",
-            "--no-mcap",
-            "--out",
-        ])
+        .args(args)
+        .args(["--no-plots", "--no-mcap", "--out"])
         .arg(&out)
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
     wait_until("the run to tick", Duration::from_secs(30), || {
-        std::fs::metadata(out.join("trace.csv")).map_or(0, |m| m.len()) > 20_000
+        std::fs::metadata(out.join("trace.csv")).map_or(0, |m| m.len()) > bytes
     });
     let driver = children_of(supervisor.id())
         .into_iter()
@@ -181,7 +176,65 @@ fn a_driver_killed_mid_run_ends_the_run_naming_it() {
         .args(["-9", &driver.0.to_string()])
         .status();
     let status = supervisor.wait().unwrap();
-    assert_eq!(status.code(), Some(1));
+    (out, status.code())
+}
+
+/// The faults report's entry of the slave's driver's end.
+fn driver_end(s: &teleop_record::summary::Summary) -> &teleop_record::summary::ProcessEnded {
+    common::ended(s)
+        .into_iter()
+        .find(|e| e.process == teleop_scenario::Process::SlaveDriver)
+        .expect("the driver's end is in the faults report")
+}
+
+#[test]
+fn a_driver_killed_in_realtime_puts_its_slave_in_its_safe_state_within_the_watchdog() {
+    let dir = tempfile::tempdir().unwrap();
+    let (out, code) = kill_the_driver(
+        dir.path(),
+        &[
+            "--set",
+            "run.duration_s=3",
+            "--set",
+            "safety.watchdog_ticks=500",
+        ],
+        20_000,
+    );
+    let s = summary(&out);
+    // The slave's watchdog, not the driver's end, decides: a safe state without recovery is a
+    // safe stop, as for a silent partner.
+    assert_eq!(s.outcome, OutcomeKind::SafeStop, "{:?}", s.reason);
+    assert_eq!(code, Some(1), "{:?}", s.reason);
+    let end = driver_end(&s);
+    assert_eq!(end.how, "killed by signal 9");
+    assert!(end.reaction.contains("watchdog"), "{}", end.reaction);
+    assert_eq!(
+        s.processes[ProcessName::SlaveDriver].exit.as_deref(),
+        Some("killed by signal 9")
+    );
+    // The last state came at tick `received - 1`: the driver's watchdog (20 ticks) ran out no
+    // later than 20 ticks after it.
+    let received = s.channels[&Channel::SlaveJoints].received.unwrap();
+    assert!(received > 50 && received < 3000, "{received} states");
+    let safe = common::first_safe_tick(&s, teleop_scenario::Process::Slave)
+        .expect("the slave went to its safe state");
+    assert!(
+        (received..=received - 1 + 20).contains(&safe),
+        "safe at {safe}, the last state at {}",
+        received - 1
+    );
+    assert_cleaned_up(&s);
+}
+
+#[test]
+fn a_driver_killed_in_lockstep_ends_the_run_naming_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let (out, code) = kill_the_driver(
+        dir.path(),
+        &["--mode", "lockstep", "--set", "run.duration_s=60"],
+        200_000,
+    );
+    assert_eq!(code, Some(1));
     let s = summary(&out);
     assert_eq!(s.outcome, OutcomeKind::Failed);
     let reason = s.reason.as_deref().unwrap_or_default();
@@ -189,10 +242,7 @@ fn a_driver_killed_mid_run_ends_the_run_naming_it() {
         reason.contains("the slave's driver ended (killed by signal 9)"),
         "{reason}"
     );
-    assert_eq!(
-        s.processes[ProcessName::SlaveDriver].exit.as_deref(),
-        Some("killed by signal 9")
-    );
+    assert!(driver_end(&s).reaction.starts_with("stop the run"));
     assert_cleaned_up(&s);
 }
 

@@ -58,6 +58,9 @@ pub struct Rules {
     /// Whether tick 0's time comes from elsewhere (`Event::StartAt`: the slave site of
     /// `teleop site` starts at the master site's `t0`) instead of being chosen here.
     pub given_t0: bool,
+    /// Whether the run is in lockstep, where a robot whose driver has ended would wait for it
+    /// forever (in realtime its watchdog takes it to its safe state).
+    pub lockstep: bool,
 }
 
 /// A process fault of the scenario.
@@ -106,6 +109,7 @@ impl Rules {
                 .collect(),
             start_lead_ns: START_LEAD,
             given_t0: false,
+            lockstep: run.mode == Mode::Lockstep,
             remote: Vec::new(),
         }
     }
@@ -470,21 +474,7 @@ impl Supervision {
                 pid,
                 cleaned,
             } => self.cleaned(process, pid, cleaned, out),
-            Event::DriverEnded { driver, status } => {
-                // A driver runs until it is stopped, after the roles: an end before leaves its
-                // robot without an arm, however clean. In lockstep the robot would wait for it
-                // forever; in realtime its watchdog puts it in its safe state, and the run is
-                // over as surely.
-                let robot = driver.driven().map_or("a robot", Process::name);
-                if !matches!(self.phase, Phase::Ending { .. }) {
-                    let reason = format!(
-                        "the {robot}'s driver ended ({}) after {} ticks",
-                        status.describe(),
-                        self.seen.recorded
-                    );
-                    self.stop(Outcome::Failed { reason }, out);
-                }
-            }
+            Event::DriverEnded { driver, status } => self.driver_ended(driver, status, out),
             Event::Interrupted => {
                 let outcome = match &self.phase {
                     Phase::Starting => Outcome::Failed {
@@ -708,6 +698,39 @@ impl Supervision {
                     recorded_tick: recorded,
                 })));
             }
+        }
+    }
+
+    /// A robot's driver ended. A driver runs until it is stopped, after the roles: an end before
+    /// leaves its robot without an arm, however clean. In lockstep the robot would wait for it
+    /// forever, so the run stops as failed; in realtime the robot's own watchdog takes it to its
+    /// safe state, and the run goes on there, the driver's end in the report.
+    fn driver_ended(&mut self, driver: Process, status: RoleEnd, out: &mut Vec<Action>) {
+        if matches!(self.phase, Phase::Ending { .. }) {
+            return;
+        }
+        let robot = driver.driven().map_or("a robot", Process::name);
+        let tick = self.seen.recorded;
+        let reaction = match self.rules.lockstep {
+            true => "stop the run: in lockstep its robot would wait for it forever".to_string(),
+            false => format!("none: the {robot}'s driver watchdog takes it to its safe state"),
+        };
+        let entry = ProcessEnded {
+            process: driver,
+            how: status.describe(),
+            tick,
+            detection_latency_ms: None,
+            dead_nodes_cleaned: 0,
+            reaction,
+            restart: None,
+        };
+        out.push(Action::Log(detected(Detected::ProcessEnded(entry))));
+        if self.rules.lockstep || self.phase == Phase::Starting {
+            let reason = format!(
+                "the {robot}'s driver ended ({}) after {tick} ticks",
+                status.describe()
+            );
+            self.stop(Outcome::Failed { reason }, out);
         }
     }
 
@@ -1011,6 +1034,7 @@ mod tests {
             faults: Vec::new(),
             start_lead_ns: START_LEAD,
             given_t0: false,
+            lockstep: false,
             remote: Vec::new(),
         }
     }
@@ -1184,6 +1208,39 @@ mod tests {
         let mut out = feed(m, exited(process, pid, at, killed()));
         out.extend(feed(m, cleaned(process, pid, 1)));
         out
+    }
+
+    /// A driver that ends stops a lockstep run as failed, naming it; in realtime it is reported
+    /// and its robot's watchdog decides.
+    #[test]
+    fn a_drivers_end_stops_a_lockstep_run_and_is_reported_in_realtime() {
+        let killed = RoleEnd {
+            code: None,
+            signal: Some(9),
+            cpu_s: 0.1,
+        };
+        for lockstep in [true, false] {
+            let mut m = started(Rules {
+                lockstep,
+                ..rules()
+            });
+            let end = Event::DriverEnded {
+                driver: Process::SlaveDriver,
+                status: killed,
+            };
+            let out = feed(&mut m, end);
+            let entries = ended(&out);
+            assert_eq!(entries.len(), 1, "{out:?}");
+            assert_eq!(entries[0].process, Process::SlaveDriver);
+            assert_eq!(entries[0].how, "killed by signal 9");
+            match stopped(&out) {
+                Some(Outcome::Failed { reason }) => {
+                    assert!(lockstep, "{reason}");
+                    assert!(reason.starts_with("the slave's driver ended (killed by signal 9)"));
+                }
+                other => assert!(!lockstep && other.is_none(), "{other:?}"),
+            }
+        }
     }
 
     fn stopped(out: &[Action]) -> Option<&Outcome> {
