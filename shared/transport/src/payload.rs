@@ -365,7 +365,7 @@ pub struct JointCommandSample {
     pub header: Header,
     /// How many entries of `tau` hold a joint (more than 7: the sample is rejected).
     pub joints: u32,
-    /// Entries of `tau` the URDF's effort limits clamped this tick.
+    /// Torque entries the URDF's effort limits have clamped so far in the run.
     pub clamped: u32,
     /// `τ(k)`, N·m (N for a prismatic joint), within the URDF's efforts, root first.
     pub tau: [f64; MAX_JOINTS],
