@@ -112,7 +112,6 @@ mod tests {
         let before = arm.state();
         assert_eq!(before.joints, 7);
         assert_eq!(&before.q.as_slice()[..7], c.q0.as_slice());
-        assert_eq!(before.q[6], c.q0[6]);
         let six = JointCommandSample::of(&[1.0; 6], 0, &Vector6::zeros());
         arm.apply(&six);
         assert_eq!(arm.state(), before);

@@ -128,7 +128,10 @@ impl RobotTick for Master {
         self.robot.read_plant(state)
     }
     fn plant_command(&self) -> Option<(&[f64], TaskVector, u64)> {
-        self.robot.plant_output()
+        self.robot.plant_command()
+    }
+    fn plant_refused(&self) -> u64 {
+        self.robot.plant_refused()
     }
     fn sense(&self) -> Kinematics {
         self.handle()

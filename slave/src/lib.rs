@@ -124,7 +124,10 @@ impl RobotTick for Slave {
         self.robot.read_plant(state)
     }
     fn plant_command(&self) -> Option<(&[f64], TaskVector, u64)> {
-        self.robot.plant_output()
+        self.robot.plant_command()
+    }
+    fn plant_refused(&self) -> u64 {
+        self.robot.plant_refused()
     }
     fn sense(&self) -> Kinematics {
         self.tool()

@@ -6,7 +6,7 @@
 use std::time::Duration;
 
 use anyhow::{Result, bail};
-use teleop_scenario::{Channel, Process, Scenario};
+use teleop_scenario::{Process, Scenario};
 use teleop_transport::clock::monotonic_ns;
 use teleop_transport::payload::publisher_id_value;
 use teleop_transport::pin::publisher_pid;
@@ -14,7 +14,7 @@ use tracing::info;
 
 use super::launch::{Placement, RoleProcess, spawn_driver, stop_all};
 use super::recorder::Recorder;
-use super::watch::Control;
+use super::watch::{Control, outputs};
 
 /// Starts the drivers `scenario`'s external plants name and waits for each one's ready word,
 /// pinning the recorder and the start sample's table to its publisher. On failure every driver
@@ -38,6 +38,7 @@ pub fn start_drivers(
                 drivers.push(child);
                 let within = Duration::from_secs_f64(config.ready_within_s);
                 meet(
+                    scenario,
                     drivers.last_mut().expect("just pushed"),
                     within,
                     control,
@@ -58,15 +59,9 @@ pub fn start_drivers(
     Ok(drivers)
 }
 
-/// The channels a driver publishes.
-fn outputs(driver: Process) -> impl Iterator<Item = Channel> {
-    Channel::ALL
-        .into_iter()
-        .filter(move |c| c.spec().producer == driver)
-}
-
 /// Waits for `driver`'s ready word, keeping every other word for the watch.
 fn meet(
+    scenario: &Scenario,
     driver: &mut RoleProcess,
     within: Duration,
     control: &mut Control,
@@ -84,17 +79,17 @@ fn meet(
                 control.early.push((word, origin));
                 continue;
             }
-            if !own(origin) || !outputs(process).all(|c| own(word.outputs[c.index()])) {
+            if !own(origin) || !outputs(scenario, process).all(|c| own(word.outputs[c.index()])) {
                 bail!(
                     "the {robot}'s driver announced publishers that are not its own: a driver \
                      publishes {} itself",
-                    outputs(process)
+                    outputs(scenario, process)
                         .map(|c| c.name())
                         .collect::<Vec<_>>()
                         .join(", ")
                 );
             }
-            for c in outputs(process) {
+            for c in outputs(scenario, process) {
                 control.pins[c.index()] = word.outputs[c.index()];
                 recorder.pin(c, word.outputs[c.index()]);
             }

@@ -554,7 +554,7 @@ fn child(children: &[RoleProcess], process: Process) -> &RoleProcess {
 }
 
 /// The channels `process` publishes in `scenario`'s run (a robot's torques only to a driver).
-fn outputs(scenario: &Scenario, process: Process) -> impl Iterator<Item = Channel> + '_ {
+pub(crate) fn outputs(scenario: &Scenario, process: Process) -> impl Iterator<Item = Channel> + '_ {
     Channel::ALL
         .into_iter()
         .filter(move |c| c.spec().producer == process && c.active_in(scenario))

@@ -441,10 +441,18 @@ impl Body {
         }
     }
 
+    /// Torque entries the efforts have clamped so far (0 for the planar arm).
+    pub fn clamped(&self) -> u64 {
+        match self {
+            Body::Planar(_) => 0,
+            Body::Chain(c) => c.limits.clamped(),
+        }
+    }
+
     /// `report` with this tick's joint torques as commanded and clamped (after `advance`).
     pub fn with_torques(&self, mut report: ArmReport) -> ArmReport {
         if let Body::Chain(c) = self {
-            report.clamped = c.limits.clamped();
+            report.clamped = self.clamped();
             fill(&mut report.torque, c.tau.as_slice());
         }
         report

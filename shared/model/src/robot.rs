@@ -316,25 +316,14 @@ impl Robot {
         }
     }
 
-    /// The joint torques a driven arm's driver is to apply for this tick, after `step`; `None`
-    /// for a simulated arm.
-    pub fn plant_command(&self) -> Option<&[f64]> {
-        match self.body.chain_plant() {
-            Some(JointPlant::Driven(arm)) => Some(arm.command()),
-            _ => None,
-        }
-    }
-
     /// The driven arm's command of this tick, after `step`: its torques, the runtime's contact
     /// wrench on the tip, and the torque entries the efforts have clamped so far; `None` for a
     /// simulated arm.
-    pub fn plant_output(&self) -> Option<(&[f64], TaskVector, u64)> {
+    pub fn plant_command(&self) -> Option<(&[f64], TaskVector, u64)> {
         match self.body.chain_plant() {
-            Some(JointPlant::Driven(arm)) => Some((
-                arm.command(),
-                *arm.wrench(),
-                self.body.with_torques(Default::default()).clamped,
-            )),
+            Some(JointPlant::Driven(arm)) => {
+                Some((arm.command(), *arm.wrench(), self.body.clamped()))
+            }
             _ => None,
         }
     }

@@ -13,6 +13,11 @@ pub trait RobotTick {
     fn plant_command(&self) -> Option<(&[f64], TaskVector, u64)> {
         None
     }
+    /// Driver states the arm itself refused so far (a state of another number of joints,
+    /// which passes the channel's own validation).
+    fn plant_refused(&self) -> u64 {
+        0
+    }
     /// Step 1: the tip, `x, v, a (k)`.
     fn sense(&self) -> Kinematics;
     /// Step 3: what the local force sensor's channel holds in, the sample for the other robot

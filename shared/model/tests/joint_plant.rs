@@ -175,7 +175,7 @@ fn a_silent_driver_puts_its_robot_in_the_safe_state_after_its_watchdog_ticks() {
         "5 ticks silent"
     );
     // The safe state still commands the arm: a damper's torques, finite, for the driver.
-    let command = robot.plant_command().expect("a driven arm has a command");
+    let (command, _, _) = robot.plant_command().expect("a driven arm has a command");
     assert!(command.iter().all(|t| t.is_finite()), "{command:?}");
     assert_eq!(robot.plant_refused(), 0);
 }

@@ -5,7 +5,7 @@
 
 use teleop_model::signals::JointState;
 use teleop_scenario::topology::Carries;
-use teleop_scenario::{Mode, Process, Scenario};
+use teleop_scenario::{Process, Scenario};
 use teleop_transport::payload::{JointCommandSample, JointStateSample, Pins};
 use teleop_transport::service::{ROLE_BUFFER, Session};
 use teleop_transport::sys::wait_readable;
@@ -53,9 +53,7 @@ pub fn run_driver(
     let pacing = Pacing::new(run.mode, start.t0_ns, run.period_us);
     let ticks = run.ticks();
     for k in start.first_tick..ticks {
-        if run.mode == Mode::Realtime {
-            pacing.begin(k);
-        }
+        pacing.begin(k);
         state_out.publish(k, JointStateSample::of(&arm.state()), 0)?;
         // Lockstep: the command of tick k, however long it takes (the supervisor stops the run
         // if its robot is gone). Realtime: until the next tick's start; a command not there by

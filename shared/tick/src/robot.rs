@@ -248,9 +248,9 @@ pub fn run_robot(
             // The driver's refusals are the robot's own side's, as the local force's are.
             local_rejected: local_link.invalid
                 + local_in.rejected()
-                + driver
-                    .as_ref()
-                    .map_or(0, |(inbox, link, _)| link.invalid + inbox.rejected()),
+                + driver.as_ref().map_or(0, |(inbox, link, _)| {
+                    link.invalid + inbox.rejected() + robot.plant_refused()
+                }),
             // The contact channel comes from the same partner: its refusals count as remote.
             remote_rejected: remote_link.invalid
                 + remote_in.rejected()
